@@ -1,0 +1,82 @@
+# efflow: one build for the core library, plugins, the `efflow` command, tests and benchmarks.
+cmake_minimum_required(VERSION 3.25)
+project(efflow VERSION 0.1.0 LANGUAGES C CXX)
+
+option(EFFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(EFFLOW_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+# -march=native by default because efflow is built where it runs; set e.g. x86-64-v3 for a
+# binary that must run on other machines.
+set(EFFLOW_ARCH "native" CACHE STRING "Value passed to -march (native, x86-64-v3, ...)")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+add_compile_options(-Wall -Wextra -Wno-unused-parameter -march=${EFFLOW_ARCH})
+# GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen uses them.
+add_compile_options(-Wno-maybe-uninitialized)
+
+include(GNUInstallDirs)
+include(GenerateExportHeader)
+include(cmake/efflow_plugin.cmake)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED)
+find_package(Bullet MODULE REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(yaml-cpp REQUIRED)
+find_package(HDF5 REQUIRED COMPONENTS C CXX)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+# Headers are included as <efflow/<folder>/<file>.h>; in the build tree that prefix is a link to
+# core/, in the install tree it is include/efflow/.
+set(EFFLOW_GENERATED_INCLUDE ${CMAKE_BINARY_DIR}/include)
+file(MAKE_DIRECTORY ${EFFLOW_GENERATED_INCLUDE})
+file(CREATE_LINK ${CMAKE_SOURCE_DIR}/core ${EFFLOW_GENERATED_INCLUDE}/efflow SYMBOLIC)
+
+# Plugins are written here so the executable finds them in the build tree without any setting.
+set(EFFLOW_BUILD_PLUGIN_DIR ${CMAKE_BINARY_DIR}/plugins)
+set(EFFLOW_INSTALL_PLUGIN_DIR ${CMAKE_INSTALL_LIBDIR}/efflow/plugins)
+
+add_subdirectory(core)
+add_subdirectory(plugins)
+add_subdirectory(apps)
+
+if(EFFLOW_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(EFFLOW_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+
+# --- install + package config so out-of-tree plugins can find_package(efflow) ---
+include(CMakePackageConfigHelpers)
+install(TARGETS efflow_core EXPORT efflowTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY core/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/efflow
+        FILES_MATCHING PATTERN "*.h")
+install(FILES ${EFFLOW_GENERATED_INCLUDE}/efflow_export.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES cmake/efflow_plugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
+install(EXPORT efflowTargets NAMESPACE efflow:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
+configure_package_config_file(cmake/efflow-config.cmake.in
+  ${CMAKE_BINARY_DIR}/efflow-config.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/efflow-config-version.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/efflow-config.cmake ${CMAKE_BINARY_DIR}/efflow-config-version.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)

@@ -1,0 +1,25 @@
+// Subcommands of the `efflow` binary. Each lives in apps/commands/<name>.cc and registers
+// itself with EFFLOW_COMMAND(setup_fn), where setup_fn adds a CLI11 subcommand and its
+// callback to the parent app. Callbacks throw efflow::UserError for bad input; main() turns
+// that into one line on stderr and exit code 2. A callback may also set the exit code
+// explicitly with set_exit_code (e.g. `efflow replay` returns 1 when a demo fails).
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace efflow::app {
+
+using CommandSetup = void (*)(CLI::App& parent);
+
+struct CommandRegistrar {
+  explicit CommandRegistrar(CommandSetup setup);
+};
+const std::vector<CommandSetup>& command_setups();
+
+void set_exit_code(int code);
+int exit_code();
+
+}  // namespace efflow::app
+
+#define EFFLOW_COMMAND(setup_fn) \
+  static ::efflow::app::CommandRegistrar efflow_command_registrar_##setup_fn(setup_fn)

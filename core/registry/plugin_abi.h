@@ -1,0 +1,80 @@
+// The plugin ABI: the one C entry point every plugin library exports, and the plain
+// descriptor it returns. The loader checks abi_version and struct_size before touching
+// anything else, so an old or foreign library is refused with a message naming its file.
+//
+// A plugin library registers its components in one file, e.g.
+//   EFFLOW_PLUGIN_LIBRARY("cfm", "0.1.0",
+//       efflow::plugin_entry<efflow::Objective>("cfm", "plain conditional flow matching",
+//                                                cfm_params(), make_cfm));
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "efflow/registry/params.h"
+
+extern "C" {
+
+#define EFFLOW_PLUGIN_ABI_VERSION 1u
+#define EFFLOW_PLUGIN_ENTRY_SYMBOL "efflow_plugin_descriptor"
+
+struct EfflowPluginEntry;  // C++ payload, see below; opaque to the C part
+
+struct EfflowPluginDescriptor {
+  uint32_t abi_version;  // EFFLOW_PLUGIN_ABI_VERSION at build time
+  uint32_t struct_size;  // sizeof(EfflowPluginDescriptor) at build time
+  const char* library_name;
+  const char* library_version;
+  const EfflowPluginEntry* entries;
+  size_t entry_count;
+  // sizeof(EfflowPluginEntry) at build time: the entries are C++ objects (std::string,
+  // std::function), so a library built against another standard-library ABI is refused too.
+  uint32_t entry_struct_size;
+};
+
+typedef const EfflowPluginDescriptor* (*EfflowPluginEntryPoint)(void);
+}
+
+// One component of a plugin library: its kind ("objective", "sampler", "velocity_field",
+// "encoder", "task"), its name, its declared parameters and a type-erased factory that the
+// registry casts back through the kind.
+struct EfflowPluginEntry {
+  std::string kind;
+  std::string name;
+  std::string summary;
+  std::vector<efflow::ParamSpec> params;
+  std::function<std::shared_ptr<void>(const efflow::Params&)> create;
+};
+
+namespace efflow {
+
+// Each interface names its kind: `static constexpr const char* kKind = "objective";`.
+template <class Interface, class Make>
+EfflowPluginEntry plugin_entry(std::string name, std::string summary,
+                               std::vector<ParamSpec> params, Make make) {
+  return EfflowPluginEntry{
+      Interface::kKind, std::move(name), std::move(summary), std::move(params),
+      [make](const Params& p) -> std::shared_ptr<void> {
+        return std::shared_ptr<Interface>(make(p));
+      }};
+}
+
+}  // namespace efflow
+
+// Defines the entry point of a plugin library. The entries are built on first call and live
+// as long as the library is loaded.
+#define EFFLOW_PLUGIN_LIBRARY(library_name, library_version, ...)                         \
+  extern "C" __attribute__((visibility("default"))) const EfflowPluginDescriptor*         \
+  efflow_plugin_descriptor(void) {                                                          \
+    static const std::vector<EfflowPluginEntry> entries = {__VA_ARGS__};                    \
+    static const EfflowPluginDescriptor descriptor = {                                      \
+        EFFLOW_PLUGIN_ABI_VERSION, sizeof(EfflowPluginDescriptor),                          \
+        library_name,              library_version,                                         \
+        entries.data(),            entries.size(),                                          \
+        sizeof(EfflowPluginEntry)};                                                         \
+    return &descriptor;                                                                     \
+  }

@@ -1,0 +1,284 @@
+// Elementwise ops. Unary ops compute their derivative in one fused pass from the saved input
+// (or output), so a backward costs one loop, not a chain of small ops.
+#include <cmath>
+
+#include "efflow/tensor/elementwise.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+
+Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op) {
+  const size_t dims = std::max(a.size(), b.size());
+  Shape out(dims);
+  for (size_t i = 0; i < dims; ++i) {
+    const int64_t da = i < dims - a.size() ? 1 : a[i - (dims - a.size())];
+    const int64_t db = i < dims - b.size() ? 1 : b[i - (dims - b.size())];
+    EFFLOW_CHECK(da == db || da == 1 || db == 1)
+        << op << ": shapes " << shape_string(a) << " and " << shape_string(b)
+        << " do not broadcast";
+    out[i] = da == 1 ? db : da;
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------- binary
+Tensor add(const Tensor& a, const Tensor& b) {
+  Tensor out = binary_map(a, b, [](auto x, auto y) { return x + y; }, "add");
+  if (needs_grad(a, b)) {
+    record(out, {a, b},
+           [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
+             return {sum_to_shape(g, sa), sum_to_shape(g, sb)};
+           },
+           "add");
+  }
+  return out;
+}
+
+Tensor sub(const Tensor& a, const Tensor& b) {
+  Tensor out = binary_map(a, b, [](auto x, auto y) { return x - y; }, "sub");
+  if (needs_grad(a, b)) {
+    record(out, {a, b},
+           [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
+             return {sum_to_shape(g, sa), sum_to_shape(neg(g), sb)};
+           },
+           "sub");
+  }
+  return out;
+}
+
+Tensor mul(const Tensor& a, const Tensor& b) {
+  Tensor out = binary_map(a, b, [](auto x, auto y) { return x * y; }, "mul");
+  if (needs_grad(a, b)) {
+    record(out, {a, b},
+           [a, b](const Tensor& g) -> Grads {
+             return {a.requires_grad() ? sum_to_shape(mul(g, b), a.shape()) : Tensor(),
+                     b.requires_grad() ? sum_to_shape(mul(g, a), b.shape()) : Tensor()};
+           },
+           "mul");
+  }
+  return out;
+}
+
+Tensor div(const Tensor& a, const Tensor& b) {
+  Tensor out = binary_map(a, b, [](auto x, auto y) { return x / y; }, "div");
+  if (needs_grad(a, b)) {
+    record(out, {a, b},
+           [a, b, out](const Tensor& g) -> Grads {
+             Tensor ga = a.requires_grad() ? sum_to_shape(div(g, b), a.shape()) : Tensor();
+             Tensor gb;
+             if (b.requires_grad()) {
+               // d(a/b)/db = -(a/b)/b
+               gb = sum_to_shape(neg(div(mul(g, out), b)), b.shape());
+             }
+             return {ga, gb};
+           },
+           "div");
+  }
+  return out;
+}
+
+namespace {
+Tensor select_by(const Tensor& a, const Tensor& b, bool take_max, const char* op) {
+  Tensor out = binary_map(
+      a, b, [take_max](auto x, auto y) { return take_max ? (x >= y ? x : y) : (x <= y ? x : y); },
+      op);
+  if (needs_grad(a, b)) {
+    record(out, {a, b},
+           [a, b, take_max](const Tensor& g) -> Grads {
+             // Ties send the gradient to a (consistent with the forward pick).
+             Tensor mask_a = binary_map(
+                 a, b,
+                 [take_max](auto x, auto y) {
+                   return static_cast<decltype(x)>(take_max ? x >= y : x <= y);
+                 },
+                 "select mask");
+             Tensor ga = sum_to_shape(mul(g, mask_a), a.shape());
+             Tensor gb = sum_to_shape(mul(g, 1.0 - mask_a), b.shape());
+             return {ga, gb};
+           },
+           op);
+  }
+  return out;
+}
+}  // namespace
+
+Tensor maximum(const Tensor& a, const Tensor& b) { return select_by(a, b, true, "maximum"); }
+Tensor minimum(const Tensor& a, const Tensor& b) { return select_by(a, b, false, "minimum"); }
+
+Tensor add_scalar(const Tensor& a, double s) {
+  Tensor out = unary_map(a, [s](auto x) { return x + static_cast<decltype(x)>(s); });
+  if (needs_grad(a)) record(out, {a}, [](const Tensor& g) -> Grads { return {g}; }, "add_scalar");
+  return out;
+}
+
+Tensor mul_scalar(const Tensor& a, double s) {
+  Tensor out = unary_map(a, [s](auto x) { return x * static_cast<decltype(x)>(s); });
+  if (needs_grad(a)) {
+    record(out, {a}, [s](const Tensor& g) -> Grads { return {mul_scalar(g, s)}; }, "mul_scalar");
+  }
+  return out;
+}
+
+Tensor operator-(double s, const Tensor& a) { return add_scalar(neg(a), s); }
+
+// ---------------------------------------------------------------- unary
+namespace {
+
+// Records a unary op whose input gradient is g * derivative(x, y) for input x, output y.
+template <class D>
+void record_unary(Tensor& out, const Tensor& a, D derivative, const char* op) {
+  record(out, {a},
+         [a, y = out.detach(), derivative](const Tensor& g) -> Grads {
+           Tensor gin = Tensor::empty(g.shape(), g.dtype());
+           dispatch_dtype(g.dtype(), [&]<class T>() {
+             const T* gp = g.data<T>();
+             const T* xp = a.data<T>();
+             const T* yp = y.data<T>();
+             T* gi = gin.data<T>();
+             parallel_for(g.numel(), kElementwiseGrain, [&](int64_t begin, int64_t end) {
+               for (int64_t i = begin; i < end; ++i) gi[i] = gp[i] * derivative(xp[i], yp[i]);
+             });
+           });
+           return {gin};
+         },
+         op);
+}
+
+template <class F, class D>
+Tensor unary_op(const Tensor& a, F f, D derivative, const char* op) {
+  Tensor out = unary_map(a, f);
+  if (needs_grad(a)) record_unary(out, a, derivative, op);
+  return out;
+}
+
+template <class T>
+T stable_softplus(T x) {
+  // log(1 + e^x) = max(x, 0) + log1p(e^-|x|); PyTorch switches to x above 20 as well.
+  return x > T(20) ? x : std::max(x, T(0)) + std::log1p(std::exp(-std::abs(x)));
+}
+template <class T>
+T stable_sigmoid(T x) {
+  if (x >= 0) return T(1) / (T(1) + std::exp(-x));
+  const T e = std::exp(x);
+  return e / (T(1) + e);
+}
+
+}  // namespace
+
+Tensor neg(const Tensor& a) {
+  Tensor out = unary_map(a, [](auto x) { return -x; });
+  if (needs_grad(a)) record(out, {a}, [](const Tensor& g) -> Grads { return {neg(g)}; }, "neg");
+  return out;
+}
+
+Tensor exp(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::exp(x); }, [](auto, auto y) { return y; }, "exp");
+}
+
+Tensor log(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::log(x); }, [](auto x, auto) { return 1 / x; }, "log");
+}
+
+Tensor sqrt(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::sqrt(x); },
+      [](auto, auto y) { return static_cast<decltype(y)>(0.5) / y; }, "sqrt");
+}
+
+Tensor abs(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::abs(x); },
+      [](auto x, auto) {
+        using T = decltype(x);
+        return x > 0 ? T(1) : (x < 0 ? T(-1) : T(0));
+      },
+      "abs");
+}
+
+Tensor square(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return x * x; }, [](auto x, auto) { return 2 * x; }, "square");
+}
+
+Tensor sin(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::sin(x); }, [](auto x, auto) { return std::cos(x); }, "sin");
+}
+
+Tensor cos(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::cos(x); }, [](auto x, auto) { return -std::sin(x); }, "cos");
+}
+
+Tensor pow(const Tensor& a, double exponent) {
+  return unary_op(
+      a, [exponent](auto x) { return std::pow(x, static_cast<decltype(x)>(exponent)); },
+      [exponent](auto x, auto) {
+        using T = decltype(x);
+        return static_cast<T>(exponent) * std::pow(x, static_cast<T>(exponent - 1));
+      },
+      "pow");
+}
+
+Tensor clamp(const Tensor& a, double low, double high) {
+  EFFLOW_CHECK(low <= high) << "clamp: low " << low << " > high " << high;
+  return unary_op(
+      a,
+      [low, high](auto x) {
+        using T = decltype(x);
+        return std::min(std::max(x, static_cast<T>(low)), static_cast<T>(high));
+      },
+      [low, high](auto x, auto) {
+        using T = decltype(x);
+        return (x >= static_cast<T>(low) && x <= static_cast<T>(high)) ? T(1) : T(0);
+      },
+      "clamp");
+}
+
+Tensor relu(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return x > 0 ? x : decltype(x)(0); },
+      [](auto x, auto) { return x > 0 ? decltype(x)(1) : decltype(x)(0); }, "relu");
+}
+
+Tensor tanh(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return std::tanh(x); }, [](auto, auto y) { return 1 - y * y; }, "tanh");
+}
+
+Tensor sigmoid(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return stable_sigmoid(x); }, [](auto, auto y) { return y * (1 - y); },
+      "sigmoid");
+}
+
+Tensor softplus(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return stable_softplus(x); },
+      [](auto x, auto) { return x > 20 ? decltype(x)(1) : stable_sigmoid(x); }, "softplus");
+}
+
+Tensor silu(const Tensor& a) {
+  return unary_op(
+      a, [](auto x) { return x * stable_sigmoid(x); },
+      [](auto x, auto) {
+        const auto s = stable_sigmoid(x);
+        return s * (1 + x * (1 - s));
+      },
+      "silu");
+}
+
+Tensor mish(const Tensor& a) {
+  // mish(x) = x tanh(sp(x)); mish'(x) = tanh(sp) + x (1 - tanh(sp)^2) sigmoid(x).
+  return unary_op(
+      a, [](auto x) { return x * std::tanh(stable_softplus(x)); },
+      [](auto x, auto) {
+        const auto th = std::tanh(stable_softplus(x));
+        return th + x * (1 - th * th) * stable_sigmoid(x);
+      },
+      "mish");
+}
+
+}  // namespace efflow
