@@ -1,0 +1,1 @@
+efflow_add_test(sim_panda_test panda_test.cc)
