@@ -10,3 +10,7 @@ target_sources(efflow_core PRIVATE
   module.cc
   normalization.cc
   sequential.cc)
+target_sources(efflow_core PRIVATE adamw.cc ema.cc grad_clip.cc resnet_encoder.cc schedule.cc
+  serialize.cc)
+target_include_directories(efflow_core PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(efflow_core PRIVATE ${HDF5_LIBRARIES})
