@@ -1,8 +1,11 @@
 # core/sim: Bullet world, Panda, Ceres IK, controller, renderer and the Task interface.
 target_sources(efflow_core PRIVATE
+  controller.cc
   ik.cc
   panda.cc
-  world.cc
-  controller.cc)
+  renderer.cc
+  staged_expert.cc
+  tabletop_task.cc
+  world.cc)
 target_include_directories(efflow_core PRIVATE ${BULLET_INCLUDE_DIRS})
-target_link_libraries(efflow_core PRIVATE ${BULLET_LIBRARIES} Ceres::ceres)
+target_link_libraries(efflow_core PRIVATE ${BULLET_LIBRARIES} Ceres::ceres ${OpenCV_LIBS})

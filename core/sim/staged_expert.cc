@@ -1,0 +1,127 @@
+#include "efflow/sim/staged_expert.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <optional>
+
+#include "efflow/sim/panda.h"
+
+namespace efflow::sim {
+
+double wrap_angle(double a) { return std::remainder(a, 2 * M_PI); }
+
+Eigen::Isometry3d top_down_pose(const Eigen::Vector3d& position, double yaw_rad) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.translation() = position;
+  t.linear() = (Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  return t;
+}
+
+double symmetric_yaw(double yaw, double period, double reference, int pick) {
+  std::vector<double> candidates;
+  const int n = static_cast<int>(std::lround(2 * M_PI / period));
+  for (int k = 0; k < n; ++k)
+    candidates.push_back(reference + wrap_angle(yaw + k * period - reference));
+  std::sort(candidates.begin(), candidates.end(),
+            [&](double a, double b) { return std::abs(a - reference) < std::abs(b - reference); });
+  return candidates[std::clamp<size_t>(pick, 0, candidates.size() - 1)];
+}
+
+double rest_tool_yaw() {
+  const PandaModel& m = PandaModel::standard();
+  return yaw_of(TabletopTask::robot_base_pose() * panda_tcp_pose(m, m.q_rest));
+}
+
+std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period, double grasp_dz,
+                               double lift_z) {
+  const double reference = rest_tool_yaw();
+  const int pick = rng.uniform() < 0.5 ? 0 : 1;
+  const double approach_h = uniform(rng, 0.06, 0.12);
+  const double speed = uniform(rng, 0.015, 0.025);
+  const int close_hold = static_cast<int>(rng.uniform_int(4, 8));
+  auto grasp_yaw = [=](const TabletopTask& t) {
+    return symmetric_yaw(yaw_of(t.body_pose(object)), period, reference, pick);
+  };
+  std::vector<Stage> stages;
+  Stage above;
+  above.target = [=](const TabletopTask& t) {
+    return top_down_pose(t.body_pose(object).translation() + Eigen::Vector3d(0, 0, approach_h),
+                         grasp_yaw(t));
+  };
+  above.speed_m_per_step = speed;
+  above.tolerance_m = 0.01;
+  stages.push_back(above);
+  Stage descend;
+  descend.target = [=](const TabletopTask& t) {
+    return top_down_pose(t.body_pose(object).translation() + Eigen::Vector3d(0, 0, grasp_dz),
+                         grasp_yaw(t));
+  };
+  descend.speed_m_per_step = 0.6 * speed;
+  descend.tolerance_m = 0.004;
+  stages.push_back(descend);
+  // Close where the tool is (the object would be dragged along if the target followed it).
+  auto hold_here = std::make_shared<std::optional<Eigen::Isometry3d>>();
+  Stage close;
+  close.target = [=](const TabletopTask& t) {
+    if (!*hold_here) *hold_here = t.tcp_pose();
+    return **hold_here;
+  };
+  close.gripper = 1.0;
+  close.hold_steps = close_hold;
+  close.tolerance_m = 0.02;
+  stages.push_back(close);
+  Stage lift;
+  lift.target = [=](const TabletopTask& t) {
+    Eigen::Isometry3d p = hold_here->value_or(t.tcp_pose());
+    p.translation().z() = lift_z;
+    return p;
+  };
+  lift.gripper = 1.0;
+  lift.speed_m_per_step = speed;
+  lift.tolerance_m = 0.01;
+  stages.push_back(lift);
+  return stages;
+}
+
+std::vector<double> StagedExpert::act(const Task& base) {
+  const auto& task = dynamic_cast<const TabletopTask&>(base);
+  if (!started_) {
+    command_ = task.tcp_pose();
+    started_ = true;
+  }
+  while (stage_ < stages_.size()) {
+    const Stage& s = stages_[stage_];
+    const Eigen::Isometry3d target = s.target(task);
+    gripper_ = s.gripper;
+    // Step the command towards the target at bounded speed.
+    const Eigen::Vector3d dp = target.translation() - command_.translation();
+    const double dist = dp.norm();
+    command_.translation() += dist > s.speed_m_per_step ? dp * (s.speed_m_per_step / dist) : dp;
+    const Eigen::Quaterniond q_cmd(command_.linear()), q_target(target.linear());
+    const double angle = q_cmd.angularDistance(q_target);
+    const double t = angle > s.turn_rad_per_step ? s.turn_rad_per_step / angle : 1.0;
+    command_.linear() = q_cmd.slerp(t, q_target).toRotationMatrix();
+    const bool command_there = dist <= s.speed_m_per_step && t >= 1.0;
+    const bool tool_there =
+        (task.tcp_pose().translation() - target.translation()).norm() <= s.tolerance_m;
+    const bool early = s.done && s.done(task);
+    if ((command_there && tool_there) || early) {
+      if (held_ >= s.hold_steps || early) {
+        ++stage_;
+        held_ = 0;
+        if (early) continue;
+      } else {
+        ++held_;
+      }
+    }
+    break;
+  }
+  std::vector<double> action(7);
+  pose_to_action(command_, gripper_, action.data());
+  return action;
+}
+
+}  // namespace efflow::sim

@@ -1,0 +1,60 @@
+// A scripted expert built from stages: each stage names a tool target (recomputed every step
+// from the live scene, so the expert closes the loop), a gripper command, a speed, and how
+// many steps to hold once there. The commanded pose moves towards the target at bounded
+// linear and angular speed; a stage ends when the command has reached its target, the tool is
+// within tolerance and the hold is over. Task experts randomise the stages they build (grasp
+// among symmetric ones, heights, speeds, holds) so demonstrations are multimodal.
+//
+// Depends on: tabletop_task.h.
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include "efflow/sim/tabletop_task.h"
+
+namespace efflow::sim {
+
+struct Stage {
+  std::function<Eigen::Isometry3d(const TabletopTask&)> target;
+  double gripper = -1.0;           // -1 open .. +1 closed
+  double speed_m_per_step = 0.02;  // 0.4 m/s at 20 Hz
+  double turn_rad_per_step = 0.15;
+  int hold_steps = 0;
+  double tolerance_m = 0.006;
+  // Optional: ends the stage early (e.g. when the fingers have closed on something).
+  std::function<bool(const TabletopTask&)> done;
+};
+
+class EFFLOW_EXPORT StagedExpert : public Expert {
+ public:
+  explicit StagedExpert(std::vector<Stage> stages) : stages_(std::move(stages)) {}
+  std::vector<double> act(const Task& task) override;
+  bool finished() const { return stage_ >= stages_.size(); }
+  size_t stage() const { return stage_; }
+
+ private:
+  std::vector<Stage> stages_;
+  size_t stage_ = 0;
+  int held_ = 0;
+  bool started_ = false;
+  Eigen::Isometry3d command_ = Eigen::Isometry3d::Identity();
+  double gripper_ = -1.0;
+};
+
+// A top-down tool pose (tool z pointing down) with the given yaw about the vertical.
+EFFLOW_EXPORT Eigen::Isometry3d top_down_pose(const Eigen::Vector3d& position, double yaw_rad);
+// Among yaw + k * period (k integer), the one closest to `reference` after adding `offset`
+// choices: returns the candidate nearest `reference`, or the `pick`-th nearest.
+EFFLOW_EXPORT double symmetric_yaw(double yaw, double period, double reference, int pick);
+EFFLOW_EXPORT double wrap_angle(double a);
+// Yaw of the tool at the arm's rest posture (grasp yaws are chosen near it to keep the wrist
+// inside its limits).
+EFFLOW_EXPORT double rest_tool_yaw();
+// Stages that grasp `object` (symmetric in yaw with `period`) from above, `grasp_dz` above its
+// origin, close, and lift it straight up to tool height `lift_z`. Random: which of the two
+// grasps nearest the rest yaw, approach height, speed, closing time.
+EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period,
+                                             double grasp_dz, double lift_z);
+
+}  // namespace efflow::sim

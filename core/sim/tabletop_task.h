@@ -1,0 +1,115 @@
+// TabletopTask: what the Bullet manipulation tasks share. A table whose top centre is the
+// world origin (z up), the Panda beside it, a task-specific set of bodies, the 7-D absolute
+// pose action through the IK controller at 20 Hz, robomimic observations, the three cameras,
+// the flat simulator state, and a scene rotation about the vertical axis through the origin.
+//
+// A task plugin derives from it and provides its bodies, how their initial poses are drawn
+// per variant, its success test and its scripted expert (see expert.h).
+// Depends on: world.h, panda.h, controller.h, renderer.h, task.h.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "efflow/sim/controller.h"
+#include "efflow/sim/renderer.h"
+#include "efflow/sim/task.h"
+#include "efflow/sim/world.h"
+#include "efflow/tensor/tensor.h"
+
+namespace efflow::sim {
+
+struct BodySpec {
+  std::string name;
+  std::vector<BodyPart> parts;
+  double mass_kg = 0;  // 0: static fixture (still placed per episode and rotated)
+  RenderLayer layer = RenderLayer::kObject;
+  double friction = 1.0;
+  bool observed = true;  // <name>_pos and <name>_quat in the observations
+};
+
+struct TabletopConfig {
+  std::string name;
+  std::vector<std::string> variants;
+  int horizon = 300;
+  double image_size = 84;
+};
+
+class EFFLOW_EXPORT TabletopTask : public Task {
+ public:
+  explicit TabletopTask(TabletopConfig config);
+  ~TabletopTask() override;
+
+  std::string name() const override { return config_.name; }
+  std::vector<std::string> variants() const override { return config_.variants; }
+  void reset(uint64_t seed, const std::string& variant, double scene_rotation_rad) override;
+  void step(std::span<const double> action) override;
+  int horizon() const override { return config_.horizon; }
+  int action_dim() const override { return 7; }
+  double control_hz() const override { return 20.0; }
+  ObservationDict observe(bool with_images) const override;
+  std::vector<std::string> cameras() const override;
+  Image render(const std::string& camera, int width, int height) const override;
+  std::vector<double> get_state() const override;
+  void set_state(std::span<const double> state) override;
+  std::string env_kwargs_json() const override;
+
+  // For experts, success tests and tests.
+  const World& world() const { return *world_; }
+  World& world() { return *world_; }
+  int body(const std::string& name) const;  // index; InternalError when absent
+  Eigen::Isometry3d body_pose(const std::string& name) const;
+  Eigen::Isometry3d tcp_pose() const;
+  double gripper_opening_m() const;  // mean finger opening
+  // Both fingers touch the body.
+  bool grasped(const std::string& name) const;
+  bool touching(const std::string& a, const std::string& b) const;
+  double scene_rotation_rad() const { return scene_rotation_rad_; }
+  const std::string& variant() const { return variant_; }
+  uint64_t seed() const { return seed_; }
+  int steps_taken() const { return steps_; }
+  const ControlReport& last_control() const { return last_control_; }
+  // Rotation of the scene about the world z axis.
+  Eigen::Isometry3d scene_frame() const;
+
+  static Eigen::Isometry3d robot_base_pose();
+  static constexpr double kTableHalfSize = 0.4;
+
+ protected:
+  // The task's bodies (the same list for every variant).
+  virtual std::vector<BodySpec> bodies() const = 0;
+  // Initial poses of bodies(), in the unrotated scene frame.
+  virtual std::vector<Eigen::Isometry3d> sample_poses(Rng& rng,
+                                                      const std::string& variant) const = 0;
+  // Drawn-only extras in the unrotated scene frame (goal outlines).
+  virtual std::vector<RenderShape> markers() const { return {}; }
+
+ private:
+  void build_world();
+  int state_size() const;
+
+  TabletopConfig config_;
+  std::vector<BodySpec> specs_;
+  std::unique_ptr<World> world_;
+  std::unique_ptr<ArmController> controller_;
+  Rasterizer rasterizer_;
+  std::string variant_;
+  uint64_t seed_ = 0;
+  double scene_rotation_rad_ = 0;
+  int steps_ = 0;
+  ControlReport last_control_;
+};
+
+// Helpers for building bodies.
+EFFLOW_EXPORT BodyPart box_part(const Eigen::Vector3d& half_extents, const Eigen::Vector3f& color,
+                                const Eigen::Isometry3d& local = Eigen::Isometry3d::Identity());
+EFFLOW_EXPORT BodyPart
+cylinder_part(double radius_m, double half_height_m, const Eigen::Vector3f& color,
+              const Eigen::Isometry3d& local = Eigen::Isometry3d::Identity());
+EFFLOW_EXPORT Eigen::Isometry3d planar_pose(double x, double y, double z, double yaw_rad);
+EFFLOW_EXPORT double yaw_of(const Eigen::Isometry3d& pose);
+// Uniform in [lo, hi).
+inline double uniform(Rng& rng, double lo, double hi) { return lo + (hi - lo) * rng.uniform(); }
+
+}  // namespace efflow::sim

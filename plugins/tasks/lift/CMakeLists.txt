@@ -1,0 +1,1 @@
+efflow_add_plugin(lift register.cc lift_task.cc)
