@@ -86,6 +86,64 @@ std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double perio
   return stages;
 }
 
+std::function<Eigen::Isometry3d(const TabletopTask&)> stay_where_first_seen(
+    Eigen::Vector3d offset) {
+  auto first = std::make_shared<std::optional<Eigen::Isometry3d>>();
+  return [first, offset](const TabletopTask& t) {
+    if (!*first) {
+      Eigen::Isometry3d p = t.tcp_pose();
+      p.translation() += offset;
+      *first = p;
+    }
+    return **first;
+  };
+}
+
+std::vector<Stage> place_stages(Rng& rng, const std::string& object,
+                                std::function<Eigen::Vector3d(const TabletopTask&)> goal,
+                                double clearance_m) {
+  const double speed = uniform(rng, 0.015, 0.025);
+  auto rotation = std::make_shared<std::optional<Eigen::Matrix3d>>();
+  // Tool target that puts the object's origin at `where`, using the live grasp offset.
+  auto carry = [=](const TabletopTask& t, const Eigen::Vector3d& where) {
+    if (!*rotation) *rotation = t.tcp_pose().linear();
+    Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
+    p.linear() = **rotation;
+    p.translation() = where + (t.tcp_pose().translation() - t.body_pose(object).translation());
+    return p;
+  };
+  std::vector<Stage> stages;
+  Stage over;
+  over.target = [=](const TabletopTask& t) {
+    return carry(t, goal(t) + Eigen::Vector3d(0, 0, clearance_m));
+  };
+  over.gripper = 1.0;
+  over.speed_m_per_step = speed;
+  over.tolerance_m = 0.01;
+  stages.push_back(over);
+  Stage lower;
+  lower.target = [=](const TabletopTask& t) { return carry(t, goal(t)); };
+  lower.gripper = 1.0;
+  lower.speed_m_per_step = 0.4 * speed;
+  lower.tolerance_m = 0.004;
+  lower.hold_steps = static_cast<int>(rng.uniform_int(0, 3));
+  stages.push_back(lower);
+  Stage open;
+  open.target = stay_where_first_seen();
+  open.gripper = -1.0;
+  open.hold_steps = static_cast<int>(rng.uniform_int(3, 6));
+  open.tolerance_m = 0.02;
+  stages.push_back(open);
+  Stage retreat;
+  retreat.target = stay_where_first_seen(Eigen::Vector3d(0, 0, uniform(rng, 0.06, 0.1)));
+  retreat.gripper = -1.0;
+  retreat.speed_m_per_step = speed;
+  retreat.tolerance_m = 0.01;
+  retreat.hold_steps = 1000;
+  stages.push_back(retreat);
+  return stages;
+}
+
 std::vector<double> StagedExpert::act(const Task& base) {
   const auto& task = dynamic_cast<const TabletopTask&>(base);
   if (!started_) {

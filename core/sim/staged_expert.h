@@ -54,6 +54,15 @@ EFFLOW_EXPORT double rest_tool_yaw();
 // Stages that grasp `object` (symmetric in yaw with `period`) from above, `grasp_dz` above its
 // origin, close, and lift it straight up to tool height `lift_z`. Random: which of the two
 // grasps nearest the rest yaw, approach height, speed, closing time.
+// Stages that carry the grasped `object` so that its origin goes to `goal(task)` (first above
+// it by `clearance_m`, then down), open the gripper there and retreat upwards. The tool keeps
+// the orientation it had when the carrying started.
+EFFLOW_EXPORT std::vector<Stage> place_stages(
+    Rng& rng, const std::string& object, std::function<Eigen::Vector3d(const TabletopTask&)> goal,
+    double clearance_m);
+// A target that stays where the tool was when the stage first asked for it.
+EFFLOW_EXPORT std::function<Eigen::Isometry3d(const TabletopTask&)> stay_where_first_seen(
+    Eigen::Vector3d offset = Eigen::Vector3d::Zero());
 EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period,
                                              double grasp_dz, double lift_z);
 

@@ -151,11 +151,7 @@ void TabletopTask::reset(uint64_t seed, const std::string& variant, double scene
     s[5] = q.y();
     s[6] = q.z();
   }
-  // Set, read back and set again: what the episode starts from is then exactly a state that
-  // set_state reproduces (Bullet stores single precision), which replay relies on.
   set_state(state);
-  const std::vector<double> exact = get_state();
-  set_state(exact);
 }
 
 void TabletopTask::step(std::span<const double> action) {
@@ -163,6 +159,7 @@ void TabletopTask::step(std::span<const double> action) {
     throw UserError("task '" + config_.name + "': action has " + std::to_string(action.size()) +
                     " values, expected 7 (position, axis-angle, gripper)");
   EFFLOW_CHECK(world_) << "step before reset";
+  state_as_set_.clear();
   last_control_ = controller_->apply(action_pose(action.data()), action[6]);
   ++steps_;
 }
@@ -227,6 +224,7 @@ Image TabletopTask::render(const std::string& camera, int width, int height) con
 
 std::vector<double> TabletopTask::get_state() const {
   EFFLOW_CHECK(world_) << "get_state before reset";
+  if (!state_as_set_.empty()) return state_as_set_;
   std::vector<double> state(state_size(), 0.0);
   state[0] = scene_rotation_rad_;
   state[1] = world_->time_s();
@@ -258,6 +256,7 @@ void TabletopTask::set_state(std::span<const double> state) {
     throw UserError("task '" + config_.name + "': state has " + std::to_string(state.size()) +
                     " values, expected " + std::to_string(state_size()));
   scene_rotation_rad_ = state[0];
+  state_as_set_.assign(state.begin(), state.end());
   // A fresh world: Bullet's contact caches and solver warm starts then match whatever
   // run started from this state, so the same actions give the same result.
   build_world();

@@ -99,6 +99,9 @@ class EFFLOW_EXPORT TabletopTask : public Task {
   double scene_rotation_rad_ = 0;
   int steps_ = 0;
   ControlReport last_control_;
+  // The state given to set_state, returned by get_state until the next step: reading Bullet's
+  // single-precision poses back would not give the same numbers, and replay starts from it.
+  std::vector<double> state_as_set_;
 };
 
 // Helpers for building bodies.

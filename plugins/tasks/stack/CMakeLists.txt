@@ -1,0 +1,1 @@
+efflow_add_plugin(stack register.cc stack_task.cc)

@@ -1,0 +1,8 @@
+// Registration of the stack task plugin.
+#include "efflow/registry/plugin_abi.h"
+#include "stack_task.h"
+
+EFFLOW_PLUGIN_LIBRARY("stack", "0.1.0",
+                      efflow::plugin_entry<efflow::Task>(
+                          "stack", "Bullet Panda stacks cube A on cube B; variants D0, D1", {},
+                          [](const efflow::Params&) { return new efflow::tasks::StackTask(); }));
