@@ -24,8 +24,7 @@ EFFLOW_EXPORT std::string param_value_string(const ParamValue& value);  // YAML-
 EFFLOW_EXPORT ParamType param_value_type(const ParamValue& value);
 // `value` as `type`, or nullopt. The only conversions: int -> double, int list -> double list,
 // and an empty list of one element type -> an empty list of another.
-EFFLOW_EXPORT std::optional<ParamValue> coerce_param_value(const ParamValue& value,
-                                                           ParamType type);
+EFFLOW_EXPORT std::optional<ParamValue> coerce_param_value(const ParamValue& value, ParamType type);
 // Shortest text that reads back as the same double, always with a '.' or exponent ("1.0").
 EFFLOW_EXPORT std::string format_double(double value);
 // "policy.objective" + "delta_t" -> "policy.objective.delta_t" (either side may be empty).

@@ -54,27 +54,28 @@ namespace efflow {
 
 // Each interface names its kind: `static constexpr const char* kKind = "objective";`.
 template <class Interface, class Make>
-EfflowPluginEntry plugin_entry(std::string name, std::string summary,
-                               std::vector<ParamSpec> params, Make make) {
-  return EfflowPluginEntry{
-      Interface::kKind, std::move(name), std::move(summary), std::move(params),
-      [make](const Params& p) -> std::shared_ptr<void> {
-        return std::shared_ptr<Interface>(make(p));
-      }};
+EfflowPluginEntry plugin_entry(std::string name, std::string summary, std::vector<ParamSpec> params,
+                               Make make) {
+  return EfflowPluginEntry{Interface::kKind, std::move(name), std::move(summary), std::move(params),
+                           [make](const Params& p) -> std::shared_ptr<void> {
+                             return std::shared_ptr<Interface>(make(p));
+                           }};
 }
 
 }  // namespace efflow
 
 // Defines the entry point of a plugin library. The entries are built on first call and live
 // as long as the library is loaded.
-#define EFFLOW_PLUGIN_LIBRARY(library_name, library_version, ...)                         \
-  extern "C" __attribute__((visibility("default"))) const EfflowPluginDescriptor*         \
-  efflow_plugin_descriptor(void) {                                                          \
-    static const std::vector<EfflowPluginEntry> entries = {__VA_ARGS__};                    \
-    static const EfflowPluginDescriptor descriptor = {                                      \
-        EFFLOW_PLUGIN_ABI_VERSION, sizeof(EfflowPluginDescriptor),                          \
-        library_name,              library_version,                                         \
-        entries.data(),            entries.size(),                                          \
-        sizeof(EfflowPluginEntry)};                                                         \
-    return &descriptor;                                                                     \
+#define EFFLOW_PLUGIN_LIBRARY(library_name, library_version, ...)                     \
+  extern "C" __attribute__((visibility("default"))) const EfflowPluginDescriptor*     \
+  efflow_plugin_descriptor(void) {                                                    \
+    static const std::vector<EfflowPluginEntry> entries = {__VA_ARGS__};              \
+    static const EfflowPluginDescriptor descriptor = {EFFLOW_PLUGIN_ABI_VERSION,      \
+                                                      sizeof(EfflowPluginDescriptor), \
+                                                      library_name,                   \
+                                                      library_version,                \
+                                                      entries.data(),                 \
+                                                      entries.size(),                 \
+                                                      sizeof(EfflowPluginEntry)};     \
+    return &descriptor;                                                               \
   }

@@ -36,7 +36,7 @@ class EFFLOW_EXPORT Registry {
   // The process-wide registry, with the default search path loaded on first use.
   static Registry& global();
 
-  Registry() = default;
+  Registry();
   ~Registry();
   Registry(const Registry&) = delete;
   Registry& operator=(const Registry&) = delete;

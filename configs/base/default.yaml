@@ -1,0 +1,2 @@
+# Everything an experiment inherits by default: `defaults: [base/default]`.
+defaults: [base/train, base/eval]

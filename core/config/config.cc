@@ -1,0 +1,851 @@
+// ConfigNode, YAML reading (yaml-cpp stays in this file), composition, overrides and dumping.
+#include "efflow/config/config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "efflow/registry/registry.h"
+
+namespace fs = std::filesystem;
+
+namespace efflow {
+
+// ---------------------------------------------------------------------------------------------
+// Scalars: the YAML 1.2 core schema (so `yes` is a string and `1e-4` a double), decided here
+// rather than by yaml-cpp, whose conversions follow YAML 1.1.
+
+namespace {
+
+enum class PlainKind { kNull, kBool, kInt, kDouble, kString, kIntOutOfRange };
+
+struct PlainScalar {
+  PlainKind kind = PlainKind::kString;
+  bool bool_value = false;
+  int64_t int_value = 0;
+  double double_value = 0.0;
+};
+
+PlainScalar resolve_plain(const std::string& text) {
+  static const std::regex decimal_int("[-+]?[0-9]+");
+  static const std::regex octal_int("0o[0-7]+");
+  static const std::regex hex_int("0x[0-9a-fA-F]+");
+  static const std::regex number_double(R"([-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?)");
+  static const std::regex infinity(R"([-+]?\.(inf|Inf|INF))");
+  static const std::regex not_a_number(R"(\.(nan|NaN|NAN))");
+  PlainScalar out;
+  if (text.empty() || text == "~" || text == "null" || text == "Null" || text == "NULL") {
+    out.kind = PlainKind::kNull;
+  } else if (text == "true" || text == "True" || text == "TRUE") {
+    out.kind = PlainKind::kBool;
+    out.bool_value = true;
+  } else if (text == "false" || text == "False" || text == "FALSE") {
+    out.kind = PlainKind::kBool;
+  } else if (std::regex_match(text, decimal_int) || std::regex_match(text, octal_int) ||
+             std::regex_match(text, hex_int)) {
+    int base = 10;
+    size_t start = 0;
+    bool negative = false;
+    if (text[0] == '+' || text[0] == '-') {
+      negative = text[0] == '-';
+      start = 1;
+    }
+    if (text.rfind("0o", 0) == 0) base = 8, start = 2;
+    if (text.rfind("0x", 0) == 0) base = 16, start = 2;
+    // Parse the magnitude as unsigned so that INT64_MIN is accepted.
+    uint64_t magnitude = 0;
+    auto result = std::from_chars(text.data() + start, text.data() + text.size(), magnitude, base);
+    const uint64_t limit = negative ? uint64_t{1} << 63 : (uint64_t{1} << 63) - 1;
+    if (result.ec != std::errc() || magnitude > limit) {
+      out.kind = PlainKind::kIntOutOfRange;
+    } else {
+      out.kind = PlainKind::kInt;
+      out.int_value =
+          negative ? static_cast<int64_t>(0 - magnitude) : static_cast<int64_t>(magnitude);
+    }
+  } else if (std::regex_match(text, number_double)) {
+    out.kind = PlainKind::kDouble;
+    size_t start = text[0] == '+' ? 1 : 0;
+    std::from_chars(text.data() + start, text.data() + text.size(), out.double_value);
+  } else if (std::regex_match(text, infinity)) {
+    out.kind = PlainKind::kDouble;
+    out.double_value = text[0] == '-' ? -HUGE_VAL : HUGE_VAL;
+  } else if (std::regex_match(text, not_a_number)) {
+    out.kind = PlainKind::kDouble;
+    out.double_value = std::nan("");
+  }
+  return out;
+}
+
+// Strings that another YAML reader (or ours) would take for something else are quoted.
+bool needs_quotes(const std::string& text) {
+  if (resolve_plain(text).kind != PlainKind::kString) return true;
+  std::string lower = text;
+  std::transform(lower.begin(), lower.end(), lower.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  static const std::set<std::string> yaml11_words = {"yes", "no", "on", "off", "y", "n"};
+  return yaml11_words.count(lower) > 0;
+}
+
+std::string item_path(const std::string& path, size_t index) {
+  return path + "[" + std::to_string(index) + "]";
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// ConfigNode
+
+ConfigNode ConfigNode::map() {
+  ConfigNode node;
+  node.kind_ = Kind::kMap;
+  return node;
+}
+ConfigNode ConfigNode::list() {
+  ConfigNode node;
+  node.kind_ = Kind::kList;
+  return node;
+}
+ConfigNode ConfigNode::from_bool(bool value) {
+  ConfigNode node;
+  node.kind_ = Kind::kBool;
+  node.bool_ = value;
+  node.text_ = value ? "true" : "false";
+  return node;
+}
+ConfigNode ConfigNode::from_int(int64_t value) {
+  ConfigNode node;
+  node.kind_ = Kind::kInt;
+  node.int_ = value;
+  node.text_ = std::to_string(value);
+  return node;
+}
+ConfigNode ConfigNode::from_double(double value) {
+  ConfigNode node;
+  node.kind_ = Kind::kDouble;
+  node.double_ = value;
+  node.text_ = format_double(value);
+  return node;
+}
+ConfigNode ConfigNode::from_string(std::string value) {
+  ConfigNode node;
+  node.kind_ = Kind::kString;
+  node.text_ = std::move(value);
+  return node;
+}
+ConfigNode ConfigNode::from_param(const ParamValue& value) {
+  switch (param_value_type(value)) {
+    case ParamType::kBool:
+      return from_bool(std::get<bool>(value));
+    case ParamType::kInt:
+      return from_int(std::get<int64_t>(value));
+    case ParamType::kDouble:
+      return from_double(std::get<double>(value));
+    case ParamType::kString:
+      return from_string(std::get<std::string>(value));
+    case ParamType::kIntList: {
+      ConfigNode node = list();
+      for (int64_t v : std::get<std::vector<int64_t>>(value)) node.push_back(from_int(v));
+      return node;
+    }
+    case ParamType::kDoubleList: {
+      ConfigNode node = list();
+      for (double v : std::get<std::vector<double>>(value)) node.push_back(from_double(v));
+      return node;
+    }
+    case ParamType::kStringList: {
+      ConfigNode node = list();
+      for (const auto& v : std::get<std::vector<std::string>>(value)) {
+        node.push_back(from_string(v));
+      }
+      return node;
+    }
+  }
+  return ConfigNode();
+}
+
+const char* ConfigNode::kind_name(Kind kind) {
+  switch (kind) {
+    case Kind::kNull:
+      return "null";
+    case Kind::kBool:
+      return "bool";
+    case Kind::kInt:
+      return "int";
+    case Kind::kDouble:
+      return "double";
+    case Kind::kString:
+      return "string";
+    case Kind::kList:
+      return "list";
+    case Kind::kMap:
+      return "map";
+  }
+  return "?";
+}
+
+std::string ConfigNode::describe() const {
+  switch (kind_) {
+    case Kind::kNull:
+      return "null";
+    case Kind::kList:
+      return "a list";
+    case Kind::kMap:
+      return "a map";
+    case Kind::kString:
+      return "string '" + text_ + "'";
+    default:
+      return std::string(kind_name(kind_)) + " " + text_;
+  }
+}
+
+std::string ConfigNode::where() const {
+  std::string out = origin_;
+  if (line_ > 0 && !out.empty()) out += ":" + std::to_string(line_);
+  if (!path_.empty()) out += out.empty() ? path_ : ": " + path_;
+  return out;
+}
+
+void ConfigNode::fail(const std::string& message) const {
+  std::string prefix = where();
+  throw UserError(prefix.empty() ? message : prefix + ": " + message);
+}
+
+const ConfigNode& ConfigNode::operator[](size_t index) const {
+  EFFLOW_CHECK(index < children_.size()) << "index " << index << " of " << children_.size();
+  return children_[index];
+}
+
+const std::string& ConfigNode::key(size_t index) const {
+  EFFLOW_CHECK(is_map() && index < keys_.size()) << "key " << index << " of a " << kind_name(kind_);
+  return keys_[index];
+}
+
+std::vector<std::string> ConfigNode::keys() const { return keys_; }
+
+const ConfigNode* ConfigNode::find(const std::string& key) const {
+  if (is_null()) return nullptr;
+  if (!is_map()) fail("expected a map, got " + describe());
+  for (size_t i = 0; i < keys_.size(); ++i) {
+    if (keys_[i] == key) return &children_[i];
+  }
+  return nullptr;
+}
+
+ConfigNode* ConfigNode::mutable_find(const std::string& key) {
+  return const_cast<ConfigNode*>(static_cast<const ConfigNode*>(this)->find(key));
+}
+
+const ConfigNode& ConfigNode::at(const std::string& key) const {
+  const ConfigNode* child = find(key);
+  if (child == nullptr) fail("missing key '" + key + "'");
+  return *child;
+}
+
+const ConfigNode* ConfigNode::find_path(const std::string& dotted) const {
+  const ConfigNode* node = this;
+  std::stringstream stream(dotted);
+  std::string part;
+  while (node != nullptr && std::getline(stream, part, '.')) node = node->find(part);
+  return node;
+}
+
+bool ConfigNode::as_bool() const {
+  if (kind_ != Kind::kBool) fail("expected bool (true or false), got " + describe());
+  return bool_;
+}
+
+int64_t ConfigNode::as_int() const {
+  if (kind_ != Kind::kInt) fail("expected int, got " + describe());
+  return int_;
+}
+
+double ConfigNode::as_double() const {
+  if (kind_ == Kind::kInt) return static_cast<double>(int_);
+  if (kind_ != Kind::kDouble) fail("expected double, got " + describe());
+  return double_;
+}
+
+const std::string& ConfigNode::as_string() const {
+  if (kind_ != Kind::kString) {
+    fail("expected string, got " + describe() +
+         (is_scalar() ? " (quote it to make it a string)" : ""));
+  }
+  return text_;
+}
+
+namespace {
+template <class T, class Read>
+std::vector<T> read_list(const ConfigNode& node, const char* what, Read read) {
+  if (!node.is_list()) {
+    node.fail(std::string("expected ") + what + " such as [1, 2], got " + node.describe());
+  }
+  std::vector<T> out;
+  for (size_t i = 0; i < node.size(); ++i) out.push_back(read(node[i]));
+  return out;
+}
+}  // namespace
+
+std::vector<int64_t> ConfigNode::as_int_list() const {
+  return read_list<int64_t>(*this, "int list", [](const ConfigNode& n) { return n.as_int(); });
+}
+std::vector<double> ConfigNode::as_double_list() const {
+  return read_list<double>(*this, "double list", [](const ConfigNode& n) { return n.as_double(); });
+}
+std::vector<std::string> ConfigNode::as_string_list() const {
+  return read_list<std::string>(*this, "string list",
+                                [](const ConfigNode& n) { return n.as_string(); });
+}
+
+ParamValue ConfigNode::as_param(ParamType type) const {
+  switch (type) {
+    case ParamType::kBool:
+      return as_bool();
+    case ParamType::kInt:
+      return as_int();
+    case ParamType::kDouble:
+      return as_double();
+    case ParamType::kString:
+      return as_string();
+    case ParamType::kIntList:
+      return as_int_list();
+    case ParamType::kDoubleList:
+      return as_double_list();
+    case ParamType::kStringList:
+      return as_string_list();
+  }
+  return ParamValue();
+}
+
+void ConfigNode::assign_path(const std::string& path) {
+  path_ = path;
+  for (size_t i = 0; i < children_.size(); ++i) {
+    children_[i].assign_path(is_map() ? join_key_path(path, keys_[i]) : item_path(path, i));
+  }
+}
+
+ConfigNode& ConfigNode::set(const std::string& key, ConfigNode value) {
+  if (is_null()) kind_ = Kind::kMap;
+  EFFLOW_CHECK(is_map()) << "set('" << key << "') on a " << kind_name(kind_) << " at '" << path_
+                         << "'";
+  value.assign_path(join_key_path(path_, key));
+  for (size_t i = 0; i < keys_.size(); ++i) {
+    if (keys_[i] == key) return children_[i] = std::move(value);
+  }
+  keys_.push_back(key);
+  children_.push_back(std::move(value));
+  return children_.back();
+}
+
+bool ConfigNode::erase(const std::string& key) {
+  for (size_t i = 0; i < keys_.size(); ++i) {
+    if (keys_[i] == key) {
+      keys_.erase(keys_.begin() + static_cast<std::ptrdiff_t>(i));
+      children_.erase(children_.begin() + static_cast<std::ptrdiff_t>(i));
+      return true;
+    }
+  }
+  return false;
+}
+
+void ConfigNode::push_back(ConfigNode value) {
+  if (is_null()) kind_ = Kind::kList;
+  EFFLOW_CHECK(is_list()) << "push_back on a " << kind_name(kind_) << " at '" << path_ << "'";
+  value.assign_path(item_path(path_, children_.size()));
+  children_.push_back(std::move(value));
+}
+
+void ConfigNode::set_origin(const std::string& origin, int line) {
+  origin_ = origin;
+  line_ = line;
+}
+
+bool ConfigNode::same_value(const ConfigNode& other) const {
+  if (kind_ != other.kind_ || children_.size() != other.children_.size()) return false;
+  switch (kind_) {
+    case Kind::kNull:
+      return true;
+    case Kind::kBool:
+      return bool_ == other.bool_;
+    case Kind::kInt:
+      return int_ == other.int_;
+    case Kind::kDouble:
+      return double_ == other.double_ || (std::isnan(double_) && std::isnan(other.double_));
+    case Kind::kString:
+      return text_ == other.text_;
+    case Kind::kList:
+    case Kind::kMap:
+      if (keys_ != other.keys_) return false;
+      for (size_t i = 0; i < children_.size(); ++i) {
+        if (!children_[i].same_value(other.children_[i])) return false;
+      }
+      return true;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------------------------
+// yaml-cpp -> ConfigNode
+
+class ConfigBuilder {
+ public:
+  // Command-line values have no lines worth naming, so `with_lines` is false for them.
+  ConfigBuilder(std::string origin, bool with_lines)
+      : origin_(std::move(origin)), with_lines_(with_lines) {}
+
+  ConfigNode convert(const YAML::Node& yaml, const std::string& path) const {
+    ConfigNode node;
+    node.origin_ = origin_;
+    node.line_ = with_lines_ ? line_of(yaml) : 0;
+    node.path_ = path;
+    switch (yaml.Type()) {
+      case YAML::NodeType::Undefined:
+      case YAML::NodeType::Null:
+        break;
+      case YAML::NodeType::Scalar:
+        convert_scalar(yaml, node);
+        break;
+      case YAML::NodeType::Sequence:
+        node.kind_ = ConfigNode::Kind::kList;
+        for (size_t i = 0; i < yaml.size(); ++i) {
+          node.children_.push_back(convert(yaml[i], item_path(path, i)));
+        }
+        break;
+      case YAML::NodeType::Map:
+        node.kind_ = ConfigNode::Kind::kMap;
+        for (const auto& item : yaml) {
+          if (!item.first.IsScalar()) node.fail("map keys must be plain names");
+          const std::string key = item.first.Scalar();
+          const std::string child_path = join_key_path(path, key);
+          for (size_t i = 0; i < node.keys_.size(); ++i) {
+            if (node.keys_[i] == key) {
+              ConfigNode probe = node;
+              probe.path_ = child_path;
+              probe.line_ = line_of(item.first);
+              probe.fail("duplicate key (first at line " + std::to_string(node.children_[i].line_) +
+                         ")");
+            }
+          }
+          if (key.empty() || key.find('.') != std::string::npos) {
+            ConfigNode probe = node;
+            probe.line_ = line_of(item.first);
+            probe.fail("key '" + key + "': keys must be non-empty and contain no '.' (dots " +
+                       "separate the parts of a key path)");
+          }
+          node.keys_.push_back(key);
+          node.children_.push_back(convert(item.second, child_path));
+        }
+        break;
+    }
+    return node;
+  }
+
+ private:
+  static int line_of(const YAML::Node& yaml) {
+    int line = yaml.Mark().line;
+    return line >= 0 ? line + 1 : 0;
+  }
+
+  void convert_scalar(const YAML::Node& yaml, ConfigNode& node) const {
+    const std::string& text = yaml.Scalar();
+    const std::string& tag = yaml.Tag();
+    const std::string core = "tag:yaml.org,2002:";
+    if (tag == "!" || tag == core + "str") {  // quoted, or explicitly a string
+      node.kind_ = ConfigNode::Kind::kString;
+      node.text_ = text;
+      return;
+    }
+    if (tag != "?" && tag != "" && tag.rfind(core, 0) != 0) {
+      node.fail("unsupported YAML tag '" + tag + "'");
+    }
+    PlainScalar scalar = resolve_plain(text);
+    node.text_ = text;
+    switch (scalar.kind) {
+      case PlainKind::kNull:
+        node.kind_ = ConfigNode::Kind::kNull;
+        node.text_.clear();
+        break;
+      case PlainKind::kBool:
+        node.kind_ = ConfigNode::Kind::kBool;
+        node.bool_ = scalar.bool_value;
+        break;
+      case PlainKind::kInt:
+        node.kind_ = ConfigNode::Kind::kInt;
+        node.int_ = scalar.int_value;
+        node.double_ = static_cast<double>(scalar.int_value);
+        break;
+      case PlainKind::kDouble:
+        node.kind_ = ConfigNode::Kind::kDouble;
+        node.double_ = scalar.double_value;
+        break;
+      case PlainKind::kString:
+        node.kind_ = ConfigNode::Kind::kString;
+        break;
+      case PlainKind::kIntOutOfRange:
+        node.fail("integer " + text + " is out of range (64-bit)");
+    }
+    if (tag.rfind(core, 0) == 0) {
+      const std::string wanted = tag.substr(core.size());
+      const bool matches = (wanted == "int" && node.kind_ == ConfigNode::Kind::kInt) ||
+                           (wanted == "float" && (node.kind_ == ConfigNode::Kind::kDouble ||
+                                                  node.kind_ == ConfigNode::Kind::kInt)) ||
+                           (wanted == "bool" && node.kind_ == ConfigNode::Kind::kBool) ||
+                           (wanted == "null" && node.kind_ == ConfigNode::Kind::kNull);
+      if (!matches) node.fail("value '" + text + "' is not a valid !!" + wanted);
+      if (wanted == "float" && node.kind_ == ConfigNode::Kind::kInt) {
+        node.kind_ = ConfigNode::Kind::kDouble;
+        node.text_ = format_double(node.double_);
+      }
+    }
+  }
+
+  std::string origin_;
+  bool with_lines_;
+};
+
+namespace {
+
+ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool with_lines) {
+  YAML::Node yaml;
+  try {
+    yaml = YAML::Load(text);
+  } catch (const YAML::Exception& error) {
+    std::string where = origin;
+    if (error.mark.line >= 0) {
+      where +=
+          ":" + std::to_string(error.mark.line + 1) + ":" + std::to_string(error.mark.column + 1);
+    }
+    throw UserError(where + ": invalid YAML: " + error.msg);
+  }
+  return ConfigBuilder(origin, with_lines).convert(yaml, "");
+}
+
+ConfigNode parse_document(const std::string& text, const std::string& origin) {
+  ConfigNode root = parse_yaml(text, origin, /*with_lines=*/true);
+  if (root.is_null()) {
+    root = ConfigNode::map();
+    root.set_origin(origin, 0);
+  }
+  if (!root.is_map()) root.fail("expected a map of keys at the top level, got " + root.describe());
+  return root;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Composition
+
+// Paths in messages: relative to the working directory when below it, absolute otherwise.
+std::string display_path(const fs::path& path) {
+  std::error_code error;
+  fs::path absolute = fs::absolute(path, error).lexically_normal();
+  fs::path relative = absolute.lexically_proximate(fs::current_path(error));
+  std::string text = relative.string();
+  return (text.empty() || text.rfind("..", 0) == 0) ? absolute.string() : text;
+}
+
+std::string read_text_file(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+class Composer {
+ public:
+  Composer(const ConfigLoadOptions& options, std::vector<std::string>& sources)
+      : options_(options), sources_(sources) {}
+
+  ConfigNode load(const fs::path& file, const std::string& display) {
+    std::error_code error;
+    const std::string key = fs::weakly_canonical(file, error).string();
+    if (std::find(stack_.begin(), stack_.end(), key) != stack_.end()) {
+      std::string cycle;
+      for (const std::string& s : stack_display_) cycle += s + " -> ";
+      throw UserError(display + ": config files include each other in a cycle: " + cycle + display);
+    }
+    ConfigNode own = parse_document(read_text_file(file), display);
+    stack_.push_back(key);
+    stack_display_.push_back(display);
+    ConfigNode result = ConfigNode::map();
+    if (const ConfigNode* defaults = own.find("defaults")) {
+      if (!defaults->is_list()) {
+        defaults->fail("expected a list of config files such as [base/train], got " +
+                       defaults->describe());
+      }
+      for (size_t i = 0; i < defaults->size(); ++i) {
+        const ConfigNode& entry = (*defaults)[i];
+        const std::string& name = entry.as_string();
+        fs::path found = resolve(entry, name, file);
+        merge_config(result, load(found, display_path(found)));
+      }
+      own.erase("defaults");
+    }
+    stack_.pop_back();
+    stack_display_.pop_back();
+    merge_config(result, own);
+    result.set_origin(display, 0);
+    sources_.push_back(display);
+    return result;
+  }
+
+ private:
+  std::vector<fs::path> search_dirs(const fs::path& including) const {
+    std::vector<fs::path> dirs = {including.parent_path()};
+    std::error_code error;
+    for (fs::path dir = fs::absolute(including, error).parent_path(); !dir.empty();
+         dir = dir.parent_path()) {
+      if (dir.filename() == "configs") {
+        dirs.push_back(dir);
+        break;
+      }
+      if (dir == dir.parent_path()) break;
+    }
+    for (const std::string& dir : options_.search_dirs) dirs.emplace_back(dir);
+    if (const char* env = std::getenv("EFFLOW_CONFIG_PATH")) {
+      std::stringstream stream(env);
+      std::string dir;
+      while (std::getline(stream, dir, ':')) {
+        if (!dir.empty()) dirs.emplace_back(dir);
+      }
+    }
+    dirs.emplace_back(EFFLOW_SOURCE_CONFIG_DIR);
+    // Drop repeats (the including folder is often the configs folder itself).
+    std::vector<fs::path> unique;
+    std::set<std::string> seen;
+    for (const fs::path& dir : dirs) {
+      std::string key = fs::weakly_canonical(dir.empty() ? "." : dir, error).string();
+      if (seen.insert(key).second) unique.push_back(dir.empty() ? fs::path(".") : dir);
+    }
+    return unique;
+  }
+
+  fs::path resolve(const ConfigNode& entry, const std::string& name, const fs::path& including) {
+    fs::path wanted(name);
+    std::vector<fs::path> dirs;
+    if (wanted.is_absolute()) {
+      dirs.push_back("");
+    } else if (name.rfind("./", 0) == 0 || name.rfind("../", 0) == 0) {
+      dirs.push_back(including.parent_path());
+    } else {
+      dirs = search_dirs(including);
+    }
+    std::error_code error;
+    for (const fs::path& dir : dirs) {
+      for (const std::string& suffix : {std::string(), std::string(".yaml")}) {
+        if (!suffix.empty() && wanted.has_extension()) continue;
+        fs::path candidate = dir.empty() ? wanted : dir / wanted;
+        candidate += suffix;
+        if (fs::is_regular_file(candidate, error)) return candidate;
+      }
+    }
+    std::string looked;
+    std::vector<std::string> known;
+    for (const fs::path& dir : dirs) {
+      looked += (looked.empty() ? "" : ", ") + display_path(dir.empty() ? "/" : dir);
+      collect_names(dir, known);
+    }
+    std::string message = "config file '" + name + "' not found (looked in " + looked + ")";
+    std::string near = nearest_name(name, known);
+    if (near.empty()) near = nearest_name(name + ".yaml", known);
+    if (!near.empty()) message += "; did you mean " + near + "?";
+    entry.fail(message);
+  }
+
+  // Config names below `dir` ("base/train"), for "did you mean"; shallow and bounded so a
+  // config in a big folder does not walk it.
+  static void collect_names(const fs::path& dir, std::vector<std::string>& names) {
+    std::error_code error;
+    if (dir.empty() || !fs::is_directory(dir, error)) return;
+    fs::recursive_directory_iterator it(dir, fs::directory_options::skip_permission_denied, error);
+    for (size_t visited = 0; !error && it != fs::recursive_directory_iterator() && visited < 2000;
+         it.increment(error), ++visited) {
+      if (it.depth() >= 2) it.disable_recursion_pending();
+      if (it->path().extension() == ".yaml") {
+        fs::path relative = it->path().lexically_relative(dir);
+        names.push_back(relative.replace_extension("").string());
+      }
+    }
+  }
+
+  const ConfigLoadOptions& options_;
+  std::vector<std::string>& sources_;
+  std::vector<std::string> stack_;
+  std::vector<std::string> stack_display_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// ConfigNode -> YAML text
+
+void emit(YAML::Emitter& out, const ConfigNode& node) {
+  switch (node.kind()) {
+    case ConfigNode::Kind::kNull:
+      out << YAML::Null;
+      break;
+    case ConfigNode::Kind::kBool:
+    case ConfigNode::Kind::kInt:
+    case ConfigNode::Kind::kDouble:
+      out << node.text();
+      break;
+    case ConfigNode::Kind::kString:
+      if (needs_quotes(node.text())) out << YAML::DoubleQuoted;
+      out << node.text();
+      break;
+    case ConfigNode::Kind::kList: {
+      bool all_scalars = true;
+      for (size_t i = 0; i < node.size(); ++i) {
+        if (node[i].is_map() || node[i].is_list()) all_scalars = false;
+      }
+      if (all_scalars) out << YAML::Flow;
+      out << YAML::BeginSeq;
+      for (size_t i = 0; i < node.size(); ++i) emit(out, node[i]);
+      out << YAML::EndSeq;
+      break;
+    }
+    case ConfigNode::Kind::kMap:
+      if (node.size() == 0) out << YAML::Flow;
+      out << YAML::BeginMap;
+      for (size_t i = 0; i < node.size(); ++i) {
+        out << YAML::Key;
+        if (needs_quotes(node.key(i))) out << YAML::DoubleQuoted;
+        out << node.key(i) << YAML::Value;
+        emit(out, node[i]);
+      }
+      out << YAML::EndMap;
+      break;
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// merge, Config
+
+void merge_config(ConfigNode& base, const ConfigNode& over) {
+  const ConfigNode* base_type = base.is_map() ? base.find("type") : nullptr;
+  const ConfigNode* over_type = over.is_map() ? over.find("type") : nullptr;
+  // A map with another `type:` is another plugin: its parameters are not the old plugin's.
+  if (!base.is_map() || !over.is_map() ||
+      (base_type && over_type && !base_type->same_value(*over_type))) {
+    std::string path = base.path();
+    base = over;
+    base.assign_path(path);
+    return;
+  }
+  for (size_t i = 0; i < over.size(); ++i) {
+    ConfigNode* existing = base.mutable_find(over.key(i));
+    if (existing != nullptr && existing->is_map() && over[i].is_map()) {
+      merge_config(*existing, over[i]);
+    } else {
+      base.set(over.key(i), over[i]);
+    }
+  }
+  base.set_origin(over.origin(), over.line());
+}
+
+Config Config::load(const std::string& path, const std::vector<std::string>& overrides,
+                    const ConfigLoadOptions& options) {
+  std::error_code error;
+  if (!fs::is_regular_file(path, error)) {
+    throw UserError(path + ": config file not found" +
+                    (fs::exists(path, error) ? " (it is not a regular file)" : ""));
+  }
+  Config config;
+  Composer composer(options, config.sources_);
+  config.root_ = composer.load(path, path);
+  for (const std::string& assignment : overrides) config.apply_override(assignment);
+  return config;
+}
+
+Config Config::parse(const std::string& yaml_text, const std::string& origin) {
+  Config config;
+  config.root_ = parse_document(yaml_text, origin);
+  config.sources_.push_back(origin);
+  return config;
+}
+
+const ConfigNode& Config::at(const std::string& dotted) const {
+  const ConfigNode* node = &root_;
+  std::stringstream stream(dotted);
+  std::string part;
+  while (std::getline(stream, part, '.')) node = &node->at(part);
+  return *node;
+}
+
+void Config::apply_override(const std::string& assignment) {
+  const std::string origin = "command line override '" + assignment + "'";
+  const size_t equals = assignment.find('=');
+  if (equals == std::string::npos || equals == 0) {
+    throw UserError(origin + ": expected KEY=VALUE (e.g. train.steps=2000)");
+  }
+  const std::string dotted = assignment.substr(0, equals);
+  std::vector<std::string> parts;
+  std::stringstream stream(dotted);
+  for (std::string part; std::getline(stream, part, '.');) parts.push_back(part);
+  if (dotted.back() == '.') parts.push_back("");
+  for (const std::string& part : parts) {
+    if (part.empty()) throw UserError(origin + ": empty part in key path '" + dotted + "'");
+    if (part.find_first_of("[]") != std::string::npos) {
+      throw UserError(origin + ": list items cannot be set one by one; set the whole list (" +
+                      dotted.substr(0, dotted.find('[')) + "=[...])");
+    }
+  }
+  ConfigNode value = parse_yaml(assignment.substr(equals + 1), origin, /*with_lines=*/false);
+
+  ConfigNode* node = &root_;
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    ConfigNode* child = node->mutable_find(parts[i]);
+    if (child == nullptr || child->is_null()) {
+      ConfigNode fresh = ConfigNode::map();
+      fresh.set_origin(origin, 0);
+      child = &node->set(parts[i], fresh);
+    } else if (!child->is_map()) {
+      throw UserError(origin + ": " + child->path() + " is " + child->describe() +
+                      ", not a map, so it has no key '" + parts[i + 1] + "' (set by " +
+                      child->where() + ")");
+    }
+    node = child;
+  }
+  const std::string& last = parts.back();
+  ConfigNode* existing = node->mutable_find(last);
+  if (last == "type" && existing != nullptr && !existing->same_value(value)) {
+    for (const std::string& key : node->keys()) {
+      if (key != "type") node->erase(key);
+    }
+    existing = node->mutable_find(last);
+  }
+  if (existing != nullptr && existing->is_map() && value.is_map()) {
+    merge_config(*existing, value);
+  } else {
+    node->set(last, value);
+  }
+  sources_.push_back(origin);
+}
+
+std::string config_node_to_yaml(const ConfigNode& node) {
+  YAML::Emitter out;
+  out.SetIndent(2);
+  emit(out, node);
+  std::string text = out.c_str();
+  return text.empty() || text.back() == '\n' ? text : text + "\n";
+}
+
+std::string Config::to_yaml(const std::vector<std::string>& header) const {
+  std::string text;
+  for (const std::string& line : header) text += "# " + line + "\n";
+  return text + config_node_to_yaml(root_);
+}
+
+void Config::save(const std::string& path, const std::vector<std::string>& header) const {
+  std::ofstream out(path, std::ios::binary);
+  if (!out) throw UserError(path + ": cannot write config file");
+  out << to_yaml(header);
+  if (!out) throw UserError(path + ": error while writing config file");
+}
+
+}  // namespace efflow

@@ -1,0 +1,197 @@
+// Config validation: section fields, plugin blocks and the experiment schema.
+#include "efflow/config/schema.h"
+
+#include <algorithm>
+
+namespace efflow {
+
+Params section_params(const ConfigNode& section, const std::vector<ParamSpec>& specs,
+                      const std::vector<std::string>& other_keys) {
+  if (!section.is_null() && !section.is_map()) {
+    section.fail("expected a map of keys, got " + section.describe());
+  }
+  Params params;
+  for (size_t i = 0; i < section.size(); ++i) {
+    const std::string& key = section.key(i);
+    if (std::find(other_keys.begin(), other_keys.end(), key) != other_keys.end()) continue;
+    auto spec =
+        std::find_if(specs.begin(), specs.end(), [&](const ParamSpec& s) { return s.name == key; });
+    if (spec == specs.end()) section[i].fail(unknown_key_hint(key, specs, other_keys));
+  }
+  for (const ParamSpec& spec : specs) {
+    if (const ConfigNode* value = section.find(spec.name)) {
+      params.set(spec.name, value->as_param(spec.type));
+    } else {
+      std::optional<ParamValue> fallback = coerce_param_value(spec.default_value, spec.type);
+      EFFLOW_CHECK(fallback.has_value())
+          << "default of '" << spec.name << "' is not a " << param_type_name(spec.type);
+      params.set(spec.name, *fallback);
+    }
+  }
+  return params;
+}
+
+const std::string& plugin_type(const ConfigNode& block, const std::string& kind) {
+  if (!block.is_map()) {
+    block.fail("expected a " + kind + " block such as {type: NAME, ...}, got " + block.describe());
+  }
+  const ConfigNode* type = block.find("type");
+  if (type == nullptr) block.fail("missing 'type' (the name of a " + kind + " plugin)");
+  return type->as_string();
+}
+
+std::map<std::string, ParamValue> plugin_values(const ConfigNode& block) {
+  std::map<std::string, ParamValue> values;
+  for (size_t i = 0; i < block.size(); ++i) {
+    const std::string& key = block.key(i);
+    if (key == "type") continue;
+    const ConfigNode& value = block[i];
+    switch (value.kind()) {
+      case ConfigNode::Kind::kBool:
+        values[key] = value.as_bool();
+        break;
+      case ConfigNode::Kind::kInt:
+        values[key] = value.as_int();
+        break;
+      case ConfigNode::Kind::kDouble:
+        values[key] = value.as_double();
+        break;
+      case ConfigNode::Kind::kString:
+        values[key] = value.as_string();
+        break;
+      case ConfigNode::Kind::kList: {
+        bool all_int = true, all_number = true, all_string = true;
+        for (size_t j = 0; j < value.size(); ++j) {
+          ConfigNode::Kind k = value[j].kind();
+          all_int = all_int && k == ConfigNode::Kind::kInt;
+          all_number =
+              all_number && (k == ConfigNode::Kind::kInt || k == ConfigNode::Kind::kDouble);
+          all_string = all_string && k == ConfigNode::Kind::kString;
+        }
+        if (all_int) {
+          values[key] = value.as_int_list();
+        } else if (all_number) {
+          values[key] = value.as_double_list();
+        } else if (all_string) {
+          values[key] = value.as_string_list();
+        } else {
+          value.fail("expected a list of numbers or of strings");
+        }
+        break;
+      }
+      default:
+        value.fail("expected a number, bool, string or list, got " + value.describe());
+    }
+  }
+  return values;
+}
+
+PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
+                            const ConfigNode& block) {
+  const std::string& type = plugin_type(block, kind);
+  PluginChoice choice;
+  choice.component = &registry.find(kind, type, block.at("type").where());
+  choice.params = section_params(block, choice.component->entry->params, {"type"});
+  return choice;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+void ConfigSchema::claim(const std::string& key) {
+  EFFLOW_CHECK(std::find(order_.begin(), order_.end(), key) == order_.end())
+      << "config schema declares '" << key << "' twice";
+  order_.push_back(key);
+}
+
+ConfigSchema& ConfigSchema::field(ParamSpec spec) {
+  EFFLOW_CHECK(coerce_param_value(spec.default_value, spec.type).has_value())
+      << "default of config field '" << spec.name << "' is not a " << param_type_name(spec.type);
+  claim(spec.name);
+  fields_.push_back(std::move(spec));
+  return *this;
+}
+
+ConfigSchema& ConfigSchema::section(const std::string& key, ConfigSchema schema) {
+  claim(key);
+  sections_.emplace(key, std::move(schema));
+  return *this;
+}
+
+ConfigSchema& ConfigSchema::plugin(const std::string& key, const std::string& kind, bool required,
+                                   std::string doc) {
+  claim(key);
+  plugins_[key] = PluginSlot{kind, required, std::move(doc)};
+  return *this;
+}
+
+ConfigSchema& ConfigSchema::free_form(const std::string& key, std::string doc) {
+  claim(key);
+  free_form_[key] = std::move(doc);
+  return *this;
+}
+
+std::vector<std::string> ConfigSchema::non_field_keys() const {
+  std::vector<std::string> keys;
+  for (const std::string& key : order_) {
+    if (sections_.count(key) || plugins_.count(key) || free_form_.count(key)) keys.push_back(key);
+  }
+  return keys;
+}
+
+bool ConfigSchema::empty() const { return order_.empty(); }
+
+std::vector<std::string> ConfigSchema::keys() const { return order_; }
+
+void ConfigSchema::merge(const ConfigSchema& other) {
+  for (const ParamSpec& spec : other.fields_) field(spec);
+  for (const auto& [key, schema] : other.sections_) section(key, schema);
+  for (const auto& [key, slot] : other.plugins_) plugin(key, slot.kind, slot.required, slot.doc);
+  for (const auto& [key, doc] : other.free_form_) free_form(key, doc);
+}
+
+void ConfigSchema::validate(const ConfigNode& node, const Registry* registry, bool partial) const {
+  if (!node.is_null() && !node.is_map())
+    node.fail("expected a map of keys, got " + node.describe());
+  const std::vector<std::string> not_fields = non_field_keys();
+  section_params(node, fields_, not_fields);  // unknown keys and field types
+
+  for (const auto& [key, schema] : sections_) {
+    if (const ConfigNode* child = node.find(key)) schema.validate(*child, registry, partial);
+  }
+  for (const auto& [key, slot] : plugins_) {
+    const ConfigNode* block = node.find(key);
+    if (block == nullptr || block->is_null()) {
+      if (slot.required && !partial) {
+        node.fail("missing '" + key + "' (a " + slot.kind + " block such as {type: NAME, ...})");
+      }
+      continue;
+    }
+    if (partial && !block->has("type")) {
+      continue;  // a fragment may set parameters of a block whose type comes from elsewhere
+    } else if (registry != nullptr) {
+      resolve_plugin(*registry, slot.kind, *block);
+    } else {
+      plugin_type(*block, slot.kind);
+    }
+  }
+}
+
+Params ConfigSchema::params(const ConfigNode& node) const {
+  const std::vector<std::string> not_fields = non_field_keys();
+  return section_params(node, fields_, not_fields);
+}
+
+ConfigSchema& experiment_schema() {
+  static ConfigSchema schema("an experiment config, as read by `efflow train`");
+  return schema;
+}
+
+ConfigSectionRegistrar::ConfigSectionRegistrar(const std::string& key, ConfigSchema (*make)()) {
+  if (key.empty()) {
+    experiment_schema().merge(make());
+  } else {
+    experiment_schema().section(key, make());
+  }
+}
+
+}  // namespace efflow

@@ -1,0 +1,114 @@
+// Validation of configs: sections of typed fields (the same ParamSpec plugins use), plugin
+// blocks (`{type: NAME, ...params}`) checked against the registry, and the process-wide
+// experiment schema that core units extend with their own sections.
+//
+// Every error is one line naming the file, line and full key path and what was expected, e.g.
+//   configs/experiments/toy_fabo.yaml:14: policy.objective.delta_tt: unknown key (did you mean
+//   delta_t?)
+//
+// Depends on: config/config.h, registry/registry.h.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "efflow/config/config.h"
+#include "efflow/registry/params.h"
+#include "efflow/registry/registry.h"
+#include "efflow_export.h"
+
+namespace efflow {
+
+// The fields of `section` (a map, or null/absent for "all defaults") as Params: unknown keys
+// and wrong types fail naming the key; missing fields get their defaults. Keys listed in
+// `other_keys` are skipped (e.g. "type" of a plugin block, or sub-sections checked elsewhere).
+EFFLOW_EXPORT Params section_params(const ConfigNode& section, const std::vector<ParamSpec>& specs,
+                                    const std::vector<std::string>& other_keys = {});
+
+// A plugin block: `type:` names the plugin, the other keys are its parameters.
+EFFLOW_EXPORT const std::string& plugin_type(const ConfigNode& block, const std::string& kind);
+// The block's parameters as typed values, types as YAML wrote them (before any validation).
+EFFLOW_EXPORT std::map<std::string, ParamValue> plugin_values(const ConfigNode& block);
+// The registry component named by `type:` (unknown name: fails naming the `type` key and the
+// nearest known name), with the block's parameters validated against its ParamSpecs.
+struct PluginChoice {
+  const PluginComponent* component = nullptr;
+  Params params;
+};
+EFFLOW_EXPORT PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
+                                          const ConfigNode& block);
+
+// Creates the plugin a block names, e.g. create_plugin<Objective>(registry, config.at(
+// "policy.objective")). Errors from the plugin's factory get the block's location as prefix.
+template <class Interface>
+std::shared_ptr<Interface> create_plugin(const Registry& registry, const ConfigNode& block) {
+  PluginChoice choice = resolve_plugin(registry, Interface::kKind, block);
+  return std::static_pointer_cast<Interface>(
+      registry.instantiate(*choice.component, choice.params, block.where()));
+}
+
+// The shape of one config map: typed fields with defaults, nested sections, plugin blocks and
+// free-form entries. validate() rejects every key the schema does not name.
+class EFFLOW_EXPORT ConfigSchema {
+ public:
+  explicit ConfigSchema(std::string doc = "") : doc_(std::move(doc)) {}
+
+  ConfigSchema& field(ParamSpec spec);
+  ConfigSchema& section(const std::string& key, ConfigSchema schema);
+  // A `{type: NAME, ...}` block for a plugin of `kind`; `required` blocks must be present.
+  ConfigSchema& plugin(const std::string& key, const std::string& kind, bool required,
+                       std::string doc = "");
+  // A key whose value is not checked here (its owner validates it).
+  ConfigSchema& free_form(const std::string& key, std::string doc = "");
+
+  // Checks `node` (null counts as an empty map). With a registry, plugin blocks are checked
+  // against the named plugin's parameters; without one, only their `type:` is. `partial`
+  // (a fragment meant as a default for other files) lets required blocks be missing.
+  void validate(const ConfigNode& node, const Registry* registry, bool partial = false) const;
+  // The typed fields of `node` with defaults filled in (sections and plugin blocks skipped).
+  Params params(const ConfigNode& node) const;
+
+  const std::string& doc() const { return doc_; }
+  const std::vector<ParamSpec>& fields() const { return fields_; }
+  const std::map<std::string, ConfigSchema>& sections() const { return sections_; }
+  bool empty() const;
+  // Every key this schema names, in declaration order.
+  std::vector<std::string> keys() const;
+  // Adds what `other` declares; a key declared by both is an internal error.
+  void merge(const ConfigSchema& other);
+
+ private:
+  struct PluginSlot {
+    std::string kind;
+    bool required = false;
+    std::string doc;
+  };
+  void claim(const std::string& key);
+  std::vector<std::string> non_field_keys() const;  // sections, plugin blocks, free-form keys
+
+  std::string doc_;
+  std::vector<std::string> order_;
+  std::vector<ParamSpec> fields_;
+  std::map<std::string, ConfigSchema> sections_;
+  std::map<std::string, PluginSlot> plugins_;
+  std::map<std::string, std::string> free_form_;
+};
+
+// The schema of a whole experiment config (what `efflow train` reads): core units add their
+// top-level sections at start-up with EFFLOW_CONFIG_SECTION, so the config layer does not
+// depend on them.
+EFFLOW_EXPORT ConfigSchema& experiment_schema();
+
+struct EFFLOW_EXPORT ConfigSectionRegistrar {
+  // Adds `schema` as section `key` of experiment_schema(); an empty key merges it into the top.
+  ConfigSectionRegistrar(const std::string& key, ConfigSchema (*make)());
+};
+
+}  // namespace efflow
+
+// EFFLOW_CONFIG_SECTION("train", train_schema) where `ConfigSchema train_schema()` builds it.
+#define EFFLOW_CONFIG_SECTION(key, make_schema)                                          \
+  static ::efflow::ConfigSectionRegistrar efflow_config_section_registrar_##make_schema( \
+      key, make_schema)

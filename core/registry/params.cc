@@ -1,0 +1,220 @@
+// Typed plugin parameters: type names, value printing, coercion and validation.
+#include "efflow/registry/params.h"
+
+#include <charconv>
+#include <cmath>
+#include <set>
+#include <sstream>
+
+#include "efflow/registry/registry.h"
+
+namespace efflow {
+
+const char* param_type_name(ParamType type) {
+  switch (type) {
+    case ParamType::kBool:
+      return "bool";
+    case ParamType::kInt:
+      return "int";
+    case ParamType::kDouble:
+      return "double";
+    case ParamType::kString:
+      return "string";
+    case ParamType::kIntList:
+      return "int list";
+    case ParamType::kDoubleList:
+      return "double list";
+    case ParamType::kStringList:
+      return "string list";
+  }
+  return "?";
+}
+
+ParamType param_value_type(const ParamValue& value) {
+  switch (value.index()) {
+    case 0:
+      return ParamType::kBool;
+    case 1:
+      return ParamType::kInt;
+    case 2:
+      return ParamType::kDouble;
+    case 3:
+      return ParamType::kString;
+    case 4:
+      return ParamType::kIntList;
+    case 5:
+      return ParamType::kDoubleList;
+    default:
+      return ParamType::kStringList;
+  }
+}
+
+std::string format_double(double value) {
+  if (std::isnan(value)) return ".nan";
+  if (std::isinf(value)) return value > 0 ? ".inf" : "-.inf";
+  char buffer[64];
+  auto result = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  std::string text(buffer, result.ptr);
+  // Keep a double recognisable as one when it is written back as YAML.
+  if (text.find_first_of(".e") == std::string::npos) text += ".0";
+  return text;
+}
+
+namespace {
+
+std::string quote_if_empty(const std::string& s) { return s.empty() ? "\"\"" : s; }
+
+template <class T, class F>
+std::string list_string(const std::vector<T>& items, F format) {
+  std::string out = "[";
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (i > 0) out += ", ";
+    out += format(items[i]);
+  }
+  return out + "]";
+}
+
+}  // namespace
+
+std::string param_value_string(const ParamValue& value) {
+  switch (value.index()) {
+    case 0:
+      return std::get<bool>(value) ? "true" : "false";
+    case 1:
+      return std::to_string(std::get<int64_t>(value));
+    case 2:
+      return format_double(std::get<double>(value));
+    case 3:
+      return quote_if_empty(std::get<std::string>(value));
+    case 4:
+      return list_string(std::get<std::vector<int64_t>>(value),
+                         [](int64_t v) { return std::to_string(v); });
+    case 5:
+      return list_string(std::get<std::vector<double>>(value), format_double);
+    default:
+      return list_string(std::get<std::vector<std::string>>(value), quote_if_empty);
+  }
+}
+
+std::optional<ParamValue> coerce_param_value(const ParamValue& value, ParamType type) {
+  ParamType have = param_value_type(value);
+  if (have == type) return value;
+  // The only implicit conversions: ints where doubles are expected (YAML writes 1 for 1.0),
+  // and an empty list of any element type.
+  if (type == ParamType::kDouble && have == ParamType::kInt) {
+    return ParamValue(static_cast<double>(std::get<int64_t>(value)));
+  }
+  if (type == ParamType::kDoubleList && have == ParamType::kIntList) {
+    const auto& ints = std::get<std::vector<int64_t>>(value);
+    return ParamValue(std::vector<double>(ints.begin(), ints.end()));
+  }
+  bool is_empty_list = (have == ParamType::kIntList && std::get<4>(value).empty()) ||
+                       (have == ParamType::kDoubleList && std::get<5>(value).empty()) ||
+                       (have == ParamType::kStringList && std::get<6>(value).empty());
+  if (is_empty_list) {
+    if (type == ParamType::kIntList) return ParamValue(std::vector<int64_t>{});
+    if (type == ParamType::kDoubleList) return ParamValue(std::vector<double>{});
+    if (type == ParamType::kStringList) return ParamValue(std::vector<std::string>{});
+  }
+  return std::nullopt;
+}
+
+std::string join_key_path(const std::string& context, const std::string& key) {
+  if (context.empty()) return key;
+  if (key.empty()) return context;
+  return context + "." + key;
+}
+
+std::string unknown_key_hint(const std::string& key, const std::vector<ParamSpec>& specs,
+                             const std::vector<std::string>& extra_keys) {
+  std::vector<std::string> names;
+  for (const ParamSpec& spec : specs) names.push_back(spec.name);
+  names.insert(names.end(), extra_keys.begin(), extra_keys.end());
+  std::string near = nearest_name(key, names);
+  if (!near.empty()) return "unknown key (did you mean " + near + "?)";
+  if (names.empty()) return "unknown key (this takes no parameters)";
+  std::string all;
+  for (size_t i = 0; i < names.size(); ++i) all += (i ? ", " : "") + names[i];
+  return "unknown key (expected one of: " + all + ")";
+}
+
+Params Params::validated(const std::vector<ParamSpec>& specs,
+                         const std::map<std::string, ParamValue>& given,
+                         const std::string& context) {
+  std::map<std::string, const ParamSpec*> by_name;
+  for (const ParamSpec& spec : specs) by_name[spec.name] = &spec;
+  for (const auto& [key, value] : given) {
+    if (by_name.count(key) == 0) {
+      throw UserError(join_key_path(context, key) + ": " + unknown_key_hint(key, specs, {}));
+    }
+  }
+  Params params;
+  for (const ParamSpec& spec : specs) {
+    auto it = given.find(spec.name);
+    if (it == given.end()) {
+      std::optional<ParamValue> value = coerce_param_value(spec.default_value, spec.type);
+      EFFLOW_CHECK(value.has_value())
+          << "parameter '" << spec.name << "' declares type " << param_type_name(spec.type)
+          << " but its default is a " << param_type_name(param_value_type(spec.default_value));
+      params.set(spec.name, *value);
+      continue;
+    }
+    std::optional<ParamValue> value = coerce_param_value(it->second, spec.type);
+    if (!value) {
+      throw UserError(join_key_path(context, spec.name) + ": expected " +
+                      param_type_name(spec.type) + ", got " +
+                      param_type_name(param_value_type(it->second)) + " " +
+                      param_value_string(it->second));
+    }
+    params.set(spec.name, *value);
+  }
+  return params;
+}
+
+const ParamValue& Params::at(const std::string& name) const {
+  auto it = values_.find(name);
+  EFFLOW_CHECK(it != values_.end())
+      << "parameter '" << name << "' was read but is not declared in the plugin's ParamSpecs";
+  return it->second;
+}
+
+namespace {
+template <class T>
+const T& typed(const ParamValue& value, const std::string& name, ParamType wanted) {
+  const T* p = std::get_if<T>(&value);
+  EFFLOW_CHECK(p != nullptr) << "parameter '" << name << "' holds a "
+                             << param_type_name(param_value_type(value)) << ", read as "
+                             << param_type_name(wanted);
+  return *p;
+}
+}  // namespace
+
+bool Params::get_bool(const std::string& name) const {
+  return typed<bool>(at(name), name, ParamType::kBool);
+}
+int64_t Params::get_int(const std::string& name) const {
+  return typed<int64_t>(at(name), name, ParamType::kInt);
+}
+double Params::get_double(const std::string& name) const {
+  const ParamValue& value = at(name);
+  if (const auto* i = std::get_if<int64_t>(&value)) return static_cast<double>(*i);
+  return typed<double>(value, name, ParamType::kDouble);
+}
+const std::string& Params::get_string(const std::string& name) const {
+  return typed<std::string>(at(name), name, ParamType::kString);
+}
+std::vector<int64_t> Params::get_int_list(const std::string& name) const {
+  return typed<std::vector<int64_t>>(at(name), name, ParamType::kIntList);
+}
+std::vector<double> Params::get_double_list(const std::string& name) const {
+  const ParamValue& value = at(name);
+  if (const auto* ints = std::get_if<std::vector<int64_t>>(&value)) {
+    return std::vector<double>(ints->begin(), ints->end());
+  }
+  return typed<std::vector<double>>(value, name, ParamType::kDoubleList);
+}
+std::vector<std::string> Params::get_string_list(const std::string& name) const {
+  return typed<std::vector<std::string>>(at(name), name, ParamType::kStringList);
+}
+
+}  // namespace efflow
