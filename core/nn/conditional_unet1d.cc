@@ -152,8 +152,22 @@ ConditionalUnet1D::ConditionalUnet1D(const ConditionalUnet1DOptions& options, Rn
   final_conv_ = register_module("final_conv", final_conv);
 }
 
+Tensor ConditionalUnet1D::time_embedding(const Tensor& timestep) const {
+  Tensor t = timestep;
+  if (t.dim() == 0) t = reshape(t, {1});
+  EFFLOW_CHECK(t.dim() == 1) << "ConditionalUnet1D: timestep must be [B] or one value, got "
+                             << shape_string(t.shape());
+  return diffusion_step_encoder_->forward(t);
+}
+
 Tensor ConditionalUnet1D::forward(const Tensor& sample, const Tensor& timestep,
                                   const Tensor& global_cond) const {
+  return forward_with_time_embedding(sample, time_embedding(timestep), global_cond);
+}
+
+Tensor ConditionalUnet1D::forward_with_time_embedding(const Tensor& sample,
+                                                      const Tensor& time_embedding,
+                                                      const Tensor& global_cond) const {
   EFFLOW_CHECK(sample.dim() == 3 && sample.size(2) == options_.input_dim)
       << "ConditionalUnet1D: sample must be [B, T, " << options_.input_dim << "], got "
       << shape_string(sample.shape());
@@ -161,13 +175,13 @@ Tensor ConditionalUnet1D::forward(const Tensor& sample, const Tensor& timestep,
   const int64_t factor = int64_t{1} << (down_.size() - 1);
   EFFLOW_CHECK(sample.size(1) % factor == 0)
       << "ConditionalUnet1D: horizon " << sample.size(1) << " must be divisible by " << factor;
-  Tensor t = timestep;
-  if (t.dim() == 0) t = reshape(t, {1});
-  EFFLOW_CHECK(t.dim() == 1 && (t.size(0) == batch || t.size(0) == 1))
-      << "ConditionalUnet1D: timestep must be [B] or one value, got " << shape_string(t.shape());
-  if (t.size(0) != batch) t = expand(t, {batch});
-
-  Tensor cond = diffusion_step_encoder_->forward(t);
+  const int64_t embed_dim = options_.diffusion_step_embed_dim;
+  EFFLOW_CHECK(time_embedding.dim() == 2 && time_embedding.size(1) == embed_dim &&
+               (time_embedding.size(0) == batch || time_embedding.size(0) == 1))
+      << "ConditionalUnet1D: timestep must be [B] or one value (time embedding [" << batch
+      << " or 1, " << embed_dim << "]), got embedding " << shape_string(time_embedding.shape());
+  Tensor cond =
+      time_embedding.size(0) == batch ? time_embedding : expand(time_embedding, {batch, embed_dim});
   if (options_.global_cond_dim > 0) {
     EFFLOW_CHECK(global_cond.defined() && global_cond.dim() == 2 && global_cond.size(0) == batch &&
                  global_cond.size(1) == options_.global_cond_dim)

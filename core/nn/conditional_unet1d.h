@@ -92,6 +92,15 @@ class EFFLOW_EXPORT ConditionalUnet1D : public Module {
   // sample [B, T, Da], timestep [B] or [] / [1] (broadcast), global_cond [B, Dg] (undefined
   // when global_cond_dim is 0) -> [B, T, Da].
   Tensor forward(const Tensor& sample, const Tensor& timestep, const Tensor& global_cond) const;
+  // The diffusion_step_encoder applied to timestep [B] or [] / [1] -> [B or 1,
+  // diffusion_step_embed_dim]. Split from forward() so that callers can add a second embedding
+  // (MeanFlow's r) before the FiLM layers see it.
+  Tensor time_embedding(const Tensor& timestep) const;
+  // forward() with a precomputed time embedding [B, E] or [1, E] (broadcast over the batch,
+  // like a single timestep): forward(s, t, c) == forward_with_time_embedding(s,
+  // time_embedding(t), c).
+  Tensor forward_with_time_embedding(const Tensor& sample, const Tensor& time_embedding,
+                                     const Tensor& global_cond) const;
   const ConditionalUnet1DOptions& options() const { return options_; }
 
  private:
