@@ -1,0 +1,129 @@
+#include "efflow/data/collect.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "efflow/tensor/error.h"
+
+namespace efflow::data {
+
+Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed, bool with_images,
+                           bool* success, double scene_rotation_rad) {
+  task.reset(seed, variant, scene_rotation_rad);
+  // The expert's randomness is its own stream, derived from the episode seed.
+  std::unique_ptr<Expert> expert = task.make_expert(seed ^ 0x5eedf00dull);
+  Demo demo;
+  demo.episode_seed = seed;
+  bool ok = false;
+  ObservationDict obs = task.observe(with_images);
+  for (int t = 0; t < task.horizon(); ++t) {
+    demo.states.push_back(task.get_state());
+    std::vector<double> action = expert->act(task);
+    task.step(action);
+    ok = task.success();
+    ObservationDict next = task.observe(with_images);
+    demo.obs.push_back(std::move(obs));
+    demo.actions.push_back(std::move(action));
+    demo.rewards.push_back(task.reward());
+    demo.dones.push_back(ok ? 1 : 0);
+    demo.next_obs.push_back(next);
+    obs = std::move(next);
+    if (ok) break;
+  }
+  if (success) *success = ok;
+  return demo;
+}
+
+CollectStats collect_demos(const std::function<std::unique_ptr<Task>()>& make_task,
+                           const CollectOptions& options,
+                           const std::function<void(const Demo&)>& sink,
+                           const std::function<void(int, int)>& progress) {
+  if (options.episodes < 1) throw UserError("--episodes must be at least 1");
+  const int workers = std::max(1, options.workers);
+  const int max_attempts =
+      options.max_attempts > 0 ? options.max_attempts : 3 * options.episodes + 20;
+  std::mutex mutex;
+  std::condition_variable changed;
+  std::map<int, std::pair<bool, Demo>> finished;  // attempt index -> (success, demo)
+  std::atomic<int> next_attempt{0};
+  std::atomic<bool> stop{false};
+  std::string worker_error;
+
+  auto work = [&]() {
+    try {
+      std::unique_ptr<Task> task = make_task();
+      while (!stop) {
+        const int k = next_attempt++;
+        if (k >= max_attempts) break;
+        bool ok = false;
+        Demo demo = record_expert_episode(*task, options.variant, options.seed * 1000003ull + k,
+                                          options.with_images, &ok);
+        std::lock_guard<std::mutex> lock(mutex);
+        finished.emplace(k, std::make_pair(ok, ok ? std::move(demo) : Demo{}));
+        changed.notify_all();
+      }
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (worker_error.empty()) worker_error = e.what();
+      stop = true;
+      changed.notify_all();
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int w = 0; w < workers; ++w) threads.emplace_back(work);
+
+  CollectStats stats;
+  int next_to_emit = 0;
+  {
+    std::unique_lock<std::mutex> lock(mutex);
+    while (stats.kept < options.episodes && next_to_emit < max_attempts) {
+      changed.wait(lock, [&] { return finished.count(next_to_emit) || stop; });
+      if (!finished.count(next_to_emit)) break;  // stopped by an error
+      auto node = finished.extract(next_to_emit);
+      ++next_to_emit;
+      ++stats.attempted;
+      lock.unlock();
+      if (node.mapped().first) {
+        sink(node.mapped().second);
+        ++stats.kept;
+      }
+      if (progress) progress(stats.kept, stats.attempted);
+      lock.lock();
+    }
+    stop = true;
+  }
+  for (auto& t : threads) t.join();
+  if (!worker_error.empty()) throw UserError(worker_error);
+  return stats;
+}
+
+ReplayResult replay_demo(Task& task, const RobomimicReader& file, const std::string& demo,
+                         const std::function<void(const Task&)>& on_step) {
+  const Array states = file.read(demo, "states");
+  const Array actions = file.read(demo, "actions");
+  if (states.rows() == 0 || states.rows() != actions.rows())
+    throw UserError("'" + file.path() + "' " + demo + ": states and actions must have the same " +
+                    "non-zero number of rows");
+  ReplayResult result;
+  const int64_t state_size = states.row_size(), action_size = actions.row_size();
+  task.set_state(std::span<const double>(states.values.data(), state_size));
+  if (on_step) on_step(task);
+  for (int64_t t = 0; t < actions.rows(); ++t) {
+    const std::vector<double> now = task.get_state();
+    for (int64_t i = 0; i < state_size; ++i)
+      result.max_state_error =
+          std::max(result.max_state_error, std::abs(now[i] - states.values[t * state_size + i]));
+    task.step(std::span<const double>(actions.values.data() + t * action_size, action_size));
+    if (on_step) on_step(task);
+    ++result.steps;
+  }
+  result.success = task.success();
+  return result;
+}
+
+}  // namespace efflow::data

@@ -1,0 +1,56 @@
+// Collecting scripted demonstrations: run a task's expert for episodes, keep the successful
+// ones (in the order of their episode index, whatever the number of workers), and hand them
+// to a sink such as RobomimicWriter. Also replay of a stored demo.
+//
+// Depends on: robomimic.h, efflow/sim/task.h.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include "efflow/data/robomimic.h"
+#include "efflow/sim/task.h"
+
+namespace efflow::data {
+
+// Runs the expert from reset(seed, variant, rotation) until success (then stops) or the
+// horizon. `success` tells which.
+EFFLOW_EXPORT Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed,
+                                         bool with_images, bool* success,
+                                         double scene_rotation_rad = 0.0);
+
+struct CollectOptions {
+  std::string variant = "D0";
+  int episodes = 10;  // successful episodes wanted
+  uint64_t seed = 0;  // episode k uses seed * 1000003 + k
+  bool with_images = false;
+  int workers = 1;
+  int max_attempts = 0;  // 0: 3 * episodes + 20
+};
+
+struct CollectStats {
+  int kept = 0;
+  int attempted = 0;
+};
+
+// Workers each own a task from `make_task`. `sink` receives kept demos in episode order;
+// `progress(kept, attempted)` is called after every finished attempt (from the caller thread).
+EFFLOW_EXPORT CollectStats collect_demos(const std::function<std::unique_ptr<Task>()>& make_task,
+                                         const CollectOptions& options,
+                                         const std::function<void(const Demo&)>& sink,
+                                         const std::function<void(int, int)>& progress);
+
+struct ReplayResult {
+  bool success = false;
+  int steps = 0;
+  double max_state_error = 0;  // largest |replayed - stored| over all states
+};
+
+// Restores states[0] of `demo`, applies its actions and checks success at the end.
+// `on_step` (optional) is called after reset and after each step (e.g. to record video).
+EFFLOW_EXPORT ReplayResult replay_demo(Task& task, const RobomimicReader& file,
+                                       const std::string& demo,
+                                       const std::function<void(const Task&)>& on_step = {});
+
+}  // namespace efflow::data
