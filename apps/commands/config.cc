@@ -21,7 +21,12 @@ struct ConfigOptions {
 
 void run_config(const ConfigOptions& options) {
   Config config = Config::load(options.file, options.overrides);
-  if (options.check) experiment_schema().validate(config.root(), &Registry::global());
+  if (options.check) {
+    if (experiment_schema().empty()) {
+      throw UserError("--check: no config sections are registered in this build of efflow");
+    }
+    experiment_schema().validate(config.root(), &Registry::global());
+  }
   std::vector<std::string> header = {"efflow resolved config of " + options.file};
   for (const std::string& o : options.overrides) header.push_back("override: " + o);
   std::cout << config.to_yaml(header);

@@ -3,3 +3,11 @@ efflow_add_test(schema_test schema_test.cc)
 target_compile_definitions(schema_test PRIVATE
   EFFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/plugin_fixtures")
 add_dependencies(schema_test efflow_plugin_fixtures)
+efflow_add_test(shipped_configs_test shipped_configs_test.cc)
+
+# The commands themselves, through the efflow binary.
+efflow_add_test(cli_test cli_test.cc)
+target_compile_definitions(cli_test PRIVATE
+  EFFLOW_EXE="$<TARGET_FILE:efflow>"
+  EFFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/plugin_fixtures")
+add_dependencies(cli_test efflow efflow_plugin_fixtures)

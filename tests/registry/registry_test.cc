@@ -239,7 +239,8 @@ TEST(NearestNameTest, SuggestsOnlyCloseNames) {
   std::vector<std::string> names = {"cfm", "fabo", "consistency_fm", "meanflow", "ddpm"};
   EXPECT_EQ(nearest_name("fabbo", names), "fabo");
   EXPECT_EQ(nearest_name("FABO", names), "fabo");
-  EXPECT_EQ(nearest_name("meanflwo", names), "meanflow");
+  EXPECT_EQ(nearest_name("meanflwo", names), "meanflow");  // a swap is one edit
+  EXPECT_EQ(nearest_name("cmf", names), "cfm");
   EXPECT_EQ(nearest_name("consistency", names), "consistency_fm");
   EXPECT_EQ(nearest_name("flow", names), "");  // 4 letters allow 1 edit
   EXPECT_EQ(nearest_name("consistencyfm", names), "consistency_fm");

@@ -1,0 +1,81 @@
+// Every config shipped in configs/ loads (its defaults resolve), dumps to YAML that loads back
+// to the same config, and validates: against the experiment schema the core units register
+// (files under configs/experiments/ in full, the others as fragments) and, for plugin blocks,
+// against the plugins found in this build.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "efflow/config/config.h"
+#include "efflow/config/schema.h"
+#include "efflow/registry/registry.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<fs::path> shipped_configs() {
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::recursive_directory_iterator(EFFLOW_SOURCE_DIR "/configs")) {
+    if (entry.is_regular_file() && entry.path().extension() == ".yaml") {
+      files.push_back(entry.path());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+// Where plugin blocks sit in an experiment config, and their kinds.
+const std::vector<std::pair<std::string, std::string>> kPluginBlocks = {
+    {"task", "task"},
+    {"policy.encoder", "encoder"},
+    {"policy.velocity_field", "velocity_field"},
+    {"policy.objective", "objective"},
+    {"policy.sampler", "sampler"}};
+
+TEST(ShippedConfigsTest, BaseConfigsExist) {
+  std::set<std::string> names;
+  for (const fs::path& file : shipped_configs()) {
+    names.insert(fs::relative(file, EFFLOW_SOURCE_DIR "/configs").string());
+  }
+  EXPECT_TRUE(names.count("base/train.yaml"));
+  EXPECT_TRUE(names.count("base/eval.yaml"));
+  Config base = Config::load(EFFLOW_SOURCE_DIR "/configs/base/default.yaml");
+  EXPECT_GT(base.at("train.steps").as_int(), 0);
+  EXPECT_GT(base.at("train.batch_size").as_int(), 0);
+  EXPECT_GT(base.at("train.lr").as_double(), 0.0);
+  base.at("train.seed").as_int();
+  EXPECT_GT(base.at("train.log_every").as_int(), 0);
+  EXPECT_GT(base.at("train.checkpoint_every").as_int(), 0);
+  EXPECT_FALSE(base.at("eval.nfe").as_int_list().empty());
+  EXPECT_GE(base.at("eval.samples").as_int(), 4000);
+}
+
+TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
+  const Registry& registry = Registry::global();
+  std::set<std::string> kinds;
+  for (const PluginComponent& c : registry.components()) kinds.insert(c.kind);
+  const ConfigSchema& schema = experiment_schema();
+  std::vector<fs::path> files = shipped_configs();
+  ASSERT_FALSE(files.empty());
+  for (const fs::path& file : files) {
+    SCOPED_TRACE(file.string());
+    Config config = Config::load(file.string());
+    Config again = Config::parse(config.to_yaml(), "dump of " + file.string());
+    EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();
+
+    const bool experiment = file.parent_path().filename() == "experiments";
+    if (!schema.empty()) schema.validate(config.root(), &registry, /*partial=*/!experiment);
+    for (const auto& [path, kind] : kPluginBlocks) {
+      const ConfigNode* block = config.find(path);
+      if (block == nullptr || !block->has("type")) continue;
+      if (!kinds.count(kind)) continue;  // this build has no plugins of that kind to check
+      resolve_plugin(registry, kind, *block);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace efflow
