@@ -1,0 +1,493 @@
+// Convolutions: conv1d, conv2d and conv_transpose1d on im2col + Eigen GEMM.
+//
+// Every convolution here is a 2-D convolution (conv1d has height 1 and a 1-row kernel). A
+// chunk of the batch is unfolded into col [Cin*KH*KW, nb*Ho*Wo], so each group costs ONE GEMM
+// over the whole chunk: the UNet's sequences are short (T = 4..16) and a GEMM per sample
+// would be mostly packing overhead. The result [Cout, nb*Ho*Wo] is scattered back to
+// [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM).
+//
+// conv_transpose1d is the adjoint of conv1d with the same weight: its forward is conv1d's input
+// gradient (GEMM + col2im), its input gradient is conv1d's forward, and both share the weight
+// gradient kernel. Backward passes are GEMMs too; no per-element closures.
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstring>
+
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/tensor_impl.h"
+#include "efflow/tensor/threads.h"
+
+namespace efflow {
+namespace {
+
+// Work (elements) below which a loop is not worth splitting across threads.
+constexpr int64_t kConvGrain = 1 << 14;
+// Largest col buffer (elements) one chunk of the batch may unfold into; larger batches are
+// processed in chunks so that images do not need gigabytes of scratch.
+constexpr int64_t kMaxColElements = int64_t{1} << 22;
+
+template <class T>
+using RowMatrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+template <class T>
+using ConstMatrixMap = Eigen::Map<const RowMatrix<T>>;
+template <class T>
+using MatrixMap = Eigen::Map<RowMatrix<T>>;
+
+// C (+)= op(A) op(B) for row-major blocks; A is [a_rows, a_cols] before op.
+template <class T>
+void gemm(const T* a, int64_t a_rows, int64_t a_cols, bool transpose_a, const T* b, int64_t b_rows,
+          int64_t b_cols, bool transpose_b, T* c, bool accumulate) {
+  ConstMatrixMap<T> A(a, a_rows, a_cols);
+  ConstMatrixMap<T> B(b, b_rows, b_cols);
+  MatrixMap<T> C(c, transpose_a ? a_cols : a_rows, transpose_b ? b_rows : b_cols);
+  if (!accumulate) {
+    if (!transpose_a && !transpose_b) C.noalias() = A * B;
+    if (!transpose_a && transpose_b) C.noalias() = A * B.transpose();
+    if (transpose_a && !transpose_b) C.noalias() = A.transpose() * B;
+    if (transpose_a && transpose_b) C.noalias() = A.transpose() * B.transpose();
+  } else {
+    if (!transpose_a && !transpose_b) C.noalias() += A * B;
+    if (!transpose_a && transpose_b) C.noalias() += A * B.transpose();
+    if (transpose_a && !transpose_b) C.noalias() += A.transpose() * B;
+    if (transpose_a && transpose_b) C.noalias() += A.transpose() * B.transpose();
+  }
+}
+
+// Geometry of a 2-D convolution "input [B, Cin, H, W] -> output [B, Cout, Ho, Wo]" with a
+// weight [Cout, Cin/groups, KH, KW]. For conv_transpose1d the roles are swapped: its output is
+// this geometry's input.
+struct ConvGeometry {
+  int64_t batch = 0, in_channels = 0, in_h = 1, in_w = 0;
+  int64_t out_channels = 0, kernel_h = 1, kernel_w = 1;
+  int64_t stride_h = 1, stride_w = 1, pad_h = 0, pad_w = 0, dil_h = 1, dil_w = 1;
+  int64_t groups = 1;
+  int64_t out_h = 1, out_w = 0;
+
+  int64_t in_plane() const { return in_h * in_w; }
+  int64_t out_plane() const { return out_h * out_w; }
+  int64_t in_per_group() const { return in_channels / groups; }
+  int64_t out_per_group() const { return out_channels / groups; }
+  int64_t kernel_area() const { return kernel_h * kernel_w; }
+  int64_t col_rows() const { return in_channels * kernel_area(); }
+  int64_t col_rows_per_group() const { return in_per_group() * kernel_area(); }
+  // Samples per chunk.
+  int64_t chunk() const {
+    const int64_t per_sample = std::max<int64_t>(1, col_rows() * out_plane());
+    return std::clamp<int64_t>(kMaxColElements / per_sample, 1, std::max<int64_t>(batch, 1));
+  }
+};
+
+int64_t conv_out_size(int64_t in, int64_t kernel, int64_t stride, int64_t pad, int64_t dil,
+                      const char* op) {
+  const int64_t span = in + 2 * pad - dil * (kernel - 1) - 1;
+  EFFLOW_CHECK(span >= 0) << op << ": input size " << in << " (padding " << pad
+                          << ") is smaller than the dilated kernel " << dil * (kernel - 1) + 1;
+  return span / stride + 1;
+}
+
+// Range [lo, hi) of output positions o whose input position o*stride + offset lies in [0, in).
+inline void valid_range(int64_t offset, int64_t stride, int64_t in, int64_t out, int64_t& lo,
+                        int64_t& hi) {
+  lo = offset >= 0 ? 0 : (-offset + stride - 1) / stride;
+  hi = in - 1 - offset < 0 ? 0 : (in - 1 - offset) / stride + 1;
+  lo = std::min(lo, out);
+  hi = std::clamp(hi, lo, out);
+}
+
+// col[r, b*plane + oh*Wo + ow] = x[b0+b, ci, oh*sh - ph + kh*dh, ow*sw - pw + kw*dw] (0 outside),
+// r = (ci*KH + kh)*KW + kw.
+template <class T>
+void im2col(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* col) {
+  const int64_t plane = g.out_plane(), n = nb * plane;
+  parallel_for(g.col_rows(), std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, n)),
+               [&](int64_t r0, int64_t r1) {
+                 for (int64_t r = r0; r < r1; ++r) {
+                   const int64_t kw = r % g.kernel_w;
+                   const int64_t kh = (r / g.kernel_w) % g.kernel_h;
+                   const int64_t ci = r / g.kernel_area();
+                   const int64_t off_w = kw * g.dil_w - g.pad_w;
+                   int64_t lo, hi;
+                   valid_range(off_w, g.stride_w, g.in_w, g.out_w, lo, hi);
+                   T* dst = col + r * n;
+                   for (int64_t b = 0; b < nb; ++b) {
+                     const T* xp = x + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                     for (int64_t oh = 0; oh < g.out_h; ++oh) {
+                       T* d = dst + b * plane + oh * g.out_w;
+                       const int64_t ih = oh * g.stride_h - g.pad_h + kh * g.dil_h;
+                       if (ih < 0 || ih >= g.in_h) {
+                         std::fill(d, d + g.out_w, T(0));
+                         continue;
+                       }
+                       const T* xr = xp + ih * g.in_w + off_w;
+                       std::fill(d, d + lo, T(0));
+                       if (g.stride_w == 1) {
+                         std::memcpy(d + lo, xr + lo, (hi - lo) * sizeof(T));
+                       } else {
+                         for (int64_t ow = lo; ow < hi; ++ow) d[ow] = xr[ow * g.stride_w];
+                       }
+                       std::fill(d + hi, d + g.out_w, T(0));
+                     }
+                   }
+                 }
+               });
+}
+
+// The adjoint of im2col: dx[b0+b, ci, ih, iw] += col[r, ...]. Channels run in parallel (each
+// owns its rows of dx, so there are no races).
+template <class T>
+void col2im(const ConvGeometry& g, const T* col, int64_t b0, int64_t nb, T* dx) {
+  const int64_t plane = g.out_plane(), n = nb * plane;
+  parallel_for(g.in_channels,
+               std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, n * g.kernel_area())),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t ci = c0; ci < c1; ++ci) {
+                   for (int64_t kh = 0; kh < g.kernel_h; ++kh) {
+                     for (int64_t kw = 0; kw < g.kernel_w; ++kw) {
+                       const int64_t r = (ci * g.kernel_h + kh) * g.kernel_w + kw;
+                       const int64_t off_w = kw * g.dil_w - g.pad_w;
+                       int64_t lo, hi;
+                       valid_range(off_w, g.stride_w, g.in_w, g.out_w, lo, hi);
+                       const T* src = col + r * n;
+                       for (int64_t b = 0; b < nb; ++b) {
+                         T* xp = dx + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                         for (int64_t oh = 0; oh < g.out_h; ++oh) {
+                           const int64_t ih = oh * g.stride_h - g.pad_h + kh * g.dil_h;
+                           if (ih < 0 || ih >= g.in_h) continue;
+                           const T* s = src + b * plane + oh * g.out_w;
+                           T* xr = xp + ih * g.in_w + off_w;
+                           if (g.stride_w == 1) {
+                             for (int64_t ow = lo; ow < hi; ++ow) xr[ow] += s[ow];
+                           } else {
+                             for (int64_t ow = lo; ow < hi; ++ow) xr[ow * g.stride_w] += s[ow];
+                           }
+                         }
+                       }
+                     }
+                   }
+                 }
+               });
+}
+
+// [B, C, plane] samples b0..b0+nb -> [C, nb*plane] (channel-major, the GEMM layout).
+template <class T>
+void to_channel_major(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
+                      T* out) {
+  parallel_for(channels * nb, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane)),
+               [&](int64_t i0, int64_t i1) {
+                 for (int64_t i = i0; i < i1; ++i) {
+                   const int64_t c = i / nb, b = i % nb;
+                   std::memcpy(out + (c * nb + b) * plane, in + ((b0 + b) * channels + c) * plane,
+                               plane * sizeof(T));
+                 }
+               });
+}
+
+// [C, nb*plane] -> [B, C, plane] samples b0..b0+nb, adding bias[c] when given.
+template <class T>
+void from_channel_major(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
+                        const T* bias, T* out) {
+  parallel_for(channels * nb, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane)),
+               [&](int64_t i0, int64_t i1) {
+                 for (int64_t i = i0; i < i1; ++i) {
+                   const int64_t b = i / channels, c = i % channels;
+                   const T* s = in + (c * nb + b) * plane;
+                   T* d = out + ((b0 + b) * channels + c) * plane;
+                   if (bias) {
+                     const T v = bias[c];
+                     for (int64_t j = 0; j < plane; ++j) d[j] = s[j] + v;
+                   } else {
+                     std::memcpy(d, s, plane * sizeof(T));
+                   }
+                 }
+               });
+}
+
+// out[b, c, :] += bias[c] for the whole batch.
+template <class T>
+void add_channel_bias(const T* bias, int64_t batch, int64_t channels, int64_t plane, T* out) {
+  parallel_for(batch * channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane)),
+               [&](int64_t i0, int64_t i1) {
+                 for (int64_t i = i0; i < i1; ++i) {
+                   const T v = bias[i % channels];
+                   T* d = out + i * plane;
+                   for (int64_t j = 0; j < plane; ++j) d[j] += v;
+                 }
+               });
+}
+
+// Runs body(group) for every group: groups in parallel (serial GEMMs) when there are enough of
+// them to occupy the threads, otherwise one after another with threaded GEMMs.
+template <class F>
+void for_each_group(int64_t groups, F&& body) {
+  if (groups > 1 && num_threads() > 1) {
+    parallel_for(groups, 1, [&](int64_t g0, int64_t g1) {
+      for (int64_t grp = g0; grp < g1; ++grp) body(grp);
+    });
+  } else {
+    for (int64_t grp = 0; grp < groups; ++grp) body(grp);
+  }
+}
+
+// With col = im2col(input) per chunk (or `saved_col` when the whole batch was unfolded before):
+//   out = W col            when out is given ([B, Cout, Ho, Wo], bias added when given)
+//   dw (+)= G col^T        when dw is given, G = gout in channel-major layout
+// `keep_col` receives the unfolded batch when it fits one chunk (for a later weight gradient).
+template <class T>
+void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col, const T* w,
+                       const T* bias, T* out, const T* gout, T* dw, Tensor* keep_col) {
+  const int64_t chunk = g.chunk(), plane = g.out_plane();
+  const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
+  const DType dtype = dtype_of<T>();
+  Tensor col_buffer, y_buffer, g_buffer;
+  for (int64_t b0 = 0; b0 < g.batch; b0 += chunk) {
+    const int64_t nb = std::min(chunk, g.batch - b0), n = nb * plane;
+    const T* col = saved_col;
+    if (!col) {
+      if (!col_buffer.defined()) col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
+      im2col(g, input, b0, nb, col_buffer.data<T>());
+      col = col_buffer.data<T>();
+    }
+    if (out) {
+      // A single sample's [Cout, plane] result is already in the output layout.
+      T* y = out + b0 * g.out_channels * plane;
+      if (nb > 1) {
+        if (!y_buffer.defined()) y_buffer = Tensor::empty({g.out_channels * n}, dtype);
+        y = y_buffer.data<T>();
+      }
+      for_each_group(g.groups, [&](int64_t grp) {
+        gemm(w + grp * cout_g * rows_g, cout_g, rows_g, false, col + grp * rows_g * n, rows_g, n,
+             false, y + grp * cout_g * n, false);
+      });
+      if (nb > 1) {
+        from_channel_major(y, b0, nb, g.out_channels, plane, bias, out);
+      } else if (bias) {
+        add_channel_bias(bias, 1, g.out_channels, plane, y);
+      }
+    }
+    if (dw) {
+      const T* gm = gout + b0 * g.out_channels * plane;
+      if (nb > 1) {
+        if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
+        to_channel_major(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
+        gm = g_buffer.data<T>();
+      }
+      const bool accumulate = b0 > 0;
+      for_each_group(g.groups, [&](int64_t grp) {
+        gemm(gm + grp * cout_g * n, cout_g, n, false, col + grp * rows_g * n, rows_g, n, true,
+             dw + grp * cout_g * rows_g, accumulate);
+      });
+    }
+    if (keep_col && chunk >= g.batch && !saved_col) *keep_col = col_buffer;
+  }
+}
+
+// dx += col2im(W^T G) with G = gout in channel-major layout; dx must start at zero.
+template <class T>
+void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx) {
+  const int64_t chunk = g.chunk(), plane = g.out_plane();
+  const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
+  const DType dtype = dtype_of<T>();
+  Tensor col_buffer, g_buffer;
+  for (int64_t b0 = 0; b0 < g.batch; b0 += chunk) {
+    const int64_t nb = std::min(chunk, g.batch - b0), n = nb * plane;
+    const T* gm = gout + b0 * g.out_channels * plane;
+    if (nb > 1) {
+      if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
+      to_channel_major(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
+      gm = g_buffer.data<T>();
+    }
+    if (!col_buffer.defined()) col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
+    T* col = col_buffer.data<T>();
+    for_each_group(g.groups, [&](int64_t grp) {
+      gemm(w + grp * cout_g * rows_g, cout_g, rows_g, true, gm + grp * cout_g * n, cout_g, n, false,
+           col + grp * rows_g * n, false);
+    });
+    col2im(g, col, b0, nb, dx);
+  }
+}
+
+// Sums a [B, C, plane] gradient over batch and plane.
+template <class T>
+void bias_grad(const T* gout, int64_t batch, int64_t channels, int64_t plane, T* db) {
+  for (int64_t c = 0; c < channels; ++c) db[c] = T(0);
+  for (int64_t b = 0; b < batch; ++b) {
+    for (int64_t c = 0; c < channels; ++c) {
+      const T* s = gout + (b * channels + c) * plane;
+      T acc = 0;
+      for (int64_t j = 0; j < plane; ++j) acc += s[j];
+      db[c] += acc;
+    }
+  }
+}
+
+void check_conv_inputs(const Tensor& x, const Tensor& weight, const Tensor& bias, int64_t dims,
+                       int64_t groups, int64_t bias_size, const char* op) {
+  check_same_dtype(x, weight, op);
+  EFFLOW_CHECK(x.dim() == dims + 2 && weight.dim() == dims + 2)
+      << op << ": expects input and weight with " << dims + 2 << " dimensions, got "
+      << shape_string(x.shape()) << " and " << shape_string(weight.shape());
+  EFFLOW_CHECK(groups >= 1) << op << ": groups must be positive, got " << groups;
+  if (bias.defined()) {
+    check_same_dtype(x, bias, op);
+    EFFLOW_CHECK(bias.dim() == 1 && bias.size(0) == bias_size)
+        << op << ": bias " << shape_string(bias.shape()) << ", expected [" << bias_size << "]";
+  }
+}
+
+// A convolution (conv1d / conv2d) in the given geometry; x and weight are already checked.
+Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, const ConvGeometry& g,
+                   const Shape& out_shape, const char* op) {
+  num_threads();  // makes sure the thread setting (and Eigen's) is initialised
+  Tensor out = Tensor::empty(out_shape, x.dtype());
+  const bool grad = needs_grad(x, weight, bias);
+  Tensor col;
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    conv_col_products<T>(g, x.data<T>(), nullptr, weight.data<T>(),
+                         bias.defined() ? bias.data<T>() : nullptr, out.data<T>(), nullptr, nullptr,
+                         grad && weight.requires_grad() ? &col : nullptr);
+  });
+  if (grad) {
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, g, col](const Tensor& gout) {
+          Tensor gx, gw, gb;
+          dispatch_dtype(gout.dtype(), [&]<class T>() {
+            if (x.requires_grad()) {
+              gx = Tensor::zeros(x.shape(), x.dtype());
+              conv_data_grad<T>(g, gout.data<T>(), weight.data<T>(), gx.data<T>());
+            }
+            if (weight.requires_grad()) {
+              gw = Tensor::empty(weight.shape(), weight.dtype());
+              conv_col_products<T>(g, x.data<T>(), col.defined() ? col.data<T>() : nullptr, nullptr,
+                                   nullptr, nullptr, gout.data<T>(), gw.data<T>(), nullptr);
+            }
+            if (bias.defined() && bias.requires_grad()) {
+              gb = Tensor::empty(bias.shape(), bias.dtype());
+              bias_grad<T>(gout.data<T>(), g.batch, g.out_channels, g.out_plane(), gb.data<T>());
+            }
+          });
+          return Grads{gx, gw, gb};
+        },
+        op);
+  }
+  return out;
+}
+
+}  // namespace
+
+Tensor conv1d(const Tensor& x, const Tensor& weight, const Tensor& bias,
+              const Conv1dOptions& options) {
+  const char* op = "conv1d";
+  check_conv_inputs(x, weight, bias, 1, options.groups, weight.defined() ? weight.size(0) : 0, op);
+  EFFLOW_CHECK(options.stride >= 1 && options.dilation >= 1 && options.padding >= 0)
+      << op << ": stride " << options.stride << ", dilation " << options.dilation << ", padding "
+      << options.padding;
+  ConvGeometry g;
+  g.batch = x.size(0);
+  g.in_channels = x.size(1);
+  g.in_w = x.size(2);
+  g.out_channels = weight.size(0);
+  g.kernel_w = weight.size(2);
+  g.stride_w = options.stride;
+  g.pad_w = options.padding;
+  g.dil_w = options.dilation;
+  g.groups = options.groups;
+  EFFLOW_CHECK(g.in_channels == weight.size(1) * g.groups && g.out_channels % g.groups == 0)
+      << op << ": input " << shape_string(x.shape()) << " and weight "
+      << shape_string(weight.shape()) << " do not match with groups " << g.groups;
+  g.out_w = conv_out_size(g.in_w, g.kernel_w, g.stride_w, g.pad_w, g.dil_w, op);
+  return convolution(x, weight, bias, g, {g.batch, g.out_channels, g.out_w}, op);
+}
+
+Tensor conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias,
+              const Conv2dOptions& options) {
+  const char* op = "conv2d";
+  check_conv_inputs(x, weight, bias, 2, options.groups, weight.defined() ? weight.size(0) : 0, op);
+  EFFLOW_CHECK(options.stride[0] >= 1 && options.stride[1] >= 1 && options.padding[0] >= 0 &&
+               options.padding[1] >= 0)
+      << op << ": bad stride or padding";
+  ConvGeometry g;
+  g.batch = x.size(0);
+  g.in_channels = x.size(1);
+  g.in_h = x.size(2);
+  g.in_w = x.size(3);
+  g.out_channels = weight.size(0);
+  g.kernel_h = weight.size(2);
+  g.kernel_w = weight.size(3);
+  g.stride_h = options.stride[0];
+  g.stride_w = options.stride[1];
+  g.pad_h = options.padding[0];
+  g.pad_w = options.padding[1];
+  g.groups = options.groups;
+  EFFLOW_CHECK(g.in_channels == weight.size(1) * g.groups && g.out_channels % g.groups == 0)
+      << op << ": input " << shape_string(x.shape()) << " and weight "
+      << shape_string(weight.shape()) << " do not match with groups " << g.groups;
+  g.out_h = conv_out_size(g.in_h, g.kernel_h, g.stride_h, g.pad_h, 1, op);
+  g.out_w = conv_out_size(g.in_w, g.kernel_w, g.stride_w, g.pad_w, 1, op);
+  return convolution(x, weight, bias, g, {g.batch, g.out_channels, g.out_h, g.out_w}, op);
+}
+
+Tensor conv_transpose1d(const Tensor& x, const Tensor& weight, const Tensor& bias,
+                        const ConvTranspose1dOptions& options) {
+  const char* op = "conv_transpose1d";
+  const int64_t groups = options.groups;
+  check_conv_inputs(x, weight, bias, 1, groups,
+                    weight.defined() && weight.dim() == 3 ? weight.size(1) * groups : 0, op);
+  EFFLOW_CHECK(options.stride >= 1 && options.dilation >= 1 && options.padding >= 0 &&
+               options.output_padding >= 0 &&
+               options.output_padding < std::max(options.stride, options.dilation))
+      << op << ": stride " << options.stride << ", dilation " << options.dilation << ", padding "
+      << options.padding << ", output_padding " << options.output_padding
+      << " (output_padding must be smaller than stride or dilation)";
+  EFFLOW_CHECK(x.size(1) == weight.size(0) && x.size(1) % groups == 0)
+      << op << ": input " << shape_string(x.shape()) << " and weight "
+      << shape_string(weight.shape()) << " do not match with groups " << groups;
+  // The geometry of the conv1d whose adjoint this is: its input is our output.
+  ConvGeometry g;
+  g.batch = x.size(0);
+  g.out_channels = x.size(1);
+  g.out_w = x.size(2);
+  g.in_channels = weight.size(1) * groups;
+  g.kernel_w = weight.size(2);
+  g.stride_w = options.stride;
+  g.pad_w = options.padding;
+  g.dil_w = options.dilation;
+  g.groups = groups;
+  g.in_w = (g.out_w - 1) * g.stride_w - 2 * g.pad_w + g.dil_w * (g.kernel_w - 1) +
+           options.output_padding + 1;
+  EFFLOW_CHECK(g.in_w > 0) << op << ": output length " << g.in_w << " for input "
+                           << shape_string(x.shape());
+  num_threads();
+  Tensor out = Tensor::zeros({g.batch, g.in_channels, g.in_w}, x.dtype());
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    conv_data_grad<T>(g, x.data<T>(), weight.data<T>(), out.data<T>());
+    if (bias.defined())
+      add_channel_bias(bias.data<T>(), g.batch, g.in_channels, g.in_w, out.data<T>());
+  });
+  if (needs_grad(x, weight, bias)) {
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, g](const Tensor& gout) {
+          Tensor gx, gw, gb;
+          dispatch_dtype(gout.dtype(), [&]<class T>() {
+            // One im2col of the output gradient serves both products.
+            if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
+            if (weight.requires_grad()) gw = Tensor::empty(weight.shape(), weight.dtype());
+            if (gx.defined() || gw.defined()) {
+              conv_col_products<T>(g, gout.data<T>(), nullptr, weight.data<T>(), nullptr,
+                                   gx.defined() ? gx.data<T>() : nullptr, x.data<T>(),
+                                   gw.defined() ? gw.data<T>() : nullptr, nullptr);
+            }
+            if (bias.defined() && bias.requires_grad()) {
+              gb = Tensor::empty(bias.shape(), bias.dtype());
+              bias_grad<T>(gout.data<T>(), g.batch, g.in_channels, g.in_w, gb.data<T>());
+            }
+          });
+          return Grads{gx, gw, gb};
+        },
+        op);
+  }
+  return out;
+}
+
+}  // namespace efflow

@@ -1,0 +1,261 @@
+// Group norm and layer norm with fused forward and backward kernels.
+//
+// Both normalise contiguous segments: a (sample, group) block of [C/groups, spatial] for group
+// norm, a row of the last dimensions for layer norm. The forward saves the per-segment mean and
+// reciprocal standard deviation; the backward is the closed form
+//   dx = rstd * (dy*w - mean(dy*w) - xhat * mean(dy*w * xhat)),  xhat = (x - mean) * rstd,
+// computed from per-channel sums of dy and dy*x in two passes over memory.
+// Statistics use two passes (mean, then squared deviations) for accuracy in float32.
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/tensor_impl.h"
+#include "efflow/tensor/threads.h"
+
+namespace efflow {
+namespace {
+
+constexpr int64_t kNormGrain = 1 << 13;  // elements per thread below which loops stay serial
+
+template <class T>
+using ConstArrayMap = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
+template <class T>
+using ArrayMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
+
+// Mean and 1/sqrt(var + eps) (biased variance) of n contiguous values.
+template <class T>
+void moments(const T* x, int64_t n, double eps, T& mean, T& rstd) {
+  ConstArrayMap<T> v(x, n);
+  const T m = v.sum() / static_cast<T>(n);
+  const T var = (v - m).square().sum() / static_cast<T>(n);
+  mean = m;
+  rstd = static_cast<T>(1.0 / std::sqrt(static_cast<double>(var) + eps));
+}
+
+int64_t segments_grain(int64_t segment_size) {
+  return std::max<int64_t>(1, kNormGrain / std::max<int64_t>(1, segment_size));
+}
+
+}  // namespace
+
+Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const Tensor& bias,
+                  double eps) {
+  const char* op = "group_norm";
+  EFFLOW_CHECK(x.dim() >= 2) << op << ": expects [B, C, ...], got " << shape_string(x.shape());
+  const int64_t batch = x.size(0), channels = x.size(1);
+  EFFLOW_CHECK(groups >= 1 && channels % groups == 0)
+      << op << ": " << channels << " channels do not split into " << groups << " groups";
+  for (const Tensor* p : {&weight, &bias}) {
+    if (!p->defined()) continue;
+    check_same_dtype(x, *p, op);
+    EFFLOW_CHECK(p->dim() == 1 && p->size(0) == channels)
+        << op << ": affine parameter " << shape_string(p->shape()) << ", expected [" << channels
+        << "]";
+  }
+  const int64_t spatial = channels == 0 || batch == 0 ? 0 : x.numel() / (batch * channels);
+  const int64_t per_group = channels / groups;
+  const int64_t segment = per_group * spatial;
+  const int64_t segments = batch * groups;
+  Tensor out = Tensor::empty(x.shape(), x.dtype());
+  Tensor stats = Tensor::empty({2, segments}, x.dtype());  // mean, rstd
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    const T* xp = x.data<T>();
+    T* yp = out.data<T>();
+    T* mean = stats.data<T>();
+    T* rstd = mean + segments;
+    const T* w = weight.defined() ? weight.data<T>() : nullptr;
+    const T* b = bias.defined() ? bias.data<T>() : nullptr;
+    parallel_for(segments, segments_grain(segment), [&](int64_t s0, int64_t s1) {
+      for (int64_t s = s0; s < s1; ++s) {
+        const int64_t c0 = (s % groups) * per_group;
+        moments(xp + s * segment, segment, eps, mean[s], rstd[s]);
+        for (int64_t c = 0; c < per_group; ++c) {
+          // y = x * scale + shift per channel.
+          const T scale = rstd[s] * (w ? w[c0 + c] : T(1));
+          const T shift = (b ? b[c0 + c] : T(0)) - mean[s] * scale;
+          const int64_t off = s * segment + c * spatial;
+          ArrayMap<T>(yp + off, spatial) = ConstArrayMap<T>(xp + off, spatial) * scale + shift;
+        }
+      }
+    });
+  });
+  if (needs_grad(x, weight, bias)) {
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, stats, groups, batch, channels, spatial, per_group, segment,
+         segments](const Tensor& gout) {
+          Tensor gx, gw, gb;
+          dispatch_dtype(gout.dtype(), [&]<class T>() {
+            const T* xp = x.data<T>();
+            const T* dy = gout.data<T>();
+            const T* mean = stats.data<T>();
+            const T* rstd = mean + segments;
+            const T* w = weight.defined() ? weight.data<T>() : nullptr;
+            // Per (sample, channel): sum dy and sum dy*x.
+            std::vector<T> sum_dy(batch * channels), sum_dyx(batch * channels);
+            if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
+            T* dx = gx.defined() ? gx.data<T>() : nullptr;
+            const T inv_n = T(1) / static_cast<T>(segment);
+            parallel_for(segments, segments_grain(2 * segment), [&](int64_t s0, int64_t s1) {
+              for (int64_t s = s0; s < s1; ++s) {
+                const int64_t c0 = (s % groups) * per_group;
+                const int64_t bc0 = s * per_group;  // == b*channels + c0
+                T e1 = 0, e2 = 0;
+                for (int64_t c = 0; c < per_group; ++c) {
+                  const int64_t off = s * segment + c * spatial;
+                  ConstArrayMap<T> g(dy + off, spatial), v(xp + off, spatial);
+                  const T sdy = g.sum(), sdyx = (g * v).sum();
+                  sum_dy[bc0 + c] = sdy;
+                  sum_dyx[bc0 + c] = sdyx;
+                  const T wc = w ? w[c0 + c] : T(1);
+                  e1 += wc * sdy;
+                  e2 += wc * (sdyx - mean[s] * sdy);
+                }
+                if (!dx) continue;
+                // dx = rstd*w*dy + c2*x + c3
+                e1 *= inv_n;
+                e2 *= inv_n * rstd[s];
+                const T c2 = -rstd[s] * rstd[s] * e2;
+                const T c3 = -rstd[s] * e1 - c2 * mean[s];
+                for (int64_t c = 0; c < per_group; ++c) {
+                  const int64_t off = s * segment + c * spatial;
+                  const T c1 = rstd[s] * (w ? w[c0 + c] : T(1));
+                  ArrayMap<T>(dx + off, spatial) = ConstArrayMap<T>(dy + off, spatial) * c1 +
+                                                   ConstArrayMap<T>(xp + off, spatial) * c2 + c3;
+                }
+              }
+            });
+            if (weight.defined() && weight.requires_grad()) {
+              gw = Tensor::zeros(weight.shape(), weight.dtype());
+              T* dw = gw.data<T>();
+              for (int64_t b = 0; b < batch; ++b) {
+                for (int64_t c = 0; c < channels; ++c) {
+                  const int64_t s = b * groups + c / per_group;
+                  const int64_t bc = b * channels + c;
+                  dw[c] += rstd[s] * (sum_dyx[bc] - mean[s] * sum_dy[bc]);
+                }
+              }
+            }
+            if (bias.defined() && bias.requires_grad()) {
+              gb = Tensor::zeros(bias.shape(), bias.dtype());
+              T* db = gb.data<T>();
+              for (int64_t b = 0; b < batch; ++b) {
+                for (int64_t c = 0; c < channels; ++c) db[c] += sum_dy[b * channels + c];
+              }
+            }
+          });
+          return Grads{gx, gw, gb};
+        },
+        "group_norm");
+  }
+  return out;
+}
+
+Tensor layer_norm(const Tensor& x, int64_t normalized_dims, const Tensor& weight,
+                  const Tensor& bias, double eps) {
+  const char* op = "layer_norm";
+  EFFLOW_CHECK(normalized_dims >= 1 && normalized_dims <= x.dim())
+      << op << ": normalized_dims " << normalized_dims << " for input " << shape_string(x.shape());
+  const Shape normalized(x.shape().end() - normalized_dims, x.shape().end());
+  for (const Tensor* p : {&weight, &bias}) {
+    if (!p->defined()) continue;
+    check_same_dtype(x, *p, op);
+    EFFLOW_CHECK(p->shape() == normalized)
+        << op << ": affine parameter " << shape_string(p->shape()) << ", expected "
+        << shape_string(normalized);
+  }
+  const int64_t n = shape_numel(normalized);
+  const int64_t rows = n == 0 ? 0 : x.numel() / n;
+  Tensor out = Tensor::empty(x.shape(), x.dtype());
+  Tensor stats = Tensor::empty({2, rows}, x.dtype());
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    const T* xp = x.data<T>();
+    T* yp = out.data<T>();
+    T* mean = stats.data<T>();
+    T* rstd = mean + rows;
+    const T* w = weight.defined() ? weight.data<T>() : nullptr;
+    const T* b = bias.defined() ? bias.data<T>() : nullptr;
+    parallel_for(rows, segments_grain(n), [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        moments(xp + r * n, n, eps, mean[r], rstd[r]);
+        ArrayMap<T> y(yp + r * n, n);
+        y = (ConstArrayMap<T>(xp + r * n, n) - mean[r]) * rstd[r];
+        if (w) y *= ConstArrayMap<T>(w, n);
+        if (b) y += ConstArrayMap<T>(b, n);
+      }
+    });
+  });
+  if (needs_grad(x, weight, bias)) {
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, stats, rows, n](const Tensor& gout) {
+          Tensor gx, gw, gb;
+          dispatch_dtype(gout.dtype(), [&]<class T>() {
+            const T* xp = x.data<T>();
+            const T* dy = gout.data<T>();
+            const T* mean = stats.data<T>();
+            const T* rstd = mean + rows;
+            const T* w = weight.defined() ? weight.data<T>() : nullptr;
+            if (x.requires_grad()) {
+              gx = Tensor::empty(x.shape(), x.dtype());
+              T* dx = gx.data<T>();
+              const T inv_n = T(1) / static_cast<T>(n);
+              parallel_for(rows, segments_grain(2 * n), [&](int64_t r0, int64_t r1) {
+                Eigen::Array<T, Eigen::Dynamic, 1> dyw(n), xhat(n);
+                for (int64_t r = r0; r < r1; ++r) {
+                  ConstArrayMap<T> g(dy + r * n, n);
+                  xhat = (ConstArrayMap<T>(xp + r * n, n) - mean[r]) * rstd[r];
+                  if (w) {
+                    dyw = g * ConstArrayMap<T>(w, n);
+                  } else {
+                    dyw = g;
+                  }
+                  const T e1 = dyw.sum() * inv_n, e2 = (dyw * xhat).sum() * inv_n;
+                  ArrayMap<T>(dx + r * n, n) = (dyw - e1 - xhat * e2) * rstd[r];
+                }
+              });
+            }
+            const bool want_w = weight.defined() && weight.requires_grad();
+            const bool want_b = bias.defined() && bias.requires_grad();
+            if (want_w || want_b) {
+              // Column sums over rows, in independent row blocks (one per thread) that are
+              // added at the end.
+              const int64_t blocks = std::clamp<int64_t>(rows * n / kNormGrain, 1, num_threads());
+              std::vector<Eigen::Array<T, Eigen::Dynamic, 1>> part_w(blocks), part_b(blocks);
+              parallel_for(blocks, 1, [&](int64_t k0, int64_t k1) {
+                for (int64_t k = k0; k < k1; ++k) {
+                  part_w[k].setZero(n);
+                  part_b[k].setZero(n);
+                  for (int64_t r = rows * k / blocks; r < rows * (k + 1) / blocks; ++r) {
+                    ConstArrayMap<T> g(dy + r * n, n);
+                    if (want_w)
+                      part_w[k] += g * (ConstArrayMap<T>(xp + r * n, n) - mean[r]) * rstd[r];
+                    if (want_b) part_b[k] += g;
+                  }
+                }
+              });
+              for (int64_t k = 1; k < blocks; ++k) {
+                part_w[0] += part_w[k];
+                part_b[0] += part_b[k];
+              }
+              if (want_w) {
+                gw = Tensor::empty(weight.shape(), weight.dtype());
+                ArrayMap<T>(gw.data<T>(), n) = part_w[0];
+              }
+              if (want_b) {
+                gb = Tensor::empty(bias.shape(), bias.dtype());
+                ArrayMap<T>(gb.data<T>(), n) = part_b[0];
+              }
+            }
+          });
+          return Grads{gx, gw, gb};
+        },
+        "layer_norm");
+  }
+  return out;
+}
+
+}  // namespace efflow

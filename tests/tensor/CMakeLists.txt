@@ -1,0 +1,5 @@
+efflow_add_test(tensor_test tensor_test.cc)
+efflow_add_test(gradcheck_test gradcheck_test.cc)
+efflow_add_test(ops_golden_test ops_golden_test.cc)
+target_link_libraries(ops_golden_test PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
+target_include_directories(ops_golden_test PRIVATE ${HDF5_INCLUDE_DIRS})

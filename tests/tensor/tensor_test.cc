@@ -1,0 +1,228 @@
+// Non-gradient behaviour of core/tensor: creation, broadcasting shapes, shape errors,
+// grad mode, graph accumulation and depth, detach, dtype conversion, and the convolution paths
+// (batch chunking, thread counts) that the gradient checks and golden tests do not reach.
+#include "efflow/tensor/tensor.h"
+
+#include <gtest/gtest.h>
+
+#include "efflow/tensor/autograd.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
+
+namespace efflow {
+namespace {
+
+double max_abs_diff(const Tensor& a, const Tensor& b) {
+  EXPECT_EQ(a.shape(), b.shape());
+  const std::vector<double> x = a.to_vector(), y = b.to_vector();
+  double worst = 0;
+  for (size_t i = 0; i < x.size(); ++i) worst = std::max(worst, std::abs(x[i] - y[i]));
+  return worst;
+}
+
+TEST(Tensor, CreationAndMetadata) {
+  const Tensor t = Tensor::full({2, 3}, 1.5, DType::kFloat64);
+  EXPECT_EQ(t.shape(), (Shape{2, 3}));
+  EXPECT_EQ(t.numel(), 6);
+  EXPECT_EQ(t.dim(), 2);
+  EXPECT_EQ(t.size(-1), 3);
+  EXPECT_EQ(t.dtype(), DType::kFloat64);
+  EXPECT_DOUBLE_EQ(sum(t).item(), 9.0);
+  EXPECT_EQ(Tensor::scalar(2.0).dim(), 0);
+  EXPECT_EQ(Tensor::arange(4).to_vector(), (std::vector<double>{0, 1, 2, 3}));
+  EXPECT_THROW(Tensor::zeros({1, 1, 1, 1, 1, 1}), InternalError);  // more than 5 dims
+  EXPECT_THROW(t.data<float>(), InternalError);                    // dtype mismatch
+}
+
+TEST(Tensor, BroadcastShapes) {
+  const Tensor a = Tensor::ones({2, 1, 3});
+  EXPECT_EQ(add(a, Tensor::ones({4, 1})).shape(), (Shape{2, 4, 3}));
+  EXPECT_EQ(mul(a, Tensor::scalar(2.0)).shape(), (Shape{2, 1, 3}));
+  EXPECT_EQ(sub(Tensor::ones({3}), a).shape(), (Shape{2, 1, 3}));
+  const Tensor b = add(Tensor::from_vector({2, 1}, {1, 2}), Tensor::from_vector({3}, {10, 20, 30}));
+  EXPECT_EQ(b.to_vector(), (std::vector<double>{11, 21, 31, 12, 22, 32}));
+}
+
+TEST(Tensor, BadShapesThrow) {
+  EXPECT_THROW(add(Tensor::ones({2, 3}), Tensor::ones({4})), InternalError);
+  EXPECT_THROW(add(Tensor::ones({2}), Tensor::ones({2}, DType::kFloat64)), InternalError);
+  EXPECT_THROW(matmul(Tensor::ones({2, 3}), Tensor::ones({4, 2})), InternalError);
+  EXPECT_THROW(reshape(Tensor::ones({2, 3}), {4, 2}), InternalError);
+  EXPECT_THROW(sum(Tensor::ones({2, 3}), {2}), InternalError);
+  EXPECT_THROW(concat({Tensor::ones({2, 3}), Tensor::ones({3, 3})}, 1), InternalError);
+  EXPECT_THROW(index_select(Tensor::ones({2, 3}), 1, {3}), InternalError);
+  // conv1d: channel mismatch, kernel longer than the padded input, groups not dividing.
+  EXPECT_THROW(conv1d(Tensor::ones({1, 3, 8}), Tensor::ones({2, 4, 3}), Tensor()), InternalError);
+  EXPECT_THROW(conv1d(Tensor::ones({1, 2, 2}), Tensor::ones({2, 2, 5}), Tensor()), InternalError);
+  EXPECT_THROW(conv1d(Tensor::ones({1, 4, 8}), Tensor::ones({3, 2, 3}), Tensor(), {.groups = 2}),
+               InternalError);
+  EXPECT_THROW(conv1d(Tensor::ones({1, 2, 8}), Tensor::ones({2, 2, 3}), Tensor::ones({3})),
+               InternalError);
+  EXPECT_THROW(conv_transpose1d(Tensor::ones({1, 2, 4}), Tensor::ones({3, 2, 3}), Tensor()),
+               InternalError);
+  EXPECT_THROW(conv_transpose1d(Tensor::ones({1, 2, 4}), Tensor::ones({2, 2, 3}), Tensor(),
+                                {.stride = 2, .output_padding = 2}),
+               InternalError);
+  EXPECT_THROW(conv2d(Tensor::ones({1, 2, 4}), Tensor::ones({2, 2, 3, 3}), Tensor()),
+               InternalError);
+  EXPECT_THROW(group_norm(Tensor::ones({2, 6, 3}), 4, Tensor(), Tensor()), InternalError);
+  EXPECT_THROW(group_norm(Tensor::ones({2, 6, 3}), 3, Tensor::ones({5}), Tensor()), InternalError);
+  EXPECT_THROW(layer_norm(Tensor::ones({2, 6}), 1, Tensor::ones({5}), Tensor()), InternalError);
+  EXPECT_THROW(max_pool2d(Tensor::ones({1, 2, 2}), {.kernel = {3, 3}}), InternalError);
+  EXPECT_THROW(sinusoidal_embedding(Tensor::ones({3}), 7), InternalError);
+  EXPECT_THROW(sinusoidal_embedding(Tensor::ones({3, 1}), 8), InternalError);
+}
+
+TEST(Tensor, OutputShapes) {
+  const Tensor x = Tensor::zeros({2, 4, 16});
+  EXPECT_EQ(conv1d(x, Tensor::zeros({8, 4, 5}), Tensor(), {.padding = 2}).shape(),
+            (Shape{2, 8, 16}));
+  EXPECT_EQ(conv1d(x, Tensor::zeros({4, 4, 3}), Tensor(), {.stride = 2, .padding = 1}).shape(),
+            (Shape{2, 4, 8}));
+  EXPECT_EQ(conv_transpose1d(Tensor::zeros({2, 4, 8}), Tensor::zeros({4, 4, 4}), Tensor(),
+                             {.stride = 2, .padding = 1})
+                .shape(),
+            (Shape{2, 4, 16}));
+  EXPECT_EQ(conv2d(Tensor::zeros({1, 3, 84, 84}), Tensor::zeros({8, 3, 7, 7}), Tensor(),
+                   {.stride = {2, 2}, .padding = {3, 3}})
+                .shape(),
+            (Shape{1, 8, 42, 42}));
+  EXPECT_EQ(max_pool2d(Tensor::zeros({1, 8, 42, 42}),
+                       {.kernel = {3, 3}, .stride = {2, 2}, .padding = {1, 1}})
+                .shape(),
+            (Shape{1, 8, 21, 21}));
+  EXPECT_EQ(adaptive_avg_pool2d(Tensor::zeros({2, 3, 7, 7}), 1, 1).shape(), (Shape{2, 3, 1, 1}));
+  EXPECT_EQ(sinusoidal_embedding(Tensor::zeros({5}), 64).shape(), (Shape{5, 64}));
+  // Pools accept [C, H, W] too.
+  EXPECT_EQ(avg_pool2d(Tensor::zeros({3, 4, 4}), {}).shape(), (Shape{3, 2, 2}));
+}
+
+TEST(Autograd, NoGradModeRecordsNothing) {
+  Tensor w = Tensor::ones({3}).set_requires_grad();
+  {
+    NoGradGuard no_grad;
+    EXPECT_FALSE(grad_mode_enabled());
+    const Tensor y = mul(w, w);
+    EXPECT_FALSE(y.requires_grad());
+    EXPECT_TRUE(y.is_leaf());
+    const Tensor z = conv1d(Tensor::ones({1, 3, 4}), reshape(w, {1, 3, 1}), Tensor());
+    EXPECT_FALSE(z.requires_grad());
+    EXPECT_FALSE(group_norm(Tensor::ones({1, 3, 2}), 1, w, w).requires_grad());
+  }
+  EXPECT_TRUE(grad_mode_enabled());
+  EXPECT_TRUE(mul(w, w).requires_grad());
+  // Inputs that do not require grad record nothing either.
+  EXPECT_FALSE(mul(Tensor::ones({3}), Tensor::ones({3})).requires_grad());
+}
+
+TEST(Autograd, DiamondGraphAccumulates) {
+  // y = a*x + b*x with a = 2x, b = x^2: dy/dx = 4x + 3x^2 through two paths.
+  Tensor x = Tensor::from_vector({2}, {1.5, -2.0}, DType::kFloat64).set_requires_grad();
+  const Tensor a = mul_scalar(x, 2.0);
+  const Tensor b = square(x);
+  const Tensor y = sum(add(mul(a, x), mul(b, x)));
+  y.backward();
+  const std::vector<double> g = x.grad().to_vector();
+  EXPECT_NEAR(g[0], 4 * 1.5 + 3 * 1.5 * 1.5, 1e-12);
+  EXPECT_NEAR(g[1], 4 * -2.0 + 3 * 4.0, 1e-12);
+  // A second backward adds to the leaf's gradient.
+  sum(mul_scalar(x, 3.0)).backward();
+  EXPECT_NEAR(x.grad().to_vector()[0], 4 * 1.5 + 3 * 1.5 * 1.5 + 3.0, 1e-12);
+  x.zero_grad();
+  EXPECT_FALSE(x.grad().defined());
+}
+
+TEST(Autograd, DeepChainDoesNotOverflowTheStack) {
+  Tensor x = Tensor::scalar(0.5, DType::kFloat64).set_requires_grad();
+  Tensor y = x;
+  for (int i = 0; i < 100000; ++i) y = add_scalar(y, 1e-3);
+  y = mul_scalar(y, 2.0);
+  y.backward();
+  EXPECT_DOUBLE_EQ(x.grad().item(), 2.0);
+  EXPECT_NEAR(y.item(), 2 * (0.5 + 100.0), 1e-6);
+}
+
+TEST(Autograd, DetachCutsTheGraph) {
+  Tensor x = Tensor::from_vector({3}, {1, 2, 3}, DType::kFloat64).set_requires_grad();
+  const Tensor y = mul(x, x);
+  const Tensor d = y.detach();
+  EXPECT_FALSE(d.requires_grad());
+  EXPECT_TRUE(d.shares_storage_with(y));
+  const Tensor z = sum(add(mul(d, x), y));  // d is a constant: dz/dx = d + 2x = x^2 + 2x
+  z.backward();
+  EXPECT_EQ(x.grad().to_vector(), (std::vector<double>{3, 8, 15}));
+}
+
+TEST(Autograd, ToConvertsGradientsBack) {
+  Tensor x = Tensor::from_vector({2}, {1, 2}, DType::kFloat64).set_requires_grad();
+  const Tensor y = x.to(DType::kFloat32);
+  EXPECT_EQ(y.dtype(), DType::kFloat32);
+  sum(mul_scalar(y, 3.0)).backward();
+  EXPECT_EQ(x.grad().dtype(), DType::kFloat64);
+  EXPECT_EQ(x.grad().to_vector(), (std::vector<double>{3, 3}));
+}
+
+TEST(Autograd, BackwardNeedsScalarOrSeed) {
+  Tensor x = Tensor::ones({3}).set_requires_grad();
+  EXPECT_THROW(mul(x, x).backward(), InternalError);
+  EXPECT_THROW(Tensor::ones({3}).backward(), InternalError);
+}
+
+// Runs conv2d on the whole batch, which is processed in several im2col chunks, and sample by
+// sample (one chunk each); forward and all gradients must agree.
+TEST(Convolution, BatchChunksMatchSingleSamples) {
+  Rng rng(7);
+  const Tensor x = Tensor::randn({9, 16, 40, 40}, rng, DType::kFloat64);
+  const Tensor w = Tensor::randn({4, 8, 3, 3}, rng, DType::kFloat64);
+  const Tensor b = Tensor::randn({4}, rng, DType::kFloat64);
+  const Conv2dOptions o{.stride = {1, 1}, .padding = {1, 1}, .groups = 2};
+  auto run = [&](const Tensor& xs, Tensor& gx, Tensor& gw, Tensor& gb) {
+    Tensor xl = xs.detach().clone().set_requires_grad();
+    Tensor wl = w.detach().clone().set_requires_grad();
+    Tensor bl = b.detach().clone().set_requires_grad();
+    Tensor y = conv2d(xl, wl, bl, o);
+    sum(mul(y, y)).backward();
+    gx = xl.grad();
+    gw = wl.grad();
+    gb = bl.grad();
+    return y.detach();
+  };
+  Tensor gx, gw, gb;
+  const Tensor y = run(x, gx, gw, gb);
+  Tensor gw_sum = Tensor::zeros(w.shape(), DType::kFloat64);
+  Tensor gb_sum = Tensor::zeros(b.shape(), DType::kFloat64);
+  for (int64_t i = 0; i < 9; ++i) {
+    Tensor gxi, gwi, gbi;
+    const Tensor yi = run(slice(x, 0, i, i + 1), gxi, gwi, gbi);
+    EXPECT_LT(max_abs_diff(yi, slice(y, 0, i, i + 1)), 1e-10);
+    EXPECT_LT(max_abs_diff(gxi, slice(gx, 0, i, i + 1)), 1e-9);
+    gw_sum = add(gw_sum, gwi);
+    gb_sum = add(gb_sum, gbi);
+  }
+  EXPECT_LT(max_abs_diff(gw_sum, gw), 1e-7 * std::max(1.0, sum(abs(gw)).item()));
+  EXPECT_LT(max_abs_diff(gb_sum, gb), 1e-8 * std::max(1.0, sum(abs(gb)).item()));
+}
+
+// The kernels' results do not depend on the thread count (up to float rounding).
+TEST(Convolution, ThreadCountDoesNotChangeResults) {
+  Rng rng(8);
+  const Tensor x = Tensor::randn({16, 64, 16}, rng);
+  const Tensor w = Tensor::randn({64, 64, 5}, rng);
+  const Tensor gamma = Tensor::randn({64}, rng);
+  auto run = [&](int threads) {
+    set_num_threads(threads);
+    Tensor xl = x.detach().clone().set_requires_grad();
+    Tensor y = group_norm(conv1d(xl, w, Tensor(), {.padding = 2}), 8, gamma, Tensor());
+    sum(mul(y, y)).backward();
+    return std::make_pair(y.detach(), xl.grad());
+  };
+  const int original = num_threads();
+  const auto [y1, g1] = run(1);
+  const auto [y2, g2] = run(2);
+  set_num_threads(original);
+  EXPECT_LT(max_abs_diff(y1, y2), 1e-4);
+  EXPECT_LT(max_abs_diff(g1, g2), 1e-3);
+}
+
+}  // namespace
+}  // namespace efflow
