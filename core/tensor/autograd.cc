@@ -84,10 +84,17 @@ std::vector<TensorImpl*> topological_order(TensorImpl* root) {
   return {post_order.rbegin(), post_order.rend()};
 }
 
-void accumulate(std::unordered_map<TensorImpl*, Tensor>& pending, TensorImpl* target,
-                const Tensor& g) {
-  auto [it, inserted] = pending.try_emplace(target, g);
-  if (!inserted) it->second = add(it->second, g);  // out of place: g may be shared
+// Gradients waiting for their tensor's turn. The entry holds the tensor itself: once the
+// node that consumed it is freed, nothing else may keep it (and its own node) alive.
+struct PendingGrad {
+  std::shared_ptr<TensorImpl> tensor;
+  Tensor grad;
+};
+using PendingGrads = std::unordered_map<TensorImpl*, PendingGrad>;
+
+void accumulate(PendingGrads& pending, const Tensor& target, const Tensor& g) {
+  auto [it, inserted] = pending.try_emplace(target.impl(), PendingGrad{target.impl_ptr(), g});
+  if (!inserted) it->second.grad = add(it->second.grad, g);  // out of place: g may be shared
 }
 
 }  // namespace
@@ -109,12 +116,13 @@ void Tensor::backward(const Tensor& seed) const {
     return;
   }
   std::vector<TensorImpl*> order = topological_order(root);
-  std::unordered_map<TensorImpl*, Tensor> pending;  // gradients of non-leaf tensors
-  pending.emplace(root, seed);
+  PendingGrads pending;  // gradients of non-leaf tensors
+  pending.emplace(root, PendingGrad{impl_, seed});
   for (TensorImpl* impl : order) {
     auto it = pending.find(impl);
     if (it == pending.end()) continue;  // no gradient flowed here
-    Tensor g = std::move(it->second);
+    const std::shared_ptr<TensorImpl> keep_alive = std::move(it->second.tensor);
+    Tensor g = std::move(it->second.grad);
     pending.erase(it);
     std::shared_ptr<AutogradNode> node = std::move(impl->grad_fn);  // frees the graph as we go
     Grads grads = node->backward(g);
@@ -129,7 +137,7 @@ void Tensor::backward(const Tensor& seed) const {
           << i << " of shape " << shape_string(input.shape());
       TensorImpl* target = input.impl();
       if (target->grad_fn) {
-        accumulate(pending, target, grads[i]);
+        accumulate(pending, input, grads[i]);
       } else {
         target->grad = (target->grad ? add(Tensor(target->grad), grads[i]) : grads[i]).impl_ptr();
       }
