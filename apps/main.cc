@@ -10,7 +10,8 @@ int main(int argc, char** argv) {
   CLI::App app{"efflow: fast equivariant flow-matching policies for robot manipulation"};
   app.require_subcommand(1);
   int threads = 0;
-  app.add_option("--threads", threads, "Threads for GEMM and engine loops (0: EFFLOW_NUM_THREADS or all cores)");
+  app.add_option("--threads", threads,
+                 "Threads for GEMM and engine loops (0: EFFLOW_NUM_THREADS or all cores)");
   app.parse_complete_callback([&] {
     if (threads > 0) efflow::set_num_threads(threads);
   });
@@ -22,7 +23,9 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    app.exit(e);
+    if (e.get_exit_code() == 0) return app.exit(e);
+    // One line, like every other bad-input message.
+    std::cerr << "efflow: error: " << e.what() << " (see efflow --help)\n";
     return 2;
   } catch (const efflow::UserError& e) {
     std::cerr << "efflow: error: " << e.what() << "\n";

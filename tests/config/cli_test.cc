@@ -131,6 +131,10 @@ TEST_F(CliTest, ConfigErrorsAreOneLineWithExitCode2) {
             "efflow: error: command line override 'train.steps': expected KEY=VALUE (e.g. "
             "train.steps=2000)\n");
 
+  run = efflow("config");  // a command-line mistake is one line and exit code 2 too
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_EQ(run.err, "efflow: error: file is required (see efflow --help)\n");
+
   std::ofstream(dir_ / "bad.yaml") << "defaults: [base/trian]\n";
   run = efflow("config " + (dir_ / "bad.yaml").string());
   EXPECT_EQ(run.exit_code, 2);

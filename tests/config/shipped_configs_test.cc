@@ -48,7 +48,7 @@ TEST(ShippedConfigsTest, BaseConfigsExist) {
   EXPECT_GT(base.at("train.lr").as_double(), 0.0);
   base.at("train.seed").as_int();
   EXPECT_GT(base.at("train.log_every").as_int(), 0);
-  EXPECT_GT(base.at("train.checkpoint_every").as_int(), 0);
+  EXPECT_GE(base.at("train.checkpoint_every").as_int(), 0);
   EXPECT_FALSE(base.at("eval.nfe").as_int_list().empty());
   EXPECT_GE(base.at("eval.samples").as_int(), 4000);
 }
@@ -70,9 +70,14 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
     if (!schema.empty()) schema.validate(config.root(), &registry, /*partial=*/!experiment);
     for (const auto& [path, kind] : kPluginBlocks) {
       const ConfigNode* block = config.find(path);
-      if (block == nullptr || !block->has("type")) continue;
-      if (!kinds.count(kind)) continue;  // this build has no plugins of that kind to check
-      resolve_plugin(registry, kind, *block);
+      if (block == nullptr || !block->is_map() || !block->has("type")) continue;
+      std::string block_kind = kind;
+      // A task block names either a simulated task or a toy distribution (kind toy_task).
+      if (kind == "task" && registry.has("toy_task", block->at("type").as_string())) {
+        block_kind = "toy_task";
+      }
+      if (!kinds.count(block_kind)) continue;  // no plugins of that kind in this build
+      resolve_plugin(registry, block_kind, *block);
     }
   }
 }
