@@ -1,0 +1,137 @@
+#include "efflow/equi/field_type.h"
+
+#include <sstream>
+
+#include "efflow/tensor/ops.h"
+
+namespace efflow::equi {
+
+namespace {
+
+int64_t normalized_axis(int64_t axis, int64_t dims, const char* what) {
+  const int64_t a = axis < 0 ? axis + dims : axis;
+  if (a < 0 || a >= dims) {
+    throw UserError(std::string(what) + ": channel axis " + std::to_string(axis) +
+                    " out of range for a tensor with " + std::to_string(dims) + " dims");
+  }
+  return a;
+}
+
+}  // namespace
+
+FieldType::FieldType(const CyclicGroup& group, std::vector<Representation> representations)
+    : group_(group), representations_(std::move(representations)) {
+  offsets_.reserve(representations_.size());
+  for (const Representation& rep : representations_) {
+    if (!(rep.group() == group_)) {
+      throw UserError("field type of " + group_.name() + " given a representation of " +
+                      rep.group().name());
+    }
+    offsets_.push_back(size_);
+    size_ += rep.size();
+  }
+}
+
+FieldType FieldType::repeated(const Representation& representation, int64_t count) {
+  EFFLOW_CHECK(count >= 0) << "field count " << count;
+  return FieldType(representation.group(),
+                   std::vector<Representation>(static_cast<size_t>(count), representation));
+}
+
+bool FieldType::is_permutation_type() const {
+  for (const Representation& rep : representations_) {
+    if (!rep.is_trivial() && !rep.is_regular()) return false;
+  }
+  return true;
+}
+
+bool FieldType::all_regular() const {
+  for (const Representation& rep : representations_) {
+    if (!rep.is_regular()) return false;
+  }
+  return true;
+}
+
+Eigen::MatrixXd FieldType::matrix(int g) const {
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(size_, size_);
+  for (size_t i = 0; i < representations_.size(); ++i) {
+    const int d = representations_[i].size();
+    m.block(offsets_[i], offsets_[i], d, d) = representations_[i].matrix(g);
+  }
+  return m;
+}
+
+std::string FieldType::name() const {
+  std::ostringstream out;
+  out << group_.name() << "[";
+  size_t i = 0;
+  bool first = true;
+  while (i < representations_.size()) {
+    size_t j = i;
+    while (j < representations_.size() && representations_[j] == representations_[i]) ++j;
+    out << (first ? "" : " + ") << (j - i) << " " << representations_[i].name();
+    first = false;
+    i = j;
+  }
+  out << "]";
+  return out.str();
+}
+
+FieldType FieldType::operator+(const FieldType& other) const {
+  if (!(group_ == other.group_)) {
+    throw UserError("direct sum of field types of different groups: " + name() + " and " +
+                    other.name());
+  }
+  std::vector<Representation> reps = representations_;
+  reps.insert(reps.end(), other.representations_.begin(), other.representations_.end());
+  return FieldType(group_, std::move(reps));
+}
+
+Tensor act_on_channels(const Tensor& x, const FieldType& type, int g, int64_t channel_axis) {
+  const int64_t axis = normalized_axis(channel_axis, x.dim(), "act_on_channels");
+  EFFLOW_CHECK(x.size(axis) == type.size())
+      << "act_on_channels: axis " << axis << " has " << x.size(axis) << " channels, type "
+      << type.name() << " has " << type.size();
+  // y = x rho^T along the channel axis (channels moved last for the GEMM).
+  const Eigen::MatrixXd rho = type.matrix(g);
+  const int64_t n = type.size();
+  std::vector<double> rho_t(static_cast<size_t>(n * n));
+  for (int64_t i = 0; i < n; ++i) {
+    for (int64_t j = 0; j < n; ++j) rho_t[i * n + j] = rho(j, i);
+  }
+  Tensor m = Tensor::from_vector({n, n}, std::span<const double>(rho_t));
+  if (x.dtype() != DType::kFloat64) m = m.to(x.dtype());
+  const int64_t last = x.dim() - 1;
+  if (axis == last) return matmul(x, m);
+  Tensor moved = transpose(x, axis, last);
+  return transpose(matmul(moved, m), axis, last);
+}
+
+GeometricTensor::GeometricTensor(Tensor tensor, FieldType type, int64_t channel_axis)
+    : tensor_(std::move(tensor)), type_(std::move(type)) {
+  if (!tensor_.defined()) throw UserError("GeometricTensor of an undefined tensor");
+  channel_axis_ = normalized_axis(channel_axis, tensor_.dim(), "GeometricTensor");
+  if (tensor_.size(channel_axis_) != type_.size()) {
+    throw UserError("GeometricTensor: tensor " + shape_string(tensor_.shape()) + " has " +
+                    std::to_string(tensor_.size(channel_axis_)) + " channels on axis " +
+                    std::to_string(channel_axis_) + ", field type " + type_.name() + " needs " +
+                    std::to_string(type_.size()));
+  }
+}
+
+GeometricTensor GeometricTensor::transform_channels(int g) const {
+  return GeometricTensor(act_on_channels(tensor_, type_, g, channel_axis_), type_, channel_axis_);
+}
+
+void GeometricTensor::expect(const FieldType& expected, int64_t expected_axis,
+                             const std::string& where) const {
+  const int64_t axis = expected_axis < 0 ? expected_axis + tensor_.dim() : expected_axis;
+  if (type_ != expected || axis != channel_axis_) {
+    throw UserError(where + ": expected field type " + expected.name() + " on axis " +
+                    std::to_string(axis) + ", got " + type_.name() + " on axis " +
+                    std::to_string(channel_axis_) + " (tensor " + shape_string(tensor_.shape()) +
+                    ")");
+  }
+}
+
+}  // namespace efflow::equi

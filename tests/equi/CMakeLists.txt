@@ -1,0 +1,6 @@
+efflow_add_test(equi_group_test group_test.cc)
+efflow_add_test(equi_intertwiner_test intertwiner_test.cc)
+efflow_add_test(equi_layers_test layers_test.cc)
+efflow_add_test(equi_conv2d_test conv2d_test.cc)
+efflow_add_test(equi_unet1d_test unet1d_test.cc)
+efflow_add_test(equi_selfcheck_test selfcheck_test.cc)
