@@ -1,0 +1,6 @@
+efflow_add_test(nn_module_test module_test.cc)
+efflow_add_test(nn_init_test init_test.cc)
+efflow_add_test(nn_optim_test optim_test.cc)
+efflow_add_test(nn_serialize_test serialize_test.cc)
+efflow_add_test(nn_unet1d_golden_test unet1d_golden_test.cc)
+efflow_add_test(nn_resnet_encoder_test resnet_encoder_test.cc)
