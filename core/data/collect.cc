@@ -39,7 +39,7 @@ Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed
   return demo;
 }
 
-CollectStats collect_demos(const std::function<std::unique_ptr<Task>()>& make_task,
+CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_task,
                            const CollectOptions& options,
                            const std::function<void(const Demo&)>& sink,
                            const std::function<void(int, int)>& progress) {
@@ -56,7 +56,7 @@ CollectStats collect_demos(const std::function<std::unique_ptr<Task>()>& make_ta
 
   auto work = [&]() {
     try {
-      std::unique_ptr<Task> task = make_task();
+      std::shared_ptr<Task> task = make_task();
       while (!stop) {
         const int k = next_attempt++;
         if (k >= max_attempts) break;

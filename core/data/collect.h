@@ -36,7 +36,7 @@ struct CollectStats {
 
 // Workers each own a task from `make_task`. `sink` receives kept demos in episode order;
 // `progress(kept, attempted)` is called after every finished attempt (from the caller thread).
-EFFLOW_EXPORT CollectStats collect_demos(const std::function<std::unique_ptr<Task>()>& make_task,
+EFFLOW_EXPORT CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_task,
                                          const CollectOptions& options,
                                          const std::function<void(const Demo&)>& sink,
                                          const std::function<void(int, int)>& progress);

@@ -36,19 +36,19 @@ double rest_tool_yaw() {
 }
 
 std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period, double grasp_dz,
-                               double lift_z) {
+                               double lift_z, Eigen::Vector3d grasp_point, double yaw_offset) {
   const double reference = rest_tool_yaw();
   const int pick = rng.uniform() < 0.5 ? 0 : 1;
   const double approach_h = uniform(rng, 0.06, 0.12);
   const double speed = uniform(rng, 0.015, 0.025);
   const int close_hold = static_cast<int>(rng.uniform_int(4, 8));
   auto grasp_yaw = [=](const TabletopTask& t) {
-    return symmetric_yaw(yaw_of(t.body_pose(object)), period, reference, pick);
+    return symmetric_yaw(yaw_of(t.body_pose(object)) + yaw_offset, period, reference, pick);
   };
   std::vector<Stage> stages;
   Stage above;
   above.target = [=](const TabletopTask& t) {
-    return top_down_pose(t.body_pose(object).translation() + Eigen::Vector3d(0, 0, approach_h),
+    return top_down_pose(t.body_pose(object) * grasp_point + Eigen::Vector3d(0, 0, approach_h),
                          grasp_yaw(t));
   };
   above.speed_m_per_step = speed;
@@ -56,7 +56,7 @@ std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double perio
   stages.push_back(above);
   Stage descend;
   descend.target = [=](const TabletopTask& t) {
-    return top_down_pose(t.body_pose(object).translation() + Eigen::Vector3d(0, 0, grasp_dz),
+    return top_down_pose(t.body_pose(object) * grasp_point + Eigen::Vector3d(0, 0, grasp_dz),
                          grasp_yaw(t));
   };
   descend.speed_m_per_step = 0.6 * speed;
@@ -101,15 +101,28 @@ std::function<Eigen::Isometry3d(const TabletopTask&)> stay_where_first_seen(
 
 std::vector<Stage> place_stages(Rng& rng, const std::string& object,
                                 std::function<Eigen::Vector3d(const TabletopTask&)> goal,
-                                double clearance_m) {
+                                double clearance_m, PlaceYaw yaw, int final_hold_steps) {
   const double speed = uniform(rng, 0.015, 0.025);
   auto rotation = std::make_shared<std::optional<Eigen::Matrix3d>>();
   // Tool target that puts the object's origin at `where`, using the live grasp offset.
   auto carry = [=](const TabletopTask& t, const Eigen::Vector3d& where) {
-    if (!*rotation) *rotation = t.tcp_pose().linear();
+    const Eigen::Isometry3d tcp = t.tcp_pose();
+    const Eigen::Isometry3d obj = t.body_pose(object);
+    if (!*rotation) {
+      Eigen::Matrix3d r = tcp.linear();
+      if (yaw.goal_yaw) {
+        // Smallest turn that brings the object's yaw to the goal's, modulo its symmetry.
+        const double turn = std::remainder(yaw.goal_yaw(t) - yaw_of(obj), yaw.yaw_period);
+        r = Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()).toRotationMatrix() * r;
+      }
+      *rotation = r;
+    }
+    // The grasp offset in the tool frame, so the object lands on `where` after turning.
+    const Eigen::Vector3d offset_in_tool =
+        tcp.linear().transpose() * (obj.translation() - tcp.translation());
     Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
     p.linear() = **rotation;
-    p.translation() = where + (t.tcp_pose().translation() - t.body_pose(object).translation());
+    p.translation() = where - p.linear() * offset_in_tool;
     return p;
   };
   std::vector<Stage> stages;
@@ -139,7 +152,7 @@ std::vector<Stage> place_stages(Rng& rng, const std::string& object,
   retreat.gripper = -1.0;
   retreat.speed_m_per_step = speed;
   retreat.tolerance_m = 0.01;
-  retreat.hold_steps = 1000;
+  retreat.hold_steps = final_hold_steps;
   stages.push_back(retreat);
   return stages;
 }

@@ -8,6 +8,7 @@
 // Depends on: tabletop_task.h.
 #pragma once
 
+#include <cmath>
 #include <functional>
 #include <vector>
 
@@ -51,19 +52,29 @@ EFFLOW_EXPORT double wrap_angle(double a);
 // Yaw of the tool at the arm's rest posture (grasp yaws are chosen near it to keep the wrist
 // inside its limits).
 EFFLOW_EXPORT double rest_tool_yaw();
-// Stages that grasp `object` (symmetric in yaw with `period`) from above, `grasp_dz` above its
-// origin, close, and lift it straight up to tool height `lift_z`. Random: which of the two
+// Stages that grasp `object` (symmetric in yaw with `period`) from above at `grasp_point` (in
+// the object's frame) raised by `grasp_dz`, close, and lift it straight up to tool height
+// `lift_z`. The grasp yaw follows the object's yaw plus `yaw_offset`. Random: which of the two
 // grasps nearest the rest yaw, approach height, speed, closing time.
+EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period,
+                                             double grasp_dz, double lift_z,
+                                             Eigen::Vector3d grasp_point = Eigen::Vector3d::Zero(),
+                                             double yaw_offset = 0.0);
+
+// With `goal_yaw` set, place_stages also turns the tool so that the object's yaw matches
+// goal_yaw(task) modulo `yaw_period` (the object's symmetry).
+struct PlaceYaw {
+  std::function<double(const TabletopTask&)> goal_yaw;
+  double yaw_period = 2 * M_PI;
+};
 // Stages that carry the grasped `object` so that its origin goes to `goal(task)` (first above
-// it by `clearance_m`, then down), open the gripper there and retreat upwards. The tool keeps
-// the orientation it had when the carrying started.
+// it by `clearance_m`, then down), open the gripper there and retreat upwards, holding there
+// for `final_hold_steps`.
 EFFLOW_EXPORT std::vector<Stage> place_stages(
     Rng& rng, const std::string& object, std::function<Eigen::Vector3d(const TabletopTask&)> goal,
-    double clearance_m);
+    double clearance_m, PlaceYaw yaw = {}, int final_hold_steps = 1000);
 // A target that stays where the tool was when the stage first asked for it.
 EFFLOW_EXPORT std::function<Eigen::Isometry3d(const TabletopTask&)> stay_where_first_seen(
     Eigen::Vector3d offset = Eigen::Vector3d::Zero());
-EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period,
-                                             double grasp_dz, double lift_z);
 
 }  // namespace efflow::sim

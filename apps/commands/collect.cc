@@ -1,0 +1,99 @@
+// `efflow collect`: scripted-expert demonstrations of a task, successful episodes only, in
+// robomimic's HDF5 layout.
+//   efflow collect --task stack --variant D1 --episodes 100 --out data/stack_d1.hdf5
+//                  [--images] [--seed S] [--workers N]
+#include "efflow/data/collect.h"
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "efflow/data/robomimic.h"
+#include "efflow/registry/registry.h"
+#include "efflow/sim/task.h"
+
+namespace efflow::app {
+namespace {
+
+struct CollectArgs {
+  std::string task;
+  std::string variant = "D0";
+  int episodes = 10;
+  std::string out;
+  bool images = false;
+  uint64_t seed = 0;
+  int workers = 1;
+};
+
+std::shared_ptr<Task> make_task(const std::string& name) {
+  return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "--task");
+}
+
+void run_collect(const CollectArgs& args) {
+  // Check the task and variant before creating the output file.
+  std::shared_ptr<Task> probe = make_task(args.task);
+  probe->reset(args.seed, args.variant, 0.0);
+  nlohmann::json kwargs = nlohmann::json::parse(probe->env_kwargs_json());
+  kwargs["variant"] = args.variant;
+  kwargs["seed"] = args.seed;
+  kwargs["episode_seed"] = "seed * 1000003 + attempt";
+  kwargs["images"] = args.images;
+  const nlohmann::json env_args = {
+      {"env_name", args.task}, {"env_type", "efflow_bullet"}, {"env_kwargs", kwargs}};
+  const std::filesystem::path out(args.out);
+  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path()))
+    throw UserError("--out '" + args.out + "': folder '" + out.parent_path().string() +
+                    "' does not exist");
+  data::RobomimicWriter writer(args.out, env_args.dump());
+
+  data::CollectOptions options;
+  options.variant = args.variant;
+  options.episodes = args.episodes;
+  options.seed = args.seed;
+  options.with_images = args.images;
+  options.workers = args.workers;
+  const auto start = std::chrono::steady_clock::now();
+  int64_t samples = 0;
+  const data::CollectStats stats = data::collect_demos(
+      [&] { return make_task(args.task); }, options,
+      [&](const data::Demo& d) {
+        writer.add_demo(d);
+        samples += d.size();
+      },
+      [&](int kept, int attempted) {
+        std::cerr << "\rcollect " << args.task << " " << args.variant << ": kept " << kept << "/"
+                  << args.episodes << " (tried " << attempted << ")" << std::flush;
+      });
+  std::cerr << "\n";
+  writer.finish();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::cout << "wrote " << stats.kept << " demos (" << samples << " samples) to " << args.out
+            << "; expert success " << stats.kept << "/" << stats.attempted << " in " << seconds
+            << " s\n";
+  if (stats.kept < args.episodes) {
+    std::cerr << "efflow collect: only " << stats.kept << " of " << args.episodes
+              << " episodes succeeded within " << stats.attempted << " attempts\n";
+    set_exit_code(1);
+  }
+}
+
+void setup_collect(CLI::App& parent) {
+  auto args = std::make_shared<CollectArgs>();
+  CLI::App* cmd =
+      parent.add_subcommand("collect", "Collect scripted-expert demos (robomimic HDF5)");
+  cmd->add_option("--task", args->task, "Task plugin name (lift, stack, ...)")->required();
+  cmd->add_option("--variant", args->variant, "Task variant (D0, D1, D2)");
+  cmd->add_option("--episodes", args->episodes, "Successful episodes to keep");
+  cmd->add_option("--out", args->out, "Output .hdf5 file")->required();
+  cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
+  cmd->add_option("--seed", args->seed, "Collection seed");
+  cmd->add_option("--workers", args->workers, "Parallel episode workers");
+  cmd->callback([args] { run_collect(*args); });
+}
+
+}  // namespace
+EFFLOW_COMMAND(setup_collect);
+}  // namespace efflow::app

@@ -1,0 +1,90 @@
+// `efflow replay FILE [--demo N] [--video out.mp4]`: re-runs demos of a dataset from their
+// initial state and actions and reports whether each succeeds again (exit code 0 if all do,
+// 1 if not). Physics is deterministic, so every stored demo must.
+#include <algorithm>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "efflow/data/collect.h"
+#include "efflow/data/robomimic.h"
+#include "efflow/registry/registry.h"
+#include "efflow/sim/renderer.h"
+#include "efflow/sim/task.h"
+
+namespace efflow::app {
+namespace {
+
+struct ReplayArgs {
+  std::string file;
+  int demo = -1;
+  std::string video;
+  int video_size = 256;
+};
+
+Image camera_strip(const Task& task, int size) {
+  std::vector<Image> views;
+  for (const std::string& camera : task.cameras()) views.push_back(task.render(camera, size, size));
+  return sim::hconcat(views);
+}
+
+void run_replay(const ReplayArgs& args) {
+  data::RobomimicReader reader(args.file);
+  nlohmann::json env_args;
+  try {
+    env_args = nlohmann::json::parse(reader.env_args_json());
+  } catch (const nlohmann::json::exception&) {
+    throw UserError("'" + args.file + "': data.env_args is not JSON");
+  }
+  if (!env_args.contains("env_name") || !env_args["env_name"].is_string())
+    throw UserError("'" + args.file + "': data.env_args has no string 'env_name'");
+  const std::string task_name = env_args["env_name"];
+  std::shared_ptr<Task> task = Registry::global().create<Task>(
+      task_name, std::map<std::string, ParamValue>{}, args.file + ": env_args.env_name");
+  std::vector<std::string> demos = reader.demo_names();
+  if (args.demo >= 0) {
+    const std::string name = "demo_" + std::to_string(args.demo);
+    if (std::find(demos.begin(), demos.end(), name) == demos.end())
+      throw UserError("'" + args.file + "' has no group 'data/" + name + "' (" +
+                      std::to_string(demos.size()) + " demos)");
+    demos = {name};
+  }
+  std::unique_ptr<sim::VideoWriter> video;
+  int failures = 0;
+  for (const std::string& demo : demos) {
+    std::function<void(const Task&)> on_step;
+    if (!args.video.empty()) {
+      on_step = [&](const Task& t) {
+        const Image frame = camera_strip(t, args.video_size);
+        if (!video)
+          video = std::make_unique<sim::VideoWriter>(args.video, frame.width, frame.height,
+                                                     t.control_hz());
+        video->write(frame);
+      };
+    }
+    const data::ReplayResult r = data::replay_demo(*task, reader, demo, on_step);
+    std::cout << demo << ": " << (r.success ? "success" : "FAILED") << " after " << r.steps
+              << " steps (largest state deviation " << r.max_state_error << ")\n";
+    if (!r.success) ++failures;
+  }
+  if (video) {
+    video->close();
+    std::cout << "video: " << args.video << "\n";
+  }
+  std::cout << (demos.size() - failures) << "/" << demos.size() << " demos succeeded again\n";
+  set_exit_code(failures == 0 ? 0 : 1);
+}
+
+void setup_replay(CLI::App& parent) {
+  auto args = std::make_shared<ReplayArgs>();
+  CLI::App* cmd = parent.add_subcommand("replay", "Replay dataset demos and check success");
+  cmd->add_option("file", args->file, "robomimic .hdf5 dataset")->required();
+  cmd->add_option("--demo", args->demo, "Demo index (default: all demos)");
+  cmd->add_option("--video", args->video, "Write an MP4 of the cameras side by side");
+  cmd->add_option("--video-size", args->video_size, "Pixels per camera view in the video");
+  cmd->callback([args] { run_replay(*args); });
+}
+
+}  // namespace
+EFFLOW_COMMAND(setup_replay);
+}  // namespace efflow::app

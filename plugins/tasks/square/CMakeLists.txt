@@ -1,0 +1,1 @@
+efflow_add_plugin(square register.cc square_task.cc)
