@@ -14,7 +14,7 @@ namespace {
 // The smooth spatial functions sampled at point (x, y) after rotating it by -angle, i.e.
 // phi_m(R^{-1} p), for every m; masked outside the disk.
 std::vector<double> spatial_functions(double x, double y, double angle, int64_t kernel_size,
-                                      double sigma) {
+                                      double sigma, int max_frequency) {
   const int64_t radius = kernel_size / 2;
   const double rho = std::hypot(x, y);
   const double phi = std::atan2(y, x) - angle;
@@ -24,7 +24,7 @@ std::vector<double> spatial_functions(double x, double y, double angle, int64_t 
     const double ring = inside ? std::exp(-0.5 * (rho - r) * (rho - r) / (sigma * sigma)) : 0.0;
     out.push_back(ring);
     // Angular frequencies up to 2r: what a ring of ~8r grid points can carry without aliasing.
-    for (int64_t j = 1; j <= 2 * r; ++j) {
+    for (int64_t j = 1; j <= std::min<int64_t>(2 * r, max_frequency); ++j) {
       // At the centre the angle is undefined; rings with r > 0 vanish there anyway only
       // approximately, so zero the harmonics explicitly.
       const bool at_centre = rho < 1e-12;
@@ -36,13 +36,14 @@ std::vector<double> spatial_functions(double x, double y, double angle, int64_t 
 }
 
 Eigen::MatrixXd build_filter_basis(const Representation& in, const Representation& out, int64_t k,
-                                   double sigma) {
+                                   double sigma, int max_frequency) {
   const CyclicGroup& group = in.group();
   const int n = group.order();
   const int da = in.size(), db = out.size();
   const int64_t s = k * k;
   const int64_t radius = k / 2;
-  const int64_t num_functions = static_cast<int64_t>(spatial_functions(0, 0, 0, k, sigma).size());
+  const int64_t num_functions =
+      static_cast<int64_t>(spatial_functions(0, 0, 0, k, sigma, max_frequency).size());
   // Rows: the spanning set (function m, matrix unit E_ij); columns: (out comp, in comp, pos).
   const int64_t rows = num_functions * db * da, cols = db * da * s;
   Eigen::MatrixXd span = Eigen::MatrixXd::Zero(rows, cols);
@@ -56,7 +57,8 @@ Eigen::MatrixXd build_filter_basis(const Representation& in, const Representatio
       const double x = static_cast<double>(v - radius), y = static_cast<double>(radius - u);
       const int64_t pos = u * k + v;
       for (int g = 0; g < n; ++g) {
-        const std::vector<double> f = spatial_functions(x, y, group.angle_rad(g), k, sigma);
+        const std::vector<double> f =
+            spatial_functions(x, y, group.angle_rad(g), k, sigma, max_frequency);
         // W(p) += (1/N) f_m(R_g^{-1} p) rho_b(g) E_ij rho_a(g)^T
         for (int64_t m = 0; m < num_functions; ++m) {
           if (f[m] == 0.0) continue;
@@ -108,18 +110,20 @@ Eigen::MatrixXd build_filter_basis(const Representation& in, const Representatio
 }  // namespace
 
 const Eigen::MatrixXd& steerable_filter_basis(const Representation& in, const Representation& out,
-                                              int64_t kernel_size, double ring_sigma) {
-  using Key = std::tuple<int, int, int, int, int, int64_t, double>;
+                                              int64_t kernel_size, double ring_sigma,
+                                              int max_frequency) {
+  using Key = std::tuple<int, int, int, int, int, int64_t, double, int>;
   static std::mutex mutex;
   static std::map<Key, Eigen::MatrixXd> cache;
   const Key key{in.group().order(), static_cast<int>(in.kind()),
                 in.frequency(),     static_cast<int>(out.kind()),
                 out.frequency(),    kernel_size,
-                ring_sigma};
+                ring_sigma,         max_frequency};
   std::lock_guard<std::mutex> lock(mutex);
   auto it = cache.find(key);
   if (it == cache.end()) {
-    it = cache.emplace(key, build_filter_basis(in, out, kernel_size, ring_sigma)).first;
+    it = cache.emplace(key, build_filter_basis(in, out, kernel_size, ring_sigma, max_frequency))
+             .first;
   }
   return it->second;
 }
@@ -133,6 +137,7 @@ const EquiConv2dOptions& validated(const EquiConv2dOptions& o) {
   if (o.stride < 1) throw UserError("EquiConv2d: stride must be >= 1");
   if (o.padding < -1) throw UserError("EquiConv2d: padding must be >= 0 (or -1 for K/2)");
   if (!(o.ring_sigma > 0)) throw UserError("EquiConv2d: ring_sigma must be > 0");
+  if (o.max_frequency < 0) throw UserError("EquiConv2d: max_frequency must be >= 0");
   return o;
 }
 }  // namespace
@@ -141,11 +146,12 @@ EquiConv2d::EquiConv2d(const FieldType& in_type, const FieldType& out_type,
                        const EquiConv2dOptions& options, Rng& rng)
     : EquiModule(in_type, out_type),
       options_(validated(options)),
-      weight_expansion_(in_type, out_type, options.kernel_size * options.kernel_size,
-                        [k = options.kernel_size, sigma = options.ring_sigma](
-                            const Representation& a, const Representation& b) {
-                          return steerable_filter_basis(a, b, k, sigma);
-                        }) {
+      weight_expansion_(
+          in_type, out_type, options.kernel_size * options.kernel_size,
+          [k = options.kernel_size, sigma = options.ring_sigma, f = options.max_frequency](
+              const Representation& a, const Representation& b) {
+            return steerable_filter_basis(a, b, k, sigma, f);
+          }) {
   if (options_.padding < 0) options_.padding = options_.kernel_size / 2;
   const int64_t s = options_.kernel_size * options_.kernel_size;
   const double fan_in = static_cast<double>(std::max<int64_t>(in_type.size() * s, 1));

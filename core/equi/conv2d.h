@@ -5,7 +5,8 @@
 // representations (a -> b) the basis spans the filters W(p) [b x a] with
 // W(R_g p) = rho_b(g) W(p) rho_a(g)^T, the condition for equivariance of a cross-correlation.
 // It is built by group-averaging (the Reynolds projection) a smooth spatial basis -- Gaussian
-// rings at radii 0..K/2 times angular harmonics cos(j phi), sin(j phi), j <= 2 * radius,
+// rings at radii 0..K/2 times angular harmonics cos(j phi), sin(j phi), j <= min(2 * radius,
+// max_frequency),
 // cut to a circular mask of radius K/2 + 0.5 -- sampled at the rotated grid points, then
 // orthonormalised in double. Since the average holds as functions on the plane, the sampled
 // filters satisfy the condition exactly wherever R_g maps the grid onto itself (quarter
@@ -28,6 +29,11 @@ struct EquiConv2dOptions {
   int64_t stride = 1;       // > 1 is exact only where the strided grid is rotation symmetric
   bool bias = true;         // on the invariant part of the output only
   double ring_sigma = 0.6;  // width of the Gaussian rings, pixels
+  // Highest angular frequency of the spatial basis (and at most 2 * ring radius). Frequencies
+  // >= 3 alias onto the filter's low moments on a square grid (cos 4 phi looks invariant to
+  // quarter turns but flips under 45 degrees), which is what dominates the error of
+  // non-quarter rotations on smooth inputs; 2 keeps that error small.
+  int max_frequency = 2;
 };
 
 // Orthonormal basis of equivariant K x K filters from one field of `in` to one of `out`:
@@ -35,7 +41,8 @@ struct EquiConv2dOptions {
 // Cached per (group, representations, K, sigma).
 EFFLOW_EXPORT const Eigen::MatrixXd& steerable_filter_basis(const Representation& in,
                                                             const Representation& out,
-                                                            int64_t kernel_size, double ring_sigma);
+                                                            int64_t kernel_size, double ring_sigma,
+                                                            int max_frequency = 2);
 
 class EFFLOW_EXPORT EquiConv2d : public EquiModule {
  public:

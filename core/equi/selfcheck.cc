@@ -15,7 +15,7 @@ namespace efflow::equi {
 namespace {
 
 constexpr double kExactBound = 1e-5;     // float32, state fields and quarter turns
-constexpr double k45DegreeBound = 0.05;  // one C8 conv pair, smooth centre-masked inputs
+constexpr double k45DegreeBound = 0.02;  // one C8 conv pair, smooth centre-masked inputs
 
 EquivarianceReport report(std::string name, std::string elements, const EquivarianceResult& r,
                           double bound) {
