@@ -12,17 +12,14 @@ namespace efflow {
 GradCheckResult gradcheck(const GradCheckFunction& f, const std::vector<Tensor>& inputs_in,
                           const GradCheckOptions& options) {
   GradCheckResult result;
-  std::vector<Tensor> inputs;
-  for (const Tensor& t : inputs_in) {
-    EFFLOW_CHECK(!t.defined() || t.dtype() == DType::kFloat64)
-        << "gradcheck: inputs must be float64";
-    if (!t.defined()) {
-      inputs.push_back(t);
-      continue;
-    }
-    Tensor leaf = t.detach().clone();
-    leaf.set_requires_grad(t.requires_grad());
-    inputs.push_back(leaf);
+  // The inputs are used in place (perturbed and restored), so module parameters can be
+  // checked through the closure that uses them. Their gradients are replaced.
+  std::vector<Tensor> inputs = inputs_in;
+  for (Tensor& t : inputs) {
+    if (!t.defined()) continue;
+    EFFLOW_CHECK(t.dtype() == DType::kFloat64) << "gradcheck: inputs must be float64";
+    EFFLOW_CHECK(t.is_leaf()) << "gradcheck: inputs must be leaf tensors";
+    t.zero_grad();
   }
 
   // Analytic gradients of L = sum(f(x) * w).
@@ -86,6 +83,9 @@ GradCheckResult gradcheck(const GradCheckFunction& f, const std::vector<Tensor>&
     const Entry& e = entries[j];
     log << "  input " << e.input << " [" << e.index << "]: analytic " << e.analytic
         << " numeric " << e.numeric << " error " << e.error << "\n";
+  }
+  for (Tensor& t : inputs) {
+    if (t.defined()) t.zero_grad();
   }
   result.log = log.str();
   result.ok = result.checked > 0 && result.max_relative_error <= options.tolerance;

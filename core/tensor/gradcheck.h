@@ -34,7 +34,9 @@ struct GradCheckResult {
 
 using GradCheckFunction = std::function<Tensor(const std::vector<Tensor>&)>;
 
-// Inputs must be float64; the ones with requires_grad() set are checked.
+// Inputs must be float64 leaves; the ones with requires_grad() set are checked. They are
+// perturbed in place and restored, so `f` may also reach them indirectly (module parameters).
+// Their gradients are cleared before and after.
 EFFLOW_EXPORT GradCheckResult gradcheck(const GradCheckFunction& f,
                                         const std::vector<Tensor>& inputs,
                                         const GradCheckOptions& options = {});

@@ -1,0 +1,30 @@
+#include "efflow/policy/flow_path.h"
+
+#include <numeric>
+
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+
+Tensor sample_flow_time(int64_t batch, double eps, Rng& rng, DType dtype) {
+  return Tensor::uniform({batch}, 0.0, 1.0, rng, dtype) * (1.0 - eps) + eps;
+}
+
+Tensor per_sample(const Tensor& t, int64_t rank) {
+  Shape shape(rank, 1);
+  shape[0] = t.numel();
+  return reshape(t, shape);
+}
+
+Tensor flow_interpolate(const Tensor& x0, const Tensor& x1, const Tensor& t) {
+  const Tensor tb = per_sample(t, x1.dim());
+  return x0 + tb * (x1 - x0);
+}
+
+Tensor per_sample_mean(const Tensor& x) {
+  std::vector<int64_t> axes(x.dim() - 1);
+  std::iota(axes.begin(), axes.end(), 1);
+  return mean(x, axes);
+}
+
+}  // namespace efflow

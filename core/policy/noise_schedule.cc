@@ -1,0 +1,56 @@
+#include "efflow/policy/noise_schedule.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "efflow/tensor/error.h"
+
+namespace efflow {
+
+NoiseSchedule NoiseSchedule::make(const std::string& name, int steps, double beta_start,
+                                  double beta_end, const std::string& context) {
+  if (steps < 1) throw UserError(context + ".num_train_steps: expected >= 1, got " + std::to_string(steps));
+  NoiseSchedule s;
+  if (name == "squaredcos_cap_v2") {
+    auto alpha_bar = [](double t) {
+      const double c = std::cos((t + 0.008) / 1.008 * std::numbers::pi / 2);
+      return c * c;
+    };
+    for (int i = 0; i < steps; ++i) {
+      const double t1 = static_cast<double>(i) / steps, t2 = static_cast<double>(i + 1) / steps;
+      s.betas.push_back(std::min(1.0 - alpha_bar(t2) / alpha_bar(t1), 0.999));
+    }
+  } else if (name == "linear") {
+    for (int i = 0; i < steps; ++i) {
+      s.betas.push_back(steps == 1 ? beta_start
+                                   : beta_start + (beta_end - beta_start) * i / (steps - 1));
+    }
+  } else {
+    throw UserError(context + ".beta_schedule: expected squaredcos_cap_v2 or linear, got '" +
+                    name + "'");
+  }
+  double prod = 1.0;
+  for (double b : s.betas) {
+    prod *= 1.0 - b;
+    s.alphas_cumprod.push_back(prod);
+  }
+  return s;
+}
+
+NoiseSchedule NoiseSchedule::from_params(const Params& p, const std::string& context) {
+  return make(p.get_string("beta_schedule"), static_cast<int>(p.get_int("num_train_steps")),
+              p.get_double("beta_start"), p.get_double("beta_end"), context);
+}
+
+std::vector<ParamSpec> noise_schedule_params() {
+  return {
+      {"num_train_steps", ParamType::kInt, int64_t{100}, "diffusion steps K"},
+      {"beta_schedule", ParamType::kString, std::string("squaredcos_cap_v2"),
+       "squaredcos_cap_v2 or linear"},
+      {"beta_start", ParamType::kDouble, 1e-4, "first beta (linear schedule only)"},
+      {"beta_end", ParamType::kDouble, 0.02, "last beta (linear schedule only)"},
+  };
+}
+
+}  // namespace efflow

@@ -1,0 +1,116 @@
+#include "efflow/policy/policy.h"
+
+#include "efflow/tensor/autograd.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+namespace {
+// Holds the normalisers under their keys ("action", observation names).
+class NormalizerSet : public nn::Module {
+ public:
+  std::string type_name() const override { return "NormalizerSet"; }
+  void add(const std::string& key, std::shared_ptr<Normalizer> n) { register_module(key, n); }
+};
+}  // namespace
+
+PolicyNetwork::PolicyNetwork(std::shared_ptr<Encoder> encoder,
+                             std::shared_ptr<VelocityField> field, const PolicyShapes& shapes)
+    : encoder_(std::move(encoder)), field_(std::move(field)) {
+  register_module("encoder", encoder_);
+  register_module("field", field_);
+  auto normalizers = std::make_shared<NormalizerSet>();
+  action_normalizer_ = std::make_shared<Normalizer>(shapes.action_dim);
+  normalizers->add("action", action_normalizer_);
+  for (const auto& [key, spec] : shapes.observations) {
+    if (spec.is_image) continue;
+    auto n = std::make_shared<Normalizer>(shape_numel(spec.shape));
+    normalizers->add(key, n);
+    observation_normalizers_[key] = n;
+  }
+  register_module("normalizers", normalizers);
+}
+
+Normalizer* PolicyNetwork::observation_normalizer(const std::string& key) const {
+  auto it = observation_normalizers_.find(key);
+  return it == observation_normalizers_.end() ? nullptr : it->second.get();
+}
+
+Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
+    : components_(std::move(components)), shapes_(std::move(shapes)) {
+  EFFLOW_CHECK(components_.encoder && components_.field && components_.objective &&
+               components_.sampler)
+      << "Policy: every component is required";
+  shapes_.time_embedding_scale = components_.objective->time_embedding_scale();
+  shapes_.second_time = components_.objective->uses_second_time();
+  components_.encoder->build(shapes_, rng);
+  components_.field->build(shapes_, components_.encoder->condition_spec(), rng);
+  if (shapes_.second_time && !components_.field->accepts_second_time()) {
+    throw UserError("policy: the objective needs a field with a second time input (r), and the "
+                    "chosen velocity_field has none");
+  }
+  network_ = std::make_shared<PolicyNetwork>(components_.encoder, components_.field, shapes_);
+}
+
+void Policy::fit_normalizers(const TensorDict& observations, const Tensor& actions,
+                             const NormalizationPlan& action_plan) {
+  network_->action_normalizer().fit(actions, action_plan);
+  for (const auto& [key, spec] : shapes_.observations) {
+    Normalizer* n = network_->observation_normalizer(key);
+    if (!n) continue;
+    auto it = observations.find(key);
+    EFFLOW_CHECK(it != observations.end()) << "fit_normalizers: missing observation " << key;
+    n->fit(reshape(it->second, {-1, n->dim()}), NormalizationPlan::from_layout(spec.layout));
+  }
+}
+
+TensorDict Policy::normalize_observations(const TensorDict& observations) const {
+  TensorDict out;
+  for (const auto& [key, spec] : shapes_.observations) {
+    auto it = observations.find(key);
+    if (it == observations.end()) {
+      throw UserError("policy: observation '" + key + "' is missing from the batch");
+    }
+    const Tensor& x = it->second;
+    if (spec.is_image) {
+      out[key] = x;  // the encoder scales images
+      continue;
+    }
+    Normalizer* n = network_->observation_normalizer(key);
+    Shape flat = {x.size(0), x.size(1), n->dim()};
+    out[key] = reshape(n->normalize(reshape(x, flat)), x.shape());
+  }
+  return out;
+}
+
+Tensor Policy::condition(const TensorDict& observations) const {
+  if (network_->encoder().condition_spec().dim == 0) return Tensor();
+  return network_->encoder().forward(normalize_observations(observations));
+}
+
+LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const {
+  const Tensor condition = this->condition(observations);
+  const Tensor x1 = network_->action_normalizer().normalize(actions);
+  return components_.objective->loss(network_->field(), x1, condition, rng);
+}
+
+Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, int64_t candidates,
+                      Rng& rng, SampleTrace* trace) const {
+  NoGradGuard no_grad;
+  for (const auto& [key, x] : observations) {
+    EFFLOW_CHECK(x.size(0) == batch) << "Policy::sample: observation " << key << " has "
+                                     << x.size(0) << " rows for batch " << batch;
+  }
+  Tensor condition = this->condition(observations);
+  if (condition.defined() && candidates > 1) {
+    // [B, Dc] -> [B * m, Dc], candidates of one observation adjacent.
+    condition = reshape(expand(unsqueeze(condition, 1), {batch, candidates, condition.size(1)}),
+                        {batch * candidates, condition.size(1)});
+  }
+  const Tensor x0 = Tensor::randn({batch * candidates, shapes_.horizon, shapes_.action_dim}, rng,
+                                  network_->action_normalizer().scale().dtype());
+  const Tensor x = components_.sampler->sample(network_->field(), condition, x0, nfe, rng, trace);
+  const Tensor actions = network_->action_normalizer().unnormalize(x);
+  return reshape(actions, {batch, candidates, shapes_.horizon, shapes_.action_dim});
+}
+
+}  // namespace efflow

@@ -1,0 +1,79 @@
+// Policy = encoder + velocity field + objective + sampler + normalisers. Training calls loss();
+// inference calls sample() (optionally several candidates per observation in one batched
+// field call). The temporal-consistency runtime on top is candidate_selection.h.
+//
+// Inputs are raw (unnormalised) observations [B, To, ...] and actions [B, Tp, Da]; the policy
+// normalises them with normalisers fitted on the training data, and un-normalises its samples.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+
+#include "efflow/policy/encoder.h"
+#include "efflow/policy/normalizer.h"
+#include "efflow/policy/objective.h"
+#include "efflow/policy/sampler.h"
+
+namespace efflow {
+
+// The trainable part as one module tree: "encoder.*", "field.*", "normalizers.*" (buffers), so
+// that optimisers, EMA and checkpoints see every tensor by a stable name.
+class EFFLOW_EXPORT PolicyNetwork : public nn::Module {
+ public:
+  PolicyNetwork(std::shared_ptr<Encoder> encoder, std::shared_ptr<VelocityField> field,
+                const PolicyShapes& shapes);
+  std::string type_name() const override { return "PolicyNetwork"; }
+  Encoder& encoder() const { return *encoder_; }
+  VelocityField& field() const { return *field_; }
+  Normalizer& action_normalizer() const { return *action_normalizer_; }
+  // Normaliser of a low-dim observation key; nullptr for images (scaled to [0, 1] instead).
+  Normalizer* observation_normalizer(const std::string& key) const;
+
+ private:
+  std::shared_ptr<Encoder> encoder_;
+  std::shared_ptr<VelocityField> field_;
+  std::shared_ptr<Normalizer> action_normalizer_;
+  std::map<std::string, std::shared_ptr<Normalizer>> observation_normalizers_;
+};
+
+struct PolicyComponents {
+  std::shared_ptr<Encoder> encoder;
+  std::shared_ptr<VelocityField> field;
+  std::shared_ptr<Objective> objective;
+  std::shared_ptr<Sampler> sampler;
+};
+
+class EFFLOW_EXPORT Policy {
+ public:
+  // Completes `shapes` with what the objective implies (time scale, second time), builds the
+  // encoder and the field, and allocates the normalisers (identity until fit_normalizers()).
+  Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng);
+
+  // actions [N, Tp, Da] and observations [N, To, ...] of the training set.
+  void fit_normalizers(const TensorDict& observations, const Tensor& actions,
+                       const NormalizationPlan& action_plan);
+
+  LossTerms loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const;
+  // `candidates` samples for each of the `batch` observation rows in one field call:
+  // [batch, candidates, Tp, Da] in raw units. Unconditional tasks pass no observations.
+  // Runs without gradient recording.
+  Tensor sample(const TensorDict& observations, int64_t batch, int nfe, int64_t candidates,
+                Rng& rng, SampleTrace* trace = nullptr) const;
+  // The encoder's condition [B, Dc], or undefined when the encoder produces none (Dc = 0).
+  Tensor condition(const TensorDict& observations) const;
+
+  const PolicyShapes& shapes() const { return shapes_; }
+  PolicyNetwork& network() const { return *network_; }
+  const Objective& objective() const { return *components_.objective; }
+  const Sampler& sampler() const { return *components_.sampler; }
+
+ private:
+  TensorDict normalize_observations(const TensorDict& observations) const;
+
+  PolicyComponents components_;
+  PolicyShapes shapes_;
+  std::shared_ptr<PolicyNetwork> network_;
+};
+
+}  // namespace efflow

@@ -1,0 +1,154 @@
+#include "efflow/train/evaluate.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include "efflow/nn/serialize.h"
+#include "efflow/policy/metrics.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/trainer.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Observation row i of every key: [1, To, ...].
+TensorDict row(const TensorDict& observations, int64_t i) {
+  TensorDict out;
+  for (const auto& [key, x] : observations) out[key] = slice(x, 0, i, i + 1);
+  return out;
+}
+
+TensorDict repeat_row(const TensorDict& one, int64_t n) {
+  TensorDict out;
+  for (const auto& [key, x] : one) {
+    Shape shape = x.shape();
+    shape[0] = n;
+    out[key] = expand(x, shape);
+  }
+  return out;
+}
+
+// [n, Tp, Da] policy samples for one observation row (or unconditional).
+Tensor policy_samples(const Policy& policy, const TensorDict& one, int64_t n, int nfe, Rng& rng,
+                      SampleTrace* trace = nullptr) {
+  return squeeze(policy.sample(repeat_row(one, n), n, nfe, 1, rng, trace), 1);
+}
+
+// Mean over observation rows of SW(policy samples | o, ground truth | o).
+double mean_sw(const Policy& policy, const ToyTask& task, const TensorDict& observations,
+               int64_t rows, int64_t per_row, int nfe, int projections, Rng& rng) {
+  double total = 0;
+  for (int64_t i = 0; i < rows; ++i) {
+    const TensorDict one = observations.empty() ? TensorDict{} : row(observations, i);
+    const Tensor generated = policy_samples(policy, one, per_row, nfe, rng);
+    const Tensor truth = task.sample_actions(repeat_row(one, per_row), per_row, rng);
+    total += sliced_wasserstein(generated, truth, projections, rng);
+  }
+  return total / static_cast<double>(rows);
+}
+
+}  // namespace
+
+ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& registry,
+                               const ToyEvalOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::string config_path = run_config_path(run_dir);
+  if (!fs::exists(config_path)) {
+    throw UserError(run_dir + ": not a run directory (no config.yaml)");
+  }
+  const std::string checkpoint = run_checkpoint_path(run_dir, "final");
+  if (!fs::exists(checkpoint)) {
+    throw UserError(run_dir + ": no checkpoints/final.h5 (did the training finish?)");
+  }
+  const Config config = Config::load(config_path);
+  validate_experiment(config, registry);
+  ToyExperiment e = build_toy_experiment(config, registry, 0);
+  const nn::Archive archive = nn::Archive::load(checkpoint);
+  const std::string group = options.use_ema && archive.contains("ema/buffers/normalizers.action.scale")
+                                ? "ema"
+                                : "model";
+  nn::read_module(archive, group, e.policy->network());
+  e.policy->network().eval();
+  const Policy& policy = *e.policy;
+  const ToyTask& task = *e.task;
+
+  ToyEvalResult result;
+  result.task = e.task_name;
+  result.objective = e.objective_name;
+  result.nfe = options.nfe;
+  Rng rng(options.seed);
+  const bool conditional = !policy.shapes().observations.empty();
+  const int64_t rows = conditional ? options.conditions : 1;
+  const int64_t per_row = std::max<int64_t>(2, options.samples / rows);
+  const TensorDict eval_obs = task.evaluation_observations(rows, rng);
+  for (int nfe : options.nfe) {
+    result.sliced_wasserstein.push_back(
+        mean_sw(policy, task, eval_obs, rows, per_row, nfe, options.projections, rng));
+  }
+
+  SampleTrace trace;
+  const TensorDict first = conditional ? row(eval_obs, 0) : TensorDict{};
+  policy_samples(policy, first, per_row, options.velocity_nfe, rng, &trace);
+  result.velocity_change = mean_velocity_change(trace);
+
+  const TensorDict heldout = task.heldout_observations(options.heldout, rng);
+  if (!heldout.empty()) {
+    std::vector<double> sw;
+    for (int nfe : options.nfe) {
+      sw.push_back(
+          mean_sw(policy, task, heldout, options.heldout, per_row, nfe, options.projections, rng));
+    }
+    result.heldout_sw = sw;
+  }
+  if (task.rotatable() && conditional) {
+    // Worst over g of SW(samples | g o, g samples | o): zero for an equivariant policy.
+    const TensorDict o = heldout.empty() ? first : row(heldout, 0);
+    const Tensor base = policy_samples(policy, o, per_row, options.velocity_nfe, rng);
+    double worst = 0;
+    for (int k = 1; k < options.equivariance_group; ++k) {
+      const double angle = 2 * std::numbers::pi * k / options.equivariance_group;
+      const Tensor rotated_obs_samples =
+          policy_samples(policy, task.rotate_observations(o, angle), per_row,
+                         options.velocity_nfe, rng);
+      worst = std::max(worst, sliced_wasserstein(rotated_obs_samples,
+                                                 task.rotate_actions(base, angle),
+                                                 options.projections, rng));
+    }
+    result.equivariance_sw = worst;
+  }
+  result.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  const fs::path out = fs::path(run_dir) / "eval.json";
+  const fs::path tmp = fs::path(run_dir) / ".eval.json.tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) throw UserError(out.string() + ": cannot write");
+    f << toy_eval_json(result) << "\n";
+  }
+  fs::rename(tmp, out);
+  return result;
+}
+
+std::string toy_eval_json(const ToyEvalResult& r) {
+  nlohmann::json j = {{"task", r.task},
+                      {"objective", r.objective},
+                      {"nfe", r.nfe},
+                      {"sliced_wasserstein", r.sliced_wasserstein},
+                      {"velocity_change", r.velocity_change},
+                      {"equivariance_sw", nullptr},
+                      {"heldout_sw", nullptr},
+                      {"seconds", r.seconds}};
+  if (r.equivariance_sw) j["equivariance_sw"] = *r.equivariance_sw;
+  if (r.heldout_sw) j["heldout_sw"] = *r.heldout_sw;
+  return j.dump(2);
+}
+
+}  // namespace efflow

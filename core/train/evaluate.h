@@ -1,0 +1,42 @@
+// Evaluation of a trained toy run: sample quality per NFE against fresh ground truth, the
+// straightness of the sampling path, and (rotatable tasks) the equivariance of the sample
+// distribution and generalisation to held-out observations. Writes RUN_DIR/eval.json.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "efflow/registry/registry.h"
+
+namespace efflow {
+
+struct ToyEvalOptions {
+  std::vector<int> nfe = {1, 2, 5, 10};
+  int64_t samples = 4000;     // per NFE, split over the evaluation observations
+  int projections = 128;      // sliced Wasserstein directions
+  int velocity_nfe = 10;      // steps at which the velocity change and equivariance are measured
+  int64_t conditions = 4;     // evaluation observations (conditional tasks)
+  int64_t heldout = 4;        // held-out observations (tasks that have them)
+  int equivariance_group = 8; // rotations by multiples of 2 pi / N
+  bool use_ema = true;
+  uint64_t seed = 12345;
+};
+
+struct ToyEvalResult {
+  std::string task, objective;
+  std::vector<int> nfe;
+  std::vector<double> sliced_wasserstein;
+  double velocity_change = 0;
+  std::optional<double> equivariance_sw;
+  std::optional<std::vector<double>> heldout_sw;
+  double seconds = 0;
+};
+
+// Loads RUN_DIR/config.yaml and checkpoints/final.h5, measures, writes RUN_DIR/eval.json
+// (atomically). UserError naming the path for a missing or foreign run directory.
+EFFLOW_EXPORT ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& registry,
+                                             const ToyEvalOptions& options);
+EFFLOW_EXPORT std::string toy_eval_json(const ToyEvalResult& result);
+
+}  // namespace efflow

@@ -1,0 +1,32 @@
+// Progress of long work: a one-line bar redrawn in place on a terminal (step, loss, it/s, ETA),
+// plain lines every `plain_every` steps otherwise (logs, CI).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <cstdio>
+#include <string>
+
+#include "efflow_export.h"
+
+namespace efflow {
+
+class EFFLOW_EXPORT ProgressBar {
+ public:
+  ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out = stderr);
+  // `status` is shown after the counts, e.g. "loss 0.1234".
+  void update(int64_t done, const std::string& status);
+  void finish(const std::string& status);
+  double elapsed_s() const;
+  double rate_per_s(int64_t done) const;
+
+ private:
+  std::string label_;
+  int64_t total_, plain_every_;
+  std::FILE* out_;
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  std::chrono::steady_clock::time_point last_draw_;
+};
+
+}  // namespace efflow

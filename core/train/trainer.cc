@@ -1,0 +1,204 @@
+#include "efflow/train/trainer.h"
+
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "efflow/config/schema.h"
+#include "efflow/nn/adamw.h"
+#include "efflow/nn/ema.h"
+#include "efflow/nn/grad_clip.h"
+#include "efflow/nn/schedule.h"
+#include "efflow/nn/serialize.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/progress.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+ConfigSchema train_schema() {
+  ConfigSchema s("training loop");
+  s.field({"steps", ParamType::kInt, int64_t{2000}, "optimiser steps"});
+  s.field({"batch_size", ParamType::kInt, int64_t{80}, "samples per step"});
+  s.field({"lr", ParamType::kDouble, 1e-4, "peak learning rate (AdamW)"});
+  s.field({"beta1", ParamType::kDouble, 0.95, "AdamW beta1"});
+  s.field({"beta2", ParamType::kDouble, 0.999, "AdamW beta2"});
+  s.field({"weight_decay", ParamType::kDouble, 1e-6, "AdamW decoupled weight decay"});
+  s.field({"warmup_steps", ParamType::kInt, int64_t{500}, "linear warm-up before the cosine"});
+  s.field({"ema", ParamType::kBool, true, "keep an EMA of the weights (evaluation uses it)"});
+  s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power"});
+  s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap"});
+  s.field({"grad_clip_norm", ParamType::kDouble, 0.0, "global-norm clipping; 0 = off (reference)"});
+  s.field({"seed", ParamType::kInt, int64_t{0}, "seed of the run (weights, data, noise)"});
+  s.field({"log_every", ParamType::kInt, int64_t{100}, "steps between metrics.jsonl lines"});
+  s.field({"checkpoint_every", ParamType::kInt, int64_t{0}, "steps between checkpoints; 0 = end"});
+  s.field({"threads", ParamType::kInt, int64_t{0}, "threads (0: --threads / all cores)"});
+  return s;
+}
+EFFLOW_CONFIG_SECTION("train", train_schema);
+
+std::string timestamp() {
+  const std::time_t now = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%d-%H%M%S", std::localtime(&now));
+  return buf;
+}
+
+void prepare_run_dir(const std::string& run_dir) {
+  std::error_code ec;
+  if (fs::exists(run_dir) && !fs::is_empty(run_dir)) {
+    throw UserError(run_dir + ": run directory exists and is not empty (choose another --out)");
+  }
+  fs::create_directories(fs::path(run_dir) / "checkpoints", ec);
+  if (ec) throw UserError(run_dir + ": cannot create the run directory: " + ec.message());
+}
+
+TensorDict select_rows(const TensorDict& all, const std::vector<int64_t>& rows) {
+  TensorDict out;
+  for (const auto& [key, x] : all) out[key] = index_select(x, 0, rows);
+  return out;
+}
+
+void save_checkpoint(const std::string& path, const PolicyNetwork& model,
+                     const nn::Module* ema, const nn::AdamW& optimizer, int64_t step) {
+  nn::Archive archive;
+  nn::write_module(archive, "model", model);
+  if (ema) nn::write_module(archive, "ema", *ema);
+  nn::write_optimizer(archive, "optimizer", optimizer);
+  archive.set_attribute("step", step);
+  archive.save(path);
+}
+
+}  // namespace
+
+std::string default_run_dir(const Config& config) {
+  const ConfigNode* name = config.find("name");
+  return (fs::path("runs") / (name ? name->as_string() : "run") / timestamp()).string();
+}
+
+std::string run_config_path(const std::string& run_dir) {
+  return (fs::path(run_dir) / "config.yaml").string();
+}
+
+std::string run_checkpoint_path(const std::string& run_dir, const std::string& tag) {
+  return (fs::path(run_dir) / "checkpoints" / (tag + ".h5")).string();
+}
+
+TrainOutcome train_experiment(const Config& config, const Registry& registry,
+                              const std::string& run_dir) {
+  const Params train = experiment_schema().sections().at("train").params(
+      config.find("train") ? *config.find("train") : ConfigNode());
+  const int64_t steps = train.get_int("steps"), batch = train.get_int("batch_size");
+  const int64_t log_every = std::max<int64_t>(1, train.get_int("log_every"));
+  const int64_t checkpoint_every = train.get_int("checkpoint_every");
+  const uint64_t seed = static_cast<uint64_t>(train.get_int("seed"));
+  if (steps < 1) config.at("train.steps").fail("expected >= 1");
+  if (batch < 1) config.at("train.batch_size").fail("expected >= 1");
+  if (train.get_int("threads") > 0) set_num_threads(static_cast<int>(train.get_int("threads")));
+
+  // Everything that can fail on bad input happens before the run directory exists.
+  ToyExperiment experiment = build_toy_experiment(config, registry, seed);
+  Policy& policy = *experiment.policy;
+  Rng rng(seed + 1);
+  Rng data_rng = rng.fork();
+  const ToyBatch data = experiment.task->training_set(data_rng);
+  const NormalizationPlan plan = NormalizationPlan::from_layout(policy.shapes().action_layout);
+  policy.fit_normalizers(data.observations, data.actions, plan);
+
+  std::unique_ptr<Policy> ema_policy;
+  std::unique_ptr<nn::EmaModel> ema;
+  if (train.get_bool("ema")) {
+    ToyExperiment copy = build_toy_experiment(config, registry, seed);
+    ema_policy = std::move(copy.policy);
+    nn::EmaOptions ema_options;
+    ema_options.power = train.get_double("ema_power");
+    ema_options.max_value = train.get_double("ema_max");
+    // The EMA network shares nothing with the trained one; it starts as a copy of it.
+    std::shared_ptr<nn::Module> averaged(&ema_policy->network(), [](nn::Module*) {});
+    ema = std::make_unique<nn::EmaModel>(averaged, policy.network(), ema_options);
+  }
+  nn::AdamWOptions adam;
+  adam.lr = train.get_double("lr");
+  adam.beta1 = train.get_double("beta1");
+  adam.beta2 = train.get_double("beta2");
+  adam.weight_decay = train.get_double("weight_decay");
+  nn::AdamW optimizer(policy.network().named_parameters(), adam);
+  nn::CosineWarmupSchedule schedule;
+  schedule.warmup_steps = train.get_int("warmup_steps");
+  schedule.total_steps = steps;
+  const double clip = train.get_double("grad_clip_norm");
+  const std::vector<Tensor> parameters = policy.network().parameters();
+
+  prepare_run_dir(run_dir);
+  config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this file "
+                                         "to repeat it"});
+  std::ofstream metrics(fs::path(run_dir) / "metrics.jsonl");
+  if (!metrics) throw UserError(run_dir + "/metrics.jsonl: cannot open for writing");
+
+  const int64_t rows = data.actions.size(0);
+  ProgressBar progress("train " + experiment.objective_name, steps, log_every);
+  double window_loss = 0;
+  int64_t window = 0;
+  TrainOutcome outcome;
+  outcome.run_dir = run_dir;
+  for (int64_t step = 1; step <= steps; ++step) {
+    std::vector<int64_t> index(batch);
+    for (int64_t& i : index) i = rng.uniform_int(0, rows);
+    const TensorDict obs = select_rows(data.observations, index);
+    const Tensor actions = index_select(data.actions, 0, index);
+    optimizer.set_lr(adam.lr * schedule.multiplier(step - 1));
+    optimizer.zero_grad();
+    LossTerms loss = policy.loss(obs, actions, rng);
+    loss.total.backward();
+    if (clip > 0) nn::clip_grad_norm(parameters, clip);
+    optimizer.step();
+    if (ema) ema->update(policy.network());
+
+    const double value = loss.total.item();
+    if (!std::isfinite(value)) {
+      throw UserError("training diverged at step " + std::to_string(step) + " (loss " +
+                      std::to_string(value) + "); lower train.lr or enable train.grad_clip_norm");
+    }
+    window_loss += value;
+    ++window;
+    char status[64];
+    std::snprintf(status, sizeof status, "loss %.4f", value);
+    progress.update(step, status);
+    if (step % log_every == 0 || step == steps) {
+      nlohmann::json line = {{"step", step},
+                             {"loss", window_loss / window},
+                             {"lr", optimizer.lr()},
+                             {"it_per_s", progress.rate_per_s(step)},
+                             {"elapsed_s", progress.elapsed_s()}};
+      for (const auto& [name, term] : loss.terms) line[name] = term.item();
+      metrics << line.dump() << "\n" << std::flush;
+      outcome.final_loss = window_loss / window;
+      window_loss = 0;
+      window = 0;
+    }
+    if (checkpoint_every > 0 && step % checkpoint_every == 0 && step != steps) {
+      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
+                      ema ? &ema->averaged() : nullptr, optimizer, step);
+    }
+  }
+  save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
+                  ema ? &ema->averaged() : nullptr, optimizer, steps);
+  save_checkpoint(run_checkpoint_path(run_dir, "final"), policy.network(),
+                  ema ? &ema->averaged() : nullptr, optimizer, steps);
+  outcome.steps = steps;
+  outcome.seconds = progress.elapsed_s();
+  char status[96];
+  std::snprintf(status, sizeof status, "%lld steps, final loss %.4f",
+                static_cast<long long>(steps), outcome.final_loss);
+  progress.finish(status);
+  return outcome;
+}
+
+}  // namespace efflow

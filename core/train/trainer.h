@@ -1,0 +1,36 @@
+// The trainer: AdamW (PyTorch semantics) with a cosine schedule and linear warm-up, EMA of the
+// weights (evaluation uses them), optional global-norm clipping, progress on the terminal,
+// metrics.jsonl and HDF5 checkpoints in the run directory.
+//
+// A run directory holds: config.yaml (the resolved config: `efflow train config.yaml`
+// repeats the run), metrics.jsonl (one JSON object per logged step), checkpoints/latest.h5
+// (groups model, ema, optimizer; attribute step) and checkpoints/final.h5 at the end.
+#pragma once
+
+#include <string>
+
+#include "efflow/config/config.h"
+#include "efflow/registry/registry.h"
+
+namespace efflow {
+
+struct TrainOutcome {
+  std::string run_dir;
+  int64_t steps = 0;
+  double seconds = 0;
+  double final_loss = 0;  // mean over the last logging window
+};
+
+// Trains the experiment into `run_dir` (created; must not exist or be empty). The config must
+// have passed validate_experiment().
+EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry& registry,
+                                            const std::string& run_dir);
+
+// The default run directory: runs/<name>/<YYYYmmdd-HHMMSS>.
+EFFLOW_EXPORT std::string default_run_dir(const Config& config);
+
+// Paths inside a run directory.
+EFFLOW_EXPORT std::string run_config_path(const std::string& run_dir);
+EFFLOW_EXPORT std::string run_checkpoint_path(const std::string& run_dir, const std::string& tag);
+
+}  // namespace efflow

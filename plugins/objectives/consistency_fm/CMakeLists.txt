@@ -1,0 +1,1 @@
+efflow_add_plugin(objective_consistency_fm consistency_fm.cc)

@@ -1,0 +1,1 @@
+efflow_add_plugin(objective_ddpm ddpm.cc)

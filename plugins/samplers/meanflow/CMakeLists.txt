@@ -1,0 +1,1 @@
+efflow_add_plugin(sampler_meanflow meanflow.cc)

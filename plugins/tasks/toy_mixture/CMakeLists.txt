@@ -1,0 +1,1 @@
+efflow_add_plugin(task_toy_mixture toy_mixture.cc)

@@ -1,0 +1,1 @@
+efflow_add_plugin(task_toy_rotated_mixture toy_rotated_mixture.cc)

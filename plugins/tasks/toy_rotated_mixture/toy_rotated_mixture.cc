@@ -1,0 +1,119 @@
+// Toy task "toy_rotated_mixture": observation = an angle theta as the unit vector
+// (cos theta, sin theta) (a rho_1 field); action = a short 2-D sequence drawn from a fixed,
+// asymmetric three-mode mixture rotated by theta. The conditional distribution rotates with the
+// observation, so an equivariant field with a Gaussian prior represents it exactly (paper,
+// Theorem 1). Training sees only `train_angles` angles; held-out angles measure generalisation.
+#include <cmath>
+#include <numbers>
+
+#include "efflow/policy/toy_task.h"
+#include "efflow/registry/plugin_abi.h"
+
+namespace efflow {
+namespace {
+
+constexpr const char* kAngleKey = "angle";
+
+class ToyRotatedMixture : public ToyTask {
+ public:
+  explicit ToyRotatedMixture(const Params& p)
+      : train_angles_(p.get_int("train_angles")),
+        samples_per_angle_(p.get_int("samples_per_angle")),
+        seed_(static_cast<uint64_t>(p.get_int("angle_seed"))) {
+    mixture_.horizon = p.get_int("horizon");
+    if (mixture_.horizon < 1) throw UserError("toy_rotated_mixture.horizon: expected >= 1");
+    if (train_angles_ < 1) throw UserError("toy_rotated_mixture.train_angles: expected >= 1");
+    const double step = p.get_double("step");
+    // Asymmetric: no rotation maps the mixture to itself, so the angle is identifiable.
+    mixture_.components = {{0.5, 1.5, 0.0, 0.12, step, 0.0},
+                           {0.3, -0.5, 1.0, 0.08, 0.0, step},
+                           {0.2, -0.8, -1.2, 0.15, -step, 0.5 * step}};
+    Rng angle_rng(seed_);
+    for (int64_t i = 0; i < train_angles_; ++i) {
+      angles_.push_back(angle_rng.uniform() * 2 * std::numbers::pi);
+    }
+  }
+
+  std::string name() const override { return "toy_rotated_mixture"; }
+  PolicyShapes shapes() const override {
+    PolicyShapes s;
+    s.action_dim = 2;
+    s.horizon = mixture_.horizon;
+    s.obs_horizon = 1;
+    s.action_layout = PlanarLayout::planar_sequence(1);
+    s.observations[kAngleKey] = ObservationSpec{{2}, PlanarLayout::planar2(), false};
+    return s;
+  }
+
+  ToyBatch training_set(Rng& rng) const override {
+    std::vector<double> angles;
+    for (double a : angles_)
+      for (int64_t i = 0; i < samples_per_angle_; ++i) angles.push_back(a);
+    return {observations_for(angles), mixture_.sample(static_cast<int64_t>(angles.size()), rng,
+                                                      angles)};
+  }
+
+  TensorDict evaluation_observations(int64_t count, Rng&) const override {
+    std::vector<double> angles;
+    for (int64_t i = 0; i < count; ++i) angles.push_back(angles_[i % angles_.size()]);
+    return observations_for(angles);
+  }
+
+  TensorDict heldout_observations(int64_t count, Rng&) const override {
+    // Evenly spread angles, each halfway between training angles' neighbours is not needed:
+    // any angle differs from the few training ones almost surely; offset to avoid ties.
+    std::vector<double> angles;
+    for (int64_t i = 0; i < count; ++i) {
+      angles.push_back((static_cast<double>(i) + 0.37) / count * 2 * std::numbers::pi);
+    }
+    return observations_for(angles);
+  }
+
+  Tensor sample_actions(const TensorDict& observations, int64_t rows, Rng& rng) const override {
+    const std::vector<double> v = observations.at(kAngleKey).to_vector();
+    EFFLOW_CHECK(static_cast<int64_t>(v.size()) == rows * 2) << "toy_rotated_mixture: rows";
+    std::vector<double> angles(rows);
+    for (int64_t r = 0; r < rows; ++r) angles[r] = std::atan2(v[2 * r + 1], v[2 * r]);
+    return mixture_.sample(rows, rng, angles);
+  }
+
+  bool rotatable() const override { return true; }
+  TensorDict rotate_observations(const TensorDict& observations, double angle) const override {
+    return {{kAngleKey, rotate_planar(observations.at(kAngleKey), PlanarLayout::planar2(), angle)}};
+  }
+  Tensor rotate_actions(const Tensor& actions, double angle) const override {
+    return rotate_planar(actions, PlanarLayout::planar2(), angle);
+  }
+
+ private:
+  static TensorDict observations_for(const std::vector<double>& angles) {
+    std::vector<float> v;
+    for (double a : angles) {
+      v.push_back(static_cast<float>(std::cos(a)));
+      v.push_back(static_cast<float>(std::sin(a)));
+    }
+    const int64_t n = static_cast<int64_t>(angles.size());
+    return {{kAngleKey, Tensor::from_vector({n, 1, 2}, std::span<const float>(v))}};
+  }
+
+  MixtureSequence2D mixture_;
+  int64_t train_angles_, samples_per_angle_;
+  uint64_t seed_;
+  std::vector<double> angles_;
+};
+
+}  // namespace
+}  // namespace efflow
+
+EFFLOW_PLUGIN_LIBRARY(
+    "task_toy_rotated_mixture", "0.1.0",
+    efflow::plugin_entry<efflow::ToyTask>(
+        "toy_rotated_mixture", "2-D mixture sequences rotated by an observed angle",
+        std::vector<efflow::ParamSpec>{
+            {"horizon", efflow::ParamType::kInt, int64_t{4}, "steps per action sequence"},
+            {"step", efflow::ParamType::kDouble, 0.15, "per-step drift of each mode"},
+            {"train_angles", efflow::ParamType::kInt, int64_t{4}, "distinct training angles"},
+            {"samples_per_angle", efflow::ParamType::kInt, int64_t{2000},
+             "training samples per angle"},
+            {"angle_seed", efflow::ParamType::kInt, int64_t{17}, "seed of the training angles"}},
+        [](const efflow::Params& p) { return new efflow::ToyRotatedMixture(p); }))
