@@ -1,0 +1,1 @@
+efflow_add_plugin(encoder_state_equi state_equi.cc)

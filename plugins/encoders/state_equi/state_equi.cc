@@ -1,0 +1,176 @@
+// Encoder "state_equi": low-dim observations -> `out_fields` regular fields of C_N, exactly
+// equivariant to rotations about the vertical axis. Each key's PlanarLayout types its
+// per-step features (planar vectors -> rho_1, scalars -> rho_0); the typed features of all keys
+// and history steps are concatenated and lifted by an equivariant MLP
+//   EquiLinear(in -> hidden regular) -> ReLU -> ... -> EquiLinear(-> out_fields regular)
+// (`layers` EquiLinear maps; ReLU is pointwise on regular fields, hence equivariant). The output
+// is the condition of an equivariant field (equi_unet1d): field-major, channel f*N + n is
+// component n of field f, as core/equi's regular fields.
+#include "efflow/equi/action_layout.h"
+#include "efflow/equi/equi_linear.h"
+#include "efflow/equi/module.h"
+#include "efflow/equi/nonlinearity.h"
+#include "efflow/policy/encoder.h"
+#include "efflow/registry/plugin_abi.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+namespace {
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out.empty() ? "(none)" : out;
+}
+
+class StateEquiEncoder : public Encoder {
+ public:
+  explicit StateEquiEncoder(const Params& p)
+      : requested_keys_(p.get_string_list("keys")),
+        group_order_(p.get_int("group_order")),
+        hidden_fields_(p.get_int("hidden_fields")),
+        out_fields_(p.get_int("out_fields")),
+        layers_(p.get_int("layers")) {
+    if (group_order_ < 1 || group_order_ > 64) {
+      throw UserError("group_order: expected 1..64, got " + std::to_string(group_order_));
+    }
+    if (hidden_fields_ < 1) {
+      throw UserError("hidden_fields: expected >= 1, got " + std::to_string(hidden_fields_));
+    }
+    if (out_fields_ < 1) {
+      throw UserError("out_fields: expected >= 1, got " + std::to_string(out_fields_));
+    }
+    if (layers_ < 1) throw UserError("layers: expected >= 1, got " + std::to_string(layers_));
+  }
+  std::string type_name() const override { return "StateEquiEncoder"; }
+
+  void build(const PolicyShapes& shapes, Rng& rng) override {
+    EFFLOW_CHECK(!net_) << "state_equi encoder: build() called twice";
+    obs_horizon_ = shapes.obs_horizon;
+    const equi::CyclicGroup group(static_cast<int>(group_order_));
+    std::vector<std::string> low_dim;
+    for (const auto& [key, spec] : shapes.observations) {
+      if (!spec.is_image) low_dim.push_back(key);
+    }
+    keys_ = requested_keys_.empty() ? low_dim : requested_keys_;
+    if (keys_.empty()) {
+      throw UserError(
+          "state_equi: the task has no low-dim observations to encode (use "
+          "state_mlp for an unconditional task)");
+    }
+    std::vector<const PlanarLayout*> layouts;
+    for (const auto& key : keys_) {
+      auto it = shapes.observations.find(key);
+      if (it == shapes.observations.end() || it->second.is_image) {
+        throw UserError("state_equi.keys: '" + key +
+                        "' is not a low-dim observation of this task (available: " + join(low_dim) +
+                        ")");
+      }
+      const ObservationSpec& spec = it->second;
+      const int64_t numel = shape_numel(spec.shape);
+      if (spec.layout.dim() != numel) {
+        throw UserError("state_equi: observation '" + key + "' has " + std::to_string(numel) +
+                        " values per step but its rotation layout covers " +
+                        std::to_string(spec.layout.dim()) + " (" + spec.layout.to_string() +
+                        "); the task must say how every entry rotates");
+      }
+      spec.layout.check_valid();
+      key_shapes_.push_back(spec.shape);
+      layouts.push_back(&spec.layout);
+      step_dim_ += numel;
+    }
+    // Input field type: for each history step, each key, its vectors then its scalars;
+    // flat_index[c] = the entry of the flattened [To * step_dim] observation for channel c.
+    const equi::FieldType pair = equi::ActionFieldLayout::planar_vector_type(group);
+    std::vector<equi::Representation> reps;
+    for (int64_t s = 0; s < obs_horizon_; ++s) {
+      int64_t offset = s * step_dim_;
+      for (size_t k = 0; k < keys_.size(); ++k) {
+        for (auto [x, y] : layouts[k]->vectors) {
+          for (const auto& rep : pair.representations()) reps.push_back(rep);
+          flat_index_.push_back(offset + x);
+          flat_index_.push_back(offset + y);
+        }
+        for (int64_t sc : layouts[k]->scalars) {
+          reps.push_back(equi::Representation::trivial(group));
+          flat_index_.push_back(offset + sc);
+        }
+        offset += layouts[k]->dim();
+      }
+    }
+    const equi::FieldType in_type(group, std::move(reps));
+    const equi::FieldType hidden = equi::FieldType::regular(group, hidden_fields_);
+    const equi::FieldType out = equi::FieldType::regular(group, out_fields_);
+    std::vector<std::shared_ptr<equi::EquiModule>> modules;
+    equi::FieldType current = in_type;
+    for (int64_t l = 0; l + 1 < layers_; ++l) {
+      modules.push_back(std::make_shared<equi::EquiLinear>(current, hidden, rng));
+      modules.push_back(std::make_shared<equi::PointwiseNonlinearity>(
+          hidden, equi::PointwiseNonlinearity::Function::kReLU));
+      current = hidden;
+    }
+    modules.push_back(std::make_shared<equi::EquiLinear>(current, out, rng));
+    net_ = register_module("net", std::make_shared<equi::EquiSequential>(std::move(modules)));
+  }
+
+  ConditionSpec condition_spec() const override {
+    EFFLOW_CHECK(net_) << "state_equi encoder: condition_spec() before build()";
+    return {out_fields_ * group_order_, group_order_};
+  }
+
+  Tensor forward(const TensorDict& observations) const override {
+    EFFLOW_CHECK(net_) << "state_equi encoder: forward() before build()";
+    std::vector<Tensor> parts;
+    int64_t batch = -1;
+    for (size_t i = 0; i < keys_.size(); ++i) {
+      auto it = observations.find(keys_[i]);
+      if (it == observations.end()) {
+        throw UserError("state_equi: observation '" + keys_[i] + "' is missing from the batch");
+      }
+      const Tensor& x = it->second;
+      Shape expected = {batch < 0 ? x.size(0) : batch, obs_horizon_};
+      expected.insert(expected.end(), key_shapes_[i].begin(), key_shapes_[i].end());
+      if (x.shape() != expected) {
+        throw UserError("state_equi: observation '" + keys_[i] + "' must be " +
+                        shape_string(expected) + " ([B, To, ...]), got " + shape_string(x.shape()));
+      }
+      batch = x.size(0);
+      parts.push_back(reshape(x, {batch, obs_horizon_, shape_numel(key_shapes_[i])}));
+    }
+    const Tensor flat =
+        reshape(parts.size() == 1 ? parts[0] : concat(parts, 2), {batch, obs_horizon_ * step_dim_});
+    const equi::GeometricTensor typed(index_select(flat, 1, flat_index_), net_->in_type(), -1);
+    return net_->forward(typed).tensor();
+  }
+
+ private:
+  std::vector<std::string> requested_keys_;
+  int64_t group_order_, hidden_fields_, out_fields_, layers_;
+  int64_t obs_horizon_ = 0, step_dim_ = 0;
+  std::vector<std::string> keys_;
+  std::vector<Shape> key_shapes_;
+  std::vector<int64_t> flat_index_;
+  std::shared_ptr<equi::EquiSequential> net_;
+};
+
+std::vector<ParamSpec> state_equi_params() {
+  return {
+      {"keys", ParamType::kStringList, std::vector<std::string>{},
+       "low-dim observation keys to use, in this order ([] = all, sorted by name)"},
+      {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)"},
+      {"hidden_fields", ParamType::kInt, int64_t{32}, "regular fields of each hidden layer"},
+      {"out_fields", ParamType::kInt, int64_t{16},
+       "regular fields of the condition (its dim is out_fields * group_order)"},
+      {"layers", ParamType::kInt, int64_t{2},
+       "equivariant linear maps (ReLU between them); 1 = a single linear lift"},
+  };
+}
+
+}  // namespace
+}  // namespace efflow
+
+EFFLOW_PLUGIN_LIBRARY("encoder_state_equi", "0.1.0",
+                      efflow::plugin_entry<efflow::Encoder>(
+                          "state_equi", "C_N-equivariant MLP on typed low-dim observations",
+                          efflow::state_equi_params(),
+                          [](const efflow::Params& p) { return new efflow::StateEquiEncoder(p); }))

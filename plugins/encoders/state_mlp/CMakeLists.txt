@@ -1,0 +1,1 @@
+efflow_add_plugin(encoder_state_mlp state_mlp.cc)

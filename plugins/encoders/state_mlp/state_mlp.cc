@@ -1,0 +1,136 @@
+// Encoder "state_mlp": low-dim observations (poses, angles) over the history -> a plain
+// condition vector. The chosen keys' per-step features are concatenated (in key order) and
+// flattened over the history, [B, To, ...] -> [B, To * sum(dims)], then optionally passed
+// through an MLP (Linear -> Mish -> ... -> Linear(output_dim)). Without hidden layers it is the
+// identity, as the reference's low-dim policies feed the flattened observation straight into
+// the UNet's FiLM. With no low-dim keys (an unconditional task) the condition has dim 0 and
+// forward() returns an undefined Tensor, which every field accepts as "no condition".
+#include <algorithm>
+
+#include "efflow/nn/activation.h"
+#include "efflow/nn/linear.h"
+#include "efflow/nn/sequential.h"
+#include "efflow/policy/encoder.h"
+#include "efflow/registry/plugin_abi.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+namespace {
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out.empty() ? "(none)" : out;
+}
+
+class StateMlpEncoder : public Encoder {
+ public:
+  explicit StateMlpEncoder(const Params& p)
+      : requested_keys_(p.get_string_list("keys")),
+        hidden_dims_(p.get_int_list("hidden_dims")),
+        output_dim_(p.get_int("output_dim")) {
+    for (int64_t h : hidden_dims_) {
+      if (h <= 0) {
+        throw UserError("hidden_dims: every entry must be positive, got " + std::to_string(h));
+      }
+    }
+    if (!hidden_dims_.empty() && output_dim_ <= 0) {
+      throw UserError("output_dim: expected > 0 with hidden_dims, got " +
+                      std::to_string(output_dim_));
+    }
+  }
+  std::string type_name() const override { return "StateMlpEncoder"; }
+
+  void build(const PolicyShapes& shapes, Rng& rng) override {
+    EFFLOW_CHECK(!built_) << "state_mlp encoder: build() called twice";
+    built_ = true;
+    obs_horizon_ = shapes.obs_horizon;
+    std::vector<std::string> low_dim;
+    for (const auto& [key, spec] : shapes.observations) {
+      if (!spec.is_image) low_dim.push_back(key);
+    }
+    keys_ = requested_keys_.empty() ? low_dim : requested_keys_;
+    for (const auto& key : keys_) {
+      auto it = shapes.observations.find(key);
+      if (it == shapes.observations.end() || it->second.is_image) {
+        throw UserError("state_mlp.keys: '" + key + "' is not a low-dim observation of this task " +
+                        "(available: " + join(low_dim) + ")");
+      }
+      key_shapes_.push_back(it->second.shape);
+      step_dim_ += shape_numel(it->second.shape);
+    }
+    flat_dim_ = obs_horizon_ * step_dim_;
+    if (hidden_dims_.empty() || flat_dim_ == 0) {
+      output_dim_ = flat_dim_;
+      return;
+    }
+    mlp_ = register_module("mlp", std::make_shared<nn::Sequential>());
+    int64_t in = flat_dim_;
+    for (int64_t h : hidden_dims_) {
+      mlp_->push_back(std::make_shared<nn::Linear>(in, h, rng));
+      mlp_->push_back(std::make_shared<nn::Mish>());
+      in = h;
+    }
+    mlp_->push_back(std::make_shared<nn::Linear>(in, output_dim_, rng));
+  }
+
+  ConditionSpec condition_spec() const override {
+    EFFLOW_CHECK(built_) << "state_mlp encoder: condition_spec() before build()";
+    return {output_dim_, 1};
+  }
+
+  Tensor forward(const TensorDict& observations) const override {
+    EFFLOW_CHECK(built_) << "state_mlp encoder: forward() before build()";
+    if (keys_.empty()) return Tensor();
+    std::vector<Tensor> parts;
+    int64_t batch = -1;
+    for (size_t i = 0; i < keys_.size(); ++i) {
+      auto it = observations.find(keys_[i]);
+      if (it == observations.end()) {
+        throw UserError("state_mlp: observation '" + keys_[i] + "' is missing from the batch");
+      }
+      const Tensor& x = it->second;
+      Shape expected = {batch < 0 ? x.size(0) : batch, obs_horizon_};
+      expected.insert(expected.end(), key_shapes_[i].begin(), key_shapes_[i].end());
+      if (x.shape() != expected) {
+        throw UserError("state_mlp: observation '" + keys_[i] + "' must be " +
+                        shape_string(expected) + " ([B, To, ...]), got " + shape_string(x.shape()));
+      }
+      batch = x.size(0);
+      parts.push_back(reshape(x, {batch, obs_horizon_, shape_numel(key_shapes_[i])}));
+    }
+    Tensor flat = reshape(parts.size() == 1 ? parts[0] : concat(parts, 2), {batch, flat_dim_});
+    return mlp_ ? mlp_->forward(flat) : flat;
+  }
+
+ private:
+  std::vector<std::string> requested_keys_;
+  std::vector<int64_t> hidden_dims_;
+  int64_t output_dim_;
+  bool built_ = false;
+  int64_t obs_horizon_ = 0, step_dim_ = 0, flat_dim_ = 0;
+  std::vector<std::string> keys_;
+  std::vector<Shape> key_shapes_;
+  std::shared_ptr<nn::Sequential> mlp_;
+};
+
+std::vector<ParamSpec> state_mlp_params() {
+  return {
+      {"keys", ParamType::kStringList, std::vector<std::string>{},
+       "low-dim observation keys to use, in this order ([] = all, sorted by name)"},
+      {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{},
+       "hidden layer widths of the MLP ([] = no MLP: the flattened observations are the "
+       "condition)"},
+      {"output_dim", ParamType::kInt, int64_t{64},
+       "condition size when hidden_dims is not empty (ignored otherwise)"},
+  };
+}
+
+}  // namespace
+}  // namespace efflow
+
+EFFLOW_PLUGIN_LIBRARY("encoder_state_mlp", "0.1.0",
+                      efflow::plugin_entry<efflow::Encoder>(
+                          "state_mlp", "flattened low-dim observation history, optional MLP",
+                          efflow::state_mlp_params(),
+                          [](const efflow::Params& p) { return new efflow::StateMlpEncoder(p); }))

@@ -1,0 +1,1 @@
+efflow_add_plugin(field_equi_unet1d equi_unet1d.cc)

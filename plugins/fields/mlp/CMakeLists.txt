@@ -1,0 +1,1 @@
+efflow_add_plugin(field_mlp mlp.cc)

@@ -1,0 +1,1 @@
+efflow_add_plugin(field_unet1d unet1d.cc)
