@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "efflow/equi/equi.h"  // the umbrella header compiles on its own
 #include "efflow/equi/field_type.h"
 
 namespace efflow::equi {

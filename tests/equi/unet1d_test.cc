@@ -83,6 +83,23 @@ TEST(EquiConditionalUnet1D, EquivariantForC4AndC8) {
   }
 }
 
+TEST(EquiConditionalUnet1D, C1AndC2) {
+  // C1 is the plain UNet with linear lifting (no symmetry); C2 types (x, y) as two sign fields.
+  for (int n : {1, 2}) {
+    CyclicGroup group(n);
+    Rng rng(200 + n);
+    EquiConditionalUnet1D net(small_options(n), ActionFieldLayout::robot_pose_action(group), rng);
+    GeometricTensor sample(Tensor::randn({2, 8, 10}, rng), net.layout().type);
+    GeometricTensor cond(Tensor::randn({2, 6 * n}, rng), net.condition_type());
+    const Tensor t = Tensor::from_vector({2}, {3.0, 50.0});
+    const EquivarianceResult r = check_equivariance(
+        [&](const std::vector<GeometricTensor>& x) { return net.forward(x[0], t, &x[1]); },
+        {sample, cond});
+    EXPECT_LE(r.max_relative_error, 1e-5) << group.name();
+    EXPECT_EQ(r.relative_errors.size(), static_cast<size_t>(n));
+  }
+}
+
 TEST(EquiConditionalUnet1D, ActionOrderFormAgreesWithTypedForm) {
   CyclicGroup group(8);
   Rng rng(7);
