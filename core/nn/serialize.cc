@@ -9,6 +9,7 @@
 #include <set>
 
 #include "efflow/nn/adamw.h"
+#include "efflow/nn/ema.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/tensor_impl.h"
 
@@ -456,6 +457,16 @@ void read_optimizer(const Archive& archive, const std::string& group, AdamW& opt
   }
   if (archive.has_attribute(join(group, "lr")))
     optimizer.set_lr(archive.double_attribute(join(group, "lr")));
+}
+
+void write_ema(Archive& archive, const std::string& group, const EmaModel& ema) {
+  write_module(archive, group, *ema.averaged_ptr());
+  archive.set_attribute(join(group, "optimization_step"), ema.optimization_step());
+}
+
+void read_ema(const Archive& archive, const std::string& group, EmaModel& ema) {
+  read_module(archive, group, ema.averaged());
+  ema.set_optimization_step(archive.int_attribute(join(group, "optimization_step")));
 }
 
 void save_module(const Module& module, const std::string& file) {

@@ -4,7 +4,8 @@
 // attributes, saved to and loaded from one HDF5 file. A module's tensors go under
 // "<group>/params/<dotted name>" and "<group>/buffers/<dotted name>" (one dataset each, named
 // with the PyTorch state_dict name), so save_module() writes "/params/final_conv.1.weight".
-// AdamW state goes under "<group>/exp_avg/<name>", ".../exp_avg_sq/<name>", ".../step/<name>".
+// AdamW state goes under "<group>/exp_avg/<name>", ".../exp_avg_sq/<name>", ".../step/<name>";
+// an EMA under "<group>/params/..." with its step count as an attribute.
 // Saving writes a temporary file in the target's folder and renames it over the target, so a
 // crash never leaves a half-written checkpoint. Loading a module is strict: a missing, extra or
 // mis-shaped tensor is a UserError naming it (and both shapes), and nothing is changed.
@@ -21,6 +22,7 @@
 namespace efflow::nn {
 
 class AdamW;
+class EmaModel;
 
 class EFFLOW_EXPORT Archive {
  public:
@@ -68,6 +70,11 @@ EFFLOW_EXPORT void write_optimizer(Archive& archive, const std::string& group,
 // Strict like read_module, keyed by the optimiser's parameter names; restores lr too.
 EFFLOW_EXPORT void read_optimizer(const Archive& archive, const std::string& group,
                                   AdamW& optimizer);
+
+// The averaged model under "<group>/params", ... and its update count as the attribute
+// "<group>/optimization_step", so that the decay schedule resumes where it stopped.
+EFFLOW_EXPORT void write_ema(Archive& archive, const std::string& group, const EmaModel& ema);
+EFFLOW_EXPORT void read_ema(const Archive& archive, const std::string& group, EmaModel& ema);
 
 // One module per file, at the root ("/params/<name>", "/buffers/<name>").
 EFFLOW_EXPORT void save_module(const Module& module, const std::string& file);

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "efflow/nn/adamw.h"
+#include "efflow/nn/ema.h"
 #include "efflow/nn/linear.h"
 #include "efflow/nn/sequential.h"
 
@@ -156,6 +157,21 @@ TEST_F(SerializeTest, OptimizerStateAndAttributesRoundTrip) {
   adamw.step();
   adamw2.step();
   EXPECT_EQ(net->find_tensor("1.weight").to_vector(), net2->find_tensor("1.weight").to_vector());
+}
+
+TEST_F(SerializeTest, EmaRoundTripsWithItsStepCount) {
+  Rng rng(7);
+  auto model = make_net(rng);
+  EmaModel ema(make_net(rng), *model);
+  for (int i = 0; i < 4; ++i) ema.update(*model);
+  Archive out;
+  write_ema(out, "ema", ema);
+  out.save(path("ema.h5"));
+  EmaModel restored(make_net(rng), *make_net(rng));
+  read_ema(Archive::load(path("ema.h5")), "ema", restored);
+  EXPECT_EQ(restored.optimization_step(), 4);
+  EXPECT_EQ(restored.averaged().find_tensor("1.weight").to_vector(),
+            ema.averaged().find_tensor("1.weight").to_vector());
 }
 
 }  // namespace
