@@ -8,6 +8,10 @@
 // timestep repeated per slice. A rotation permutes the slices, and the UNet treats every slice
 // alike, so the whole map is exactly equivariant. Submodule names follow EquiDiff's
 // (enc_a, unet, out_layer).
+//
+// Cost: the shared UNet sees B*N sequences, so a step costs about N times a plain UNet of the
+// same down_dims (measured on this machine, C8, 64 fields, [64, 128, 256], one thread:
+// no-grad forward at B = 5 about 0.3 s, forward + backward at B = 64 about 14 s, under load).
 #pragma once
 
 #include <memory>
