@@ -134,4 +134,29 @@ void GeometricTensor::expect(const FieldType& expected, int64_t expected_axis,
   }
 }
 
+GeometricTensor add(const GeometricTensor& a, const GeometricTensor& b) {
+  if (a.type() != b.type() || a.channel_axis() != b.channel_axis()) {
+    throw UserError("add: field types differ: " + a.type().name() + " on axis " +
+                    std::to_string(a.channel_axis()) + " and " + b.type().name() + " on axis " +
+                    std::to_string(b.channel_axis()));
+  }
+  return GeometricTensor(a.tensor() + b.tensor(), a.type(), a.channel_axis());
+}
+
+GeometricTensor concat_fields(const std::vector<GeometricTensor>& parts) {
+  if (parts.empty()) throw UserError("concat_fields: no parts");
+  FieldType type = parts[0].type();
+  std::vector<Tensor> tensors = {parts[0].tensor()};
+  for (size_t i = 1; i < parts.size(); ++i) {
+    if (parts[i].channel_axis() != parts[0].channel_axis()) {
+      throw UserError("concat_fields: part " + std::to_string(i) + " has its channels on axis " +
+                      std::to_string(parts[i].channel_axis()) + ", part 0 on axis " +
+                      std::to_string(parts[0].channel_axis()));
+    }
+    type = type + parts[i].type();
+    tensors.push_back(parts[i].tensor());
+  }
+  return GeometricTensor(concat(tensors, parts[0].channel_axis()), type, parts[0].channel_axis());
+}
+
 }  // namespace efflow::equi

@@ -89,4 +89,11 @@ class EFFLOW_EXPORT GeometricTensor {
   int64_t channel_axis_;
 };
 
+// a + b for tensors of one field type on one channel axis (residual connections); throws
+// UserError naming both types otherwise.
+EFFLOW_EXPORT GeometricTensor add(const GeometricTensor& a, const GeometricTensor& b);
+// The direct sum along the shared channel axis: channels concatenated, types summed (fusing
+// image features with proprioception before an EquiLinear). Other dims must match.
+EFFLOW_EXPORT GeometricTensor concat_fields(const std::vector<GeometricTensor>& parts);
+
 }  // namespace efflow::equi

@@ -90,5 +90,22 @@ TEST(GeometricTensor, ChannelActionRotatesVectors) {
   EXPECT_THROW(x.expect(FieldType::trivial(c8, 3), -1, "test"), UserError);
 }
 
+TEST(GeometricTensor, AddAndConcatFields) {
+  CyclicGroup c8(8);
+  const FieldType reg = FieldType::regular(c8, 1);
+  const FieldType vec = FieldType::repeated(Representation::irrep(c8, 1), 1);
+  GeometricTensor a(Tensor::ones({2, 8}), reg), b(Tensor::ones({2, 2}), vec);
+  EXPECT_EQ(add(a, a).tensor().to_vector()[3], 2.0);
+  EXPECT_THROW(add(a, b), UserError);
+  const GeometricTensor ab = concat_fields({a, b});
+  EXPECT_EQ(ab.type(), reg + vec);
+  EXPECT_EQ(ab.shape(), (Shape{2, 10}));
+  // The channel action of the sum is the sum of the actions.
+  const auto joint = ab.transform_channels(1).tensor().to_vector();
+  const auto parts =
+      concat_fields({a.transform_channels(1), b.transform_channels(1)}).tensor().to_vector();
+  for (size_t i = 0; i < joint.size(); ++i) EXPECT_NEAR(joint[i], parts[i], 1e-7);
+}
+
 }  // namespace
 }  // namespace efflow::equi
