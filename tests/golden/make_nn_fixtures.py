@@ -179,6 +179,124 @@ class ConditionalUnet1D(nn.Module):
         return x.transpose(1, 2)
 
 
+# ----------------------------------------------------------------- ResNet-18 + spatial softmax
+class BasicBlock(nn.Module):
+    """torchvision's BasicBlock with GroupNorm(channels // 16) in place of BatchNorm."""
+
+    def __init__(self, inplanes, planes, stride=1):
+        super().__init__()
+        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride, 1, bias=False)
+        self.bn1 = nn.GroupNorm(planes // 16, planes)
+        self.relu = nn.ReLU(inplace=True)
+        self.conv2 = nn.Conv2d(planes, planes, 3, 1, 1, bias=False)
+        self.bn2 = nn.GroupNorm(planes // 16, planes)
+        self.downsample = None
+        if stride != 1 or inplanes != planes:
+            self.downsample = nn.Sequential(nn.Conv2d(inplanes, planes, 1, stride, bias=False),
+                                            nn.GroupNorm(planes // 16, planes))
+
+    def forward(self, x):
+        identity = x if self.downsample is None else self.downsample(x)
+        out = self.relu(self.bn1(self.conv1(x)))
+        out = self.bn2(self.conv2(out))
+        return self.relu(out + identity)
+
+
+class SpatialSoftmax(nn.Module):
+    """robomimic's SpatialSoftmax (num_kp keypoints, fixed temperature, no noise)."""
+
+    def __init__(self, in_c, num_kp=32, temperature=1.0):
+        super().__init__()
+        self.nets = nn.Conv2d(in_c, num_kp, kernel_size=1)
+        self.num_kp = num_kp
+        self.temperature = temperature
+
+    def forward(self, feature):
+        feature = self.nets(feature)
+        h, w = feature.shape[2], feature.shape[3]
+        pos_x, pos_y = np.meshgrid(np.linspace(-1., 1., w), np.linspace(-1., 1., h))
+        pos_x = torch.from_numpy(pos_x.reshape(1, h * w)).to(feature.dtype)
+        pos_y = torch.from_numpy(pos_y.reshape(1, h * w)).to(feature.dtype)
+        feature = feature.reshape(-1, h * w)
+        attention = torch.softmax(feature / self.temperature, dim=-1)
+        expected_x = torch.sum(pos_x * attention, dim=1, keepdim=True)
+        expected_y = torch.sum(pos_y * attention, dim=1, keepdim=True)
+        return torch.cat([expected_x, expected_y], 1).view(-1, self.num_kp * 2)
+
+
+class ResNet18Encoder(nn.Module):
+    def __init__(self, input_channels=3, num_kp=32, feature_dim=64):
+        super().__init__()
+        self.conv1 = nn.Conv2d(input_channels, 64, 7, 2, 3, bias=False)
+        self.bn1 = nn.GroupNorm(4, 64)
+        self.maxpool = nn.MaxPool2d(3, 2, 1)
+        inplanes = 64
+        for i, planes in enumerate([64, 128, 256, 512]):
+            stride = 1 if i == 0 else 2
+            setattr(self, f"layer{i + 1}", nn.Sequential(BasicBlock(inplanes, planes, stride),
+                                                         BasicBlock(planes, planes, 1)))
+            inplanes = planes
+        self.spatial_softmax = SpatialSoftmax(512, num_kp)
+        self.fc = nn.Linear(2 * num_kp, feature_dim)
+
+    def forward(self, x):
+        x = self.maxpool(torch.relu(self.bn1(self.conv1(x))))
+        for i in range(4):
+            x = getattr(self, f"layer{i + 1}")(x)
+        return self.fc(self.spatial_softmax(x))
+
+
+def formula_weights(model):
+    """Deterministic weights from a formula that tests/nn/resnet_encoder_test.cc repeats, so the
+    fixture needs no 11M weights: parameter k (state_dict order, stored in the fixture) gets
+    base + amp * sin(0.7 * i + k) in float64, rounded to float32 (amp = sqrt(3 / fan_in) for
+    weights; GroupNorm weights 1 + 0.1 sin, other vectors 0.1 sin)."""
+    index = {}
+    for k, (name, p) in enumerate(model.named_parameters()):
+        i = np.arange(p.numel(), dtype=np.float64)
+        if p.dim() >= 2:
+            fan_in = p.shape[1] * int(np.prod(p.shape[2:]))
+            values = np.sqrt(3.0 / fan_in) * np.sin(0.7 * i + k)
+        elif ".bn" in "." + name or "downsample.1" in name:
+            values = (1.0 if name.endswith("weight") else 0.0) + 0.1 * np.sin(0.7 * i + k)
+        else:
+            values = 0.1 * np.sin(0.7 * i + k)
+        with torch.no_grad():
+            p.copy_(torch.from_numpy(values.astype(np.float32).reshape(p.shape)))
+        index[name] = k
+    return index
+
+
+def resnet_fixture():
+    """ResNet18Encoder forward and gradients on one 32x32 image with formula weights."""
+    torch.manual_seed(7)
+    model = ResNet18Encoder()
+    index = formula_weights(model)
+    image = torch.rand(1, 3, 32, 32)
+    projection = torch.randn(1, 64)
+    m = model.double()
+    x = image.double().requires_grad_(True)
+    out = m(x)
+    loss = (out * projection.double()).sum()
+    loss.backward()
+    path = os.path.join(OUT_DIR, "resnet18_encoder.h5")
+    with h5py.File(path, "w") as f:
+        f.attrs["num_parameters"] = sum(p.numel() for p in m.parameters())
+        for name, k in index.items():
+            f[f"param_index/{name}"] = float(k)
+        f["image"] = f64(image)
+        f["projection"] = f64(projection)
+        f["output"] = f64(out)
+        f["grad_image"] = f64(x.grad)
+        # Every parameter's gradient as (sum, sum of squares), full gradients of small ones.
+        for name, p in m.named_parameters():
+            g = p.grad.detach()
+            f[f"grad_moments/{name}"] = np.array([g.sum().item(), (g * g).sum().item()])
+            if p.numel() <= 10000:
+                f[f"grads/{name}"] = f64(g)
+    print(f"{path}: {sum(p.numel() for p in m.parameters())} parameters")
+
+
 def make_unet(input_dim, global_cond_dim, dsed, down_dims, kernel_size, n_groups):
     return ConditionalUnet1D(input_dim=input_dim, global_cond_dim=global_cond_dim,
                              diffusion_step_embed_dim=dsed, down_dims=down_dims,
@@ -298,3 +416,4 @@ if __name__ == "__main__":
     assert count_reference_unet() == 4550538
     unet_fixture()
     adamw_fixture()
+    resnet_fixture()

@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
+
+#include "efflow/nn/init.h"
+#include "efflow/nn/serialize.h"
+#include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 
 namespace efflow::nn {
@@ -27,24 +33,92 @@ TEST(SpatialSoftmax, PeakedMapsGiveTheirPixelCoordinates) {
   EXPECT_NEAR(v[3], 0.0, 1e-6);
 }
 
-TEST(ResNet18Encoder, ShapesParameterCountAndGradients) {
+// Weights from the formula of tests/golden/make_nn_fixtures.py (formula_weights), keyed by the
+// PyTorch parameter index stored in the fixture.
+void set_formula_weights(const Archive& golden, Module& module) {
+  const auto names = golden.names_in("param_index");
+  ASSERT_EQ(names.size(), module.named_parameters().size());
+  for (const std::string& name : names) {
+    Tensor p = module.find_tensor(name);  // throws if the names differ
+    const double k = golden.get("param_index/" + name).item();
+    std::vector<double> v(static_cast<size_t>(p.numel()));
+    double base = 0, amp = 0.1;
+    if (p.dim() >= 2) {
+      amp = std::sqrt(3.0 / static_cast<double>(fan_in(p.shape())));
+    } else if (("." + name).find(".bn") != std::string::npos ||
+               name.find("downsample.1") != std::string::npos) {
+      base = name.ends_with("weight") ? 1.0 : 0.0;
+    }
+    for (size_t i = 0; i < v.size(); ++i)
+      v[i] = static_cast<float>(base + amp * std::sin(0.7 * static_cast<double>(i) + k));
+    p.copy_(Tensor::from_vector(p.shape(), std::span<const double>(v)).to(p.dtype()));
+  }
+}
+
+double rel_error(const Tensor& actual, const Tensor& expected) {
+  EXPECT_EQ(actual.shape(), expected.shape());
+  std::vector<double> a = actual.to_vector(), e = expected.to_vector();
+  double err = 0, scale = 0;
+  for (size_t i = 0; i < a.size() && i < e.size(); ++i) {
+    err = std::max(err, std::abs(a[i] - e[i]));
+    scale = std::max(scale, std::abs(e[i]));
+  }
+  return err / std::max(scale, 1e-30);
+}
+
+// Against PyTorch (torchvision's BasicBlock with GroupNorm, robomimic's SpatialSoftmax), in
+// float64: output, input gradient, every parameter gradient's sum and sum of squares, and the
+// full gradients of the small parameters.
+TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
+  Archive golden =
+      Archive::load(std::string(EFFLOW_TEST_DATA_DIR) + "/golden/nn/resnet18_encoder.h5");
   Rng rng(2);
   ResNet18Encoder encoder(ResNet18EncoderOptions{}, rng);
   // torchvision's resnet18 without fc: 11,176,512 (GroupNorm has BatchNorm's parameter count);
   // plus the 1x1 keypoint conv (512*32 + 32) and the Linear (64*64 + 64).
   EXPECT_EQ(encoder.parameter_count(), 11176512 + 16416 + 4160);
-  EXPECT_NO_THROW(encoder.find_tensor("layer2.0.downsample.0.weight"));
-  EXPECT_NO_THROW(encoder.find_tensor("layer4.1.bn2.weight"));
-  Tensor images = Tensor::rand({1, 3, 32, 32}, rng);
-  Tensor features = encoder.forward(images);
-  EXPECT_EQ(features.shape(), (Shape{1, 64}));
-  sum(features).backward();
-  EXPECT_TRUE(encoder.find_tensor("conv1.weight").grad().defined());
+  EXPECT_EQ(encoder.parameter_count(), golden.int_attribute("num_parameters"));
+  encoder.to(DType::kFloat64);
+  set_formula_weights(golden, encoder);
+  Tensor image = golden.get("image").clone().set_requires_grad();
+  Tensor out = encoder.forward(image);
+  const double out_err = rel_error(out, golden.get("output"));
+  EXPECT_LE(out_err, 1e-10);
+  sum(out * golden.get("projection")).backward();
+  double worst_grad = rel_error(image.grad(), golden.get("grad_image"));
+  EXPECT_LE(worst_grad, 1e-9);
+  for (auto& [name, p] : encoder.named_parameters()) {
+    ASSERT_TRUE(p.grad().defined()) << name;
+    const Tensor& moments = golden.get("grad_moments/" + name);
+    std::vector<double> g = p.grad().to_vector();
+    double s = 0, sq = 0;
+    for (double x : g) {
+      s += x;
+      sq += x * x;
+    }
+    const double expected_sq = moments.to_vector()[1];
+    EXPECT_NEAR(sq, expected_sq, 1e-9 * expected_sq + 1e-300) << name;
+    EXPECT_NEAR(s, moments.to_vector()[0], 1e-7 * std::sqrt(expected_sq * g.size())) << name;
+    if (golden.contains("grads/" + name)) {
+      const double e = rel_error(p.grad(), golden.get("grads/" + name));
+      EXPECT_LE(e, 1e-9) << name;
+      worst_grad = std::max(worst_grad, e);
+    }
+  }
+  std::printf("[float64] output rel. error %.2e, worst full-gradient rel. error %.2e\n", out_err,
+              worst_grad);
+}
 
+TEST(ResNet18Encoder, PlainVariantHasNoNormAndKeypointOutput) {
+  Rng rng(3);
   ResNet18Encoder plain(ResNet18EncoderOptions{.norm = NormKind::kNone, .feature_dim = 0}, rng);
   EXPECT_EQ(plain.output_dim(), 64);
   EXPECT_THROW(plain.find_tensor("bn1.weight"), UserError);
-  EXPECT_EQ(plain.forward(images).shape(), (Shape{1, 64}));
+  EXPECT_NO_THROW(plain.find_tensor("layer2.0.downsample.0.weight"));
+  NoGradGuard no_grad;
+  Tensor out = plain.forward(Tensor::rand({1, 3, 32, 32}, rng));
+  EXPECT_EQ(out.shape(), (Shape{1, 64}));
+  for (double v : out.to_vector()) EXPECT_LE(std::abs(v), 1.0);  // keypoints lie in [-1, 1]
 }
 
 }  // namespace
