@@ -1,14 +1,16 @@
 // Convolutions: conv1d, conv2d and conv_transpose1d on im2col + Eigen GEMM.
 //
 // Every convolution here is a 2-D convolution (conv1d has height 1 and a 1-row kernel). A
-// chunk of the batch is unfolded into col [Cin*KH*KW, nb*Ho*Wo], so each group costs ONE GEMM
-// over the whole chunk: the UNet's sequences are short (T = 4..16) and a GEMM per sample
-// would be mostly packing overhead. The result [Cout, nb*Ho*Wo] is scattered back to
-// [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM).
+// chunk of the batch is unfolded into col [Cin*KH*KW, Ho*Wo*nb] with the batch innermost, so
+// each group costs ONE GEMM over the whole chunk: the UNet's sequences are short (T = 4..16)
+// and a GEMM per sample would be mostly packing overhead. The result [Cout, Ho*Wo*nb] is
+// transposed back to [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM).
 //
 // conv_transpose1d is the adjoint of conv1d with the same weight: its forward is conv1d's input
 // gradient (GEMM + col2im), its input gradient is conv1d's forward, and both share the weight
 // gradient kernel. Backward passes are GEMMs too; no per-element closures.
+#include <malloc.h>
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cstring>
@@ -25,6 +27,16 @@ constexpr int64_t kConvGrain = 1 << 14;
 // Largest col buffer (elements) one chunk of the batch may unfold into; larger batches are
 // processed in chunks so that images do not need gigabytes of scratch.
 constexpr int64_t kMaxColElements = int64_t{1} << 22;
+
+// Eigen's GEMM allocates its packing buffers (hundreds of KiB) on every call. With glibc's
+// default thresholds each of those is an mmap/munmap or a heap trim, i.e. fresh zeroed pages
+// and page faults on every GEMM: that cost the UNet's convolutions up to 3x. Keep freed memory
+// in the heap instead (process-wide; set once when the library loads).
+[[maybe_unused]] const bool kMallocTuned = [] {
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  return true;
+}();
 
 template <class T>
 using RowMatrix = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -85,118 +97,143 @@ int64_t conv_out_size(int64_t in, int64_t kernel, int64_t stride, int64_t pad, i
   return span / stride + 1;
 }
 
-// Range [lo, hi) of output positions o whose input position o*stride + offset lies in [0, in).
-inline void valid_range(int64_t offset, int64_t stride, int64_t in, int64_t out, int64_t& lo,
-                        int64_t& hi) {
-  lo = offset >= 0 ? 0 : (-offset + stride - 1) / stride;
-  hi = in - 1 - offset < 0 ? 0 : (in - 1 - offset) / stride + 1;
-  lo = std::min(lo, out);
-  hi = std::clamp(hi, lo, out);
+// Layout of a chunk inside the kernels: the batch is the innermost dimension ("TB" layout),
+// i.e. a [nb, C, H, W] slice is held as [C, H, W, nb]. A kernel tap then reads whole runs of
+// Wo*nb contiguous values (nb for strided convolutions), so im2col and col2im are long memcpys
+// and vector adds even for the UNet's T = 4 rows.
+
+// xp[ci][h + ph][w + pw][b] = x[b0 + b][ci][h][w]; the padding is zero. xp is
+// [Cin, H + 2ph, W + 2pw, nb].
+template <class T>
+void to_padded_tb(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* xp) {
+  const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
+  const int64_t padded_plane = hp * wp * nb;
+  parallel_for(g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, padded_plane)),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t ci = c0; ci < c1; ++ci) {
+                   T* dst = xp + ci * padded_plane;
+                   if (g.pad_h > 0 || g.pad_w > 0) std::fill(dst, dst + padded_plane, T(0));
+                   for (int64_t b = 0; b < nb; ++b) {
+                     const T* src = x + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                     for (int64_t h = 0; h < g.in_h; ++h) {
+                       T* row = dst + ((h + g.pad_h) * wp + g.pad_w) * nb + b;
+                       const T* in = src + h * g.in_w;
+                       for (int64_t w = 0; w < g.in_w; ++w) row[w * nb] = in[w];
+                     }
+                   }
+                 }
+               });
 }
 
-// col[r, b*plane + oh*Wo + ow] = x[b0+b, ci, oh*sh - ph + kh*dh, ow*sw - pw + kw*dw] (0 outside),
-// r = (ci*KH + kh)*KW + kw.
+// The adjoint: dx[b0 + b][ci][h][w] = dxp[ci][h + ph][w + pw][b] (the padding is dropped).
 template <class T>
-void im2col(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* col) {
-  const int64_t plane = g.out_plane(), n = nb * plane;
+void from_padded_tb(const ConvGeometry& g, const T* dxp, int64_t b0, int64_t nb, T* dx) {
+  const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
+  const int64_t padded_plane = hp * wp * nb;
+  parallel_for(g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, padded_plane)),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t ci = c0; ci < c1; ++ci) {
+                   const T* src = dxp + ci * padded_plane;
+                   for (int64_t b = 0; b < nb; ++b) {
+                     T* dst = dx + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                     for (int64_t h = 0; h < g.in_h; ++h) {
+                       const T* row = src + ((h + g.pad_h) * wp + g.pad_w) * nb + b;
+                       T* out = dst + h * g.in_w;
+                       for (int64_t w = 0; w < g.in_w; ++w) out[w] = row[w * nb];
+                     }
+                   }
+                 }
+               });
+}
+
+// col[r][(oh*Wo + ow)*nb + b] = xp[ci][oh*sh + kh*dh][ow*sw + kw*dw][b] with
+// r = (ci*KH + kh)*KW + kw; col is [Cin*KH*KW, Ho*Wo*nb].
+template <class T>
+void im2col(const ConvGeometry& g, const T* xp, int64_t nb, T* col) {
+  const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
+  const int64_t n = g.out_plane() * nb, run = g.out_w * nb;
   parallel_for(g.col_rows(), std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, n)),
                [&](int64_t r0, int64_t r1) {
                  for (int64_t r = r0; r < r1; ++r) {
                    const int64_t kw = r % g.kernel_w;
                    const int64_t kh = (r / g.kernel_w) % g.kernel_h;
                    const int64_t ci = r / g.kernel_area();
-                   const int64_t off_w = kw * g.dil_w - g.pad_w;
-                   int64_t lo, hi;
-                   valid_range(off_w, g.stride_w, g.in_w, g.out_w, lo, hi);
-                   T* dst = col + r * n;
-                   for (int64_t b = 0; b < nb; ++b) {
-                     const T* xp = x + ((b0 + b) * g.in_channels + ci) * g.in_plane();
-                     for (int64_t oh = 0; oh < g.out_h; ++oh) {
-                       T* d = dst + b * plane + oh * g.out_w;
-                       const int64_t ih = oh * g.stride_h - g.pad_h + kh * g.dil_h;
-                       if (ih < 0 || ih >= g.in_h) {
-                         std::fill(d, d + g.out_w, T(0));
-                         continue;
+                   for (int64_t oh = 0; oh < g.out_h; ++oh) {
+                     const T* src =
+                         xp + ((ci * hp + oh * g.stride_h + kh * g.dil_h) * wp + kw * g.dil_w) * nb;
+                     T* dst = col + r * n + oh * run;
+                     if (g.stride_w == 1) {
+                       std::memcpy(dst, src, run * sizeof(T));
+                     } else {
+                       for (int64_t ow = 0; ow < g.out_w; ++ow) {
+                         std::memcpy(dst + ow * nb, src + ow * g.stride_w * nb, nb * sizeof(T));
                        }
-                       const T* xr = xp + ih * g.in_w + off_w;
-                       std::fill(d, d + lo, T(0));
-                       if (g.stride_w == 1) {
-                         std::memcpy(d + lo, xr + lo, (hi - lo) * sizeof(T));
-                       } else {
-                         for (int64_t ow = lo; ow < hi; ++ow) d[ow] = xr[ow * g.stride_w];
-                       }
-                       std::fill(d + hi, d + g.out_w, T(0));
                      }
                    }
                  }
                });
 }
 
-// The adjoint of im2col: dx[b0+b, ci, ih, iw] += col[r, ...]. Channels run in parallel (each
-// owns its rows of dx, so there are no races).
+// The adjoint of im2col: dxp[ci][...] += col[r][...]; dxp must start at zero. Channels run in
+// parallel (each owns its plane of dxp, so there are no races).
 template <class T>
-void col2im(const ConvGeometry& g, const T* col, int64_t b0, int64_t nb, T* dx) {
-  const int64_t plane = g.out_plane(), n = nb * plane;
-  parallel_for(g.in_channels,
-               std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, n * g.kernel_area())),
+void col2im(const ConvGeometry& g, const T* col, int64_t nb, T* dxp) {
+  const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
+  const int64_t n = g.out_plane() * nb, run = g.out_w * nb;
+  parallel_for(
+      g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, n * g.kernel_area())),
+      [&](int64_t c0, int64_t c1) {
+        for (int64_t ci = c0; ci < c1; ++ci) {
+          for (int64_t kh = 0; kh < g.kernel_h; ++kh) {
+            for (int64_t kw = 0; kw < g.kernel_w; ++kw) {
+              const int64_t r = (ci * g.kernel_h + kh) * g.kernel_w + kw;
+              for (int64_t oh = 0; oh < g.out_h; ++oh) {
+                T* dst =
+                    dxp + ((ci * hp + oh * g.stride_h + kh * g.dil_h) * wp + kw * g.dil_w) * nb;
+                const T* src = col + r * n + oh * run;
+                if (g.stride_w == 1) {
+                  for (int64_t j = 0; j < run; ++j) dst[j] += src[j];
+                } else {
+                  for (int64_t ow = 0; ow < g.out_w; ++ow) {
+                    T* d = dst + ow * g.stride_w * nb;
+                    const T* sp = src + ow * nb;
+                    for (int64_t b = 0; b < nb; ++b) d[b] += sp[b];
+                  }
+                }
+              }
+            }
+          }
+        }
+      });
+}
+
+// [B, C, plane] samples b0..b0+nb -> [C, plane*nb] in TB layout (the GEMM layout).
+template <class T>
+void to_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane, T* out) {
+  parallel_for(channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane * nb)),
                [&](int64_t c0, int64_t c1) {
-                 for (int64_t ci = c0; ci < c1; ++ci) {
-                   for (int64_t kh = 0; kh < g.kernel_h; ++kh) {
-                     for (int64_t kw = 0; kw < g.kernel_w; ++kw) {
-                       const int64_t r = (ci * g.kernel_h + kh) * g.kernel_w + kw;
-                       const int64_t off_w = kw * g.dil_w - g.pad_w;
-                       int64_t lo, hi;
-                       valid_range(off_w, g.stride_w, g.in_w, g.out_w, lo, hi);
-                       const T* src = col + r * n;
-                       for (int64_t b = 0; b < nb; ++b) {
-                         T* xp = dx + ((b0 + b) * g.in_channels + ci) * g.in_plane();
-                         for (int64_t oh = 0; oh < g.out_h; ++oh) {
-                           const int64_t ih = oh * g.stride_h - g.pad_h + kh * g.dil_h;
-                           if (ih < 0 || ih >= g.in_h) continue;
-                           const T* s = src + b * plane + oh * g.out_w;
-                           T* xr = xp + ih * g.in_w + off_w;
-                           if (g.stride_w == 1) {
-                             for (int64_t ow = lo; ow < hi; ++ow) xr[ow] += s[ow];
-                           } else {
-                             for (int64_t ow = lo; ow < hi; ++ow) xr[ow * g.stride_w] += s[ow];
-                           }
-                         }
-                       }
-                     }
+                 for (int64_t c = c0; c < c1; ++c) {
+                   T* dst = out + c * plane * nb;
+                   for (int64_t b = 0; b < nb; ++b) {
+                     const T* src = in + ((b0 + b) * channels + c) * plane;
+                     for (int64_t j = 0; j < plane; ++j) dst[j * nb + b] = src[j];
                    }
                  }
                });
 }
 
-// [B, C, plane] samples b0..b0+nb -> [C, nb*plane] (channel-major, the GEMM layout).
+// [C, plane*nb] in TB layout -> [B, C, plane] samples b0..b0+nb, adding bias[c] when given.
 template <class T>
-void to_channel_major(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
-                      T* out) {
-  parallel_for(channels * nb, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane)),
-               [&](int64_t i0, int64_t i1) {
-                 for (int64_t i = i0; i < i1; ++i) {
-                   const int64_t c = i / nb, b = i % nb;
-                   std::memcpy(out + (c * nb + b) * plane, in + ((b0 + b) * channels + c) * plane,
-                               plane * sizeof(T));
-                 }
-               });
-}
-
-// [C, nb*plane] -> [B, C, plane] samples b0..b0+nb, adding bias[c] when given.
-template <class T>
-void from_channel_major(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
-                        const T* bias, T* out) {
-  parallel_for(channels * nb, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane)),
-               [&](int64_t i0, int64_t i1) {
-                 for (int64_t i = i0; i < i1; ++i) {
-                   const int64_t b = i / channels, c = i % channels;
-                   const T* s = in + (c * nb + b) * plane;
-                   T* d = out + ((b0 + b) * channels + c) * plane;
-                   if (bias) {
-                     const T v = bias[c];
-                     for (int64_t j = 0; j < plane; ++j) d[j] = s[j] + v;
-                   } else {
-                     std::memcpy(d, s, plane * sizeof(T));
+void from_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane, const T* bias,
+             T* out) {
+  parallel_for(channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane * nb)),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t c = c0; c < c1; ++c) {
+                   const T* src = in + c * plane * nb;
+                   const T v = bias ? bias[c] : T(0);
+                   for (int64_t b = 0; b < nb; ++b) {
+                     T* dst = out + ((b0 + b) * channels + c) * plane;
+                     for (int64_t j = 0; j < plane; ++j) dst[j] = src[j * nb + b] + v;
                    }
                  }
                });
@@ -237,14 +274,19 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
                        const T* bias, T* out, const T* gout, T* dw, Tensor* keep_col) {
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
+  const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);
   const DType dtype = dtype_of<T>();
-  Tensor col_buffer, y_buffer, g_buffer;
+  Tensor col_buffer, x_buffer, y_buffer, g_buffer;
   for (int64_t b0 = 0; b0 < g.batch; b0 += chunk) {
     const int64_t nb = std::min(chunk, g.batch - b0), n = nb * plane;
     const T* col = saved_col;
     if (!col) {
-      if (!col_buffer.defined()) col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
-      im2col(g, input, b0, nb, col_buffer.data<T>());
+      if (!col_buffer.defined()) {
+        col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
+        x_buffer = Tensor::empty({g.in_channels * padded_plane * nb}, dtype);
+      }
+      to_padded_tb(g, input, b0, nb, x_buffer.data<T>());
+      im2col(g, x_buffer.data<T>(), nb, col_buffer.data<T>());
       col = col_buffer.data<T>();
     }
     if (out) {
@@ -259,7 +301,7 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
              false, y + grp * cout_g * n, false);
       });
       if (nb > 1) {
-        from_channel_major(y, b0, nb, g.out_channels, plane, bias, out);
+        from_tb(y, b0, nb, g.out_channels, plane, bias, out);
       } else if (bias) {
         add_channel_bias(bias, 1, g.out_channels, plane, y);
       }
@@ -268,7 +310,7 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
       const T* gm = gout + b0 * g.out_channels * plane;
       if (nb > 1) {
         if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
-        to_channel_major(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
+        to_tb(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
         gm = g_buffer.data<T>();
       }
       const bool accumulate = b0 > 0;
@@ -281,28 +323,35 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
   }
 }
 
-// dx += col2im(W^T G) with G = gout in channel-major layout; dx must start at zero.
+// dx = col2im(W^T G) with G = gout in TB layout (dx is fully written).
 template <class T>
 void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx) {
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
+  const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);
   const DType dtype = dtype_of<T>();
-  Tensor col_buffer, g_buffer;
+  Tensor col_buffer, g_buffer, dx_buffer;
   for (int64_t b0 = 0; b0 < g.batch; b0 += chunk) {
     const int64_t nb = std::min(chunk, g.batch - b0), n = nb * plane;
     const T* gm = gout + b0 * g.out_channels * plane;
     if (nb > 1) {
       if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
-      to_channel_major(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
+      to_tb(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
       gm = g_buffer.data<T>();
     }
-    if (!col_buffer.defined()) col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
+    if (!col_buffer.defined()) {
+      col_buffer = Tensor::empty({g.col_rows() * n}, dtype);
+      dx_buffer = Tensor::empty({g.in_channels * padded_plane * nb}, dtype);
+    }
     T* col = col_buffer.data<T>();
     for_each_group(g.groups, [&](int64_t grp) {
       gemm(w + grp * cout_g * rows_g, cout_g, rows_g, true, gm + grp * cout_g * n, cout_g, n, false,
            col + grp * rows_g * n, false);
     });
-    col2im(g, col, b0, nb, dx);
+    T* dxp = dx_buffer.data<T>();
+    std::fill(dxp, dxp + g.in_channels * padded_plane * nb, T(0));
+    col2im(g, col, nb, dxp);
+    from_padded_tb(g, dxp, b0, nb, dx);
   }
 }
 
@@ -353,7 +402,7 @@ Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, co
           Tensor gx, gw, gb;
           dispatch_dtype(gout.dtype(), [&]<class T>() {
             if (x.requires_grad()) {
-              gx = Tensor::zeros(x.shape(), x.dtype());
+              gx = Tensor::empty(x.shape(), x.dtype());
               conv_data_grad<T>(g, gout.data<T>(), weight.data<T>(), gx.data<T>());
             }
             if (weight.requires_grad()) {
@@ -458,7 +507,7 @@ Tensor conv_transpose1d(const Tensor& x, const Tensor& weight, const Tensor& bia
   EFFLOW_CHECK(g.in_w > 0) << op << ": output length " << g.in_w << " for input "
                            << shape_string(x.shape());
   num_threads();
-  Tensor out = Tensor::zeros({g.batch, g.in_channels, g.in_w}, x.dtype());
+  Tensor out = Tensor::empty({g.batch, g.in_channels, g.in_w}, x.dtype());
   dispatch_dtype(x.dtype(), [&]<class T>() {
     conv_data_grad<T>(g, x.data<T>(), weight.data<T>(), out.data<T>());
     if (bias.defined())
