@@ -63,7 +63,7 @@ Tensor div(const Tensor& a, const Tensor& b) {
   Tensor out = binary_map(a, b, [](auto x, auto y) { return x / y; }, "div");
   if (needs_grad(a, b)) {
     record(out, {a, b},
-           [a, b, out](const Tensor& g) -> Grads {
+           [a, b, out = out.detach()](const Tensor& g) -> Grads {
              Tensor ga = a.requires_grad() ? sum_to_shape(div(g, b), a.shape()) : Tensor();
              Tensor gb;
              if (b.requires_grad()) {
