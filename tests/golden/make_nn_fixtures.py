@@ -268,11 +268,11 @@ def formula_weights(model):
 
 
 def resnet_fixture():
-    """ResNet18Encoder forward and gradients on one 32x32 image with formula weights."""
+    """ResNet18Encoder forward and gradients on one 48x48 image (2x2 at the spatial softmax)."""
     torch.manual_seed(7)
     model = ResNet18Encoder()
     index = formula_weights(model)
-    image = torch.rand(1, 3, 32, 32)
+    image = torch.rand(1, 3, 48, 48)
     projection = torch.randn(1, 64)
     m = model.double()
     x = image.double().requires_grad_(True)

@@ -55,7 +55,9 @@ void set_formula_weights(const Archive& golden, Module& module) {
   }
 }
 
-double rel_error(const Tensor& actual, const Tensor& expected) {
+// Relative to the tensor's scale, with a floor for gradients that are zero in exact arithmetic
+// (the keypoint conv's bias: a softmax ignores a per-map shift), where both sides are round-off.
+double rel_error(const Tensor& actual, const Tensor& expected, double floor = 1e-30) {
   EXPECT_EQ(actual.shape(), expected.shape());
   std::vector<double> a = actual.to_vector(), e = expected.to_vector();
   double err = 0, scale = 0;
@@ -63,12 +65,13 @@ double rel_error(const Tensor& actual, const Tensor& expected) {
     err = std::max(err, std::abs(a[i] - e[i]));
     scale = std::max(scale, std::abs(e[i]));
   }
-  return err / std::max(scale, 1e-30);
+  return err / std::max(scale, floor);
 }
 
 // Against PyTorch (torchvision's BasicBlock with GroupNorm, robomimic's SpatialSoftmax), in
 // float64: output, input gradient, every parameter gradient's sum and sum of squares, and the
-// full gradients of the small parameters.
+// full gradients of the small parameters. Float64 agreement is ~1e-11 (output) and ~1e-9
+// (gradients): the saturated 2x2 spatial softmax loses a few digits to cancellation.
 TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
   Archive golden =
       Archive::load(std::string(EFFLOW_TEST_DATA_DIR) + "/golden/nn/resnet18_encoder.h5");
@@ -86,7 +89,7 @@ TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
   EXPECT_LE(out_err, 1e-10);
   sum(out * golden.get("projection")).backward();
   double worst_grad = rel_error(image.grad(), golden.get("grad_image"));
-  EXPECT_LE(worst_grad, 1e-9);
+  EXPECT_LE(worst_grad, 1e-8);
   for (auto& [name, p] : encoder.named_parameters()) {
     ASSERT_TRUE(p.grad().defined()) << name;
     const Tensor& moments = golden.get("grad_moments/" + name);
@@ -97,11 +100,12 @@ TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
       sq += x * x;
     }
     const double expected_sq = moments.to_vector()[1];
-    EXPECT_NEAR(sq, expected_sq, 1e-9 * expected_sq + 1e-300) << name;
-    EXPECT_NEAR(s, moments.to_vector()[0], 1e-7 * std::sqrt(expected_sq * g.size())) << name;
+    EXPECT_NEAR(sq, expected_sq, 1e-8 * expected_sq + 1e-20) << name;
+    EXPECT_NEAR(s, moments.to_vector()[0], 1e-7 * std::sqrt(expected_sq * g.size()) + 1e-10)
+        << name;
     if (golden.contains("grads/" + name)) {
-      const double e = rel_error(p.grad(), golden.get("grads/" + name));
-      EXPECT_LE(e, 1e-9) << name;
+      const double e = rel_error(p.grad(), golden.get("grads/" + name), 1e-6);
+      EXPECT_LE(e, 1e-8) << name;
       worst_grad = std::max(worst_grad, e);
     }
   }
