@@ -70,8 +70,8 @@ double rel_error(const Tensor& actual, const Tensor& expected, double floor = 1e
 
 // Against PyTorch (torchvision's BasicBlock with GroupNorm, robomimic's SpatialSoftmax), in
 // float64: output, input gradient, every parameter gradient's sum and sum of squares, and the
-// full gradients of the small parameters. Float64 agreement is ~1e-11 (output) and ~1e-9
-// (gradients): the saturated 2x2 spatial softmax loses a few digits to cancellation.
+// full gradients of the small parameters. Measured float64 agreement: ~1e-11 (output) and
+// ~6e-10 (worst gradient), looser than the UNet's 1e-14; the tolerances leave 10x margin.
 TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
   Archive golden =
       Archive::load(std::string(EFFLOW_TEST_DATA_DIR) + "/golden/nn/resnet18_encoder.h5");
