@@ -83,6 +83,27 @@ TEST(EquiConditionalUnet1D, EquivariantForC4AndC8) {
   }
 }
 
+TEST(EquiConditionalUnet1D, ExtraTimeEmbeddingKeepsEquivariance) {
+  // MeanFlow's second time input: an invariant per-sample embedding added to the time embedding.
+  CyclicGroup group(8);
+  Rng rng(300);
+  EquiConditionalUnet1D net(small_options(8), ActionFieldLayout::robot_pose_action(group), rng);
+  GeometricTensor sample(Tensor::randn({2, 8, 10}, rng), net.layout().type);
+  GeometricTensor cond(Tensor::randn({2, 48}, rng), net.condition_type());
+  const Tensor t = Tensor::from_vector({2}, {3.0, 50.0});
+  const Tensor extra = Tensor::randn({2, 16}, rng);
+  const EquivarianceResult r = check_equivariance(
+      [&](const std::vector<GeometricTensor>& x) { return net.forward(x[0], t, &x[1], extra); },
+      {sample, cond});
+  EXPECT_LE(r.max_relative_error, 1e-5);
+  // The extra input changes the output.
+  const auto with = net.forward(sample, t, &cond, extra).tensor().to_vector();
+  const auto without = net.forward(sample, t, &cond).tensor().to_vector();
+  double diff = 0;
+  for (size_t i = 0; i < with.size(); ++i) diff += std::abs(with[i] - without[i]);
+  EXPECT_GT(diff, 1e-4);
+}
+
 TEST(EquiConditionalUnet1D, C1AndC2) {
   // C1 is the plain UNet with linear lifting (no symmetry); C2 types (x, y) as two sign fields.
   for (int n : {1, 2}) {
