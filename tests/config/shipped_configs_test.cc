@@ -58,6 +58,8 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
   std::set<std::string> kinds;
   for (const PluginComponent& c : registry.components()) kinds.insert(c.kind);
   const ConfigSchema& schema = experiment_schema();
+  // With no plugins built (a partial build), plugin blocks are only checked for a `type:`.
+  const Registry* plugins = registry.components().empty() ? nullptr : &registry;
   std::vector<fs::path> files = shipped_configs();
   ASSERT_FALSE(files.empty());
   for (const fs::path& file : files) {
@@ -67,7 +69,7 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
     EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();
 
     const bool experiment = file.parent_path().filename() == "experiments";
-    if (!schema.empty()) schema.validate(config.root(), &registry, /*partial=*/!experiment);
+    if (!schema.empty()) schema.validate(config.root(), plugins, /*partial=*/!experiment);
     for (const auto& [path, kind] : kPluginBlocks) {
       const ConfigNode* block = config.find(path);
       if (block == nullptr || !block->is_map() || !block->has("type")) continue;
