@@ -138,6 +138,16 @@ std::vector<std::string> ConfigSchema::non_field_keys() const {
   return keys;
 }
 
+bool ConfigSchema::has_required() const {
+  for (const auto& [key, slot] : plugins_) {
+    if (slot.required) return true;
+  }
+  for (const auto& [key, schema] : sections_) {
+    if (schema.has_required()) return true;
+  }
+  return false;
+}
+
 bool ConfigSchema::empty() const { return order_.empty(); }
 
 std::vector<std::string> ConfigSchema::keys() const { return order_; }
@@ -156,7 +166,13 @@ void ConfigSchema::validate(const ConfigNode& node, const Registry* registry, bo
   section_params(node, fields_, not_fields);  // unknown keys and field types
 
   for (const auto& [key, schema] : sections_) {
-    if (const ConfigNode* child = node.find(key)) schema.validate(*child, registry, partial);
+    const ConfigNode* child = node.find(key);
+    if (child != nullptr) {
+      schema.validate(*child, registry, partial);
+    } else if (!partial && schema.has_required()) {
+      node.fail("missing '" + key + "' (" + (schema.doc().empty() ? "a section" : schema.doc()) +
+                ")");
+    }
   }
   for (const auto& [key, slot] : plugins_) {
     const ConfigNode* block = node.find(key);

@@ -74,6 +74,9 @@ class EFFLOW_EXPORT ConfigSchema {
   const std::vector<ParamSpec>& fields() const { return fields_; }
   const std::map<std::string, ConfigSchema>& sections() const { return sections_; }
   bool empty() const;
+  // Whether a required plugin block sits in this schema or below (an absent section that has
+  // one is itself missing).
+  bool has_required() const;
   // Every key this schema names, in declaration order.
   std::vector<std::string> keys() const;
   // Adds what `other` declares; a key declared by both is an internal error.

@@ -153,6 +153,10 @@ TEST(ConfigSchemaTest, RequiredBlocksMustBePresentUnlessPartial) {
   EXPECT_EQ(user_error([&] { schema.validate(c.root(), &widgets()); }),
             "exp.yaml:2: policy: missing 'widget' (a test_widget block such as {type: NAME, ...})");
   schema.validate(c.root(), &widgets(), /*partial=*/true);
+  Config no_policy = Config::parse("name: x\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { schema.validate(no_policy.root(), &widgets()); }),
+            "exp.yaml:1: missing 'policy' (the policy)");
+  schema.validate(no_policy.root(), &widgets(), /*partial=*/true);
   Config fragment = Config::parse("policy:\n  widget: {offset: 2}\n", "base.yaml");
   schema.validate(fragment.root(), &widgets(), /*partial=*/true);
 }
