@@ -7,20 +7,21 @@
 namespace efflow::app {
 namespace {
 
+// Flags left unset keep the run's eval: section (config.yaml).
 struct EvalArgs {
   std::string run_dir;
-  std::vector<int> nfe = {1, 2, 5, 10};
-  int64_t samples = 4000;
-  int projections = 128;
+  std::vector<int> nfe;
+  int64_t samples = 0;
+  int projections = 0;
   bool raw_weights = false;
 };
 
 void run_eval(const EvalArgs& args) {
-  ToyEvalOptions options;
-  options.nfe = args.nfe;
-  options.samples = args.samples;
-  options.projections = args.projections;
-  options.use_ema = !args.raw_weights;
+  ToyEvalOptions options = toy_eval_options(args.run_dir);
+  if (!args.nfe.empty()) options.nfe = args.nfe;
+  if (args.samples > 0) options.samples = args.samples;
+  if (args.projections > 0) options.projections = args.projections;
+  if (args.raw_weights) options.use_ema = false;
   for (int n : options.nfe) {
     if (n < 1) throw UserError("--nfe: expected positive integers, got " + std::to_string(n));
   }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "efflow/config/schema.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/policy/metrics.h"
 #include "efflow/tensor/ops.h"
@@ -17,6 +18,25 @@ namespace efflow {
 namespace {
 
 namespace fs = std::filesystem;
+
+ConfigSchema eval_schema() {
+  const ToyEvalOptions d;
+  ConfigSchema s("what `efflow eval` measures (command-line flags win)");
+  s.field({"nfe", ParamType::kIntList, std::vector<int64_t>(d.nfe.begin(), d.nfe.end()),
+           "numbers of function evaluations"});
+  s.field({"samples", ParamType::kInt, d.samples, "samples per NFE, over the evaluation observations"});
+  s.field({"projections", ParamType::kInt, int64_t{d.projections}, "sliced Wasserstein directions"});
+  s.field({"velocity_nfe", ParamType::kInt, int64_t{d.velocity_nfe},
+           "sampling steps of the velocity-change and equivariance measurements"});
+  s.field({"conditions", ParamType::kInt, d.conditions, "evaluation observations (conditional tasks)"});
+  s.field({"heldout", ParamType::kInt, d.heldout, "held-out observations (tasks that have them)"});
+  s.field({"equivariance_group", ParamType::kInt, int64_t{d.equivariance_group},
+           "rotations by multiples of 2 pi / N in the equivariance measurement"});
+  s.field({"use_ema", ParamType::kBool, d.use_ema, "evaluate the EMA weights"});
+  s.field({"seed", ParamType::kInt, static_cast<int64_t>(d.seed), "seed of the evaluation noise"});
+  return s;
+}
+EFFLOW_CONFIG_SECTION("eval", eval_schema);
 
 // Observation row i of every key: [1, To, ...].
 TensorDict row(const TensorDict& observations, int64_t i) {
@@ -55,6 +75,28 @@ double mean_sw(const Policy& policy, const ToyTask& task, const TensorDict& obse
 }
 
 }  // namespace
+
+ToyEvalOptions toy_eval_options(const std::string& run_dir) {
+  const std::string config_path = run_config_path(run_dir);
+  if (!fs::exists(config_path)) {
+    throw UserError(run_dir + ": not a run directory (no config.yaml)");
+  }
+  const Config config = Config::load(config_path);
+  const ConfigNode* section = config.find("eval");
+  const Params p = experiment_schema().sections().at("eval").params(section ? *section : ConfigNode());
+  ToyEvalOptions o;
+  o.nfe.clear();
+  for (int64_t n : p.get_int_list("nfe")) o.nfe.push_back(static_cast<int>(n));
+  o.samples = p.get_int("samples");
+  o.projections = static_cast<int>(p.get_int("projections"));
+  o.velocity_nfe = static_cast<int>(p.get_int("velocity_nfe"));
+  o.conditions = p.get_int("conditions");
+  o.heldout = p.get_int("heldout");
+  o.equivariance_group = static_cast<int>(p.get_int("equivariance_group"));
+  o.use_ema = p.get_bool("use_ema");
+  o.seed = static_cast<uint64_t>(p.get_int("seed"));
+  return o;
+}
 
 ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& registry,
                                const ToyEvalOptions& options) {

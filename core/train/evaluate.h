@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "efflow/config/config.h"
 #include "efflow/registry/registry.h"
 
 namespace efflow {
@@ -32,6 +33,9 @@ struct ToyEvalResult {
   std::optional<std::vector<double>> heldout_sw;
   double seconds = 0;
 };
+
+// The `eval:` section of a run's config.yaml as options (its defaults where absent).
+EFFLOW_EXPORT ToyEvalOptions toy_eval_options(const std::string& run_dir);
 
 // Loads RUN_DIR/config.yaml and checkpoints/final.h5, measures, writes RUN_DIR/eval.json
 // (atomically). UserError naming the path for a missing or foreign run directory.
