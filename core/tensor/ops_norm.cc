@@ -68,16 +68,39 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
     T* rstd = mean + segments;
     const T* w = weight.defined() ? weight.data<T>() : nullptr;
     const T* b = bias.defined() ? bias.data<T>() : nullptr;
+    // Short rows (the UNet's T = 4..16): the affine parameters repeated over the positions
+    // let one loop cover a whole segment. Long rows (images) loop per channel.
+    const bool expand = spatial < 64 && (w || b);
+    Eigen::Array<T, Eigen::Dynamic, 1> w_expanded, b_expanded;
+    if (expand) {
+      w_expanded.setOnes(channels * spatial);
+      b_expanded.setZero(channels * spatial);
+      for (int64_t c = 0; c < channels; ++c) {
+        if (w) w_expanded.segment(c * spatial, spatial).setConstant(w[c]);
+        if (b) b_expanded.segment(c * spatial, spatial).setConstant(b[c]);
+      }
+    }
     parallel_for(segments, segments_grain(segment), [&](int64_t s0, int64_t s1) {
       for (int64_t s = s0; s < s1; ++s) {
         const int64_t c0 = (s % groups) * per_group;
         moments(xp + s * segment, segment, eps, mean[s], rstd[s]);
-        for (int64_t c = 0; c < per_group; ++c) {
-          // y = x * scale + shift per channel.
+        ConstArrayMap<T> v(xp + s * segment, segment);
+        ArrayMap<T> y(yp + s * segment, segment);
+        if (expand) {
+          const int64_t off = c0 * spatial;
+          y = (v - mean[s]) * rstd[s] * w_expanded.segment(off, segment) +
+              b_expanded.segment(off, segment);
+          continue;
+        }
+        if (!w && !b) {
+          y = (v - mean[s]) * rstd[s];
+          continue;
+        }
+        for (int64_t c = 0; c < per_group; ++c) {  // y = x * scale + shift per channel
           const T scale = rstd[s] * (w ? w[c0 + c] : T(1));
           const T shift = (b ? b[c0 + c] : T(0)) - mean[s] * scale;
-          const int64_t off = s * segment + c * spatial;
-          ArrayMap<T>(yp + off, spatial) = ConstArrayMap<T>(xp + off, spatial) * scale + shift;
+          ArrayMap<T>(yp + s * segment + c * spatial, spatial) =
+              ConstArrayMap<T>(xp + s * segment + c * spatial, spatial) * scale + shift;
         }
       }
     });
@@ -85,67 +108,65 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
   if (needs_grad(x, weight, bias)) {
     record(
         out, {x, weight, bias},
-        [x, weight, bias, stats, groups, batch, channels, spatial, per_group, segment,
-         segments](const Tensor& gout) {
+        [x, weight, bias, stats, groups, channels, spatial, segment, segments](const Tensor& gout) {
           Tensor gx, gw, gb;
           dispatch_dtype(gout.dtype(), [&]<class T>() {
+            using Array = Eigen::Array<T, Eigen::Dynamic, 1>;
             const T* xp = x.data<T>();
             const T* dy = gout.data<T>();
             const T* mean = stats.data<T>();
             const T* rstd = mean + segments;
-            const T* w = weight.defined() ? weight.data<T>() : nullptr;
-            // Per (sample, channel): sum dy and sum dy*x.
-            std::vector<T> sum_dy(batch * channels), sum_dyx(batch * channels);
+            // The weight repeated over the spatial positions ([C*spatial]), so that every loop
+            // below runs over a whole contiguous segment (the UNet's rows are only 4..16 long).
+            Array w_expanded = Array::Ones(channels * spatial);
+            if (weight.defined()) {
+              const T* w = weight.data<T>();
+              for (int64_t c = 0; c < channels; ++c)
+                w_expanded.segment(c * spatial, spatial).setConstant(w[c]);
+            }
             if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
             T* dx = gx.defined() ? gx.data<T>() : nullptr;
+            const bool want_w = weight.defined() && weight.requires_grad();
+            const bool want_b = bias.defined() && bias.requires_grad();
             const T inv_n = T(1) / static_cast<T>(segment);
-            parallel_for(segments, segments_grain(2 * segment), [&](int64_t s0, int64_t s1) {
-              for (int64_t s = s0; s < s1; ++s) {
-                const int64_t c0 = (s % groups) * per_group;
-                const int64_t bc0 = s * per_group;  // == b*channels + c0
-                T e1 = 0, e2 = 0;
-                for (int64_t c = 0; c < per_group; ++c) {
-                  const int64_t off = s * segment + c * spatial;
-                  ConstArrayMap<T> g(dy + off, spatial), v(xp + off, spatial);
-                  const T sdy = g.sum(), sdyx = (g * v).sum();
-                  sum_dy[bc0 + c] = sdy;
-                  sum_dyx[bc0 + c] = sdyx;
-                  const T wc = w ? w[c0 + c] : T(1);
-                  e1 += wc * sdy;
-                  e2 += wc * (sdyx - mean[s] * sdy);
-                }
-                if (!dx) continue;
-                // dx = rstd*w*dy + c2*x + c3
-                e1 *= inv_n;
-                e2 *= inv_n * rstd[s];
-                const T c2 = -rstd[s] * rstd[s] * e2;
-                const T c3 = -rstd[s] * e1 - c2 * mean[s];
-                for (int64_t c = 0; c < per_group; ++c) {
-                  const int64_t off = s * segment + c * spatial;
-                  const T c1 = rstd[s] * (w ? w[c0 + c] : T(1));
-                  ArrayMap<T>(dx + off, spatial) = ConstArrayMap<T>(dy + off, spatial) * c1 +
-                                                   ConstArrayMap<T>(xp + off, spatial) * c2 + c3;
+            // dw and db as sums over samples of dy*xhat and dy per (channel, position); each
+            // block of samples (one per thread) keeps its own partial sums.
+            const int64_t blocks =
+                (want_w || want_b)
+                    ? std::clamp<int64_t>(segments * segment / kNormGrain, 1, num_threads())
+                    : 1;
+            std::vector<Array> part_w(blocks), part_b(blocks);
+            parallel_for(blocks, 1, [&](int64_t k0, int64_t k1) {
+              for (int64_t k = k0; k < k1; ++k) {
+                if (want_w) part_w[k].setZero(channels * spatial);
+                if (want_b) part_b[k].setZero(channels * spatial);
+                for (int64_t s = segments * k / blocks; s < segments * (k + 1) / blocks; ++s) {
+                  const int64_t group_offset = (s % groups) * segment;
+                  ConstArrayMap<T> g(dy + s * segment, segment), v(xp + s * segment, segment);
+                  const auto wseg = w_expanded.segment(group_offset, segment);
+                  if (dx) {
+                    // dx = rstd*w*dy + c2*x + c3 with e1 = mean(w dy), e2 = mean(w dy xhat).
+                    const T e1 = (wseg * g).sum() * inv_n;
+                    const T e2 = ((wseg * g * v).sum() * inv_n - mean[s] * e1) * rstd[s];
+                    const T c2 = -rstd[s] * rstd[s] * e2;
+                    const T c3 = -rstd[s] * e1 - c2 * mean[s];
+                    ArrayMap<T>(dx + s * segment, segment) = wseg * g * rstd[s] + v * c2 + c3;
+                  }
+                  if (want_w)
+                    part_w[k].segment(group_offset, segment) += g * (v - mean[s]) * rstd[s];
+                  if (want_b) part_b[k].segment(group_offset, segment) += g;
                 }
               }
             });
-            if (weight.defined() && weight.requires_grad()) {
-              gw = Tensor::zeros(weight.shape(), weight.dtype());
-              T* dw = gw.data<T>();
-              for (int64_t b = 0; b < batch; ++b) {
-                for (int64_t c = 0; c < channels; ++c) {
-                  const int64_t s = b * groups + c / per_group;
-                  const int64_t bc = b * channels + c;
-                  dw[c] += rstd[s] * (sum_dyx[bc] - mean[s] * sum_dy[bc]);
-                }
-              }
-            }
-            if (bias.defined() && bias.requires_grad()) {
-              gb = Tensor::zeros(bias.shape(), bias.dtype());
-              T* db = gb.data<T>();
-              for (int64_t b = 0; b < batch; ++b) {
-                for (int64_t c = 0; c < channels; ++c) db[c] += sum_dy[b * channels + c];
-              }
-            }
+            auto per_channel = [&](std::vector<Array>& parts, Tensor& result, const Tensor& like) {
+              for (int64_t k = 1; k < blocks; ++k) parts[0] += parts[k];
+              result = Tensor::empty(like.shape(), like.dtype());
+              T* r = result.data<T>();
+              for (int64_t c = 0; c < channels; ++c)
+                r[c] = parts[0].segment(c * spatial, spatial).sum();
+            };
+            if (want_w) per_channel(part_w, gw, weight);
+            if (want_b) per_channel(part_b, gb, bias);
           });
           return Grads{gx, gw, gb};
         },
