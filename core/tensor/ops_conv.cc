@@ -271,7 +271,8 @@ void for_each_group(int64_t groups, F&& body) {
 // `keep_col` receives the unfolded batch when it fits one chunk (for a later weight gradient).
 template <class T>
 void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col, const T* w,
-                       const T* bias, T* out, const T* gout, T* dw, Tensor* keep_col) {
+                       const T* bias, T* out, const T* gout, T* dw, Tensor* keep_col,
+                       bool gout_is_tb = false) {
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
   const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);
@@ -308,7 +309,7 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
     }
     if (dw) {
       const T* gm = gout + b0 * g.out_channels * plane;
-      if (nb > 1) {
+      if (nb > 1 && !gout_is_tb) {
         if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
         to_tb(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
         gm = g_buffer.data<T>();
@@ -325,7 +326,8 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
 
 // dx = col2im(W^T G) with G = gout in TB layout (dx is fully written).
 template <class T>
-void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx) {
+void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx,
+                    bool gout_is_tb = false) {
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
   const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);
@@ -334,7 +336,7 @@ void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx) {
   for (int64_t b0 = 0; b0 < g.batch; b0 += chunk) {
     const int64_t nb = std::min(chunk, g.batch - b0), n = nb * plane;
     const T* gm = gout + b0 * g.out_channels * plane;
-    if (nb > 1) {
+    if (nb > 1 && !gout_is_tb) {
       if (!g_buffer.defined()) g_buffer = Tensor::empty({g.out_channels * n}, dtype);
       to_tb(gout, b0, nb, g.out_channels, plane, g_buffer.data<T>());
       gm = g_buffer.data<T>();
@@ -401,14 +403,25 @@ Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, co
         [x, weight, bias, g, col](const Tensor& gout) {
           Tensor gx, gw, gb;
           dispatch_dtype(gout.dtype(), [&]<class T>() {
+            // Both products read gout in TB layout: transpose it once when the batch is one
+            // chunk.
+            const T* gm = gout.data<T>();
+            Tensor g_tb;
+            const bool share =
+                x.requires_grad() && weight.requires_grad() && g.batch > 1 && g.chunk() >= g.batch;
+            if (share) {
+              g_tb = Tensor::empty({gout.numel()}, gout.dtype());
+              to_tb(gm, 0, g.batch, g.out_channels, g.out_plane(), g_tb.data<T>());
+              gm = g_tb.data<T>();
+            }
             if (x.requires_grad()) {
               gx = Tensor::empty(x.shape(), x.dtype());
-              conv_data_grad<T>(g, gout.data<T>(), weight.data<T>(), gx.data<T>());
+              conv_data_grad<T>(g, gm, weight.data<T>(), gx.data<T>(), share);
             }
             if (weight.requires_grad()) {
               gw = Tensor::empty(weight.shape(), weight.dtype());
               conv_col_products<T>(g, x.data<T>(), col.defined() ? col.data<T>() : nullptr, nullptr,
-                                   nullptr, nullptr, gout.data<T>(), gw.data<T>(), nullptr);
+                                   nullptr, nullptr, gm, gw.data<T>(), nullptr, share);
             }
             if (bias.defined() && bias.requires_grad()) {
               gb = Tensor::empty(bias.shape(), bias.dtype());
