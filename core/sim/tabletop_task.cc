@@ -197,7 +197,7 @@ Image TabletopTask::render(const std::string& camera, int width, int height) con
   EFFLOW_CHECK(world_) << "render before reset";
   Camera cam;
   if (camera == "agentview") {
-    cam = look_at_camera(Eigen::Vector3d(0.75, 0.0, 0.6), Eigen::Vector3d(-0.12, 0.0, 0.0), 0.85);
+    cam = look_at_camera(Eigen::Vector3d(0.55, 0.0, 0.45), Eigen::Vector3d(-0.1, 0.0, 0.05), 0.9);
   } else if (camera == "robot0_eye_in_hand") {
     Eigen::Isometry3d hand = world_->panda().link_pose(Panda::kHandLink);
     hand.translate(Eigen::Vector3d(0.06, 0.0, -0.02));
@@ -206,15 +206,16 @@ Image TabletopTask::render(const std::string& camera, int width, int height) con
   } else if (camera == "birdview") {
     // Orthographic, straight down, centred on the origin: rotating the scene about the
     // origin rotates this image about its centre. The table is the background (its square
-    // edge would break that) and the arm links are left out (they do not rotate).
+    // edge would break that) and the robot is left out (it does not rotate with the scene;
+    // its pose is in the low-dim observations, which rotate as vectors).
     cam.orthographic = true;
-    cam.ortho_half_height_m = kTableHalfSize;
+    cam.ortho_half_height_m = 0.3;
     cam.camera_to_world.linear().col(0) = Eigen::Vector3d(0, -1, 0);
     cam.camera_to_world.linear().col(1) = Eigen::Vector3d(-1, 0, 0);
     cam.camera_to_world.linear().col(2) = Eigen::Vector3d(0, 0, -1);
     cam.camera_to_world.translation() = Eigen::Vector3d(0, 0, 1.5);
     cam.background = kTableColor;
-    cam.hidden_layers = {RenderLayer::kTable, RenderLayer::kArm};
+    cam.hidden_layers = {RenderLayer::kTable, RenderLayer::kArm, RenderLayer::kGripper};
   } else {
     throw UserError("task '" + config_.name + "' has no camera '" + camera +
                     "' (known: agentview, robot0_eye_in_hand, birdview)");

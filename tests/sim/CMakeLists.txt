@@ -12,3 +12,4 @@ target_link_libraries(sim_dataset_test PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBR
 efflow_add_task_test(sim_stack_three_test stack_three stack_three_test.cc)
 efflow_add_task_test(sim_square_test square square_test.cc)
 efflow_add_task_test(sim_pick_place_test pick_place pick_place_test.cc)
+efflow_add_task_test(sim_renderer_test stack renderer_test.cc)

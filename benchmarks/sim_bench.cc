@@ -1,0 +1,153 @@
+// Speed of the Bullet manipulation suite, and its scripted experts' success rates.
+//   sim_bench                         Google Benchmark: control steps per second (physics +
+//                                     IK + expert, no rendering), IK solve time, render fps
+//   sim_bench --expert-rates 200 [--tasks lift,stack] [--workers 2]
+//                                     success of every task's expert over N episodes per
+//                                     variant (episode seeds as `efflow collect --seed 0`),
+//                                     printed as a markdown table
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <mutex>
+#include <numeric>
+#include <sstream>
+#include <thread>
+
+#include "efflow/data/collect.h"
+#include "efflow/registry/registry.h"
+#include "efflow/sim/ik.h"
+#include "efflow/sim/staged_expert.h"
+#include "efflow/sim/tabletop_task.h"
+
+namespace {
+
+using namespace efflow;
+
+const std::vector<std::string> kTasks = {"lift", "stack", "stack_three", "square", "pick_place"};
+
+std::shared_ptr<Task> make_task(const std::string& name) {
+  return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "sim_bench");
+}
+
+// Control steps (20 Hz: 12 physics steps at 240 Hz, one IK solve) driven by the expert.
+void BM_ControlStep(benchmark::State& state, const std::string& task_name) {
+  std::shared_ptr<Task> task = make_task(task_name);
+  uint64_t seed = 0;
+  task->reset(seed, "D0", 0.0);
+  std::unique_ptr<Expert> expert = task->make_expert(seed);
+  int t = 0;
+  for (auto _ : state) {
+    task->step(expert->act(*task));
+    if (++t >= task->horizon() || task->success()) {
+      state.PauseTiming();
+      task->reset(++seed, "D0", 0.0);
+      expert = task->make_expert(seed);
+      t = 0;
+      state.ResumeTiming();
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+// Warm-started IK along a path (as the controller uses it): median reported as a counter.
+void BM_IkSolve(benchmark::State& state) {
+  const sim::PandaModel& model = sim::PandaModel::standard();
+  sim::PandaIk ik(model);
+  sim::Vector7d q = model.q_rest;
+  std::vector<double> ms;
+  int i = 0;
+  for (auto _ : state) {
+    const double a = 0.05 * i++;
+    const Eigen::Isometry3d target = sim::top_down_pose(
+        Eigen::Vector3d(0.5 + 0.15 * std::cos(a), 0.2 * std::sin(a), 0.1 + 0.05 * std::sin(2 * a)),
+        0.3 * std::sin(a));
+    const auto start = std::chrono::steady_clock::now();
+    const sim::IkResult r = ik.solve(target, q);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                     .count());
+    q = r.q;
+    benchmark::DoNotOptimize(r);
+  }
+  std::sort(ms.begin(), ms.end());
+  state.counters["median_ms"] = ms.empty() ? 0 : ms[ms.size() / 2];
+  state.counters["p99_ms"] = ms.empty() ? 0 : ms[ms.size() * 99 / 100];
+}
+
+void BM_Render(benchmark::State& state, const std::string& camera) {
+  std::shared_ptr<Task> task = make_task("stack");
+  task->reset(0, "D0", 0.0);
+  const int size = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(task->render(camera, size, size));
+  state.SetItemsProcessed(state.iterations());
+}
+
+int expert_rates(int episodes, const std::vector<std::string>& tasks, int workers) {
+  std::printf("| task | variant | expert success | episodes | mean steps (successes) | s |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  for (const std::string& name : tasks) {
+    std::shared_ptr<Task> probe = make_task(name);
+    for (const std::string& variant : probe->variants()) {
+      std::atomic<int> next{0}, ok{0};
+      std::atomic<long> steps{0};
+      const auto start = std::chrono::steady_clock::now();
+      auto work = [&] {
+        std::shared_ptr<Task> task = make_task(name);
+        for (int k = next++; k < episodes; k = next++) {
+          bool success = false;
+          const data::Demo demo = data::record_expert_episode(
+              *task, variant, /*seed=*/0 * 1000003ull + k, false, &success);
+          if (success) {
+            ++ok;
+            steps += demo.size();
+          }
+        }
+      };
+      std::vector<std::thread> threads;
+      for (int w = 0; w < workers; ++w) threads.emplace_back(work);
+      for (auto& t : threads) t.join();
+      const double s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::printf("| %s | %s | %.1f%% (%d/%d) | %d | %.0f | %.0f |\n", name.c_str(),
+                  variant.c_str(), 100.0 * ok / episodes, ok.load(), episodes, episodes,
+                  ok ? static_cast<double>(steps) / ok : 0.0, s);
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int rates = 0, workers = 1;
+  std::vector<std::string> tasks = kTasks;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--expert-rates") && i + 1 < argc)
+      rates = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--workers") && i + 1 < argc)
+      workers = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--tasks") && i + 1 < argc) {
+      tasks.clear();
+      std::stringstream list(argv[++i]);
+      for (std::string t; std::getline(list, t, ',');) tasks.push_back(t);
+    }
+  }
+  if (rates > 0) return expert_rates(rates, tasks, std::max(1, workers));
+  for (const std::string& t : kTasks)
+    benchmark::RegisterBenchmark(("BM_ControlStep/" + t).c_str(), BM_ControlStep, t)
+        ->Unit(benchmark::kMillisecond);
+  benchmark::RegisterBenchmark("BM_IkSolve", BM_IkSolve)->Unit(benchmark::kMicrosecond);
+  for (const char* camera : {"agentview", "robot0_eye_in_hand", "birdview"})
+    benchmark::RegisterBenchmark((std::string("BM_Render/") + camera).c_str(), BM_Render,
+                                 std::string(camera))
+        ->Arg(84)
+        ->Unit(benchmark::kMicrosecond);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
