@@ -425,7 +425,12 @@ Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, co
             }
             if (bias.defined() && bias.requires_grad()) {
               gb = Tensor::empty(bias.shape(), bias.dtype());
-              bias_grad<T>(gout.data<T>(), g.batch, g.out_channels, g.out_plane(), gb.data<T>());
+              if (share) {  // rows of the TB layout are whole channels: one vectorised pass
+                Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>>(gb.data<T>(), g.out_channels) =
+                    ConstMatrixMap<T>(gm, g.out_channels, g.batch * g.out_plane()).rowwise().sum();
+              } else {
+                bias_grad<T>(gout.data<T>(), g.batch, g.out_channels, g.out_plane(), gb.data<T>());
+              }
             }
           });
           return Grads{gx, gw, gb};
