@@ -1,3 +1,3 @@
-efflow_add_test(fields_encoders_test fields_encoders_test.cc)
-add_dependencies(fields_encoders_test field_mlp field_unet1d field_equi_unet1d encoder_state_mlp
+efflow_add_test(plugins_fields_encoders_test fields_encoders_test.cc)
+add_dependencies(plugins_fields_encoders_test field_mlp field_unet1d field_equi_unet1d encoder_state_mlp
                  encoder_state_equi)
