@@ -43,7 +43,11 @@ std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double perio
   const double speed = uniform(rng, 0.015, 0.025);
   const int close_hold = static_cast<int>(rng.uniform_int(4, 8));
   auto grasp_yaw = [=](const TabletopTask& t) {
-    return symmetric_yaw(yaw_of(t.body_pose(object)) + yaw_offset, period, reference, pick);
+    const double yaw = yaw_of(t.body_pose(object)) + yaw_offset;
+    // The second-nearest grasp only while it keeps the wrist within ~100 degrees of its rest
+    // yaw; further turns run joint 7 into its limits (for objects symmetric only under pi).
+    const double second = symmetric_yaw(yaw, period, reference, pick);
+    return std::abs(second - reference) < 1.75 ? second : symmetric_yaw(yaw, period, reference, 0);
   };
   std::vector<Stage> stages;
   Stage above;

@@ -66,7 +66,7 @@ bool SquareTask::success() const {
 std::unique_ptr<Expert> SquareTask::make_expert(uint64_t seed) const {
   Rng rng(seed);
   std::vector<sim::Stage> stages =
-      sim::pick_stages(rng, "nut", M_PI, 0.004, sim::uniform(rng, 0.28, 0.32), kHandleGrasp);
+      sim::pick_stages(rng, "nut", M_PI, 0.004, sim::uniform(rng, 0.25, 0.28), kHandleGrasp);
   sim::PlaceYaw yaw;
   yaw.goal_yaw = [](const sim::TabletopTask& t) { return sim::yaw_of(t.body_pose("peg")); };
   yaw.yaw_period = M_PI / 2;
@@ -76,7 +76,7 @@ std::unique_ptr<Expert> SquareTask::make_expert(uint64_t seed) const {
     g.z() = release_z;
     return g;
   };
-  for (sim::Stage& s : sim::place_stages(rng, "nut", goal, 2 * kPegHalfHeight + 0.04, yaw))
+  for (sim::Stage& s : sim::place_stages(rng, "nut", goal, 2 * kPegHalfHeight + 0.02, yaw))
     stages.push_back(std::move(s));
   return std::make_unique<sim::StagedExpert>(std::move(stages));
 }
