@@ -18,6 +18,8 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# The installed `efflow` finds libefflow_core beside it without LD_LIBRARY_PATH.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -march=${EFFLOW_ARCH})
 # GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen uses them.
@@ -75,7 +77,8 @@ install(FILES cmake/efflow_plugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmak
 install(EXPORT efflowTargets NAMESPACE efflow:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
 configure_package_config_file(cmake/efflow-config.cmake.in
   ${CMAKE_BINARY_DIR}/efflow-config.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow
+  PATH_VARS EFFLOW_INSTALL_PLUGIN_DIR)
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/efflow-config-version.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/efflow-config.cmake ${CMAKE_BINARY_DIR}/efflow-config-version.cmake

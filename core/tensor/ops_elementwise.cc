@@ -1,5 +1,6 @@
 // Elementwise ops. Unary ops compute their derivative in one fused pass from the saved input
 // (or output), so a backward costs one loop, not a chain of small ops.
+#include <Eigen/Core>
 #include <cmath>
 
 #include "efflow/tensor/elementwise.h"
@@ -270,15 +271,48 @@ Tensor silu(const Tensor& a) {
       "silu");
 }
 
+// Mish with one exp and Eigen's vectorised exp (it dominates the UNet's elementwise cost):
+//   e = exp(min(x, 20)), n = e (e + 2), tanh(softplus(x)) = n / (n + 2),
+//   mish(x) = x n / (n + 2),  mish'(x) = t + x sigmoid(x) (1 - t^2) with t = n / (n + 2);
+// for x > 20, mish(x) = x to float precision.
+namespace {
+template <class T>
+void mish_kernel(const T* x, T* y, T* dy_scale, const T* g, int64_t n) {
+  using Array = Eigen::Array<T, Eigen::Dynamic, 1>;
+  parallel_for(n, kElementwiseGrain, [&](int64_t begin, int64_t end) {
+    const int64_t len = end - begin;
+    Eigen::Map<const Array> X(x + begin, len);
+    const Array e = X.min(T(20)).exp();
+    const Array q = e * (e + T(2));
+    const Array t = q / (q + T(2));
+    const auto big = X > T(20);
+    if (y) Eigen::Map<Array>(y + begin, len) = big.select(X, X * t);
+    if (dy_scale) {
+      const Array sig = e / (e + T(1));
+      const Array d = big.select(Array::Ones(len), t + X * sig * (T(1) - t * t));
+      Eigen::Map<Array>(dy_scale + begin, len) = d * Eigen::Map<const Array>(g + begin, len);
+    }
+  });
+}
+}  // namespace
+
 Tensor mish(const Tensor& a) {
-  // mish(x) = x tanh(sp(x)); mish'(x) = tanh(sp) + x (1 - tanh(sp)^2) sigmoid(x).
-  return unary_op(
-      a, [](auto x) { return x * std::tanh(stable_softplus(x)); },
-      [](auto x, auto) {
-        const auto th = std::tanh(stable_softplus(x));
-        return th + x * (1 - th * th) * stable_sigmoid(x);
-      },
-      "mish");
+  Tensor out = Tensor::empty(a.shape(), a.dtype());
+  dispatch_dtype(a.dtype(), [&]<class T>() {
+    mish_kernel<T>(a.data<T>(), out.data<T>(), nullptr, nullptr, a.numel());
+  });
+  if (needs_grad(a)) {
+    record(out, {a},
+           [a](const Tensor& g) -> Grads {
+             Tensor gin = Tensor::empty(g.shape(), g.dtype());
+             dispatch_dtype(g.dtype(), [&]<class T>() {
+               mish_kernel<T>(a.data<T>(), nullptr, gin.data<T>(), g.data<T>(), g.numel());
+             });
+             return {gin};
+           },
+           "mish");
+  }
+  return out;
 }
 
 }  // namespace efflow
