@@ -115,8 +115,30 @@ std::vector<Stage> place_stages(Rng& rng, const std::string& object,
     if (!*rotation) {
       Eigen::Matrix3d r = tcp.linear();
       if (yaw.goal_yaw) {
-        // Smallest turn that brings the object's yaw to the goal's, modulo its symmetry.
-        const double turn = std::remainder(yaw.goal_yaw(t) - yaw_of(obj), yaw.yaw_period);
+        // Of the turns that bring the object's yaw to the goal's (modulo its symmetry), the one
+        // that keeps the tool closest to the arm's base at the goal (reach), then nearest its
+        // rest yaw (wrist limits).
+        const double base = std::remainder(yaw.goal_yaw(t) - yaw_of(obj), yaw.yaw_period);
+        const double tool_yaw = yaw_of(tcp);
+        const Eigen::Vector3d offset =
+            tcp.linear().transpose() * (obj.translation() - tcp.translation());
+        const Eigen::Vector3d arm_base = TabletopTask::robot_base_pose().translation();
+        const Eigen::Vector3d goal_now = goal(t);
+        double turn = base, best = 1e9;
+        for (int k = -4; k <= 4; ++k) {
+          const double candidate = base + k * yaw.yaw_period;
+          if (std::abs(candidate) > M_PI + 1e-9) continue;
+          const Eigen::Matrix3d turned =
+              Eigen::AngleAxisd(candidate, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
+              tcp.linear();
+          const Eigen::Vector3d tool_at_goal = goal_now - turned * offset;
+          const double score = (tool_at_goal - arm_base).head<2>().norm() +
+                               0.05 * std::abs(wrap_angle(tool_yaw + candidate - rest_tool_yaw()));
+          if (score < best) {
+            best = score;
+            turn = candidate;
+          }
+        }
         r = Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()).toRotationMatrix() * r;
       }
       *rotation = r;

@@ -48,7 +48,7 @@ std::vector<Eigen::Isometry3d> SquareTask::sample_poses(Rng& rng,
       nut = Eigen::Vector2d(sim::uniform(rng, -0.1, -0.04), sim::uniform(rng, -0.15, -0.09));
     } else {
       nut = Eigen::Vector2d(sim::uniform(rng, -0.115, 0.115), sim::uniform(rng, -0.255, 0.255));
-      peg = Eigen::Vector2d(sim::uniform(rng, -0.1, 0.2), sim::uniform(rng, -0.2, 0.2));
+      peg = Eigen::Vector2d(sim::uniform(rng, -0.1, 0.15), sim::uniform(rng, -0.2, 0.2));
       if (variant == "D2") peg_yaw = sim::uniform(rng, -M_PI, M_PI);
     }
   } while ((nut - peg).norm() < 0.2);
