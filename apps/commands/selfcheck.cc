@@ -91,7 +91,7 @@ void run_selfcheck() {
                 static_cast<long long>(r.checked), static_cast<long long>(r.skipped_kinks),
                 r.max_relative_error, r.ok ? "ok" : "FAIL");
   }
-  std::printf("\nEquivariance (max relative error |f(g x) - g f(x)| / |f(x)|, float32)\n");
+  std::printf("\n");
   const std::vector<equi::EquivarianceReport> reports = equi::equivariance_selfcheck();
   for (const equi::EquivarianceReport& r : reports) all_ok = all_ok && r.passed;
   std::printf("%s", equi::format_equivariance_reports(reports).c_str());

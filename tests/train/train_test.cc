@@ -1,0 +1,125 @@
+// End to end on a toy task: train a few steps, find the run directory's files, evaluate, and
+// reject bad input before anything is written. Plus the candidate-selection rule.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "efflow/policy/candidate_selection.h"
+#include "efflow/train/evaluate.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/trainer.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string experiment(const std::string& name) {
+  return std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/" + name + ".yaml";
+}
+
+fs::path scratch(const std::string& name) {
+  fs::path dir = fs::temp_directory_path() / ("efflow_train_test_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+TEST(Train, ToyFaboTrainsAndEvaluates) {
+  const Config config = Config::load(experiment("toy_fabo"),
+                                     {"train.steps=30", "train.log_every=10", "train.batch_size=64"});
+  const Registry& registry = Registry::global();
+  validate_experiment(config, registry);
+  const fs::path dir = scratch("fabo");
+  const TrainOutcome outcome = train_experiment(config, registry, dir.string());
+  EXPECT_EQ(outcome.steps, 30);
+  EXPECT_TRUE(std::isfinite(outcome.final_loss));
+  for (const char* file : {"config.yaml", "metrics.jsonl", "checkpoints/final.h5"}) {
+    EXPECT_TRUE(fs::exists(dir / file)) << file;
+  }
+  std::ifstream metrics(dir / "metrics.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(metrics, line); ++lines) {
+    const auto j = nlohmann::json::parse(line);
+    EXPECT_TRUE(j.contains("loss") && j.contains("acceleration") && j.contains("it_per_s"));
+  }
+  EXPECT_EQ(lines, 3);
+
+  // The saved config repeats the run: it loads and validates on its own.
+  validate_experiment(Config::load(run_config_path(dir.string())), registry);
+
+  ToyEvalOptions options;
+  options.nfe = {1, 3};
+  options.samples = 200;
+  options.projections = 16;
+  const ToyEvalResult result = evaluate_toy_run(dir.string(), registry, options);
+  ASSERT_EQ(result.sliced_wasserstein.size(), 2u);
+  for (double sw : result.sliced_wasserstein) EXPECT_TRUE(sw > 0 && std::isfinite(sw));
+  EXPECT_GT(result.velocity_change, 0);
+  EXPECT_FALSE(result.equivariance_sw.has_value());  // unconditional task
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "eval.json"));
+  EXPECT_EQ(j["task"], "toy_mixture");
+  EXPECT_EQ(j["objective"], "fabo");
+  EXPECT_EQ(j["nfe"], nlohmann::json({1, 3}));
+  EXPECT_TRUE(j["equivariance_sw"].is_null());
+  fs::remove_all(dir);
+}
+
+TEST(Train, RotatedTaskReportsEquivarianceAndHeldout) {
+  const Config config = Config::load(experiment("toy_rotated_fabo_plain"),
+                                     {"train.steps=5", "train.log_every=5",
+                                      "train.batch_size=16"});
+  const Registry& registry = Registry::global();
+  const fs::path dir = scratch("rotated");
+  train_experiment(config, registry, dir.string());
+  ToyEvalOptions options;
+  options.nfe = {1};
+  options.samples = 64;
+  options.projections = 8;
+  options.conditions = 2;
+  options.heldout = 2;
+  options.equivariance_group = 4;
+  const ToyEvalResult result = evaluate_toy_run(dir.string(), registry, options);
+  ASSERT_TRUE(result.equivariance_sw.has_value());
+  ASSERT_TRUE(result.heldout_sw.has_value());
+  EXPECT_EQ(result.heldout_sw->size(), 1u);
+  fs::remove_all(dir);
+}
+
+TEST(Train, BadConfigFailsBeforeAnythingIsWritten) {
+  const Registry& registry = Registry::global();
+  const fs::path dir = scratch("bad");
+  try {
+    const Config config = Config::load(experiment("toy_fabo"), {"policy.objective.delta_tt=3"});
+    validate_experiment(config, registry);
+    train_experiment(config, registry, dir.string());
+    FAIL() << "expected a UserError";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("policy.objective.delta_tt"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir));
+}
+
+TEST(Train, RefusesANonEmptyRunDirectory) {
+  const fs::path dir = scratch("nonempty");
+  fs::create_directories(dir);
+  std::ofstream(dir / "keep.txt") << "x";
+  const Config config = Config::load(experiment("toy_cfm"), {"train.steps=2"});
+  EXPECT_THROW(train_experiment(config, Registry::global(), dir.string()), UserError);
+  EXPECT_TRUE(fs::exists(dir / "keep.txt"));
+  fs::remove_all(dir);
+}
+
+TEST(CandidateSelection, PicksTheCandidateThatContinuesThePrevious) {
+  // previous [Tp=4, Da=1] = 0,1,2,3; overlap: previous steps [2, 4) vs candidates' [0, 2).
+  const Tensor previous = Tensor::from_vector({4, 1}, {0, 1, 2, 3});
+  const Tensor candidates = Tensor::from_vector({3, 4, 1}, {9, 9, 9, 9,  //
+                                                            2, 3, 7, 7,  //
+                                                            2, 4, 0, 0});
+  EXPECT_EQ(select_by_overlap(previous, candidates, /*overlap_from=*/2, /*overlap=*/2), 1);
+}
+
+}  // namespace
+}  // namespace efflow
