@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 
+#include "efflow/sim/ik.h"
 #include "efflow/sim/panda.h"
 
 namespace efflow::sim {
@@ -116,24 +117,32 @@ std::vector<Stage> place_stages(Rng& rng, const std::string& object,
       Eigen::Matrix3d r = tcp.linear();
       if (yaw.goal_yaw) {
         // Of the turns that bring the object's yaw to the goal's (modulo its symmetry), the one
-        // that keeps the tool closest to the arm's base at the goal (reach), then nearest its
-        // rest yaw (wrist limits).
+        // whose tool poses above and at the goal the IK reaches, then the one nearest the rest
+        // yaw (wrist limits), then the one closest to the arm's base.
         const double base = std::remainder(yaw.goal_yaw(t) - yaw_of(obj), yaw.yaw_period);
         const double tool_yaw = yaw_of(tcp);
         const Eigen::Vector3d offset =
             tcp.linear().transpose() * (obj.translation() - tcp.translation());
-        const Eigen::Vector3d arm_base = TabletopTask::robot_base_pose().translation();
+        const Eigen::Isometry3d arm_base = TabletopTask::robot_base_pose();
         const Eigen::Vector3d goal_now = goal(t);
+        const Panda& panda = t.world().panda();
+        const PandaIk ik(panda.model());
         double turn = base, best = 1e9;
         for (int k = -4; k <= 4; ++k) {
           const double candidate = base + k * yaw.yaw_period;
           if (std::abs(candidate) > M_PI + 1e-9) continue;
-          const Eigen::Matrix3d turned =
+          Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+          pose.linear() =
               Eigen::AngleAxisd(candidate, Eigen::Vector3d::UnitZ()).toRotationMatrix() *
               tcp.linear();
-          const Eigen::Vector3d tool_at_goal = goal_now - turned * offset;
-          const double score = (tool_at_goal - arm_base).head<2>().norm() +
-                               0.05 * std::abs(wrap_angle(tool_yaw + candidate - rest_tool_yaw()));
+          pose.translation() = goal_now - pose.linear() * offset;
+          Eigen::Isometry3d above = pose;
+          above.translation().z() += clearance_m;
+          const IkResult at_goal = ik.solve(arm_base.inverse() * pose, panda.arm_positions());
+          const IkResult at_above = ik.solve(arm_base.inverse() * above, at_goal.q);
+          const double score = (at_goal.ok && at_above.ok ? 0.0 : 100.0) +
+                               std::abs(wrap_angle(tool_yaw + candidate - rest_tool_yaw())) +
+                               (pose.translation() - arm_base.translation()).head<2>().norm();
           if (score < best) {
             best = score;
             turn = candidate;
