@@ -2,6 +2,8 @@
 // gradient checks (float64, 4-point stencil) of every layer kind and of a small
 // ConditionalUnet1D, and the equivariance errors of the equivariant modules. Exit code 1 if
 // any check fails. The full per-op checks are the test suite (tests/tensor, tests/equi).
+#include "efflow/equi/selfcheck.h"
+
 #include <chrono>
 #include <cstdio>
 #include <functional>
@@ -10,7 +12,6 @@
 #include <vector>
 
 #include "command.h"
-#include "efflow/equi/selfcheck.h"
 #include "efflow/nn/conditional_unet1d.h"
 #include "efflow/nn/conv.h"
 #include "efflow/nn/linear.h"
@@ -23,8 +24,8 @@ namespace {
 
 struct GradCase {
   std::string name;
-  std::shared_ptr<nn::Module> module;                // converted to float64
-  std::vector<Tensor> inputs;                        // float64, requires grad
+  std::shared_ptr<nn::Module> module;  // converted to float64
+  std::vector<Tensor> inputs;          // float64, requires grad
   std::function<Tensor(const std::vector<Tensor>&)> f;
 };
 
@@ -39,8 +40,9 @@ std::vector<GradCase> gradient_cases() {
   std::vector<GradCase> cases;
   auto unary = [&](std::string name, std::shared_ptr<nn::UnaryModule> m, const Shape& shape) {
     m->to(DType::kFloat64);
-    cases.push_back({std::move(name), m, {input64(shape, rng)},
-                     [m](const std::vector<Tensor>& in) { return m->forward(in[0]); }});
+    cases.push_back({std::move(name), m, {input64(shape, rng)}, [m](const std::vector<Tensor>& in) {
+                       return m->forward(in[0]);
+                     }});
   };
   unary("Linear(6, 5)", std::make_shared<nn::Linear>(6, 5, rng), {3, 6});
   unary("Conv1d(4, 6, k=5, pad 2)",
@@ -49,8 +51,8 @@ std::vector<GradCase> gradient_cases() {
         std::make_shared<nn::Conv1d>(4, 4, 3, rng, Conv1dOptions{.stride = 2, .padding = 1}),
         {2, 4, 8});
   unary("ConvTranspose1d(4, 4, k=4, stride 2)",
-        std::make_shared<nn::ConvTranspose1d>(
-            4, 4, 4, rng, ConvTranspose1dOptions{.stride = 2, .padding = 1}),
+        std::make_shared<nn::ConvTranspose1d>(4, 4, 4, rng,
+                                              ConvTranspose1dOptions{.stride = 2, .padding = 1}),
         {2, 4, 4});
   unary("Conv2d(3, 4, 3x3, stride 2, pad 1)",
         std::make_shared<nn::Conv2d>(3, 4, std::array<int64_t, 2>{3, 3}, rng,
@@ -67,7 +69,8 @@ std::vector<GradCase> gradient_cases() {
   options.n_groups = 2;
   auto unet = std::make_shared<nn::ConditionalUnet1D>(options, rng);
   unet->to(DType::kFloat64);
-  cases.push_back({"ConditionalUnet1D([8, 16]) input and condition", unet,
+  cases.push_back({"ConditionalUnet1D([8, 16]) input and condition",
+                   unet,
                    {input64({2, 4, 2}, rng), input64({2, 3}, rng)},
                    [unet](const std::vector<Tensor>& in) {
                      Tensor t = Tensor::from_vector({2}, {0.3, 0.7}, DType::kFloat64);

@@ -30,8 +30,7 @@ EFFLOW_EXPORT int64_t select_by_overlap(const Tensor& previous, const Tensor& ca
 
 class EFFLOW_EXPORT CandidateSelectionRuntime {
  public:
-  CandidateSelectionRuntime(const Policy& policy, CandidateSelectionOptions options,
-                            uint64_t seed);
+  CandidateSelectionRuntime(const Policy& policy, CandidateSelectionOptions options, uint64_t seed);
   // Forgets the previous prediction (new episode); the next call picks at random.
   void reset();
   // observations: one decision's history [1, To, ...]. Returns the actions to execute

@@ -33,8 +33,9 @@ double quantile(const std::vector<double>& sorted, double q) {
 double sliced_wasserstein(const Tensor& a, const Tensor& b, int projections, Rng& rng) {
   const int64_t na = a.size(0), nb = b.size(0);
   const int64_t d = a.numel() / na;
-  EFFLOW_CHECK(b.numel() / nb == d) << "sliced_wasserstein: sample sizes differ: "
-                                    << shape_string(a.shape()) << " vs " << shape_string(b.shape());
+  EFFLOW_CHECK(b.numel() / nb == d)
+      << "sliced_wasserstein: sample sizes differ: " << shape_string(a.shape()) << " vs "
+      << shape_string(b.shape());
   EFFLOW_CHECK(projections > 0 && na > 1 && nb > 1) << "sliced_wasserstein: too few samples";
   const std::vector<double> xa = a.to_vector(), xb = b.to_vector();
   const int64_t grid = std::max(na, nb);

@@ -10,7 +10,8 @@ namespace efflow {
 
 NoiseSchedule NoiseSchedule::make(const std::string& name, int steps, double beta_start,
                                   double beta_end, const std::string& context) {
-  if (steps < 1) throw UserError(context + ".num_train_steps: expected >= 1, got " + std::to_string(steps));
+  if (steps < 1)
+    throw UserError(context + ".num_train_steps: expected >= 1, got " + std::to_string(steps));
   NoiseSchedule s;
   if (name == "squaredcos_cap_v2") {
     auto alpha_bar = [](double t) {
@@ -27,8 +28,8 @@ NoiseSchedule NoiseSchedule::make(const std::string& name, int steps, double bet
                                    : beta_start + (beta_end - beta_start) * i / (steps - 1));
     }
   } else {
-    throw UserError(context + ".beta_schedule: expected squaredcos_cap_v2 or linear, got '" +
-                    name + "'");
+    throw UserError(context + ".beta_schedule: expected squaredcos_cap_v2 or linear, got '" + name +
+                    "'");
   }
   double prod = 1.0;
   for (double b : s.betas) {

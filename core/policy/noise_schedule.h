@@ -17,8 +17,8 @@ struct EFFLOW_EXPORT NoiseSchedule {
   int steps() const { return static_cast<int>(betas.size()); }
   // "squaredcos_cap_v2" (cosine, Nichol & Dhariwal; beta capped at 0.999) or "linear"
   // (beta_start .. beta_end). UserError naming `context` for an unknown name.
-  static NoiseSchedule make(const std::string& name, int steps, double beta_start,
-                            double beta_end, const std::string& context);
+  static NoiseSchedule make(const std::string& name, int steps, double beta_start, double beta_end,
+                            const std::string& context);
   // From the parameters of noise_schedule_params().
   static NoiseSchedule from_params(const Params& params, const std::string& context);
 };

@@ -20,8 +20,8 @@ Normalizer::Normalizer(int64_t dim) {
 
 void Normalizer::fit(const Tensor& data, const NormalizationPlan& plan) {
   const int64_t d = dim();
-  EFFLOW_CHECK(data.size(-1) == d) << "Normalizer::fit: data " << shape_string(data.shape())
-                                   << " for dimension " << d;
+  EFFLOW_CHECK(data.size(-1) == d)
+      << "Normalizer::fit: data " << shape_string(data.shape()) << " for dimension " << d;
   const int64_t rows = data.numel() / d;
   EFFLOW_CHECK(rows > 0) << "Normalizer::fit: no data";
   const std::vector<double> v = data.to_vector();

@@ -13,8 +13,8 @@ class NormalizerSet : public nn::Module {
 };
 }  // namespace
 
-PolicyNetwork::PolicyNetwork(std::shared_ptr<Encoder> encoder,
-                             std::shared_ptr<VelocityField> field, const PolicyShapes& shapes)
+PolicyNetwork::PolicyNetwork(std::shared_ptr<Encoder> encoder, std::shared_ptr<VelocityField> field,
+                             const PolicyShapes& shapes)
     : encoder_(std::move(encoder)), field_(std::move(field)) {
   register_module("encoder", encoder_);
   register_module("field", field_);
@@ -45,8 +45,9 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
   components_.encoder->build(shapes_, rng);
   components_.field->build(shapes_, components_.encoder->condition_spec(), rng);
   if (shapes_.second_time && !components_.field->accepts_second_time()) {
-    throw UserError("policy: the objective needs a field with a second time input (r), and the "
-                    "chosen velocity_field has none");
+    throw UserError(
+        "policy: the objective needs a field with a second time input (r), and the "
+        "chosen velocity_field has none");
   }
   network_ = std::make_shared<PolicyNetwork>(components_.encoder, components_.field, shapes_);
 }

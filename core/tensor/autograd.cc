@@ -133,8 +133,8 @@ void Tensor::backward(const Tensor& seed) const {
       const Tensor& input = node->inputs[i];
       if (!grads[i].defined() || !input.defined() || !input.requires_grad()) continue;
       EFFLOW_CHECK(grads[i].shape() == input.shape())
-          << node->op_name << ": gradient " << shape_string(grads[i].shape()) << " for input "
-          << i << " of shape " << shape_string(input.shape());
+          << node->op_name << ": gradient " << shape_string(grads[i].shape()) << " for input " << i
+          << " of shape " << shape_string(input.shape());
       TensorImpl* target = input.impl();
       if (target->grad_fn) {
         accumulate(pending, input, grads[i]);

@@ -49,7 +49,7 @@ struct CheckRaiser {
 
 }  // namespace efflow
 
-#define EFFLOW_CHECK(condition)  \
+#define EFFLOW_CHECK(condition)             \
   if (__builtin_expect(!!(condition), 1)) { \
-  } else                                       \
+  } else                                    \
     ::efflow::detail::CheckRaiser() & ::efflow::detail::CheckFailure(__FILE__, __LINE__, #condition)

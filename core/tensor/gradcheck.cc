@@ -67,7 +67,8 @@ GradCheckResult gradcheck(const GradCheckFunction& f, const std::vector<Tensor>&
       }
       const double numeric = (-lp2 + 8 * lp - 8 * lm + lm2) / (12 * h);
       const double analytic = grad.defined() ? grad.data<double>()[i] : 0.0;
-      const double denom = std::max({std::abs(analytic), std::abs(numeric), options.relative_floor});
+      const double denom =
+          std::max({std::abs(analytic), std::abs(numeric), options.relative_floor});
       const double error = std::abs(analytic - numeric) / denom;
       entries.push_back({error, k, i, analytic, numeric});
       ++result.checked;
@@ -81,8 +82,8 @@ GradCheckResult gradcheck(const GradCheckFunction& f, const std::vector<Tensor>&
       << " kinks, max relative error " << result.max_relative_error << "\n";
   for (size_t j = 0; j < std::min<size_t>(5, entries.size()); ++j) {
     const Entry& e = entries[j];
-    log << "  input " << e.input << " [" << e.index << "]: analytic " << e.analytic
-        << " numeric " << e.numeric << " error " << e.error << "\n";
+    log << "  input " << e.input << " [" << e.index << "]: analytic " << e.analytic << " numeric "
+        << e.numeric << " error " << e.error << "\n";
   }
   for (Tensor& t : inputs) {
     if (t.defined()) t.zero_grad();

@@ -17,11 +17,11 @@
 namespace efflow {
 
 struct GradCheckOptions {
-  double step = 1e-4;           // h
-  double tolerance = 1e-6;      // max accepted relative error
-  double relative_floor = 1e-3; // denominators are at least this (gradients near 0)
-  double kink_threshold = 1e-2; // one-sided slopes differing by more than this => kink
-  uint64_t seed = 1234;         // for the projection w
+  double step = 1e-4;            // h
+  double tolerance = 1e-6;       // max accepted relative error
+  double relative_floor = 1e-3;  // denominators are at least this (gradients near 0)
+  double kink_threshold = 1e-2;  // one-sided slopes differing by more than this => kink
+  uint64_t seed = 1234;          // for the projection w
 };
 
 struct GradCheckResult {

@@ -57,8 +57,7 @@ EFFLOW_EXPORT Tensor softplus(const Tensor& a);  // log(1 + exp(x)), stable
 EFFLOW_EXPORT Tensor sum(const Tensor& a);  // all elements -> shape []
 EFFLOW_EXPORT Tensor sum(const Tensor& a, const std::vector<int64_t>& axes, bool keepdim = false);
 EFFLOW_EXPORT Tensor mean(const Tensor& a);
-EFFLOW_EXPORT Tensor mean(const Tensor& a, const std::vector<int64_t>& axes,
-                          bool keepdim = false);
+EFFLOW_EXPORT Tensor mean(const Tensor& a, const std::vector<int64_t>& axes, bool keepdim = false);
 // Maximum over one axis; the gradient flows to the first maximal element.
 EFFLOW_EXPORT Tensor max(const Tensor& a, int64_t axis, bool keepdim = false);
 EFFLOW_EXPORT Tensor softmax(const Tensor& a, int64_t axis);

@@ -14,9 +14,8 @@ Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op) {
   for (size_t i = 0; i < dims; ++i) {
     const int64_t da = i < dims - a.size() ? 1 : a[i - (dims - a.size())];
     const int64_t db = i < dims - b.size() ? 1 : b[i - (dims - b.size())];
-    EFFLOW_CHECK(da == db || da == 1 || db == 1)
-        << op << ": shapes " << shape_string(a) << " and " << shape_string(b)
-        << " do not broadcast";
+    EFFLOW_CHECK(da == db || da == 1 || db == 1) << op << ": shapes " << shape_string(a) << " and "
+                                                 << shape_string(b) << " do not broadcast";
     out[i] = da == 1 ? db : da;
   }
   return out;
@@ -24,56 +23,64 @@ Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op) {
 
 // ---------------------------------------------------------------- binary
 Tensor add(const Tensor& a, const Tensor& b) {
-  Tensor out = binary_map(a, b, [](auto x, auto y) { return x + y; }, "add");
+  Tensor out = binary_map(
+      a, b, [](auto x, auto y) { return x + y; }, "add");
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
-             return {sum_to_shape(g, sa), sum_to_shape(g, sb)};
-           },
-           "add");
+    record(
+        out, {a, b},
+        [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
+          return {sum_to_shape(g, sa), sum_to_shape(g, sb)};
+        },
+        "add");
   }
   return out;
 }
 
 Tensor sub(const Tensor& a, const Tensor& b) {
-  Tensor out = binary_map(a, b, [](auto x, auto y) { return x - y; }, "sub");
+  Tensor out = binary_map(
+      a, b, [](auto x, auto y) { return x - y; }, "sub");
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
-             return {sum_to_shape(g, sa), sum_to_shape(neg(g), sb)};
-           },
-           "sub");
+    record(
+        out, {a, b},
+        [sa = a.shape(), sb = b.shape()](const Tensor& g) -> Grads {
+          return {sum_to_shape(g, sa), sum_to_shape(neg(g), sb)};
+        },
+        "sub");
   }
   return out;
 }
 
 Tensor mul(const Tensor& a, const Tensor& b) {
-  Tensor out = binary_map(a, b, [](auto x, auto y) { return x * y; }, "mul");
+  Tensor out = binary_map(
+      a, b, [](auto x, auto y) { return x * y; }, "mul");
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [a, b](const Tensor& g) -> Grads {
-             return {a.requires_grad() ? sum_to_shape(mul(g, b), a.shape()) : Tensor(),
-                     b.requires_grad() ? sum_to_shape(mul(g, a), b.shape()) : Tensor()};
-           },
-           "mul");
+    record(
+        out, {a, b},
+        [a, b](const Tensor& g) -> Grads {
+          return {a.requires_grad() ? sum_to_shape(mul(g, b), a.shape()) : Tensor(),
+                  b.requires_grad() ? sum_to_shape(mul(g, a), b.shape()) : Tensor()};
+        },
+        "mul");
   }
   return out;
 }
 
 Tensor div(const Tensor& a, const Tensor& b) {
-  Tensor out = binary_map(a, b, [](auto x, auto y) { return x / y; }, "div");
+  Tensor out = binary_map(
+      a, b, [](auto x, auto y) { return x / y; }, "div");
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [a, b, out = out.detach()](const Tensor& g) -> Grads {
-             Tensor ga = a.requires_grad() ? sum_to_shape(div(g, b), a.shape()) : Tensor();
-             Tensor gb;
-             if (b.requires_grad()) {
-               // d(a/b)/db = -(a/b)/b
-               gb = sum_to_shape(neg(div(mul(g, out), b)), b.shape());
-             }
-             return {ga, gb};
-           },
-           "div");
+    record(
+        out, {a, b},
+        [a, b, out = out.detach()](const Tensor& g) -> Grads {
+          Tensor ga = a.requires_grad() ? sum_to_shape(div(g, b), a.shape()) : Tensor();
+          Tensor gb;
+          if (b.requires_grad()) {
+            // d(a/b)/db = -(a/b)/b
+            gb = sum_to_shape(neg(div(mul(g, out), b)), b.shape());
+          }
+          return {ga, gb};
+        },
+        "div");
   }
   return out;
 }
@@ -84,20 +91,21 @@ Tensor select_by(const Tensor& a, const Tensor& b, bool take_max, const char* op
       a, b, [take_max](auto x, auto y) { return take_max ? (x >= y ? x : y) : (x <= y ? x : y); },
       op);
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [a, b, take_max](const Tensor& g) -> Grads {
-             // Ties send the gradient to a (consistent with the forward pick).
-             Tensor mask_a = binary_map(
-                 a, b,
-                 [take_max](auto x, auto y) {
-                   return static_cast<decltype(x)>(take_max ? x >= y : x <= y);
-                 },
-                 "select mask");
-             Tensor ga = sum_to_shape(mul(g, mask_a), a.shape());
-             Tensor gb = sum_to_shape(mul(g, 1.0 - mask_a), b.shape());
-             return {ga, gb};
-           },
-           op);
+    record(
+        out, {a, b},
+        [a, b, take_max](const Tensor& g) -> Grads {
+          // Ties send the gradient to a (consistent with the forward pick).
+          Tensor mask_a = binary_map(
+              a, b,
+              [take_max](auto x, auto y) {
+                return static_cast<decltype(x)>(take_max ? x >= y : x <= y);
+              },
+              "select mask");
+          Tensor ga = sum_to_shape(mul(g, mask_a), a.shape());
+          Tensor gb = sum_to_shape(mul(g, 1.0 - mask_a), b.shape());
+          return {ga, gb};
+        },
+        op);
   }
   return out;
 }
@@ -108,14 +116,17 @@ Tensor minimum(const Tensor& a, const Tensor& b) { return select_by(a, b, false,
 
 Tensor add_scalar(const Tensor& a, double s) {
   Tensor out = unary_map(a, [s](auto x) { return x + static_cast<decltype(x)>(s); });
-  if (needs_grad(a)) record(out, {a}, [](const Tensor& g) -> Grads { return {g}; }, "add_scalar");
+  if (needs_grad(a))
+    record(
+        out, {a}, [](const Tensor& g) -> Grads { return {g}; }, "add_scalar");
   return out;
 }
 
 Tensor mul_scalar(const Tensor& a, double s) {
   Tensor out = unary_map(a, [s](auto x) { return x * static_cast<decltype(x)>(s); });
   if (needs_grad(a)) {
-    record(out, {a}, [s](const Tensor& g) -> Grads { return {mul_scalar(g, s)}; }, "mul_scalar");
+    record(
+        out, {a}, [s](const Tensor& g) -> Grads { return {mul_scalar(g, s)}; }, "mul_scalar");
   }
   return out;
 }
@@ -128,21 +139,22 @@ namespace {
 // Records a unary op whose input gradient is g * derivative(x, y) for input x, output y.
 template <class D>
 void record_unary(Tensor& out, const Tensor& a, D derivative, const char* op) {
-  record(out, {a},
-         [a, y = out.detach(), derivative](const Tensor& g) -> Grads {
-           Tensor gin = Tensor::empty(g.shape(), g.dtype());
-           dispatch_dtype(g.dtype(), [&]<class T>() {
-             const T* gp = g.data<T>();
-             const T* xp = a.data<T>();
-             const T* yp = y.data<T>();
-             T* gi = gin.data<T>();
-             parallel_for(g.numel(), kElementwiseGrain, [&](int64_t begin, int64_t end) {
-               for (int64_t i = begin; i < end; ++i) gi[i] = gp[i] * derivative(xp[i], yp[i]);
-             });
-           });
-           return {gin};
-         },
-         op);
+  record(
+      out, {a},
+      [a, y = out.detach(), derivative](const Tensor& g) -> Grads {
+        Tensor gin = Tensor::empty(g.shape(), g.dtype());
+        dispatch_dtype(g.dtype(), [&]<class T>() {
+          const T* gp = g.data<T>();
+          const T* xp = a.data<T>();
+          const T* yp = y.data<T>();
+          T* gi = gin.data<T>();
+          parallel_for(g.numel(), kElementwiseGrain, [&](int64_t begin, int64_t end) {
+            for (int64_t i = begin; i < end; ++i) gi[i] = gp[i] * derivative(xp[i], yp[i]);
+          });
+        });
+        return {gin};
+      },
+      op);
 }
 
 template <class F, class D>
@@ -168,7 +180,9 @@ T stable_sigmoid(T x) {
 
 Tensor neg(const Tensor& a) {
   Tensor out = unary_map(a, [](auto x) { return -x; });
-  if (needs_grad(a)) record(out, {a}, [](const Tensor& g) -> Grads { return {neg(g)}; }, "neg");
+  if (needs_grad(a))
+    record(
+        out, {a}, [](const Tensor& g) -> Grads { return {neg(g)}; }, "neg");
   return out;
 }
 
@@ -302,15 +316,16 @@ Tensor mish(const Tensor& a) {
     mish_kernel<T>(a.data<T>(), out.data<T>(), nullptr, nullptr, a.numel());
   });
   if (needs_grad(a)) {
-    record(out, {a},
-           [a](const Tensor& g) -> Grads {
-             Tensor gin = Tensor::empty(g.shape(), g.dtype());
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               mish_kernel<T>(a.data<T>(), nullptr, gin.data<T>(), g.data<T>(), g.numel());
-             });
-             return {gin};
-           },
-           "mish");
+    record(
+        out, {a},
+        [a](const Tensor& g) -> Grads {
+          Tensor gin = Tensor::empty(g.shape(), g.dtype());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            mish_kernel<T>(a.data<T>(), nullptr, gin.data<T>(), g.data<T>(), g.numel());
+          });
+          return {gin};
+        },
+        "mish");
   }
   return out;
 }

@@ -43,12 +43,13 @@ Tensor gemm(const Tensor& a, bool transpose_a, const Tensor& b, bool transpose_b
 Tensor matmul_2d(const Tensor& a, const Tensor& b) {
   Tensor out = gemm(a, false, b, false);
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [a, b](const Tensor& g) {
-             return Grads{a.requires_grad() ? gemm(g, false, b, true) : Tensor(),
-                          b.requires_grad() ? gemm(a, true, g, false) : Tensor()};
-           },
-           "matmul");
+    record(
+        out, {a, b},
+        [a, b](const Tensor& g) {
+          return Grads{a.requires_grad() ? gemm(g, false, b, true) : Tensor(),
+                       b.requires_grad() ? gemm(a, true, g, false) : Tensor()};
+        },
+        "matmul");
   }
   return out;
 }
@@ -90,12 +91,13 @@ Tensor bmm(const Tensor& a, const Tensor& b) {
       << shape_string(b.shape());
   Tensor out = batched_gemm(a, false, b, false);
   if (needs_grad(a, b)) {
-    record(out, {a, b},
-           [a, b](const Tensor& g) {
-             return Grads{a.requires_grad() ? batched_gemm(g, false, b, true) : Tensor(),
-                          b.requires_grad() ? batched_gemm(a, true, g, false) : Tensor()};
-           },
-           "bmm");
+    record(
+        out, {a, b},
+        [a, b](const Tensor& g) {
+          return Grads{a.requires_grad() ? batched_gemm(g, false, b, true) : Tensor(),
+                       b.requires_grad() ? batched_gemm(a, true, g, false) : Tensor()};
+        },
+        "bmm");
   }
   return out;
 }
@@ -134,30 +136,31 @@ Tensor linear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
     }
   });
   if (needs_grad(x, weight, bias)) {
-    record(out, {x, weight, bias},
-           [x, weight, bias, rows, in, out_features](const Tensor& g) {
-             Tensor gx, gw, gb;
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               ConstMap<T> G(g.data<T>(), rows, out_features);
-               if (x.requires_grad()) {
-                 gx = Tensor::empty(x.shape(), x.dtype());
-                 Map<T> GX(gx.data<T>(), rows, in);
-                 GX.noalias() = G * ConstMap<T>(weight.data<T>(), out_features, in);
-               }
-               if (weight.requires_grad()) {
-                 gw = Tensor::empty(weight.shape(), weight.dtype());
-                 Map<T> GW(gw.data<T>(), out_features, in);
-                 GW.noalias() = G.transpose() * ConstMap<T>(x.data<T>(), rows, in);
-               }
-               if (bias.defined() && bias.requires_grad()) {
-                 gb = Tensor::empty(bias.shape(), bias.dtype());
-                 Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> b(gb.data<T>(), out_features);
-                 b = G.colwise().sum();
-               }
-             });
-             return Grads{gx, gw, gb};
-           },
-           "linear");
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, rows, in, out_features](const Tensor& g) {
+          Tensor gx, gw, gb;
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            ConstMap<T> G(g.data<T>(), rows, out_features);
+            if (x.requires_grad()) {
+              gx = Tensor::empty(x.shape(), x.dtype());
+              Map<T> GX(gx.data<T>(), rows, in);
+              GX.noalias() = G * ConstMap<T>(weight.data<T>(), out_features, in);
+            }
+            if (weight.requires_grad()) {
+              gw = Tensor::empty(weight.shape(), weight.dtype());
+              Map<T> GW(gw.data<T>(), out_features, in);
+              GW.noalias() = G.transpose() * ConstMap<T>(x.data<T>(), rows, in);
+            }
+            if (bias.defined() && bias.requires_grad()) {
+              gb = Tensor::empty(bias.shape(), bias.dtype());
+              Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>> b(gb.data<T>(), out_features);
+              b = G.colwise().sum();
+            }
+          });
+          return Grads{gx, gw, gb};
+        },
+        "linear");
   }
   return out;
 }

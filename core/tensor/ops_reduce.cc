@@ -31,7 +31,8 @@ Tensor sum_axis_kernel(const Tensor& a, int64_t axis) {
   dispatch_dtype(a.dtype(), [&]<class T>() {
     const T* x = a.data<T>();
     T* y = out.data<T>();
-    parallel_for(v.outer, std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(1, v.n * v.inner)),
+    parallel_for(v.outer,
+                 std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(1, v.n * v.inner)),
                  [&](int64_t begin, int64_t end) {
                    for (int64_t o = begin; o < end; ++o) {
                      T* yo = y + o * v.inner;
@@ -82,11 +83,12 @@ Tensor sum(const Tensor& a, const std::vector<int64_t>& axes_in, bool keepdim) {
   for (int64_t axis : axes) out = sum_axis_kernel(out, axis);
   out = out.view_as_shape(reduced_shape(a.shape(), axes, keepdim));
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape(), kept = reduced_shape(a.shape(), axes, true)](const Tensor& g) {
-             return Grads{expand(reshape(g, kept), shape)};
-           },
-           "sum");
+    record(
+        out, {a},
+        [shape = a.shape(), kept = reduced_shape(a.shape(), axes, true)](const Tensor& g) {
+          return Grads{expand(reshape(g, kept), shape)};
+        },
+        "sum");
   }
   return out;
 }
@@ -103,8 +105,8 @@ Tensor sum(const Tensor& a) {
   });
   Tensor out = Tensor::scalar(total, a.dtype());
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape()](const Tensor& g) { return Grads{expand(g, shape)}; }, "sum");
+    record(
+        out, {a}, [shape = a.shape()](const Tensor& g) { return Grads{expand(g, shape)}; }, "sum");
   }
   return out;
 }
@@ -142,22 +144,23 @@ Tensor max(const Tensor& a, int64_t axis_in, bool keepdim) {
   });
   out = out.view_as_shape(reduced_shape(a.shape(), {axis}, keepdim));
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape(), v, argmax = std::move(argmax)](const Tensor& g) {
-             Tensor gin = Tensor::zeros(shape, g.dtype());
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               const T* gp = g.data<T>();
-               T* gi = gin.data<T>();
-               for (int64_t o = 0; o < v.outer; ++o) {
-                 for (int64_t i = 0; i < v.inner; ++i) {
-                   const int64_t k = o * v.inner + i;
-                   gi[o * v.n * v.inner + argmax[k] * v.inner + i] = gp[k];
-                 }
-               }
-             });
-             return Grads{gin};
-           },
-           "max");
+    record(
+        out, {a},
+        [shape = a.shape(), v, argmax = std::move(argmax)](const Tensor& g) {
+          Tensor gin = Tensor::zeros(shape, g.dtype());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            const T* gp = g.data<T>();
+            T* gi = gin.data<T>();
+            for (int64_t o = 0; o < v.outer; ++o) {
+              for (int64_t i = 0; i < v.inner; ++i) {
+                const int64_t k = o * v.inner + i;
+                gi[o * v.n * v.inner + argmax[k] * v.inner + i] = gp[k];
+              }
+            }
+          });
+          return Grads{gin};
+        },
+        "max");
   }
   return out;
 }
@@ -199,12 +202,13 @@ Tensor softmax(const Tensor& a, int64_t axis_in) {
   const int64_t axis = normalize_axis(axis_in, a.dim(), "softmax");
   Tensor out = softmax_kernel(a, axis, SoftmaxKind::kSoftmax);
   if (needs_grad(a)) {
-    record(out, {a},
-           [y = out.detach(), axis](const Tensor& g) {
-             Tensor gy = mul(g, y);
-             return Grads{sub(gy, mul(y, sum(gy, {axis}, true)))};
-           },
-           "softmax");
+    record(
+        out, {a},
+        [y = out.detach(), axis](const Tensor& g) {
+          Tensor gy = mul(g, y);
+          return Grads{sub(gy, mul(y, sum(gy, {axis}, true)))};
+        },
+        "softmax");
   }
   return out;
 }
@@ -213,11 +217,12 @@ Tensor log_softmax(const Tensor& a, int64_t axis_in) {
   const int64_t axis = normalize_axis(axis_in, a.dim(), "log_softmax");
   Tensor out = softmax_kernel(a, axis, SoftmaxKind::kLogSoftmax);
   if (needs_grad(a)) {
-    record(out, {a},
-           [y = out.detach(), axis](const Tensor& g) {
-             return Grads{sub(g, mul(exp(y), sum(g, {axis}, true)))};
-           },
-           "log_softmax");
+    record(
+        out, {a},
+        [y = out.detach(), axis](const Tensor& g) {
+          return Grads{sub(g, mul(exp(y), sum(g, {axis}, true)))};
+        },
+        "log_softmax");
   }
   return out;
 }

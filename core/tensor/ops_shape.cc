@@ -86,9 +86,9 @@ Tensor reshape(const Tensor& a, const Shape& shape_in) {
       << "reshape: " << shape_string(a.shape()) << " -> " << shape_string(shape_in);
   Tensor out = a.view_as_shape(shape);
   if (needs_grad(a)) {
-    record(out, {a},
-           [original = a.shape()](const Tensor& g) { return Grads{reshape(g, original)}; },
-           "reshape");
+    record(
+        out, {a}, [original = a.shape()](const Tensor& g) { return Grads{reshape(g, original)}; },
+        "reshape");
   }
   return out;
 }
@@ -143,8 +143,8 @@ Tensor permute(const Tensor& a, const std::vector<int64_t>& order_in) {
   if (needs_grad(a)) {
     std::vector<int64_t> inverse(order.size());
     for (size_t i = 0; i < order.size(); ++i) inverse[order[i]] = static_cast<int64_t>(i);
-    record(out, {a}, [inverse](const Tensor& g) { return Grads{permute(g, inverse)}; },
-           "permute");
+    record(
+        out, {a}, [inverse](const Tensor& g) { return Grads{permute(g, inverse)}; }, "permute");
   }
   return out;
 }
@@ -184,23 +184,24 @@ Tensor slice(const Tensor& a, int64_t axis_in, int64_t start, int64_t end, int64
     });
   }
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape(), axis, start, step, count](const Tensor& g) {
-             Tensor gin = Tensor::zeros(shape, g.dtype());
-             const AxisView v = axis_view(shape, axis);
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               const T* gp = g.data<T>();
-               T* gi = gin.data<T>() + start * v.inner;
-               for (int64_t o = 0; o < v.outer; ++o) {
-                 for (int64_t j = 0; j < count; ++j) {
-                   std::memcpy(gi + (o * v.n + j * step) * v.inner, gp + (o * count + j) * v.inner,
-                               v.inner * sizeof(T));
-                 }
-               }
-             });
-             return Grads{gin};
-           },
-           "slice");
+    record(
+        out, {a},
+        [shape = a.shape(), axis, start, step, count](const Tensor& g) {
+          Tensor gin = Tensor::zeros(shape, g.dtype());
+          const AxisView v = axis_view(shape, axis);
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            const T* gp = g.data<T>();
+            T* gi = gin.data<T>() + start * v.inner;
+            for (int64_t o = 0; o < v.outer; ++o) {
+              for (int64_t j = 0; j < count; ++j) {
+                std::memcpy(gi + (o * v.n + j * step) * v.inner, gp + (o * count + j) * v.inner,
+                            v.inner * sizeof(T));
+              }
+            }
+          });
+          return Grads{gin};
+        },
+        "slice");
   }
   return out;
 }
@@ -216,8 +217,8 @@ Tensor concat(const std::vector<Tensor>& parts, int64_t axis_in) {
     EFFLOW_CHECK(p.dim() == first.dim()) << "concat: ranks differ";
     for (int64_t d = 0; d < first.dim(); ++d) {
       EFFLOW_CHECK(d == axis || p.size(d) == first.size(d))
-          << "concat: shapes " << shape_string(first.shape()) << " and "
-          << shape_string(p.shape()) << " differ outside axis " << axis;
+          << "concat: shapes " << shape_string(first.shape()) << " and " << shape_string(p.shape())
+          << " differ outside axis " << axis;
     }
     total += p.size(axis);
   }
@@ -240,17 +241,18 @@ Tensor concat(const std::vector<Tensor>& parts, int64_t axis_in) {
   if (needs_grad(parts)) {
     std::vector<int64_t> sizes;
     for (const Tensor& p : parts) sizes.push_back(p.size(axis));
-    record(out, parts,
-           [axis, sizes](const Tensor& g) {
-             Grads grads;
-             int64_t offset = 0;
-             for (int64_t n : sizes) {
-               grads.push_back(slice(g, axis, offset, offset + n));
-               offset += n;
-             }
-             return grads;
-           },
-           "concat");
+    record(
+        out, parts,
+        [axis, sizes](const Tensor& g) {
+          Grads grads;
+          int64_t offset = 0;
+          for (int64_t n : sizes) {
+            grads.push_back(slice(g, axis, offset, offset + n));
+            offset += n;
+          }
+          return grads;
+        },
+        "concat");
   }
   return out;
 }
@@ -261,8 +263,8 @@ Tensor stack(const std::vector<Tensor>& parts, int64_t axis_in) {
   std::vector<Tensor> expanded;
   for (const Tensor& p : parts) {
     EFFLOW_CHECK(p.shape() == parts[0].shape())
-        << "stack: shapes " << shape_string(parts[0].shape()) << " and "
-        << shape_string(p.shape()) << " differ";
+        << "stack: shapes " << shape_string(parts[0].shape()) << " and " << shape_string(p.shape())
+        << " differ";
     expanded.push_back(unsqueeze(p, axis));
   }
   return concat(expanded, axis);
@@ -277,9 +279,10 @@ Tensor expand(const Tensor& a, const Shape& shape) {
   broadcast_strides(a.shape(), shape, strides.data());
   Tensor out = strided_copy(a, shape, strides);
   if (needs_grad(a)) {
-    record(out, {a},
-           [original = a.shape()](const Tensor& g) { return Grads{sum_to_shape(g, original)}; },
-           "expand");
+    record(
+        out, {a},
+        [original = a.shape()](const Tensor& g) { return Grads{sum_to_shape(g, original)}; },
+        "expand");
   }
   return out;
 }
@@ -288,8 +291,8 @@ Tensor index_select(const Tensor& a, int64_t axis_in, const std::vector<int64_t>
   const int64_t axis = normalize_axis(axis_in, a.dim(), "index_select");
   const AxisView v = axis_view(a.shape(), axis);
   for (int64_t i : indices) {
-    EFFLOW_CHECK(i >= 0 && i < v.n) << "index_select: index " << i << " out of range for size "
-                                     << v.n;
+    EFFLOW_CHECK(i >= 0 && i < v.n)
+        << "index_select: index " << i << " out of range for size " << v.n;
   }
   const int64_t count = static_cast<int64_t>(indices.size());
   Shape out_shape = a.shape();
@@ -306,25 +309,26 @@ Tensor index_select(const Tensor& a, int64_t axis_in, const std::vector<int64_t>
     }
   });
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape(), axis, indices](const Tensor& g) {
-             Tensor gin = Tensor::zeros(shape, g.dtype());
-             const AxisView v = axis_view(shape, axis);
-             const int64_t count = static_cast<int64_t>(indices.size());
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               const T* gp = g.data<T>();
-               T* gi = gin.data<T>();
-               for (int64_t o = 0; o < v.outer; ++o) {
-                 for (int64_t j = 0; j < count; ++j) {
-                   T* dst = gi + (o * v.n + indices[j]) * v.inner;
-                   const T* src = gp + (o * count + j) * v.inner;
-                   for (int64_t i = 0; i < v.inner; ++i) dst[i] += src[i];
-                 }
-               }
-             });
-             return Grads{gin};
-           },
-           "index_select");
+    record(
+        out, {a},
+        [shape = a.shape(), axis, indices](const Tensor& g) {
+          Tensor gin = Tensor::zeros(shape, g.dtype());
+          const AxisView v = axis_view(shape, axis);
+          const int64_t count = static_cast<int64_t>(indices.size());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            const T* gp = g.data<T>();
+            T* gi = gin.data<T>();
+            for (int64_t o = 0; o < v.outer; ++o) {
+              for (int64_t j = 0; j < count; ++j) {
+                T* dst = gi + (o * v.n + indices[j]) * v.inner;
+                const T* src = gp + (o * count + j) * v.inner;
+                for (int64_t i = 0; i < v.inner; ++i) dst[i] += src[i];
+              }
+            }
+          });
+          return Grads{gin};
+        },
+        "index_select");
   }
   return out;
 }
@@ -334,8 +338,7 @@ Tensor gather(const Tensor& a, int64_t axis_in, const std::vector<int64_t>& inde
   const int64_t axis = normalize_axis(axis_in, a.dim(), "gather");
   EFFLOW_CHECK(static_cast<int64_t>(index_shape.size()) == a.dim() &&
                shape_numel(index_shape) == static_cast<int64_t>(index.size()))
-      << "gather: index shape " << shape_string(index_shape) << " for "
-      << shape_string(a.shape());
+      << "gather: index shape " << shape_string(index_shape) << " for " << shape_string(a.shape());
   for (int64_t d = 0; d < a.dim(); ++d) {
     EFFLOW_CHECK(d == axis || index_shape[d] == a.size(d))
         << "gather: index shape " << shape_string(index_shape) << " does not match "
@@ -358,22 +361,23 @@ Tensor gather(const Tensor& a, int64_t axis_in, const std::vector<int64_t>& inde
         }
   });
   if (needs_grad(a)) {
-    record(out, {a},
-           [shape = a.shape(), va, vi, index](const Tensor& g) {
-             Tensor gin = Tensor::zeros(shape, g.dtype());
-             dispatch_dtype(g.dtype(), [&]<class T>() {
-               const T* gp = g.data<T>();
-               T* gi = gin.data<T>();
-               for (int64_t o = 0; o < vi.outer; ++o)
-                 for (int64_t j = 0; j < vi.n; ++j)
-                   for (int64_t i = 0; i < vi.inner; ++i) {
-                     const int64_t k = (o * vi.n + j) * vi.inner + i;
-                     gi[(o * va.n + index[k]) * va.inner + i] += gp[k];
-                   }
-             });
-             return Grads{gin};
-           },
-           "gather");
+    record(
+        out, {a},
+        [shape = a.shape(), va, vi, index](const Tensor& g) {
+          Tensor gin = Tensor::zeros(shape, g.dtype());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            const T* gp = g.data<T>();
+            T* gi = gin.data<T>();
+            for (int64_t o = 0; o < vi.outer; ++o)
+              for (int64_t j = 0; j < vi.n; ++j)
+                for (int64_t i = 0; i < vi.inner; ++i) {
+                  const int64_t k = (o * vi.n + j) * vi.inner + i;
+                  gi[(o * va.n + index[k]) * va.inner + i] += gp[k];
+                }
+          });
+          return Grads{gin};
+        },
+        "gather");
   }
   return out;
 }

@@ -11,9 +11,7 @@
 
 namespace efflow {
 
-const char* dtype_name(DType dtype) {
-  return dtype == DType::kFloat32 ? "float32" : "float64";
-}
+const char* dtype_name(DType dtype) { return dtype == DType::kFloat32 ? "float32" : "float64"; }
 size_t dtype_size(DType dtype) { return dtype == DType::kFloat32 ? 4 : 8; }
 
 std::string shape_string(const Shape& shape) {
@@ -32,15 +30,14 @@ int64_t shape_numel(const Shape& shape) {
 
 int64_t normalize_axis(int64_t axis, int64_t dims, const char* op) {
   int64_t a = axis < 0 ? axis + dims : axis;
-  EFFLOW_CHECK(a >= 0 && a < dims) << op << ": axis " << axis << " out of range for " << dims
-                                   << " dimensions";
+  EFFLOW_CHECK(a >= 0 && a < dims)
+      << op << ": axis " << axis << " out of range for " << dims << " dimensions";
   return a;
 }
 
 void check_same_dtype(const Tensor& a, const Tensor& b, const char* op) {
-  EFFLOW_CHECK(a.dtype() == b.dtype())
-      << op << ": dtypes differ (" << dtype_name(a.dtype()) << " vs " << dtype_name(b.dtype())
-      << ")";
+  EFFLOW_CHECK(a.dtype() == b.dtype()) << op << ": dtypes differ (" << dtype_name(a.dtype())
+                                       << " vs " << dtype_name(b.dtype()) << ")";
 }
 
 // ------------------------------------------------------------------ storage with a block cache
@@ -181,7 +178,8 @@ Tensor Tensor::uniform(const Shape& shape, double low, double high, Rng& rng, DT
   Tensor t = empty(shape, dtype);
   dispatch_dtype(dtype, [&]<class T>() {
     T* d = t.data<T>();
-    for (int64_t i = 0; i < t.numel(); ++i) d[i] = static_cast<T>(low + (high - low) * rng.uniform());
+    for (int64_t i = 0; i < t.numel(); ++i)
+      d[i] = static_cast<T>(low + (high - low) * rng.uniform());
   });
   return t;
 }
@@ -205,9 +203,8 @@ DType Tensor::dtype() const {
 template <class T>
 T* Tensor::data() {
   EFFLOW_CHECK(impl_) << "data() of an undefined tensor";
-  EFFLOW_CHECK(impl_->dtype == dtype_of<T>())
-      << "data<" << dtype_name(dtype_of<T>()) << ">() of a " << dtype_name(impl_->dtype)
-      << " tensor";
+  EFFLOW_CHECK(impl_->dtype == dtype_of<T>()) << "data<" << dtype_name(dtype_of<T>()) << ">() of a "
+                                              << dtype_name(impl_->dtype) << " tensor";
   return static_cast<T*>(impl_->storage->data);
 }
 template <class T>
@@ -246,8 +243,8 @@ std::string Tensor::to_string(int max_values) const {
 
 Tensor& Tensor::copy_(const Tensor& source) {
   EFFLOW_CHECK(shape() == source.shape() && dtype() == source.dtype())
-      << "copy_: " << shape_string(source.shape()) << " " << dtype_name(source.dtype())
-      << " into " << shape_string(shape()) << " " << dtype_name(dtype());
+      << "copy_: " << shape_string(source.shape()) << " " << dtype_name(source.dtype()) << " into "
+      << shape_string(shape()) << " " << dtype_name(dtype());
   if (impl_->storage != source.impl_->storage) {
     std::memcpy(impl_->storage->data, source.impl_->storage->data, numel() * dtype_size(dtype()));
   }
@@ -290,8 +287,9 @@ Tensor Tensor::to(DType target) const {
   });
   if (needs_grad(*this)) {
     DType source_dtype = dtype();
-    record(out, {*this}, [source_dtype](const Tensor& g) -> Grads { return {g.to(source_dtype)}; },
-           "to");
+    record(
+        out, {*this}, [source_dtype](const Tensor& g) -> Grads { return {g.to(source_dtype)}; },
+        "to");
   }
   return out;
 }
@@ -300,7 +298,8 @@ Tensor Tensor::clone() const {
   Tensor out = empty(shape(), dtype());
   std::memcpy(out.impl_->storage->data, impl_->storage->data, numel() * dtype_size(dtype()));
   if (needs_grad(*this)) {
-    record(out, {*this}, [](const Tensor& g) -> Grads { return {g}; }, "clone");
+    record(
+        out, {*this}, [](const Tensor& g) -> Grads { return {g}; }, "clone");
   }
   return out;
 }

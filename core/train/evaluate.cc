@@ -24,11 +24,14 @@ ConfigSchema eval_schema() {
   ConfigSchema s("what `efflow eval` measures (command-line flags win)");
   s.field({"nfe", ParamType::kIntList, std::vector<int64_t>(d.nfe.begin(), d.nfe.end()),
            "numbers of function evaluations"});
-  s.field({"samples", ParamType::kInt, d.samples, "samples per NFE, over the evaluation observations"});
-  s.field({"projections", ParamType::kInt, int64_t{d.projections}, "sliced Wasserstein directions"});
+  s.field(
+      {"samples", ParamType::kInt, d.samples, "samples per NFE, over the evaluation observations"});
+  s.field(
+      {"projections", ParamType::kInt, int64_t{d.projections}, "sliced Wasserstein directions"});
   s.field({"velocity_nfe", ParamType::kInt, int64_t{d.velocity_nfe},
            "sampling steps of the velocity-change and equivariance measurements"});
-  s.field({"conditions", ParamType::kInt, d.conditions, "evaluation observations (conditional tasks)"});
+  s.field(
+      {"conditions", ParamType::kInt, d.conditions, "evaluation observations (conditional tasks)"});
   s.field({"heldout", ParamType::kInt, d.heldout, "held-out observations (tasks that have them)"});
   s.field({"equivariance_group", ParamType::kInt, int64_t{d.equivariance_group},
            "rotations by multiples of 2 pi / N in the equivariance measurement"});
@@ -83,7 +86,8 @@ ToyEvalOptions toy_eval_options(const std::string& run_dir) {
   }
   const Config config = Config::load(config_path);
   const ConfigNode* section = config.find("eval");
-  const Params p = experiment_schema().sections().at("eval").params(section ? *section : ConfigNode());
+  const Params p =
+      experiment_schema().sections().at("eval").params(section ? *section : ConfigNode());
   ToyEvalOptions o;
   o.nfe.clear();
   for (int64_t n : p.get_int_list("nfe")) o.nfe.push_back(static_cast<int>(n));
@@ -113,9 +117,8 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   validate_experiment(config, registry);
   ToyExperiment e = build_toy_experiment(config, registry, 0);
   const nn::Archive archive = nn::Archive::load(checkpoint);
-  const std::string group = options.use_ema && archive.contains("ema/buffers/normalizers.action.scale")
-                                ? "ema"
-                                : "model";
+  const std::string group =
+      options.use_ema && archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model";
   nn::read_module(archive, group, e.policy->network());
   e.policy->network().eval();
   const Policy& policy = *e.policy;
@@ -156,17 +159,15 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     double worst = 0;
     for (int k = 1; k < options.equivariance_group; ++k) {
       const double angle = 2 * std::numbers::pi * k / options.equivariance_group;
-      const Tensor rotated_obs_samples =
-          policy_samples(policy, task.rotate_observations(o, angle), per_row,
-                         options.velocity_nfe, rng);
-      worst = std::max(worst, sliced_wasserstein(rotated_obs_samples,
-                                                 task.rotate_actions(base, angle),
-                                                 options.projections, rng));
+      const Tensor rotated_obs_samples = policy_samples(policy, task.rotate_observations(o, angle),
+                                                        per_row, options.velocity_nfe, rng);
+      worst =
+          std::max(worst, sliced_wasserstein(rotated_obs_samples, task.rotate_actions(base, angle),
+                                             options.projections, rng));
     }
     result.equivariance_sw = worst;
   }
-  result.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   const fs::path out = fs::path(run_dir) / "eval.json";
   const fs::path tmp = fs::path(run_dir) / ".eval.json.tmp";

@@ -14,12 +14,12 @@ namespace efflow {
 
 struct ToyEvalOptions {
   std::vector<int> nfe = {1, 2, 5, 10};
-  int64_t samples = 4000;     // per NFE, split over the evaluation observations
-  int projections = 128;      // sliced Wasserstein directions
-  int velocity_nfe = 10;      // steps at which the velocity change and equivariance are measured
-  int64_t conditions = 4;     // evaluation observations (conditional tasks)
-  int64_t heldout = 4;        // held-out observations (tasks that have them)
-  int equivariance_group = 8; // rotations by multiples of 2 pi / N
+  int64_t samples = 4000;      // per NFE, split over the evaluation observations
+  int projections = 128;       // sliced Wasserstein directions
+  int velocity_nfe = 10;       // steps at which the velocity change and equivariance are measured
+  int64_t conditions = 4;      // evaluation observations (conditional tasks)
+  int64_t heldout = 4;         // held-out observations (tasks that have them)
+  int equivariance_group = 8;  // rotations by multiples of 2 pi / N
   bool use_ema = true;
   uint64_t seed = 12345;
 };

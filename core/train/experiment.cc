@@ -45,8 +45,7 @@ void validate_experiment(const Config& config, const Registry& registry) {
   resolve_plugin(registry, kind, block);  // unknown name or bad parameters fail here
 }
 
-ToyExperiment build_toy_experiment(const Config& config, const Registry& registry,
-                                   uint64_t seed) {
+ToyExperiment build_toy_experiment(const Config& config, const Registry& registry, uint64_t seed) {
   if (!is_toy_experiment(config, registry)) {
     task_block(config).at("type").fail(
         "training on simulated tasks needs a demonstration dataset, which efflow train does not "

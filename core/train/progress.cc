@@ -44,13 +44,13 @@ void ProgressBar::update(int64_t done, const std::string& status) {
     const int filled = static_cast<int>(width * done / total_);
     std::fprintf(out_, "\r%s [%s%s] %lld/%lld %s  %.1f it/s  ETA %s\033[K", label_.c_str(),
                  std::string(filled, '#').c_str(), std::string(width - filled, '.').c_str(),
-                 static_cast<long long>(done), static_cast<long long>(total_), status.c_str(),
-                 rate, clock_text(eta).c_str());
+                 static_cast<long long>(done), static_cast<long long>(total_), status.c_str(), rate,
+                 clock_text(eta).c_str());
     std::fflush(out_);
   } else if (done % plain_every_ == 0 || done == total_) {
     std::fprintf(out_, "%s %lld/%lld %s  %.1f it/s  ETA %s\n", label_.c_str(),
-                 static_cast<long long>(done), static_cast<long long>(total_), status.c_str(),
-                 rate, clock_text(eta).c_str());
+                 static_cast<long long>(done), static_cast<long long>(total_), status.c_str(), rate,
+                 clock_text(eta).c_str());
     std::fflush(out_);
   }
 }

@@ -66,8 +66,8 @@ TensorDict select_rows(const TensorDict& all, const std::vector<int64_t>& rows) 
   return out;
 }
 
-void save_checkpoint(const std::string& path, const PolicyNetwork& model,
-                     const nn::Module* ema, const nn::AdamW& optimizer, int64_t step) {
+void save_checkpoint(const std::string& path, const PolicyNetwork& model, const nn::Module* ema,
+                     const nn::AdamW& optimizer, int64_t step) {
   nn::Archive archive;
   nn::write_module(archive, "model", model);
   if (ema) nn::write_module(archive, "ema", *ema);
@@ -195,8 +195,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
   char status[96];
-  std::snprintf(status, sizeof status, "%lld steps, final loss %.4f",
-                static_cast<long long>(steps), outcome.final_loss);
+  std::snprintf(status, sizeof status, "%lld steps, final loss %.4f", static_cast<long long>(steps),
+                outcome.final_loss);
   progress.finish(status);
   return outcome;
 }

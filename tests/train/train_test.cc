@@ -27,8 +27,8 @@ fs::path scratch(const std::string& name) {
 }
 
 TEST(Train, ToyFaboTrainsAndEvaluates) {
-  const Config config = Config::load(experiment("toy_fabo"),
-                                     {"train.steps=30", "train.log_every=10", "train.batch_size=64"});
+  const Config config = Config::load(
+      experiment("toy_fabo"), {"train.steps=30", "train.log_every=10", "train.batch_size=64"});
   const Registry& registry = Registry::global();
   validate_experiment(config, registry);
   const fs::path dir = scratch("fabo");
@@ -68,8 +68,7 @@ TEST(Train, ToyFaboTrainsAndEvaluates) {
 
 TEST(Train, RotatedTaskReportsEquivarianceAndHeldout) {
   const Config config = Config::load(experiment("toy_rotated_fabo_plain"),
-                                     {"train.steps=5", "train.log_every=5",
-                                      "train.batch_size=16"});
+                                     {"train.steps=5", "train.log_every=5", "train.batch_size=16"});
   const Registry& registry = Registry::global();
   const fs::path dir = scratch("rotated");
   train_experiment(config, registry, dir.string());

@@ -33,9 +33,9 @@ std::vector<ParamSpec> cfm_params() {
 }  // namespace
 }  // namespace efflow
 
-EFFLOW_PLUGIN_LIBRARY("objective_cfm", "0.1.0",
-                      efflow::plugin_entry<efflow::Objective>(
-                          "cfm", "Conditional flow matching (NoAcc ablation)",
-                          efflow::cfm_params(), [](const efflow::Params& p) {
-                            return new efflow::ConditionalFlowMatching(p);
-                          }))
+EFFLOW_PLUGIN_LIBRARY(
+    "objective_cfm", "0.1.0",
+    efflow::plugin_entry<efflow::Objective>("cfm", "Conditional flow matching (NoAcc ablation)",
+                                            efflow::cfm_params(), [](const efflow::Params& p) {
+                                              return new efflow::ConditionalFlowMatching(p);
+                                            }))

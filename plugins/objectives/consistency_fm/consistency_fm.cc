@@ -44,9 +44,8 @@ class ConsistencyFlowMatching : public Objective {
     const std::vector<double> tv = t.to_vector(), rv = r.to_vector();
     std::vector<double> seg_end(batch), r_inside(batch), far_mask(batch);
     for (int64_t b = 0; b < batch; ++b) {
-      const int64_t index =
-          std::clamp<int64_t>(static_cast<int64_t>(std::ceil(tv[b] * segments_ - 1e-12)), 1,
-                              segments_);
+      const int64_t index = std::clamp<int64_t>(
+          static_cast<int64_t>(std::ceil(tv[b] * segments_ - 1e-12)), 1, segments_);
       seg_end[b] = static_cast<double>(index) / segments_;
       r_inside[b] = rv[b] < boundary_ ? 1.0 : 0.0;
       far_mask[b] = (seg_end[b] - tv[b]) > 1.01 * delta_ ? 1.0 : 0.0;
@@ -90,7 +89,8 @@ std::vector<ParamSpec> consistency_params() {
   return {
       {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps"},
       {"segments", ParamType::kInt, int64_t{2}, "number of time segments (boundaries linspace)"},
-      {"boundary", ParamType::kDouble, 1.0, "r at or past this uses the path point at the segment end"},
+      {"boundary", ParamType::kDouble, 1.0,
+       "r at or past this uses the path point at the segment end"},
       {"delta", ParamType::kDouble, 0.01, "r = min(t + delta, 1)"},
       {"alpha", ParamType::kDouble, 1e-5, "weight of the velocity consistency term"},
       {"detach_r", ParamType::kBool, false,

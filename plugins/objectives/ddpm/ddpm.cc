@@ -1,5 +1,6 @@
 // Objective "ddpm": the DDPM baseline of Diffusion Policy / EquiDiff. Epsilon prediction:
-//   x_k = sqrt(abar_k) x1 + sqrt(1 - abar_k) eps,  k ~ U{0..K-1},  loss = MSE(eps_theta(x_k, k), eps)
+//   x_k = sqrt(abar_k) x1 + sqrt(1 - abar_k) eps,  k ~ U{0..K-1},  loss = MSE(eps_theta(x_k, k),
+//   eps)
 // The field sees the integer step k (time_embedding_scale 1).
 #include <cmath>
 
@@ -14,8 +15,7 @@ namespace {
 
 class DenoisingDiffusion : public Objective {
  public:
-  explicit DenoisingDiffusion(const Params& p)
-      : schedule_(NoiseSchedule::from_params(p, "ddpm")) {}
+  explicit DenoisingDiffusion(const Params& p) : schedule_(NoiseSchedule::from_params(p, "ddpm")) {}
 
   LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition,
                  Rng& rng) const override {

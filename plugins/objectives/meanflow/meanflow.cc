@@ -101,6 +101,5 @@ std::vector<ParamSpec> meanflow_params() {
 EFFLOW_PLUGIN_LIBRARY("objective_meanflow", "0.1.0",
                       efflow::plugin_entry<efflow::Objective>(
                           "meanflow", "MeanFlow average-velocity objective (EquiMF ablation)",
-                          efflow::meanflow_params(), [](const efflow::Params& p) {
-                            return new efflow::MeanFlow(p);
-                          }))
+                          efflow::meanflow_params(),
+                          [](const efflow::Params& p) { return new efflow::MeanFlow(p); }))

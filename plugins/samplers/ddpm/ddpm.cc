@@ -23,9 +23,8 @@ class DdpmSampler : public Sampler {
                 Rng& rng, SampleTrace* trace) const override {
     const int steps = schedule_.steps();
     if (nfe != 0 && nfe != steps) {
-      throw UserError("ddpm sampler: runs all " + std::to_string(steps) +
-                      " steps; nfe must be " + std::to_string(steps) + " (or use ddim), got " +
-                      std::to_string(nfe));
+      throw UserError("ddpm sampler: runs all " + std::to_string(steps) + " steps; nfe must be " +
+                      std::to_string(steps) + " (or use ddim), got " + std::to_string(nfe));
     }
     const int64_t batch = x0.size(0);
     Tensor x = x0;
@@ -72,6 +71,5 @@ std::vector<ParamSpec> ddpm_sampler_params() {
 EFFLOW_PLUGIN_LIBRARY("sampler_ddpm", "0.1.0",
                       efflow::plugin_entry<efflow::Sampler>(
                           "ddpm", "Ancestral DDPM chain (all steps, fixed_small variance)",
-                          efflow::ddpm_sampler_params(), [](const efflow::Params& p) {
-                            return new efflow::DdpmSampler(p);
-                          }))
+                          efflow::ddpm_sampler_params(),
+                          [](const efflow::Params& p) { return new efflow::DdpmSampler(p); }))

@@ -38,10 +38,9 @@ class EulerSampler : public Sampler {
 }  // namespace
 }  // namespace efflow
 
-EFFLOW_PLUGIN_LIBRARY(
-    "sampler_euler", "0.1.0",
-    efflow::plugin_entry<efflow::Sampler>(
-        "euler", "Euler integration of the flow ODE (nfe steps)",
-        std::vector<efflow::ParamSpec>{
-            {"eps", efflow::ParamType::kDouble, 0.01, "first time: t_i = i/N (1 - eps) + eps"}},
-        [](const efflow::Params& p) { return new efflow::EulerSampler(p); }))
+EFFLOW_PLUGIN_LIBRARY("sampler_euler", "0.1.0",
+                      efflow::plugin_entry<efflow::Sampler>(
+                          "euler", "Euler integration of the flow ODE (nfe steps)",
+                          std::vector<efflow::ParamSpec>{{"eps", efflow::ParamType::kDouble, 0.01,
+                                                          "first time: t_i = i/N (1 - eps) + eps"}},
+                          [](const efflow::Params& p) { return new efflow::EulerSampler(p); }))

@@ -37,8 +37,9 @@ class MeanFlowSampler : public Sampler {
 }  // namespace efflow
 
 EFFLOW_PLUGIN_LIBRARY("sampler_meanflow", "0.1.0",
-                      efflow::plugin_entry<efflow::Sampler>(
-                          "meanflow", "MeanFlow one- or few-step sampler",
-                          std::vector<efflow::ParamSpec>{}, [](const efflow::Params& p) {
-                            return new efflow::MeanFlowSampler(p);
-                          }))
+                      efflow::plugin_entry<efflow::Sampler>("meanflow",
+                                                            "MeanFlow one- or few-step sampler",
+                                                            std::vector<efflow::ParamSpec>{},
+                                                            [](const efflow::Params& p) {
+                                                              return new efflow::MeanFlowSampler(p);
+                                                            }))

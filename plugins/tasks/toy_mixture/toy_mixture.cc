@@ -12,8 +12,7 @@ namespace {
 
 class ToyMixture : public ToyTask {
  public:
-  explicit ToyMixture(const Params& p)
-      : train_size_(p.get_int("train_size")) {
+  explicit ToyMixture(const Params& p) : train_size_(p.get_int("train_size")) {
     mixture_.horizon = p.get_int("horizon");
     if (mixture_.horizon < 1) throw UserError("toy_mixture.horizon: expected >= 1");
     if (train_size_ < 1) throw UserError("toy_mixture.train_size: expected >= 1");
@@ -38,9 +37,7 @@ class ToyMixture : public ToyTask {
     s.action_layout = PlanarLayout::planar2();
     return s;
   }
-  ToyBatch training_set(Rng& rng) const override {
-    return {{}, mixture_.sample(train_size_, rng)};
-  }
+  ToyBatch training_set(Rng& rng) const override { return {{}, mixture_.sample(train_size_, rng)}; }
   TensorDict evaluation_observations(int64_t, Rng&) const override { return {}; }
   Tensor sample_actions(const TensorDict&, int64_t rows, Rng& rng) const override {
     return mixture_.sample(rows, rng);

@@ -49,8 +49,8 @@ class ToyRotatedMixture : public ToyTask {
     std::vector<double> angles;
     for (double a : angles_)
       for (int64_t i = 0; i < samples_per_angle_; ++i) angles.push_back(a);
-    return {observations_for(angles), mixture_.sample(static_cast<int64_t>(angles.size()), rng,
-                                                      angles)};
+    return {observations_for(angles),
+            mixture_.sample(static_cast<int64_t>(angles.size()), rng, angles)};
   }
 
   TensorDict evaluation_observations(int64_t count, Rng&) const override {
