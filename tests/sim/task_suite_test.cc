@@ -1,0 +1,57 @@
+// Every Bullet task: the scripted expert succeeds, rotated resets rotate the scene, replay from
+// the initial state is exact, and an unknown variant is a user error. One typed test suite so
+// that a new task is one line in TaskTypes.
+#include <gtest/gtest.h>
+
+#include "plugins/tasks/lift/lift_task.h"
+#include "plugins/tasks/pick_place/pick_place_task.h"
+#include "plugins/tasks/square/square_task.h"
+#include "plugins/tasks/stack/stack_task.h"
+#include "plugins/tasks/stack_three/stack_three_task.h"
+#include "tests/sim/task_test_util.h"
+
+namespace efflow::sim {
+namespace {
+
+template <class T>
+class TaskSuite : public ::testing::Test {};
+
+using TaskTypes = ::testing::Types<tasks::LiftTask, tasks::StackTask, tasks::StackThreeTask,
+                                   tasks::SquareTask, tasks::PickPlaceTask>;
+TYPED_TEST_SUITE(TaskSuite, TaskTypes);
+
+TYPED_TEST(TaskSuite, ExpertSucceedsOnBothVariants) {
+  TypeParam task;
+  for (const std::string variant : {"D0", "D1"})
+    for (uint64_t seed = 0; seed < 3; ++seed) {
+      const testing::EpisodeResult r = testing::run_expert(task, seed, variant);
+      EXPECT_TRUE(r.success) << task.name() << " " << variant << " seed " << seed << " steps "
+                             << r.steps;
+    }
+}
+
+TYPED_TEST(TaskSuite, RotatedResetRotatesTheScene) {
+  TypeParam task;
+  testing::expect_rotated_reset(task, "D1", 1.1);
+}
+
+TYPED_TEST(TaskSuite, ReplayFromTheInitialStateIsExact) {
+  TypeParam task;
+  const testing::EpisodeResult r = testing::run_expert(task, 3, "D0");
+  const std::vector<double> final_state = task.get_state();
+  task.reset(3, "D0", 0.0);
+  const std::vector<double> initial = task.get_state();
+  task.reset(99, "D1", 0.5);  // something else in between
+  task.set_state(initial);
+  for (const auto& a : r.actions) task.step(a);
+  EXPECT_EQ(task.get_state(), final_state);
+  EXPECT_EQ(task.success(), r.success);
+}
+
+TYPED_TEST(TaskSuite, UnknownVariantIsAUserError) {
+  TypeParam task;
+  EXPECT_THROW(task.reset(0, "D7", 0.0), UserError);
+}
+
+}  // namespace
+}  // namespace efflow::sim
