@@ -9,17 +9,6 @@
 namespace efflow {
 namespace {
 
-struct AxisView {
-  int64_t outer = 1, n = 1, inner = 1;
-};
-AxisView axis_view(const Shape& shape, int64_t axis) {
-  AxisView v;
-  for (int64_t i = 0; i < axis; ++i) v.outer *= shape[i];
-  v.n = shape[axis];
-  for (size_t i = axis + 1; i < shape.size(); ++i) v.inner *= shape[i];
-  return v;
-}
-
 std::vector<int64_t> contiguous_strides(const Shape& shape) {
   std::vector<int64_t> s(shape.size());
   int64_t stride = 1;

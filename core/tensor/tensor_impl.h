@@ -52,6 +52,19 @@ constexpr DType dtype_of<double>() {
   return DType::kFloat64;
 }
 
+// A tensor seen as [outer, n, inner] around one axis: what reductions, slices and concats
+// iterate over.
+struct AxisView {
+  int64_t outer = 1, n = 1, inner = 1;
+};
+inline AxisView axis_view(const Shape& shape, int64_t axis) {
+  AxisView v;
+  for (int64_t i = 0; i < axis; ++i) v.outer *= shape[i];
+  v.n = shape[axis];
+  for (size_t i = axis + 1; i < shape.size(); ++i) v.inner *= shape[i];
+  return v;
+}
+
 // Normalises a possibly negative axis against `dims`, with a clear message when out of range.
 EFFLOW_EXPORT int64_t normalize_axis(int64_t axis, int64_t dims, const char* op);
 // Checks that two tensors share a dtype; ops do not promote.
