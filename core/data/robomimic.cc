@@ -127,8 +127,9 @@ int demo_index(const std::string& name) {
 struct RobomimicWriter::Impl {
   std::string path;
   std::string env_args;
-  H5::H5File file;
-  H5::Group data;
+  // Held by pointer: HDF5 1.10's C++ classes have deprecated implicit copy assignment.
+  std::unique_ptr<H5::H5File> file;
+  std::unique_ptr<H5::Group> data;
   std::vector<std::string> names;
 };
 
@@ -138,8 +139,8 @@ RobomimicWriter::RobomimicWriter(const std::string& path, const std::string& env
   impl_->path = path;
   impl_->env_args = env_args_json;
   try {
-    impl_->file = H5::H5File(path, H5F_ACC_TRUNC);
-    impl_->data = impl_->file.createGroup("data");
+    impl_->file = std::make_unique<H5::H5File>(path, H5F_ACC_TRUNC);
+    impl_->data = std::make_unique<H5::Group>(impl_->file->createGroup("data"));
   } catch (const H5::Exception& e) {
     throw UserError("cannot create dataset file '" + path + "' (is the folder writable?)");
   }
@@ -147,7 +148,7 @@ RobomimicWriter::RobomimicWriter(const std::string& path, const std::string& env
 
 RobomimicWriter::~RobomimicWriter() {
   try {
-    if (impl_ && impl_->file.getId() > 0) impl_->file.close();
+    if (impl_ && impl_->file && impl_->file->getId() > 0) impl_->file->close();
   } catch (...) {
   }
 }
@@ -155,7 +156,7 @@ RobomimicWriter::~RobomimicWriter() {
 void RobomimicWriter::add_demo(const Demo& demo) {
   const std::string name = "demo_" + std::to_string(count_);
   try {
-    H5::Group g = impl_->data.createGroup(name);
+    H5::Group g = impl_->data->createGroup(name);
     write_int_attr(g, "num_samples", demo.size());
     write_int_attr(g, "episode_seed", static_cast<int64_t>(demo.episode_seed));
     write_rows(g, "actions", demo.actions);
@@ -185,12 +186,13 @@ void RobomimicWriter::finish(double valid_fraction) {
     (is_valid ? valid : train).push_back(impl_->names[i]);
   }
   try {
-    write_int_attr(impl_->data, "total", total_);
-    write_string_attr(impl_->data, "env_args", impl_->env_args);
-    H5::Group mask = impl_->file.createGroup("mask");
+    write_int_attr(*impl_->data, "total", total_);
+    write_string_attr(*impl_->data, "env_args", impl_->env_args);
+    H5::Group mask = impl_->file->createGroup("mask");
     write_names(mask, "train", train);
     write_names(mask, "valid", valid);
-    impl_->file.close();
+    impl_->data.reset();
+    impl_->file->close();
   } catch (const H5::Exception& e) {
     throw UserError("finishing '" + impl_->path + "' failed: " + e.getDetailMsg());
   }
@@ -204,7 +206,7 @@ RobomimicReader::RobomimicReader(const std::string& path)
     : impl_(std::make_unique<Impl>()), path_(path) {
   quiet_hdf5();
   try {
-    impl_->file = H5::H5File(path, H5F_ACC_RDONLY);
+    impl_->file.openFile(path, H5F_ACC_RDONLY);
   } catch (const H5::Exception&) {
     throw UserError("cannot open dataset '" + path + "' (missing or not an HDF5 file)");
   }

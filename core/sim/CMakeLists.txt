@@ -3,6 +3,7 @@ target_sources(efflow_core PRIVATE
   controller.cc
   ik.cc
   panda.cc
+  planar_geometry.cc
   renderer.cc
   staged_expert.cc
   tabletop_task.cc

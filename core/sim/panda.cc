@@ -64,8 +64,9 @@ RenderShape box_shape(const Eigen::Vector3d& half, const Eigen::Vector3f& color)
 
 }  // namespace
 
-Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel& model)
-    : world_(world), model_(model), base_pose_(base_pose) {
+Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel& model,
+             PandaTool tool)
+    : world_(world), model_(model), tool_(tool), base_pose_(base_pose) {
   const double dt = world.settings().dt_s;
   body_owner_ = std::make_unique<btMultiBody>(kLinkCount, 0.0, btVector3(0, 0, 0),
                                               /*fixedBase=*/true, /*canSleep=*/false);
@@ -103,6 +104,15 @@ Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel&
                     to_bt(Eigen::Quaterniond(hand.linear()).inverse()), to_bt(hand.translation()),
                     to_bt(hand_com_in_hand_.translation()), true);
   link_shapes_[kHandLink].push_back(box_shape(kHandHalf, Eigen::Vector3f(0.85f, 0.85f, 0.88f)));
+  // The pusher, in the hand link's frame (whose origin is the hand box centre): from inside
+  // the hand box down to kPusherTipBelowTcpM below the tool centre point.
+  const double pusher_top = 2 * kHandHalf.z() - 0.01;
+  const double pusher_tip = model.tcp_offset_m + kPusherTipBelowTcpM;
+  const Eigen::Vector3d pusher_from(0, 0, pusher_top - kHandHalf.z());
+  const Eigen::Vector3d pusher_to(0, 0, pusher_tip - kHandHalf.z());
+  if (tool == PandaTool::kPusher)
+    link_shapes_[kHandLink].push_back(cylinder_between(pusher_from, pusher_to, kPusherRadiusM,
+                                                       Eigen::Vector3f(0.2f, 0.35f, 0.75f)));
   // Fingers: pivot at finger_z in the hand frame, sliding outwards; the right finger's frame
   // is the left's turned by pi about z, so both open along their own +y.
   const Eigen::Vector3d finger_pivot(0, 0, model.finger_z_m - kHandHalf.z());
@@ -130,6 +140,22 @@ Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel&
     int group = World::kGroupArm, mask = 0;
     if (i < 7) {
       shape = std::make_unique<btSphereShape>(0.01);
+    } else if (i == kHandLink && tool == PandaTool::kPusher) {
+      auto compound = std::make_unique<btCompoundShape>();
+      auto hand_box = std::make_unique<btBoxShape>(to_bt(kHandHalf));
+      auto pusher = std::make_unique<btCylinderShapeZ>(
+          btVector3(kPusherRadiusM, kPusherRadiusM, 0.5 * (pusher_to - pusher_from).norm()));
+      hand_box->setMargin(0.001);
+      pusher->setMargin(0.001);
+      compound->addChildShape(btTransform::getIdentity(), hand_box.get());
+      compound->addChildShape(btTransform(btQuaternion::getIdentity(),
+                                          to_bt(0.5 * (pusher_from + pusher_to))),
+                              pusher.get());
+      shapes_.push_back(std::move(hand_box));
+      shapes_.push_back(std::move(pusher));
+      shape = std::move(compound);
+      group = World::kGroupGripper;
+      mask = World::kGroupStatic | World::kGroupObject;
     } else {
       shape = std::make_unique<btBoxShape>(to_bt(i == kHandLink ? kHandHalf : kFingerHalf));
       group = World::kGroupGripper;

@@ -28,10 +28,12 @@ class EFFLOW_EXPORT Panda {
   static constexpr int kHandLink = 7, kLeftFinger = 8, kRightFinger = 9;
   static constexpr int kStateDof = 9;  // 7 arm joints + 2 fingers
 
-  Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel& model);
+  Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel& model,
+        PandaTool tool = PandaTool::kGripper);
   ~Panda();
 
   const PandaModel& model() const { return model_; }
+  PandaTool tool() const { return tool_; }
   const Eigen::Isometry3d& base_pose() const { return base_pose_; }
 
   // Joint positions / velocities: 7 arm joints then the two fingers (opening of each, m).
@@ -54,10 +56,15 @@ class EFFLOW_EXPORT Panda {
   std::vector<RenderItem> render_items() const;
   // Force of each finger motor (N); lower holds objects gently enough for contacts to settle.
   static constexpr double kFingerForceN = 20.0;
+  // The pusher (PandaTool::kPusher): radius, and how far its flat tip lies below the tool
+  // centre point (far enough that the closed fingertips clear a 2 cm high object).
+  static constexpr double kPusherRadiusM = 0.015;
+  static constexpr double kPusherTipBelowTcpM = 0.034;
 
  private:
   World& world_;
   const PandaModel& model_;
+  PandaTool tool_;
   Eigen::Isometry3d base_pose_;
   Eigen::Isometry3d hand_com_in_hand_;
   btMultiBody* body_ = nullptr;

@@ -16,6 +16,10 @@ namespace efflow::sim {
 
 using Vector7d = Eigen::Matrix<double, 7, 1>;
 
+// What the hand carries. kPusher adds a round pusher (a cylinder along the hand's z, fixed
+// to the hand and reaching below the fingertips) for planar pushing with the fingers closed.
+enum class PandaTool { kGripper, kPusher };
+
 struct EFFLOW_EXPORT PandaModel {
   static constexpr int kArmDof = 7;
   // Modified DH parameters of joint i (a(i-1), d(i), alpha(i-1)), from the Franka docs.

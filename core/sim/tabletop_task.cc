@@ -107,7 +107,7 @@ void TabletopTask::build_world() {
   world_->add_body("table",
                    {box_part(Eigen::Vector3d(kTableHalfSize, kTableHalfSize, 0.025), kTableColor)},
                    0.0, table_pose, RenderLayer::kTable);
-  world_->add_panda(robot_base_pose());
+  world_->add_panda(robot_base_pose(), config_.tool);
   for (const BodySpec& spec : specs_)
     world_->add_body(spec.name, spec.parts, spec.mass_kg, Eigen::Isometry3d::Identity(), spec.layer,
                      spec.friction);

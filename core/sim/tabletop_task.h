@@ -34,6 +34,7 @@ struct TabletopConfig {
   std::vector<std::string> variants;
   int horizon = 300;
   double image_size = 84;
+  PandaTool tool = PandaTool::kGripper;
 };
 
 class EFFLOW_EXPORT TabletopTask : public Task {

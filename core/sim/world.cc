@@ -95,9 +95,15 @@ int World::add_body(const std::string& name, std::vector<BodyPart> parts, double
   std::vector<const BodyPart*> colliding;
   for (const BodyPart& part : body->parts)
     if (part.collide) colliding.push_back(&part);
-  EFFLOW_CHECK(!colliding.empty()) << "body " << name << " has no collision geometry";
+  // A static body may be drawn-only (a goal region): it keeps a pose in the state and the
+  // observations but collides with nothing.
+  const bool ghost = colliding.empty();
+  EFFLOW_CHECK(!ghost || mass_kg == 0) << "body " << name << " has mass but no collision geometry";
   btCollisionShape* shape = nullptr;
-  if (colliding.size() == 1 && colliding[0]->shape.local.isApprox(Eigen::Isometry3d::Identity())) {
+  if (ghost) {
+    body->shapes.push_back(std::make_unique<btSphereShape>(0.001));
+    shape = body->shapes.back().get();
+  } else if (colliding.size() == 1 && colliding[0]->shape.local.isApprox(Eigen::Isometry3d::Identity())) {
     body->shapes.push_back(make_primitive(colliding[0]->shape));
     shape = body->shapes.back().get();
   } else {
@@ -124,16 +130,16 @@ int World::add_body(const std::string& name, std::vector<BodyPart> parts, double
   const int group = mass_kg > 0 ? kGroupObject : kGroupStatic;
   const int mask =
       mass_kg > 0 ? (kGroupStatic | kGroupObject | kGroupGripper) : (kGroupObject | kGroupGripper);
-  world_->addRigidBody(body->rigid.get(), group, mask);
+  world_->addRigidBody(body->rigid.get(), ghost ? 0 : group, ghost ? 0 : mask);
   bodies_.push_back(std::move(body));
   return static_cast<int>(bodies_.size()) - 1;
 }
 
 void World::add_marker(RenderShape shape) { markers_.push_back(std::move(shape)); }
 
-Panda& World::add_panda(const Eigen::Isometry3d& base_pose) {
+Panda& World::add_panda(const Eigen::Isometry3d& base_pose, PandaTool tool) {
   EFFLOW_CHECK(!panda_) << "one Panda per world";
-  panda_ = std::make_unique<Panda>(*this, base_pose, PandaModel::standard());
+  panda_ = std::make_unique<Panda>(*this, base_pose, PandaModel::standard(), tool);
   return *panda_;
 }
 

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "efflow/sim/panda_model.h"
 #include "efflow_export.h"
 
 class btMultiBodyDynamicsWorld;
@@ -75,11 +76,12 @@ class EFFLOW_EXPORT World {
   World& operator=(const World&) = delete;
 
   // Adds a body made of `parts` (mass 0: static). Returns its index. Friction: lateral.
+  // A static body whose parts all have collide = false touches nothing (a goal region).
   int add_body(const std::string& name, std::vector<BodyPart> parts, double mass_kg,
                const Eigen::Isometry3d& pose, RenderLayer layer, double friction = 1.0);
   // Drawn-only geometry attached to the world (goal markers).
   void add_marker(RenderShape shape);
-  Panda& add_panda(const Eigen::Isometry3d& base_pose);
+  Panda& add_panda(const Eigen::Isometry3d& base_pose, PandaTool tool = PandaTool::kGripper);
 
   int body_count() const { return static_cast<int>(bodies_.size()); }
   int find_body(const std::string& name) const;  // -1 when absent

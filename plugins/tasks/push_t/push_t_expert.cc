@@ -1,0 +1,236 @@
+#include "push_t_expert.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "efflow/sim/panda.h"
+#include "efflow/sim/staged_expert.h"
+#include "push_t_task.h"
+
+namespace efflow::tasks {
+
+namespace {
+
+constexpr double kPusherRadius = sim::Panda::kPusherRadiusM;
+constexpr double kLowTipZ = 0.004;   // pusher tip above the table while pushing
+constexpr double kHighTipZ = 0.035;  // clears the 20 mm block
+constexpr double kPusherFriction = 0.5;  // Bullet multiplies the two bodies' coefficients
+constexpr double kHeadingLength = 0.05;  // m per rad in the pose error
+constexpr double kTravelWeight = 0.3;    // relative error per metre of pusher travel
+constexpr double kStepM = 0.002;         // integration step of a predicted push
+constexpr int kMaxPushSteps = 40;        // pushes of up to 80 mm
+constexpr double kTravelSpeed = 0.015;   // m per control step (0.3 m/s)
+constexpr double kWorkspace = 0.3;       // |x|, |y| the pusher may use
+
+double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
+
+// One straight edge of the T's outline (block frame) with the room its ends leave for the
+// pusher: a concave corner keeps the pusher a radius away.
+struct Edge {
+  Eigen::Vector2d a, b;
+  double margin_a, margin_b;
+  Eigen::Vector2d tangent() const { return (b - a).normalized(); }
+  Eigen::Vector2d outward() const {
+    const Eigen::Vector2d t = tangent();
+    return {t.y(), -t.x()};  // the outline runs counter-clockwise
+  }
+};
+
+std::vector<Edge> outline_edges() {
+  const std::vector<Eigen::Vector2d> k = TBlock::keypoints();  // 8 corners, then the centre
+  const std::vector<bool> concave = {false, false, true, false, false, true, false, false};
+  std::vector<Edge> edges;
+  for (int i = 0; i < 8; ++i) {
+    const int j = (i + 1) % 8;
+    auto margin = [&](int v) { return concave[v] ? kPusherRadius + 0.001 : 0.003; };
+    edges.push_back({k[i], k[j], margin(i), margin(j)});
+  }
+  return edges;
+}
+
+double pose_error(const sim::Pose2& pose, const sim::Pose2& goal) {
+  const double heading = sim::wrap_angle(pose.yaw - goal.yaw);
+  return (pose.position - goal.position).squaredNorm() +
+         kHeadingLength * kHeadingLength * heading * heading;
+}
+
+// The predicted result of pushing from `start` along `direction` (world) for a length.
+struct PushPlan {
+  Eigen::Vector2d start, direction;
+  double length = 0;  // pusher travel beyond the point of contact
+  double gap = 0;     // from the start to the point of contact
+  double error = 0;   // predicted pose error after the push
+  double score = 0;
+};
+
+}  // namespace
+
+PlanarTwist quasi_static_push(const Eigen::Vector2d& contact, const Eigen::Vector2d& inward,
+                              const Eigen::Vector2d& v, double c, double mu) {
+  const double c2 = c * c, px = contact.x(), py = contact.y();
+  const double den = c2 + px * px + py * py;
+  // Sticking: the contact point moves with the pusher (Lynch et al. 1992, eq. 9-10).
+  PlanarTwist t;
+  t.linear = Eigen::Vector2d((c2 + px * px) * v.x() + px * py * v.y(),
+                             px * py * v.x() + (c2 + py * py) * v.y()) /
+             den;
+  t.angular = cross(contact, t.linear) / c2;
+  // On the ellipsoidal limit surface the friction force is parallel to the linear velocity;
+  // the contact sticks while that force lies inside the friction cone about the normal.
+  const double half_cone = std::atan(mu);
+  const double angle = std::atan2(cross(inward, t.linear), inward.dot(t.linear));
+  if (std::abs(angle) <= half_cone) return t;
+  // Sliding: the force is on the cone's edge; scale the twist so that the contact point's
+  // normal velocity matches the pusher's.
+  const Eigen::Vector2d f = Eigen::Rotation2Dd(angle > 0 ? half_cone : -half_cone) * inward;
+  const double w = cross(contact, f) / c2;
+  const Eigen::Vector2d point_velocity(f.x() - w * py, f.y() + w * px);
+  const double scale = v.dot(inward) / point_velocity.dot(inward);
+  t.linear = f * scale;
+  t.angular = w * scale;
+  t.sticking = false;
+  return t;
+}
+
+double limit_surface_ratio(const sim::RectUnion& shape) {
+  // Midpoint rule on a 1 mm grid.
+  const double h = 0.001;
+  double moment = 0, area = 0;
+  for (const sim::Rect2& r : shape.rects) {
+    const int nx = static_cast<int>(std::lround(2 * r.half_extents.x() / h));
+    const int ny = static_cast<int>(std::lround(2 * r.half_extents.y() / h));
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j) {
+        const Eigen::Vector2d p = r.centre - r.half_extents + Eigen::Vector2d((i + 0.5) * h, (j + 0.5) * h);
+        moment += p.norm();
+        area += 1;
+      }
+  }
+  return moment / area;
+}
+
+PushTExpert::PushTExpert(uint64_t seed)
+    : rng_(seed), shape_(TBlock::shape()), c_(limit_surface_ratio(shape_)) {}
+
+void PushTExpert::plan(const PushTTask& task) {
+  const sim::Pose2 block = task.block_pose(), goal = task.goal_pose();
+  const Eigen::Vector3d tip = task.pusher_tip();
+  const double now = pose_error(block, goal);
+  const double gap = sim::uniform(rng_, 0.006, 0.012);
+  std::vector<PushPlan> plans;
+  for (const Edge& edge : outline_edges()) {
+    const double usable = (edge.b - edge.a).norm() - edge.margin_a - edge.margin_b;
+    if (usable < 0) continue;
+    const int samples = 1 + static_cast<int>(usable / 0.004);
+    const Eigen::Vector2d inward = -edge.outward(), tangent = edge.tangent();
+    for (int s = 0; s < samples; ++s) {
+      const double along = edge.margin_a + (samples == 1 ? 0.5 * usable : usable * s / (samples - 1));
+      const Eigen::Vector2d contact = edge.a + along * tangent;
+      for (double tilt : {-0.25, 0.0, 0.25}) {
+        const Eigen::Vector2d dir_block = Eigen::Rotation2Dd(tilt) * inward;
+        PushPlan p;
+        p.direction = Eigen::Rotation2Dd(block.yaw) * dir_block;
+        const Eigen::Vector2d touch = block.apply(contact - inward * kPusherRadius);
+        p.start = touch - p.direction * gap;
+        p.gap = gap;
+        // The pusher must come down beside the block and meet it first at `contact`.
+        if (sim::distance_to(shape_, block, p.start) < kPusherRadius + 0.002) continue;
+        if (sim::distance_to(shape_, block, touch - p.direction * 0.002) <
+            kPusherRadius + 0.0005)
+          continue;
+        // Integrate the quasi-static motion; keep the best length.
+        sim::Pose2 pose = block;
+        Eigen::Vector2d at = contact;
+        double best = now;
+        int best_steps = 0;
+        for (int k = 1; k <= kMaxPushSteps; ++k) {
+          const Eigen::Vector2d v = Eigen::Rotation2Dd(-pose.yaw) * p.direction;
+          const PlanarTwist twist = quasi_static_push(at, inward, v, c_, kPusherFriction);
+          pose.position += Eigen::Rotation2Dd(pose.yaw) * twist.linear * kStepM;
+          pose.yaw += twist.angular * kStepM;
+          if (!twist.sticking) {
+            const Eigen::Vector2d point_velocity(twist.linear.x() - twist.angular * at.y(),
+                                                 twist.linear.y() + twist.angular * at.x());
+            at += tangent * tangent.dot(v - point_velocity) * kStepM;
+            const double t = (at - edge.a).dot(tangent);
+            if (t < edge.margin_a || t > (edge.b - edge.a).norm() - edge.margin_b) break;
+          }
+          const double e = pose_error(pose, goal);
+          if (e < best) {
+            best = e;
+            best_steps = k;
+          }
+        }
+        if (best_steps == 0) continue;
+        p.length = best_steps * kStepM;
+        p.error = best;
+        const Eigen::Vector2d end = touch + p.direction * p.length;
+        if (p.start.cwiseAbs().maxCoeff() > kWorkspace || end.cwiseAbs().maxCoeff() > kWorkspace)
+          continue;
+        p.score = best / now + kTravelWeight * (p.start - tip.head<2>()).norm();
+        plans.push_back(p);
+      }
+    }
+  }
+  Eigen::Vector2d start, end;
+  if (plans.empty()) {
+    // Nothing predicted to help (rare: the block against the workspace edge): nudge the block
+    // through its centre towards the goal.
+    const Eigen::Vector2d dir = (goal.position - block.position).normalized();
+    start = block.position - dir * 0.12;
+    end = block.position - dir * 0.06;
+  } else {
+    const double best =
+        std::min_element(plans.begin(), plans.end(), [](const PushPlan& a, const PushPlan& b) {
+          return a.score < b.score;
+        })->score;
+    std::vector<const PushPlan*> near;
+    for (const PushPlan& p : plans)
+      if (p.score <= best + 0.02) near.push_back(&p);
+    const PushPlan& p = *near[std::min(near.size() - 1,
+                                       static_cast<size_t>(rng_.uniform() * near.size()))];
+    start = p.start;
+    end = p.start + p.direction * (p.gap + p.length);
+  }
+  // Go there: straight and low when the way is clear of the block, else over it.
+  bool clear = tip.z() < kLowTipZ + 0.01;
+  const Eigen::Vector2d from = tip.head<2>();
+  for (int k = 0; clear && k <= 20; ++k)
+    clear = sim::distance_to(shape_, block, from + (start - from) * (k / 20.0)) >
+            kPusherRadius + 0.003;
+  if (!clear) {
+    waypoints_.push_back({{from.x(), from.y(), std::max(kHighTipZ, tip.z())}, kTravelSpeed, 0.01});
+    waypoints_.push_back({{start.x(), start.y(), kHighTipZ}, kTravelSpeed, 0.006});
+  }
+  const double push_speed = sim::uniform(rng_, 0.003, 0.005);
+  waypoints_.push_back({{start.x(), start.y(), kLowTipZ}, kTravelSpeed, 0.003});
+  waypoints_.push_back({{end.x(), end.y(), kLowTipZ}, push_speed, 0.003});
+  const Eigen::Vector2d back = end - (end - start).normalized() * 0.004;
+  waypoints_.push_back({{back.x(), back.y(), kLowTipZ}, push_speed, 0.004});
+}
+
+std::vector<double> PushTExpert::act(const Task& task) {
+  const auto& push_t = dynamic_cast<const PushTTask&>(task);
+  const Eigen::Vector3d tip = push_t.pusher_tip();
+  if (!started_) {
+    command_ = tip;
+    started_ = true;
+  }
+  if (waypoints_.empty()) plan(push_t);
+  const Waypoint& w = waypoints_.front();
+  const Eigen::Vector3d to_go = w.tip - command_;
+  command_ += to_go.norm() <= w.speed_m_per_step ? to_go : to_go.normalized() * w.speed_m_per_step;
+  if ((command_ - w.tip).norm() < 1e-9 &&
+      ((tip - w.tip).norm() < w.tolerance_m || ++waited_ > 15)) {
+    waypoints_.pop_front();
+    waited_ = 0;
+  }
+  const Eigen::Vector3d tcp = command_ + Eigen::Vector3d(0, 0, sim::Panda::kPusherTipBelowTcpM);
+  std::vector<double> action(7);
+  sim::pose_to_action(sim::top_down_pose(tcp, sim::rest_tool_yaw()), 1.0, action.data());
+  return action;
+}
+
+}  // namespace efflow::tasks
