@@ -27,7 +27,7 @@ namespace {
 
 using namespace efflow;
 
-const std::vector<std::string> kTasks = {"lift", "stack", "stack_three", "square", "pick_place"};
+const std::vector<std::string> kTasks = {"lift", "stack", "stack_three", "square", "pick_place", "push_t"};
 
 std::shared_ptr<Task> make_task(const std::string& name) {
   return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "sim_bench");
@@ -99,7 +99,7 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
         for (int k = next++; k < episodes; k = next++) {
           bool success = false;
           const data::Demo demo = data::record_expert_episode(
-              *task, variant, /*seed=*/0 * 1000003ull + k, false, &success);
+              *task, variant, /*seed=*/k, false, &success);
           if (success) {
             ++ok;
             steps += demo.size();

@@ -111,8 +111,8 @@ Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel&
   const Eigen::Vector3d pusher_from(0, 0, pusher_top - kHandHalf.z());
   const Eigen::Vector3d pusher_to(0, 0, pusher_tip - kHandHalf.z());
   if (tool == PandaTool::kPusher)
-    link_shapes_[kHandLink].push_back(cylinder_between(pusher_from, pusher_to, kPusherRadiusM,
-                                                       Eigen::Vector3f(0.2f, 0.35f, 0.75f)));
+    tool_shapes_.push_back(cylinder_between(pusher_from, pusher_to, kPusherRadiusM,
+                                            Eigen::Vector3f(0.2f, 0.35f, 0.75f)));
   // Fingers: pivot at finger_z in the hand frame, sliding outwards; the right finger's frame
   // is the left's turned by pi about z, so both open along their own +y.
   const Eigen::Vector3d finger_pivot(0, 0, model.finger_z_m - kHandHalf.z());
@@ -141,16 +141,20 @@ Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel&
     if (i < 7) {
       shape = std::make_unique<btSphereShape>(0.01);
     } else if (i == kHandLink && tool == PandaTool::kPusher) {
-      auto compound = std::make_unique<btCompoundShape>();
+      // No child AABB tree: see World::add_body.
+      auto compound = std::make_unique<btCompoundShape>(/*enableDynamicAabbTree=*/false);
       auto hand_box = std::make_unique<btBoxShape>(to_bt(kHandHalf));
-      auto pusher = std::make_unique<btCylinderShapeZ>(
-          btVector3(kPusherRadiusM, kPusherRadiusM, 0.5 * (pusher_to - pusher_from).norm()));
+      // The pusher collides as a sphere at its tip: Bullet's sphere-box test is exact, while
+      // its cylinder-box and hull-box contacts (GJK) were measured 1-3 mm off at this size.
+      // Against the side of a block up to 2 r high whose top is above the sphere's centre,
+      // a sphere touches exactly where the drawn cylinder would.
+      auto pusher = std::make_unique<btSphereShape>(kPusherRadiusM);
       hand_box->setMargin(0.001);
-      pusher->setMargin(0.001);
       compound->addChildShape(btTransform::getIdentity(), hand_box.get());
-      compound->addChildShape(btTransform(btQuaternion::getIdentity(),
-                                          to_bt(0.5 * (pusher_from + pusher_to))),
-                              pusher.get());
+      compound->addChildShape(
+          btTransform(btQuaternion::getIdentity(),
+                      to_bt(pusher_to - Eigen::Vector3d(0, 0, kPusherRadiusM))),
+          pusher.get());
       shapes_.push_back(std::move(hand_box));
       shapes_.push_back(std::move(pusher));
       shape = std::move(compound);
@@ -286,6 +290,8 @@ std::vector<RenderItem> Panda::render_items() const {
     const RenderLayer layer = i < 7 ? RenderLayer::kArm : RenderLayer::kGripper;
     for (const RenderShape& s : link_shapes_[i]) items.push_back({&s, pose * s.local, layer});
   }
+  const Eigen::Isometry3d hand = link_pose(kHandLink);
+  for (const RenderShape& s : tool_shapes_) items.push_back({&s, hand * s.local, RenderLayer::kTool});
   return items;
 }
 

@@ -73,6 +73,7 @@ class EFFLOW_EXPORT Panda {
   std::vector<std::unique_ptr<btMultiBodyJointMotor>> motors_;
   std::unique_ptr<btMultiBodyGearConstraint> gear_;
   std::array<std::vector<RenderShape>, kLinkCount> link_shapes_;
+  std::vector<RenderShape> tool_shapes_;  // on the hand, drawn in RenderLayer::kTool
   std::unique_ptr<btMultiBody> body_owner_;
 };
 

@@ -4,7 +4,9 @@
 #include <cmath>
 #include <sstream>
 
+#include "efflow/sim/ik.h"
 #include "efflow/sim/panda.h"
+#include "efflow/sim/staged_expert.h"
 #include "efflow/tensor/error.h"
 
 namespace efflow::sim {
@@ -137,8 +139,21 @@ void TabletopTask::reset(uint64_t seed, const std::string& variant, double scene
   std::vector<double> state(state_size(), 0.0);
   state[0] = scene_rotation_rad;
   const PandaModel& model = PandaModel::standard();
-  for (int i = 0; i < 7; ++i) state[2 + i] = model.q_rest(i);
-  state[2 + 7] = state[2 + 8] = model.finger_max_m;
+  Vector7d q = model.q_rest;
+  if (const std::optional<Eigen::Vector3d> tool = initial_tool_position(rng, variant, poses)) {
+    const Eigen::Isometry3d target = top_down_pose(frame * *tool, rest_tool_yaw());
+    IkOptions options;
+    options.max_iterations = 200;
+    const IkResult ik =
+        PandaIk(model, options).solve(robot_base_pose().inverse() * target, model.q_rest);
+    EFFLOW_CHECK(ik.ok) << config_.name << ": no IK solution for the initial tool position "
+                        << (frame * *tool).transpose() << " (error " << ik.position_error_m
+                        << " m)";
+    q = ik.q;
+  }
+  for (int i = 0; i < 7; ++i) state[2 + i] = q(i);
+  // A pusher works with the fingers closed.
+  state[2 + 7] = state[2 + 8] = config_.tool == PandaTool::kPusher ? 0.0 : model.finger_max_m;
   for (size_t b = 0; b < specs_.size(); ++b) {
     const Eigen::Isometry3d pose = frame * poses[b];
     double* s = &state[kRobotState + kBodyState * b];

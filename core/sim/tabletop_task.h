@@ -9,6 +9,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -85,6 +86,13 @@ class EFFLOW_EXPORT TabletopTask : public Task {
                                                       const std::string& variant) const = 0;
   // Drawn-only extras in the unrotated scene frame (goal outlines).
   virtual std::vector<RenderShape> markers() const { return {}; }
+  // Where the tool centre point starts, in the unrotated scene frame, given the bodies'
+  // initial poses; none: the arm starts at its rest posture. The position turns with the
+  // scene; the tool points down at the rest yaw, reached by IK from the rest posture.
+  virtual std::optional<Eigen::Vector3d> initial_tool_position(
+      Rng& rng, const std::string& variant, const std::vector<Eigen::Isometry3d>& poses) const {
+    return std::nullopt;
+  }
 
  private:
   void build_world();

@@ -107,7 +107,11 @@ int World::add_body(const std::string& name, std::vector<BodyPart> parts, double
     body->shapes.push_back(make_primitive(colliding[0]->shape));
     shape = body->shapes.back().get();
   } else {
-    auto compound = std::make_unique<btCompoundShape>();
+    // Without the child AABB tree: when both shapes of a pair have one, Bullet's
+    // compound-compound algorithm misses contacts until they are millimetres deep (measured:
+    // a pusher went 4 mm into a T block before any contact point appeared). Our compounds
+    // have a handful of children, so testing them all costs nothing.
+    auto compound = std::make_unique<btCompoundShape>(/*enableDynamicAabbTree=*/false);
     for (const BodyPart* part : colliding) {
       body->shapes.push_back(make_primitive(part->shape));
       compound->addChildShape(to_bt(part->shape.local), body->shapes.back().get());

@@ -44,8 +44,9 @@ struct BodyPart {
 };
 
 // Which layer a drawn item belongs to, so cameras can leave some out (the bird's-eye view
-// shows no arm links, whose pose does not rotate with the scene).
-enum class RenderLayer { kTable, kFixture, kObject, kArm, kGripper, kMarker };
+// shows no arm links or hand, whose pose does not rotate with the scene; it does show a
+// round tool such as the pusher, which looks the same at any yaw).
+enum class RenderLayer { kTable, kFixture, kObject, kArm, kGripper, kTool, kMarker };
 
 struct RenderItem {
   const RenderShape* shape;

@@ -12,31 +12,21 @@ namespace efflow::tasks {
 namespace {
 
 constexpr double kPusherRadius = sim::Panda::kPusherRadiusM;
-constexpr double kLowTipZ = 0.004;   // pusher tip above the table while pushing
+constexpr double kLowTipZ = PushTTask::kPushingTipZ;
 constexpr double kHighTipZ = 0.035;  // clears the 20 mm block
 constexpr double kPusherFriction = 0.5;  // Bullet multiplies the two bodies' coefficients
 constexpr double kHeadingLength = 0.05;  // m per rad in the pose error
 constexpr double kTravelWeight = 0.3;    // relative error per metre of pusher travel
-constexpr double kStepM = 0.002;         // integration step of a predicted push
-constexpr int kMaxPushSteps = 40;        // pushes of up to 80 mm
+constexpr int kMaxPushSteps = 40;  // integration steps of a predicted push
+// Coarse pushes (up to 80 mm) minimise the pose error; once the block covers most of the goal,
+// fine ones (up to 20 mm, slower) minimise the uncovered area.
+constexpr double kCoarseStepM = 0.002, kFineStepM = 0.0005, kFineFromCoverage = 0.7;
 constexpr double kTravelSpeed = 0.015;   // m per control step (0.3 m/s)
 constexpr double kWorkspace = 0.3;       // |x|, |y| the pusher may use
 
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
 }
-
-// One straight edge of the T's outline (block frame) with the room its ends leave for the
-// pusher: a concave corner keeps the pusher a radius away.
-struct Edge {
-  Eigen::Vector2d a, b;
-  double margin_a, margin_b;
-  Eigen::Vector2d tangent() const { return (b - a).normalized(); }
-  Eigen::Vector2d outward() const {
-    const Eigen::Vector2d t = tangent();
-    return {t.y(), -t.x()};  // the outline runs counter-clockwise
-  }
-};
 
 std::vector<Edge> outline_edges() {
   const std::vector<Eigen::Vector2d> k = TBlock::keypoints();  // 8 corners, then the centre
@@ -54,6 +44,30 @@ double pose_error(const sim::Pose2& pose, const sim::Pose2& goal) {
   const double heading = sim::wrap_angle(pose.yaw - goal.yaw);
   return (pose.position - goal.position).squaredNorm() +
          kHeadingLength * kHeadingLength * heading * heading;
+}
+
+std::vector<BoundaryPiece> boundary_pieces(const std::vector<Edge>& edges, double spacing) {
+  std::vector<BoundaryPiece> pieces;
+  for (const Edge& e : edges) {
+    const double len = (e.b - e.a).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(len / spacing)));
+    for (int i = 0; i < n; ++i)
+      pieces.push_back({e.a + (e.b - e.a) * ((i + 0.5) / n), e.outward(), len / n});
+  }
+  return pieces;
+}
+
+// 1 - coverage to first order in the pose error: the area swept between the block's outline
+// and the goal's, half of the symmetric difference, over the T's area. Unlike the pose error
+// it weighs heading and position the way the success test does.
+double uncovered_fraction(const std::vector<BoundaryPiece>& pieces, double area,
+                          const sim::Pose2& pose, const sim::Pose2& goal) {
+  double swept = 0;
+  for (const BoundaryPiece& b : pieces)
+    swept += std::abs((goal.apply(b.point) - pose.apply(b.point))
+                          .dot(Eigen::Rotation2Dd(goal.yaw) * b.outward)) *
+             b.length;
+  return 0.5 * swept / area;
 }
 
 // The predicted result of pushing from `start` along `direction` (world) for a length.
@@ -112,15 +126,25 @@ double limit_surface_ratio(const sim::RectUnion& shape) {
 }
 
 PushTExpert::PushTExpert(uint64_t seed)
-    : rng_(seed), shape_(TBlock::shape()), c_(limit_surface_ratio(shape_)) {}
+    : rng_(seed),
+      shape_(TBlock::shape()),
+      c_(limit_surface_ratio(shape_)),
+      area_(shape_.area()),
+      edges_(outline_edges()),
+      boundary_(boundary_pieces(edges_, 0.002)) {}
 
 void PushTExpert::plan(const PushTTask& task) {
   const sim::Pose2 block = task.block_pose(), goal = task.goal_pose();
   const Eigen::Vector3d tip = task.pusher_tip();
-  const double now = pose_error(block, goal);
+  const bool fine = task.coverage() > kFineFromCoverage;
+  const double step = fine ? kFineStepM : kCoarseStepM;
+  auto error = [&](const sim::Pose2& pose) {
+    return fine ? uncovered_fraction(boundary_, area_, pose, goal) : pose_error(pose, goal);
+  };
+  const double now = error(block);
   const double gap = sim::uniform(rng_, 0.006, 0.012);
   std::vector<PushPlan> plans;
-  for (const Edge& edge : outline_edges()) {
+  for (const Edge& edge : edges_) {
     const double usable = (edge.b - edge.a).norm() - edge.margin_a - edge.margin_b;
     if (usable < 0) continue;
     const int samples = 1 + static_cast<int>(usable / 0.004);
@@ -148,23 +172,23 @@ void PushTExpert::plan(const PushTTask& task) {
         for (int k = 1; k <= kMaxPushSteps; ++k) {
           const Eigen::Vector2d v = Eigen::Rotation2Dd(-pose.yaw) * p.direction;
           const PlanarTwist twist = quasi_static_push(at, inward, v, c_, kPusherFriction);
-          pose.position += Eigen::Rotation2Dd(pose.yaw) * twist.linear * kStepM;
-          pose.yaw += twist.angular * kStepM;
+          pose.position += Eigen::Rotation2Dd(pose.yaw) * twist.linear * step;
+          pose.yaw += twist.angular * step;
           if (!twist.sticking) {
             const Eigen::Vector2d point_velocity(twist.linear.x() - twist.angular * at.y(),
                                                  twist.linear.y() + twist.angular * at.x());
-            at += tangent * tangent.dot(v - point_velocity) * kStepM;
+            at += tangent * tangent.dot(v - point_velocity) * step;
             const double t = (at - edge.a).dot(tangent);
             if (t < edge.margin_a || t > (edge.b - edge.a).norm() - edge.margin_b) break;
           }
-          const double e = pose_error(pose, goal);
+          const double e = error(pose);
           if (e < best) {
             best = e;
             best_steps = k;
           }
         }
         if (best_steps == 0) continue;
-        p.length = best_steps * kStepM;
+        p.length = best_steps * step;
         p.error = best;
         const Eigen::Vector2d end = touch + p.direction * p.length;
         if (p.start.cwiseAbs().maxCoeff() > kWorkspace || end.cwiseAbs().maxCoeff() > kWorkspace)
@@ -204,9 +228,9 @@ void PushTExpert::plan(const PushTTask& task) {
     waypoints_.push_back({{from.x(), from.y(), std::max(kHighTipZ, tip.z())}, kTravelSpeed, 0.01});
     waypoints_.push_back({{start.x(), start.y(), kHighTipZ}, kTravelSpeed, 0.006});
   }
-  const double push_speed = sim::uniform(rng_, 0.003, 0.005);
+  const double push_speed = fine ? sim::uniform(rng_, 0.0015, 0.0025) : sim::uniform(rng_, 0.003, 0.005);
   waypoints_.push_back({{start.x(), start.y(), kLowTipZ}, kTravelSpeed, 0.003});
-  waypoints_.push_back({{end.x(), end.y(), kLowTipZ}, push_speed, 0.003});
+  waypoints_.push_back({{end.x(), end.y(), kLowTipZ}, push_speed, 0.0005});
   const Eigen::Vector2d back = end - (end - start).normalized() * 0.004;
   waypoints_.push_back({{back.x(), back.y(), kLowTipZ}, push_speed, 0.004});
 }

@@ -21,6 +21,24 @@ namespace efflow::tasks {
 
 class PushTTask;
 
+// One straight edge of the T's outline (block frame), with the room its ends leave for the
+// pusher: at a concave corner the pusher stays a radius away.
+struct Edge {
+  Eigen::Vector2d a, b;
+  double margin_a, margin_b;
+  Eigen::Vector2d tangent() const { return (b - a).normalized(); }
+  Eigen::Vector2d outward() const {  // the outline runs counter-clockwise
+    const Eigen::Vector2d t = tangent();
+    return {t.y(), -t.x()};
+  }
+};
+
+// A short piece of the outline (block frame).
+struct BoundaryPiece {
+  Eigen::Vector2d point, outward;
+  double length;
+};
+
 // The block's instantaneous motion per metre of pusher travel, in the block frame.
 struct PlanarTwist {
   Eigen::Vector2d linear = Eigen::Vector2d::Zero();
@@ -52,7 +70,9 @@ class PushTExpert : public Expert {
 
   Rng rng_;
   sim::RectUnion shape_;
-  double c_;
+  double c_, area_;
+  std::vector<Edge> edges_;
+  std::vector<BoundaryPiece> boundary_;
   std::deque<Waypoint> waypoints_;
   bool started_ = false;
   Eigen::Vector3d command_ = Eigen::Vector3d::Zero();

@@ -75,6 +75,16 @@ std::vector<Eigen::Isometry3d> PushTTask::sample_poses(Rng& rng,
           sim::planar_pose(goal.position.x(), goal.position.y(), kGoalHalfHeight, goal.yaw)};
 }
 
+std::optional<Eigen::Vector3d> PushTTask::initial_tool_position(
+    Rng& rng, const std::string&, const std::vector<Eigen::Isometry3d>& poses) const {
+  const sim::Pose2 block = planar(poses[0]);
+  Eigen::Vector2d tip;
+  do {
+    tip = Eigen::Vector2d(sim::uniform(rng, -0.2, 0.2), sim::uniform(rng, -0.2, 0.2));
+  } while (sim::distance_to(TBlock::shape(), block, tip) < sim::Panda::kPusherRadiusM + 0.01);
+  return Eigen::Vector3d(tip.x(), tip.y(), kPushingTipZ + sim::Panda::kPusherTipBelowTcpM);
+}
+
 sim::Pose2 PushTTask::block_pose() const { return planar(body_pose("tblock")); }
 sim::Pose2 PushTTask::goal_pose() const { return planar(body_pose("goal")); }
 

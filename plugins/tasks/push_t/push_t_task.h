@@ -8,7 +8,8 @@
 // D0: Diffusion Policy's task: goal at the origin turned by pi/4, block anywhere in +-0.15 m
 // with any heading. D1: the goal is placed at random too (+-0.05 m, any heading); it is a
 // collision-free body, so its pose is in the state and in goal_pos / goal_quat.
-// Extra observations: tblock_keypoints [9, 2] (Diffusion Policy's low-dim state: the eight
+// The pusher starts low beside the block at a random place (turned with the scene); the
+// bird's-eye view shows it. Extra observations: tblock_keypoints [9, 2] (Diffusion Policy's low-dim state: the eight
 // corners of the T outline and its centre of mass, world xy) and robot0_pusher_pos (tip centre).
 #pragma once
 
@@ -49,11 +50,18 @@ class PushTTask : public sim::TabletopTask {
   Eigen::Vector3d pusher_tip() const;
 
   static constexpr double kSuccessCoverage = 0.95;
+  // Pusher tip height while pushing: its collision sphere (see Panda) is then centred 17 mm up,
+  // below the block's top, so it meets the block's sides at its full radius.
+  static constexpr double kPushingTipZ = 0.002;
   static constexpr double kGoalYaw = M_PI / 4;
 
  protected:
   std::vector<sim::BodySpec> bodies() const override;
   std::vector<Eigen::Isometry3d> sample_poses(Rng& rng, const std::string& variant) const override;
+  // The pusher starts low, anywhere in +-0.2 m clear of the block (Diffusion Policy's reset).
+  std::optional<Eigen::Vector3d> initial_tool_position(
+      Rng& rng, const std::string& variant,
+      const std::vector<Eigen::Isometry3d>& poses) const override;
 };
 
 }  // namespace efflow::tasks
