@@ -3,19 +3,18 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/imgproc.hpp>
 
 namespace efflow::sim {
 
 namespace {
-std::vector<cv::Point2f> to_cv(const std::vector<Eigen::Vector2d>& polygon) {
-  // Millimetres: OpenCV clips in float, and metre-sized coordinates would lose digits in the
-  // areas (1e-6 m^2) of a few-centimetre shape.
-  std::vector<cv::Point2f> out;
-  out.reserve(polygon.size());
-  for (const auto& p : polygon)
-    out.emplace_back(static_cast<float>(p.x() * 1e3), static_cast<float>(p.y() * 1e3));
-  return out;
+double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
+double signed_area(const std::vector<Eigen::Vector2d>& polygon) {
+  double twice = 0;
+  for (size_t i = 0; i < polygon.size(); ++i)
+    twice += cross(polygon[i], polygon[(i + 1) % polygon.size()]);
+  return 0.5 * twice;
 }
 }  // namespace
 
@@ -35,20 +34,32 @@ std::vector<Eigen::Vector2d> RectUnion::corners(size_t i, const Pose2& pose) con
 }
 
 double convex_polygon_area(const std::vector<Eigen::Vector2d>& polygon) {
-  double twice = 0;
-  for (size_t i = 0; i < polygon.size(); ++i) {
-    const Eigen::Vector2d& a = polygon[i];
-    const Eigen::Vector2d& b = polygon[(i + 1) % polygon.size()];
-    twice += a.x() * b.y() - a.y() * b.x();
-  }
-  return 0.5 * std::abs(twice);
+  return std::abs(signed_area(polygon));
 }
 
 double convex_intersection_area(const std::vector<Eigen::Vector2d>& a,
                                 const std::vector<Eigen::Vector2d>& b) {
-  std::vector<cv::Point2f> clipped;
-  const float area_mm2 = cv::intersectConvexConvex(to_cv(a), to_cv(b), clipped, true);
-  return std::max(0.0f, area_mm2) * 1e-6;
+  // Sutherland-Hodgman: clip `a` by each edge of `b` (counter-clockwise). Shapes that only
+  // touch leave a polygon of zero area. (OpenCV's intersectConvexConvex was measured to
+  // return a whole rectangle's area for two rectangles sharing an edge.)
+  std::vector<Eigen::Vector2d> clip = b;
+  if (signed_area(clip) < 0) std::reverse(clip.begin(), clip.end());
+  std::vector<Eigen::Vector2d> out = a, in;
+  for (size_t e = 0; e < clip.size() && !out.empty(); ++e) {
+    const Eigen::Vector2d p = clip[e], q = clip[(e + 1) % clip.size()];
+    const Eigen::Vector2d edge = q - p;
+    auto side = [&](const Eigen::Vector2d& x) { return cross(edge, x - p); };  // >= 0 inside
+    in.swap(out);
+    out.clear();
+    for (size_t i = 0; i < in.size(); ++i) {
+      const Eigen::Vector2d& cur = in[i];
+      const Eigen::Vector2d& next = in[(i + 1) % in.size()];
+      const double sc = side(cur), sn = side(next);
+      if (sc >= 0) out.push_back(cur);
+      if ((sc >= 0) != (sn >= 0)) out.push_back(cur + (next - cur) * (sc / (sc - sn)));
+    }
+  }
+  return out.size() < 3 ? 0.0 : std::abs(signed_area(out));
 }
 
 double intersection_area(const RectUnion& shape, const Pose2& pose_a, const Pose2& pose_b) {

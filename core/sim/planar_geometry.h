@@ -1,8 +1,8 @@
 // Planar shapes for tasks that are scored in the table plane (push_t): oriented rectangles,
 // shapes made of disjoint rectangles, their areas and the area of their intersection
-// (through OpenCV's convex polygon clipping), and the distance from a point to a shape.
+// (convex polygon clipping), and the distance from a point to a shape.
 //
-// Depends on: Eigen (OpenCV stays inside planar_geometry.cc).
+// Depends on: Eigen only.
 #pragma once
 
 #include <Eigen/Geometry>

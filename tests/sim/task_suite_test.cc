@@ -1,10 +1,12 @@
-// Every Bullet task: the scripted expert succeeds, rotated resets rotate the scene, replay from
-// the initial state is exact, and an unknown variant is a user error. One typed test suite so
+// Every Bullet task: the scripted expert succeeds, rotated resets rotate the scene (objects and
+// the bird's-eye view), replay from the initial state is exact, and an unknown variant is a
+// user error. One typed test suite so
 // that a new task is one line in TaskTypes.
 #include <gtest/gtest.h>
 
 #include "plugins/tasks/lift/lift_task.h"
 #include "plugins/tasks/pick_place/pick_place_task.h"
+#include "plugins/tasks/push_t/push_t_task.h"
 #include "plugins/tasks/square/square_task.h"
 #include "plugins/tasks/stack/stack_task.h"
 #include "plugins/tasks/stack_three/stack_three_task.h"
@@ -17,7 +19,7 @@ template <class T>
 class TaskSuite : public ::testing::Test {};
 
 using TaskTypes = ::testing::Types<tasks::LiftTask, tasks::StackTask, tasks::StackThreeTask,
-                                   tasks::SquareTask, tasks::PickPlaceTask>;
+                                   tasks::SquareTask, tasks::PickPlaceTask, tasks::PushTTask>;
 TYPED_TEST_SUITE(TaskSuite, TaskTypes);
 
 TYPED_TEST(TaskSuite, ExpertSucceedsOnBothVariants) {
@@ -33,6 +35,20 @@ TYPED_TEST(TaskSuite, ExpertSucceedsOnBothVariants) {
 TYPED_TEST(TaskSuite, RotatedResetRotatesTheScene) {
   TypeParam task;
   testing::expect_rotated_reset(task, "D1", 1.1);
+}
+
+TYPED_TEST(TaskSuite, BirdviewOfARotatedResetIsTheRotatedImage) {
+  TypeParam task;
+  // A quarter turn maps pixel centres onto pixel centres: only rasterisation ties on triangle
+  // edges may differ (measured: none). A general angle resamples, so pixels along edges may
+  // differ (measured: 2-8% of the foreground at 168 x 168).
+  for (const auto& [angle, edge_fraction] : {std::pair{M_PI / 2, 0.01}, std::pair{1.1, 0.12}}) {
+    const testing::BirdviewComparison r = testing::compare_rotated_birdview(task, "D1", angle);
+    SCOPED_TRACE(task.name() + " angle " + std::to_string(angle));
+    EXPECT_GT(r.foreground, 30);
+    EXPECT_LE(r.differ, edge_fraction * r.foreground);
+    EXPECT_GT(r.differ_unturned, 3 * r.differ + 20);
+  }
 }
 
 TYPED_TEST(TaskSuite, ReplayFromTheInitialStateIsExact) {

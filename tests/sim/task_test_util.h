@@ -1,8 +1,10 @@
 // Helpers for the per-task tests: run a task's scripted expert for an episode, and check that
-// a rotated reset rotates the scene.
+// a rotated reset rotates the scene, in the observations and in the bird's-eye view.
 #pragma once
 
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "efflow/sim/tabletop_task.h"
 
@@ -48,8 +50,53 @@ inline void expect_rotated_reset(Task& task, const std::string& variant, double 
     ++checked;
   }
   EXPECT_GT(checked, 0);
-  // The robot does not rotate with the scene.
-  EXPECT_EQ(plain.at("robot0_joint_pos").f32, turned.at("robot0_joint_pos").f32);
+  // The arm either starts at its rest posture whatever the scene's rotation, or (push_t) its
+  // tool starts at a place in the scene, which then turns with it.
+  const auto& e0 = plain.at("robot0_eef_pos").f32;
+  const auto& e1 = turned.at("robot0_eef_pos").f32;
+  const Eigen::Vector3d eef_turned = rz * Eigen::Vector3d(e0[0], e0[1], e0[2]);
+  if ((eef_turned - Eigen::Vector3d(e1[0], e1[1], e1[2])).norm() > 1e-3) {
+    EXPECT_EQ(plain.at("robot0_joint_pos").f32, turned.at("robot0_joint_pos").f32);
+  }
+}
+
+struct BirdviewComparison {
+  int differ = 0;            // pixels that differ from the unrotated image turned by the angle
+  int differ_unturned = 0;   // ... from the unrotated image as it is
+  int foreground = 0;        // pixels of the turned image that show something on the table
+};
+
+// Renders the bird's-eye view of seed 7 unrotated and turned by `angle`, and compares each
+// pixel of the turned image with the pixel of the unrotated one that the inverse rotation
+// about the image centre brings it to (nearest pixel; image right is world -y, down is -x).
+inline BirdviewComparison compare_rotated_birdview(Task& task, const std::string& variant,
+                                                   double angle, int n = 168) {
+  task.reset(7, variant, 0.0);
+  const Image plain = task.render("birdview", n, n);
+  task.reset(7, variant, angle);
+  const Image turned = task.render("birdview", n, n);
+  auto at = [n](const Image& im, int x, int y) { return &im.rgb[3 * (y * n + x)]; };
+  auto same = [](const uint8_t* a, const uint8_t* b) {
+    return a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+  };
+  const uint8_t* background = at(turned, 0, 0);  // a corner shows the table
+  const double c = std::cos(angle), s = std::sin(angle);
+  BirdviewComparison r;
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      // Image coordinates about the centre to world (units of pixels), turned back by -angle.
+      const double u = x + 0.5 - 0.5 * n, v = y + 0.5 - 0.5 * n;
+      const double wx = -v, wy = -u;
+      const double bx = c * wx + s * wy, by = -s * wx + c * wy;
+      const int px = static_cast<int>(std::floor(-by + 0.5 * n));
+      const int py = static_cast<int>(std::floor(-bx + 0.5 * n));
+      if (px < 0 || py < 0 || px >= n || py >= n) continue;
+      const uint8_t* here = at(turned, x, y);
+      r.foreground += !same(here, background);
+      r.differ += !same(here, at(plain, px, py));
+      r.differ_unturned += !same(here, at(plain, x, y));
+    }
+  return r;
 }
 
 }  // namespace efflow::sim::testing
