@@ -151,10 +151,9 @@ Panda::Panda(World& world, const Eigen::Isometry3d& base_pose, const PandaModel&
       auto pusher = std::make_unique<btSphereShape>(kPusherRadiusM);
       hand_box->setMargin(0.001);
       compound->addChildShape(btTransform::getIdentity(), hand_box.get());
-      compound->addChildShape(
-          btTransform(btQuaternion::getIdentity(),
-                      to_bt(pusher_to - Eigen::Vector3d(0, 0, kPusherRadiusM))),
-          pusher.get());
+      compound->addChildShape(btTransform(btQuaternion::getIdentity(),
+                                          to_bt(pusher_to - Eigen::Vector3d(0, 0, kPusherRadiusM))),
+                              pusher.get());
       shapes_.push_back(std::move(hand_box));
       shapes_.push_back(std::move(pusher));
       shape = std::move(compound);
@@ -291,7 +290,8 @@ std::vector<RenderItem> Panda::render_items() const {
     for (const RenderShape& s : link_shapes_[i]) items.push_back({&s, pose * s.local, layer});
   }
   const Eigen::Isometry3d hand = link_pose(kHandLink);
-  for (const RenderShape& s : tool_shapes_) items.push_back({&s, hand * s.local, RenderLayer::kTool});
+  for (const RenderShape& s : tool_shapes_)
+    items.push_back({&s, hand * s.local, RenderLayer::kTool});
   return items;
 }
 

@@ -103,7 +103,8 @@ int World::add_body(const std::string& name, std::vector<BodyPart> parts, double
   if (ghost) {
     body->shapes.push_back(std::make_unique<btSphereShape>(0.001));
     shape = body->shapes.back().get();
-  } else if (colliding.size() == 1 && colliding[0]->shape.local.isApprox(Eigen::Isometry3d::Identity())) {
+  } else if (colliding.size() == 1 &&
+             colliding[0]->shape.local.isApprox(Eigen::Isometry3d::Identity())) {
     body->shapes.push_back(make_primitive(colliding[0]->shape));
     shape = body->shapes.back().get();
   } else {

@@ -59,7 +59,8 @@ TEST(PushT, KeypointsAreTheOutlineCornersAndTheCentreOfMass) {
   EXPECT_NEAR(moment, 0.0, 1e-15);
   // The outline's shoelace area is the T's area (corners in counter-clockwise order).
   double twice = 0;
-  for (int i = 0; i < 8; ++i) twice += k[i].x() * k[(i + 1) % 8].y() - k[i].y() * k[(i + 1) % 8].x();
+  for (int i = 0; i < 8; ++i)
+    twice += k[i].x() * k[(i + 1) % 8].y() - k[i].y() * k[(i + 1) % 8].x();
   EXPECT_NEAR(0.5 * twice, t.area(), 1e-12);
 }
 
@@ -168,8 +169,9 @@ TEST(PushT, RotatedResetTurnsGoalKeypointsAndThePusherStart) {
   };
   ASSERT_EQ(plain.at("tblock_keypoints").shape, (std::vector<int64_t>{9, 2}));
   for (int i = 0; i < 9; ++i)
-    EXPECT_LT((r * xy(plain.at("tblock_keypoints"), i) - xy(turned.at("tblock_keypoints"), i)).norm(),
-              1e-5);
+    EXPECT_LT(
+        (r * xy(plain.at("tblock_keypoints"), i) - xy(turned.at("tblock_keypoints"), i)).norm(),
+        1e-5);
   for (const std::string key : {"goal_pos", "robot0_pusher_pos"}) {
     const auto& p = plain.at(key).f32;
     const auto& q = turned.at(key).f32;

@@ -61,9 +61,9 @@ inline void expect_rotated_reset(Task& task, const std::string& variant, double 
 }
 
 struct BirdviewComparison {
-  int differ = 0;            // pixels that differ from the unrotated image turned by the angle
-  int differ_unturned = 0;   // ... from the unrotated image as it is
-  int foreground = 0;        // pixels of the turned image that show something on the table
+  int differ = 0;           // pixels that differ from the unrotated image turned by the angle
+  int differ_unturned = 0;  // ... from the unrotated image as it is
+  int foreground = 0;       // pixels of the turned image that show something on the table
 };
 
 // Renders the bird's-eye view of seed 7 unrotated and turned by `angle`, and compares each

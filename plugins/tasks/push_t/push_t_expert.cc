@@ -13,16 +13,17 @@ namespace {
 
 constexpr double kPusherRadius = sim::Panda::kPusherRadiusM;
 constexpr double kLowTipZ = PushTTask::kPushingTipZ;
-constexpr double kHighTipZ = 0.035;  // clears the 20 mm block
+constexpr double kHighTipZ = 0.035;      // clears the 20 mm block
 constexpr double kPusherFriction = 0.5;  // Bullet multiplies the two bodies' coefficients
 constexpr double kHeadingLength = 0.05;  // m per rad in the pose error
 constexpr double kTravelWeight = 0.3;    // relative error per metre of pusher travel
-constexpr int kMaxPushSteps = 40;  // integration steps of a predicted push
+constexpr int kMaxPushSteps = 40;        // integration steps of a predicted push
 // Coarse pushes (up to 80 mm) minimise the pose error; once the block covers most of the goal,
 // fine ones (up to 20 mm, slower) minimise the uncovered area.
 constexpr double kCoarseStepM = 0.002, kFineStepM = 0.0005, kFineFromCoverage = 0.7;
-constexpr double kTravelSpeed = 0.015;   // m per control step (0.3 m/s)
-constexpr double kWorkspace = 0.3;       // |x|, |y| the pusher may use
+constexpr double kTravelSpeed = 0.015;              // m per control step (0.3 m/s)
+constexpr double kWorkspace = 0.3;                  // |x|, |y| the pusher may use
+constexpr double kGapMin = 0.006, kGapMax = 0.012;  // push starts this far from the block
 
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
   return a.x() * b.y() - a.y() * b.x();
@@ -70,15 +71,6 @@ double uncovered_fraction(const std::vector<BoundaryPiece>& pieces, double area,
   return 0.5 * swept / area;
 }
 
-// The predicted result of pushing from `start` along `direction` (world) for a length.
-struct PushPlan {
-  Eigen::Vector2d start, direction;
-  double length = 0;  // pusher travel beyond the point of contact
-  double gap = 0;     // from the start to the point of contact
-  double error = 0;   // predicted pose error after the push
-  double score = 0;
-};
-
 }  // namespace
 
 PlanarTwist quasi_static_push(const Eigen::Vector2d& contact, const Eigen::Vector2d& inward,
@@ -117,7 +109,8 @@ double limit_surface_ratio(const sim::RectUnion& shape) {
     const int ny = static_cast<int>(std::lround(2 * r.half_extents.y() / h));
     for (int i = 0; i < nx; ++i)
       for (int j = 0; j < ny; ++j) {
-        const Eigen::Vector2d p = r.centre - r.half_extents + Eigen::Vector2d((i + 0.5) * h, (j + 0.5) * h);
+        const Eigen::Vector2d p =
+            r.centre - r.half_extents + Eigen::Vector2d((i + 0.5) * h, (j + 0.5) * h);
         moment += p.norm();
         area += 1;
       }
@@ -133,105 +126,132 @@ PushTExpert::PushTExpert(uint64_t seed)
       edges_(outline_edges()),
       boundary_(boundary_pieces(edges_, 0.002)) {}
 
-void PushTExpert::plan(const PushTTask& task) {
+namespace {
+
+// Pushes the block from its pose with the pusher sticking to or sliding along `edge` at
+// `contact`, moving along `direction` (world, fixed), and returns the number of integration
+// steps after which `error` is lowest (0: no step improves on the present) and that error.
+template <class ErrorFn>
+std::pair<int, double> predict_push(const Edge& edge, Eigen::Vector2d contact,
+                                    const Eigen::Vector2d& direction, sim::Pose2 pose, double c,
+                                    double step, const ErrorFn& error) {
+  const Eigen::Vector2d inward = -edge.outward(), tangent = edge.tangent();
+  const double edge_length = (edge.b - edge.a).norm();
+  double best = error(pose);
+  int best_steps = 0;
+  for (int k = 1; k <= kMaxPushSteps; ++k) {
+    const Eigen::Vector2d v = Eigen::Rotation2Dd(-pose.yaw) * direction;
+    const PlanarTwist twist = quasi_static_push(contact, inward, v, c, kPusherFriction);
+    pose.position += Eigen::Rotation2Dd(pose.yaw) * twist.linear * step;
+    pose.yaw += twist.angular * step;
+    if (!twist.sticking) {  // the contact slips along the edge; stop where it runs out
+      const Eigen::Vector2d point_velocity(twist.linear.x() - twist.angular * contact.y(),
+                                           twist.linear.y() + twist.angular * contact.x());
+      contact += tangent * tangent.dot(v - point_velocity) * step;
+      const double t = (contact - edge.a).dot(tangent);
+      if (t < edge.margin_a || t > edge_length - edge.margin_b) break;
+    }
+    const double e = error(pose);
+    if (e < best) {
+      best = e;
+      best_steps = k;
+    }
+  }
+  return {best_steps, best};
+}
+
+}  // namespace
+
+std::vector<PushTExpert::PushPlan> PushTExpert::candidate_pushes(const PushTTask& task,
+                                                                 bool fine) const {
   const sim::Pose2 block = task.block_pose(), goal = task.goal_pose();
-  const Eigen::Vector3d tip = task.pusher_tip();
-  const bool fine = task.coverage() > kFineFromCoverage;
+  const Eigen::Vector2d tip = task.pusher_tip().head<2>();
   const double step = fine ? kFineStepM : kCoarseStepM;
   auto error = [&](const sim::Pose2& pose) {
     return fine ? uncovered_fraction(boundary_, area_, pose, goal) : pose_error(pose, goal);
   };
   const double now = error(block);
-  const double gap = sim::uniform(rng_, 0.006, 0.012);
   std::vector<PushPlan> plans;
   for (const Edge& edge : edges_) {
     const double usable = (edge.b - edge.a).norm() - edge.margin_a - edge.margin_b;
     if (usable < 0) continue;
-    const int samples = 1 + static_cast<int>(usable / 0.004);
-    const Eigen::Vector2d inward = -edge.outward(), tangent = edge.tangent();
+    const int samples = 1 + static_cast<int>(usable / 0.004);  // a contact every 4 mm
+    const Eigen::Vector2d inward = -edge.outward();
     for (int s = 0; s < samples; ++s) {
-      const double along = edge.margin_a + (samples == 1 ? 0.5 * usable : usable * s / (samples - 1));
-      const Eigen::Vector2d contact = edge.a + along * tangent;
+      const double along =
+          edge.margin_a + (samples == 1 ? 0.5 * usable : usable * s / (samples - 1));
+      const Eigen::Vector2d contact = edge.a + along * edge.tangent();
       for (double tilt : {-0.25, 0.0, 0.25}) {
-        const Eigen::Vector2d dir_block = Eigen::Rotation2Dd(tilt) * inward;
         PushPlan p;
-        p.direction = Eigen::Rotation2Dd(block.yaw) * dir_block;
-        const Eigen::Vector2d touch = block.apply(contact - inward * kPusherRadius);
-        p.start = touch - p.direction * gap;
-        p.gap = gap;
-        // The pusher must come down beside the block and meet it first at `contact`.
-        if (sim::distance_to(shape_, block, p.start) < kPusherRadius + 0.002) continue;
-        if (sim::distance_to(shape_, block, touch - p.direction * 0.002) <
-            kPusherRadius + 0.0005)
+        p.direction = Eigen::Rotation2Dd(block.yaw + tilt) * inward;
+        p.touch = block.apply(contact - inward * kPusherRadius);
+        // The pusher comes down beside the block and meets it first at `contact`.
+        if (sim::distance_to(shape_, block, p.touch - p.direction * kGapMax) <
+                kPusherRadius + 0.002 ||
+            sim::distance_to(shape_, block, p.touch - p.direction * 0.002) < kPusherRadius + 0.0005)
           continue;
-        // Integrate the quasi-static motion; keep the best length.
-        sim::Pose2 pose = block;
-        Eigen::Vector2d at = contact;
-        double best = now;
-        int best_steps = 0;
-        for (int k = 1; k <= kMaxPushSteps; ++k) {
-          const Eigen::Vector2d v = Eigen::Rotation2Dd(-pose.yaw) * p.direction;
-          const PlanarTwist twist = quasi_static_push(at, inward, v, c_, kPusherFriction);
-          pose.position += Eigen::Rotation2Dd(pose.yaw) * twist.linear * step;
-          pose.yaw += twist.angular * step;
-          if (!twist.sticking) {
-            const Eigen::Vector2d point_velocity(twist.linear.x() - twist.angular * at.y(),
-                                                 twist.linear.y() + twist.angular * at.x());
-            at += tangent * tangent.dot(v - point_velocity) * step;
-            const double t = (at - edge.a).dot(tangent);
-            if (t < edge.margin_a || t > (edge.b - edge.a).norm() - edge.margin_b) break;
-          }
-          const double e = error(pose);
-          if (e < best) {
-            best = e;
-            best_steps = k;
-          }
-        }
-        if (best_steps == 0) continue;
-        p.length = best_steps * step;
-        p.error = best;
-        const Eigen::Vector2d end = touch + p.direction * p.length;
-        if (p.start.cwiseAbs().maxCoeff() > kWorkspace || end.cwiseAbs().maxCoeff() > kWorkspace)
+        const auto [steps, predicted] =
+            predict_push(edge, contact, p.direction, block, c_, step, error);
+        if (steps == 0) continue;
+        p.length = steps * step;
+        const Eigen::Vector2d end = p.touch + p.direction * p.length;
+        if (p.touch.cwiseAbs().maxCoeff() > kWorkspace || end.cwiseAbs().maxCoeff() > kWorkspace)
           continue;
-        p.score = best / now + kTravelWeight * (p.start - tip.head<2>()).norm();
+        p.score = predicted / now + kTravelWeight * (p.touch - tip).norm();
         plans.push_back(p);
       }
     }
   }
+  return plans;
+}
+
+void PushTExpert::plan(const PushTTask& task) {
+  const bool fine = task.coverage() > kFineFromCoverage;
+  const std::vector<PushPlan> plans = candidate_pushes(task, fine);
+  const double gap = sim::uniform(rng_, kGapMin, kGapMax);
   Eigen::Vector2d start, end;
   if (plans.empty()) {
     // Nothing predicted to help (rare: the block against the workspace edge): nudge the block
     // through its centre towards the goal.
-    const Eigen::Vector2d dir = (goal.position - block.position).normalized();
+    const sim::Pose2 block = task.block_pose();
+    const Eigen::Vector2d dir = (task.goal_pose().position - block.position).normalized();
     start = block.position - dir * 0.12;
     end = block.position - dir * 0.06;
   } else {
-    const double best =
-        std::min_element(plans.begin(), plans.end(), [](const PushPlan& a, const PushPlan& b) {
-          return a.score < b.score;
-        })->score;
+    // A random one among the nearly best: demonstrations differ in where and how they push.
+    double best = plans[0].score;
+    for (const PushPlan& p : plans) best = std::min(best, p.score);
     std::vector<const PushPlan*> near;
     for (const PushPlan& p : plans)
       if (p.score <= best + 0.02) near.push_back(&p);
-    const PushPlan& p = *near[std::min(near.size() - 1,
-                                       static_cast<size_t>(rng_.uniform() * near.size()))];
-    start = p.start;
-    end = p.start + p.direction * (p.gap + p.length);
+    const PushPlan& p =
+        *near[std::min(near.size() - 1, static_cast<size_t>(rng_.uniform() * near.size()))];
+    start = p.touch - p.direction * gap;
+    end = p.touch + p.direction * p.length;
   }
-  // Go there: straight and low when the way is clear of the block, else over it.
-  bool clear = tip.z() < kLowTipZ + 0.01;
+  const double push_speed =
+      fine ? sim::uniform(rng_, 0.0015, 0.0025) : sim::uniform(rng_, 0.003, 0.005);
+  queue_push(task, start, end, push_speed);
+}
+
+void PushTExpert::queue_push(const PushTTask& task, const Eigen::Vector2d& start,
+                             const Eigen::Vector2d& end, double push_speed) {
+  // Go there straight and low when the way is clear of the block, else over it.
+  const Eigen::Vector3d tip = task.pusher_tip();
+  const sim::Pose2 block = task.block_pose();
   const Eigen::Vector2d from = tip.head<2>();
+  bool clear = tip.z() < kLowTipZ + 0.01;
   for (int k = 0; clear && k <= 20; ++k)
-    clear = sim::distance_to(shape_, block, from + (start - from) * (k / 20.0)) >
-            kPusherRadius + 0.003;
+    clear =
+        sim::distance_to(shape_, block, from + (start - from) * (k / 20.0)) > kPusherRadius + 0.003;
   if (!clear) {
     waypoints_.push_back({{from.x(), from.y(), std::max(kHighTipZ, tip.z())}, kTravelSpeed, 0.01});
     waypoints_.push_back({{start.x(), start.y(), kHighTipZ}, kTravelSpeed, 0.006});
   }
-  const double push_speed = fine ? sim::uniform(rng_, 0.0015, 0.0025) : sim::uniform(rng_, 0.003, 0.005);
   waypoints_.push_back({{start.x(), start.y(), kLowTipZ}, kTravelSpeed, 0.003});
+  // The push ends only once the tip is there: a lagging tip would stop short of the block.
   waypoints_.push_back({{end.x(), end.y(), kLowTipZ}, push_speed, 0.0005});
-  const Eigen::Vector2d back = end - (end - start).normalized() * 0.004;
+  const Eigen::Vector2d back = end - (end - start).normalized() * 0.004;  // off the block
   waypoints_.push_back({{back.x(), back.y(), kLowTipZ}, push_speed, 0.004});
 }
 

@@ -66,7 +66,16 @@ class PushTExpert : public Expert {
     double speed_m_per_step;
     double tolerance_m;
   };
+  // A push: the pusher centre where it meets the block, the direction, how far beyond.
+  struct PushPlan {
+    Eigen::Vector2d touch, direction;
+    double length = 0;
+    double score = 0;  // predicted error relative to now, plus the travel to get there
+  };
+  std::vector<PushPlan> candidate_pushes(const PushTTask& task, bool fine) const;
   void plan(const PushTTask& task);
+  void queue_push(const PushTTask& task, const Eigen::Vector2d& start, const Eigen::Vector2d& end,
+                  double push_speed);
 
   Rng rng_;
   sim::RectUnion shape_;

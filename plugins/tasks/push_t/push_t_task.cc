@@ -19,9 +19,9 @@ std::vector<sim::BodyPart> t_parts(double half_height, const Eigen::Vector3f& co
                                    bool collide) {
   std::vector<sim::BodyPart> parts;
   for (const sim::Rect2& r : TBlock::shape().rects) {
-    sim::BodyPart part = sim::box_part(
-        Eigen::Vector3d(r.half_extents.x(), r.half_extents.y(), half_height), color,
-        sim::planar_pose(r.centre.x(), r.centre.y(), z, 0));
+    sim::BodyPart part =
+        sim::box_part(Eigen::Vector3d(r.half_extents.x(), r.half_extents.y(), half_height), color,
+                      sim::planar_pose(r.centre.x(), r.centre.y(), z, 0));
     part.collide = collide;
     parts.push_back(part);
   }
@@ -42,8 +42,7 @@ std::vector<Eigen::Vector2d> TBlock::keypoints() {
           {kBarHalfLength, under},   {kBarHalfLength, top},    {0, 0}};
 }
 
-PushTTask::PushTTask()
-    : TabletopTask({"push_t", {"D0", "D1"}, 600, 84, sim::PandaTool::kPusher}) {}
+PushTTask::PushTTask() : TabletopTask({"push_t", {"D0", "D1"}, 600, 84, sim::PandaTool::kPusher}) {}
 
 std::vector<sim::BodySpec> PushTTask::bodies() const {
   sim::BodySpec block;
@@ -59,8 +58,7 @@ std::vector<sim::BodySpec> PushTTask::bodies() const {
   return {block, goal};
 }
 
-std::vector<Eigen::Isometry3d> PushTTask::sample_poses(Rng& rng,
-                                                       const std::string& variant) const {
+std::vector<Eigen::Isometry3d> PushTTask::sample_poses(Rng& rng, const std::string& variant) const {
   sim::Pose2 goal{{0, 0}, kGoalYaw};
   if (variant == "D1")
     goal = {{sim::uniform(rng, -0.05, 0.05), sim::uniform(rng, -0.05, 0.05)},

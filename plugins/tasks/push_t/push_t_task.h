@@ -9,8 +9,9 @@
 // with any heading. D1: the goal is placed at random too (+-0.05 m, any heading); it is a
 // collision-free body, so its pose is in the state and in goal_pos / goal_quat.
 // The pusher starts low beside the block at a random place (turned with the scene); the
-// bird's-eye view shows it. Extra observations: tblock_keypoints [9, 2] (Diffusion Policy's low-dim state: the eight
-// corners of the T outline and its centre of mass, world xy) and robot0_pusher_pos (tip centre).
+// bird's-eye view shows it. Extra observations: tblock_keypoints [9, 2] (Diffusion Policy's low-dim
+// state: the eight corners of the T outline and its centre of mass, world xy) and robot0_pusher_pos
+// (tip centre).
 #pragma once
 
 #include "efflow/sim/planar_geometry.h"
