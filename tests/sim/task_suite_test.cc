@@ -1,9 +1,13 @@
 // Every Bullet task: the scripted expert succeeds, rotated resets rotate the scene (objects and
-// the bird's-eye view), replay from the initial state is exact, and an unknown variant is a
-// user error. One typed test suite so
-// that a new task is one line in TaskTypes.
+// the bird's-eye view), replay from the initial state is exact, a demo survives the robomimic
+// HDF5 round trip and replays from the file, and an unknown variant is a user error. One typed test
+// suite so that a new task is one line in TaskTypes.
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
+#include "efflow/data/collect.h"
+#include "efflow/data/robomimic.h"
 #include "plugins/tasks/lift/lift_task.h"
 #include "plugins/tasks/pick_place/pick_place_task.h"
 #include "plugins/tasks/push_t/push_t_task.h"
@@ -62,6 +66,40 @@ TYPED_TEST(TaskSuite, ReplayFromTheInitialStateIsExact) {
   for (const auto& a : r.actions) task.step(a);
   EXPECT_EQ(task.get_state(), final_state);
   EXPECT_EQ(task.success(), r.success);
+}
+
+TYPED_TEST(TaskSuite, DemoSurvivesTheHdf5RoundTripAndReplaysFromTheFile) {
+  TypeParam task;
+  bool success = false;
+  const data::Demo demo = data::record_expert_episode(task, "D1", 11, false, &success);
+  ASSERT_TRUE(success);
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("efflow_suite_" + task.name() + ".hdf5")).string();
+  {
+    data::RobomimicWriter writer(path, "{\"env_name\": \"" + task.name() + "\"}");
+    writer.add_demo(demo);
+    writer.finish();
+  }
+  const data::RobomimicReader reader(path);
+  ASSERT_EQ(reader.demo_names(), std::vector<std::string>{"demo_0"});
+  EXPECT_EQ(reader.num_samples("demo_0"), demo.size());
+  const data::Array actions = reader.read("demo_0", "actions");
+  ASSERT_EQ(actions.shape, (std::vector<int64_t>{demo.size(), 7}));
+  for (int64_t t = 0; t < demo.size(); ++t)
+    for (int i = 0; i < 7; ++i) ASSERT_EQ(actions.values[t * 7 + i], demo.actions[t][i]);
+  // Every low-dim observation comes back with its shape and values.
+  for (const auto& [key, first] : demo.obs[0]) {
+    const data::Array a = reader.read("demo_0", "obs/" + key);
+    std::vector<int64_t> shape{demo.size()};
+    shape.insert(shape.end(), first.shape.begin(), first.shape.end());
+    EXPECT_EQ(a.shape, shape) << key;
+    const size_t last = static_cast<size_t>(demo.size() - 1) * first.f32.size();
+    EXPECT_EQ(static_cast<float>(a.values[last]), demo.obs.back().at(key).f32[0]) << key;
+  }
+  const data::ReplayResult r = data::replay_demo(task, reader, "demo_0");
+  EXPECT_TRUE(r.success);
+  EXPECT_EQ(r.max_state_error, 0.0);
+  std::filesystem::remove(path);
 }
 
 TYPED_TEST(TaskSuite, UnknownVariantIsAUserError) {
