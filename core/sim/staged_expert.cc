@@ -36,8 +36,21 @@ double rest_tool_yaw() {
   return yaw_of(TabletopTask::robot_base_pose() * panda_tcp_pose(m, m.q_rest));
 }
 
+namespace {
+// Whether the hand (0.2 m along the finger axis, 0.05 m across) at a top-down grasp at `at` with
+// tool yaw `yaw` covers a body of radius up to 3.5 cm centred at `body` (plan view).
+bool hand_covers(const Eigen::Vector2d& at, double yaw, const Eigen::Vector2d& body) {
+  const Eigen::Vector2d fingers(std::sin(yaw), -std::cos(yaw));  // the tool's y axis
+  const Eigen::Vector2d d = body - at;
+  constexpr double kBody = 0.035;
+  return std::abs(d.dot(fingers)) < 0.1 + kBody &&
+         std::abs(d.x() * fingers.y() - d.y() * fingers.x()) < 0.025 + kBody;
+}
+}  // namespace
+
 std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period, double grasp_dz,
-                               double lift_z, Eigen::Vector3d grasp_point, double yaw_offset) {
+                               double lift_z, Eigen::Vector3d grasp_point, double yaw_offset,
+                               std::vector<std::string> keep_clear) {
   const double reference = rest_tool_yaw();
   const int pick = rng.uniform() < 0.5 ? 0 : 1;
   const double approach_h = uniform(rng, 0.06, 0.12);
@@ -47,10 +60,35 @@ std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double perio
     const double yaw = yaw_of(t.body_pose(object)) + yaw_offset;
     // The second-nearest grasp only while it keeps the wrist within ~100 degrees of its rest
     // yaw; further turns run joint 7 into its limits (for objects symmetric only under pi).
-    const double second = symmetric_yaw(yaw, period, reference, pick);
-    return std::abs(second - reference) < 1.75 ? second : symmetric_yaw(yaw, period, reference, 0);
+    auto candidate = [&](int k) {
+      const double y = symmetric_yaw(yaw, period, reference, k);
+      return std::abs(y - reference) < 1.75 ? y : symmetric_yaw(yaw, period, reference, 0);
+    };
+    const Eigen::Vector2d at = (t.body_pose(object) * grasp_point).head<2>();
+    auto blocked = [&](double y) {
+      for (const std::string& name : keep_clear)
+        if (hand_covers(at, y, t.body_pose(name).translation().head<2>())) return true;
+      return false;
+    };
+    const double chosen = candidate(pick), other = candidate(1 - pick);
+    return blocked(chosen) && !blocked(other) ? other : chosen;
   };
   std::vector<Stage> stages;
+  if (!keep_clear.empty()) {
+    // Across to above the object at the height the tool has (at least the approach height),
+    // so that the open fingers do not clip what is to be kept clear on the way down.
+    auto start_z = std::make_shared<std::optional<double>>();
+    Stage across;
+    across.target = [=](const TabletopTask& t) {
+      if (!*start_z) *start_z = t.tcp_pose().translation().z();
+      Eigen::Vector3d p = t.body_pose(object) * grasp_point + Eigen::Vector3d(0, 0, approach_h);
+      p.z() = std::max(p.z(), **start_z);
+      return top_down_pose(p, grasp_yaw(t));
+    };
+    across.speed_m_per_step = speed;
+    across.tolerance_m = 0.01;
+    stages.push_back(across);
+  }
   Stage above;
   above.target = [=](const TabletopTask& t) {
     return top_down_pose(t.body_pose(object) * grasp_point + Eigen::Vector3d(0, 0, approach_h),

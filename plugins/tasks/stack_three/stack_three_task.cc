@@ -58,7 +58,9 @@ std::unique_ptr<Expert> StackThreeTask::make_expert(uint64_t seed) const {
                                Eigen::Vector3d(0, 0, kHalfB + kHalfA + drop));
       },
       sim::uniform(rng, 0.04, 0.08), {}, /*final_hold_steps=*/0));
-  append(sim::pick_stages(rng, "cubeC", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25)));
+  // The hand must not sweep A off B while it grasps C.
+  append(sim::pick_stages(rng, "cubeC", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25),
+                          Eigen::Vector3d::Zero(), 0.0, {"cubeB"}));
   append(sim::place_stages(
       rng, "cubeC",
       [drop](const sim::TabletopTask& t) {
