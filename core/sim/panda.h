@@ -56,8 +56,9 @@ class EFFLOW_EXPORT Panda {
   std::vector<RenderItem> render_items() const;
   // Force of each finger motor (N); lower holds objects gently enough for contacts to settle.
   static constexpr double kFingerForceN = 20.0;
-  // The pusher (PandaTool::kPusher): radius, and how far its flat tip lies below the tool
-  // centre point (far enough that the closed fingertips clear a 2 cm high object).
+  // The pusher (PandaTool::kPusher): radius, and how far its lowest point lies below the tool
+  // centre point (far enough that the closed fingertips clear a 2 cm high object). It is drawn
+  // as a cylinder and collides as the sphere of that radius resting in its lower end.
   static constexpr double kPusherRadiusM = 0.015;
   static constexpr double kPusherTipBelowTcpM = 0.034;
 
