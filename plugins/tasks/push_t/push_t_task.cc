@@ -15,13 +15,13 @@ sim::Pose2 planar(const Eigen::Isometry3d& pose) {
   return {pose.translation().head<2>(), sim::yaw_of(pose)};
 }
 
-std::vector<sim::BodyPart> t_parts(double half_height, const Eigen::Vector3f& color, double z,
-                                   bool collide) {
+// The T as two boxes (bar and stem) of the given half height, centred on the body's origin.
+std::vector<sim::BodyPart> t_parts(double half_height, const Eigen::Vector3f& color, bool collide) {
   std::vector<sim::BodyPart> parts;
   for (const sim::Rect2& r : TBlock::shape().rects) {
     sim::BodyPart part =
         sim::box_part(Eigen::Vector3d(r.half_extents.x(), r.half_extents.y(), half_height), color,
-                      sim::planar_pose(r.centre.x(), r.centre.y(), z, 0));
+                      sim::planar_pose(r.centre.x(), r.centre.y(), 0, 0));
     part.collide = collide;
     parts.push_back(part);
   }
@@ -47,12 +47,12 @@ PushTTask::PushTTask() : TabletopTask({"push_t", {"D0", "D1"}, 600, 84, sim::Pan
 std::vector<sim::BodySpec> PushTTask::bodies() const {
   sim::BodySpec block;
   block.name = "tblock";
-  block.parts = t_parts(TBlock::kHalfHeight, kBlockColor, 0, true);
+  block.parts = t_parts(TBlock::kHalfHeight, kBlockColor, true);
   block.mass_kg = 0.1;
   block.friction = 0.5;
   sim::BodySpec goal;
   goal.name = "goal";
-  goal.parts = t_parts(kGoalHalfHeight, kGoalColor, 0, false);
+  goal.parts = t_parts(kGoalHalfHeight, kGoalColor, false);
   goal.mass_kg = 0;
   goal.layer = sim::RenderLayer::kMarker;
   return {block, goal};
