@@ -27,6 +27,15 @@ sim::BodySpec make_bin(const std::string& name, const Eigen::Vector3f& color) {
   return bin;
 }
 
+// Whether an object at `p` is so close to a bin that the open fingers (reaching 5.6 cm from the
+// grasp point) could come down on its wall: closer than 7 cm to the bin's outer square.
+bool beside_a_bin(const Eigen::Vector2d& p, const Eigen::Vector2d& bin_a,
+                  const Eigen::Vector2d& bin_b) {
+  constexpr double kKeepOff = kBinInnerHalf + 2 * kWallHalfThick + 0.07;
+  return (p - bin_a).cwiseAbs().maxCoeff() < kKeepOff ||
+         (p - bin_b).cwiseAbs().maxCoeff() < kKeepOff;
+}
+
 }  // namespace
 
 PickPlaceTask::PickPlaceTask() : TabletopTask({"pick_place", {"D0", "D1"}, 600}) {}
@@ -56,7 +65,8 @@ std::vector<Eigen::Isometry3d> PickPlaceTask::sample_poses(Rng& rng,
       bin_can = Eigen::Vector2d(sim::uniform(rng, 0.12, 0.2), sim::uniform(rng, 0.1, 0.22));
       bin_box = Eigen::Vector2d(sim::uniform(rng, 0.12, 0.2), sim::uniform(rng, -0.22, -0.1));
     }
-  } while ((can - box).norm() < 0.1);
+  } while ((can - box).norm() < 0.1 || beside_a_bin(can, bin_can, bin_box) ||
+           beside_a_bin(box, bin_can, bin_box));
   return {sim::planar_pose(can.x(), can.y(), kCanHalfHeight, sim::uniform(rng, -M_PI, M_PI)),
           sim::planar_pose(box.x(), box.y(), kBoxHalf.z(), sim::uniform(rng, -M_PI, M_PI)),
           sim::planar_pose(bin_can.x(), bin_can.y(), 0, 0),

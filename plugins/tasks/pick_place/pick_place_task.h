@@ -1,6 +1,7 @@
 // Pick-and-place: a can and a box each go into their own bin, one after the other. Success:
 // each object rests inside its bin (inside the walls, below their top) and is not grasped.
-// D0: objects in a small region, bins fixed; D1: objects anywhere in the front half, bins move.
+// D0: objects in a small region, bins fixed; D1: objects anywhere in the front half, bins move
+// (objects start at least 7 cm off the bins, so that open fingers never land on a wall).
 #pragma once
 
 #include "efflow/sim/staged_expert.h"
