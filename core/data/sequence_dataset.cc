@@ -1,0 +1,110 @@
+#include "efflow/data/sequence_dataset.h"
+
+#include <algorithm>
+
+#include "efflow/tensor/error.h"
+
+namespace efflow::data {
+
+std::vector<int64_t> window_starts(int64_t length, const SequenceOptions& options) {
+  std::vector<int64_t> starts;
+  for (int64_t s = -options.pad_before; s <= length - options.horizon + options.pad_after; ++s)
+    starts.push_back(s);
+  return starts;
+}
+
+SequenceDataset::SequenceDataset(const RobomimicReader& file, std::vector<std::string> keys,
+                                 SequenceOptions options)
+    : options_(std::move(options)), keys_(std::move(keys)) {
+  if (options_.horizon < 1 || options_.pad_before < 0 || options_.pad_after < 0)
+    throw UserError("sequence windows: horizon must be >= 1 and padding >= 0 (got horizon " +
+                    std::to_string(options_.horizon) + ", pad_before " +
+                    std::to_string(options_.pad_before) + ", pad_after " +
+                    std::to_string(options_.pad_after) + ")");
+  if (keys_.empty()) throw UserError("sequence windows of '" + file.path() + "': no keys given");
+  demos_ = options_.mask.empty() ? file.demo_names() : file.mask(options_.mask);
+  if (demos_.empty())
+    throw UserError("'" + file.path() + "': no demos in mask '" + options_.mask + "'");
+  for (const std::string& key : keys_) {
+    Column c;
+    c.key = key;
+    columns_.push_back(std::move(c));
+  }
+  int64_t rows = 0;
+  for (size_t d = 0; d < demos_.size(); ++d) {
+    int64_t length = -1;
+    for (Column& c : columns_) {
+      const Array a = file.read(demos_[d], c.key);  // UserError names a missing dataset
+      const Shape step(a.shape.begin() + std::min<size_t>(1, a.shape.size()), a.shape.end());
+      if (d == 0) {
+        c.step_shape = step;
+        c.row_size = a.row_size();
+        c.bytes = !a.bytes.empty();
+      } else if (step != c.step_shape) {
+        throw UserError("'" + file.path() + "': data/" + demos_[d] + "/" + c.key +
+                        " has rows of a different shape than in " + demos_[0]);
+      }
+      if (length >= 0 && a.rows() != length)
+        throw UserError("'" + file.path() + "': data/" + demos_[d] + "/" + c.key + " has " +
+                        std::to_string(a.rows()) + " rows, the demo's other keys " +
+                        std::to_string(length));
+      length = a.rows();
+      if (c.bytes)
+        c.raw.insert(c.raw.end(), a.bytes.begin(), a.bytes.end());
+      else
+        c.values.insert(c.values.end(), a.values.begin(), a.values.end());
+    }
+    demo_offset_.push_back(rows);
+    demo_length_.push_back(length);
+    rows += length;
+    for (int64_t s : window_starts(length, options_)) windows_.emplace_back(static_cast<int>(d), s);
+  }
+  if (windows_.empty())
+    throw UserError("'" + file.path() + "': no demo is long enough for a window of " +
+                    std::to_string(options_.horizon) + " steps");
+}
+
+const SequenceDataset::Column& SequenceDataset::column(const std::string& key) const {
+  for (const Column& c : columns_)
+    if (c.key == key) return c;
+  throw UserError("sequence dataset: no key '" + key + "' (loaded keys only)");
+}
+
+const Shape& SequenceDataset::step_shape(const std::string& key) const {
+  return column(key).step_shape;
+}
+
+std::pair<int, int64_t> SequenceDataset::window(int64_t i) const {
+  EFFLOW_CHECK(i >= 0 && i < size()) << "window " << i << " of " << size();
+  return windows_[i];
+}
+
+TensorDict SequenceDataset::batch(std::span<const int64_t> indices) const {
+  const int64_t b = static_cast<int64_t>(indices.size()), h = options_.horizon;
+  TensorDict out;
+  for (const Column& c : columns_) {
+    Shape shape{b, h};
+    shape.insert(shape.end(), c.step_shape.begin(), c.step_shape.end());
+    Tensor t = Tensor::empty(shape);
+    float* dst = t.data<float>();
+    for (int64_t k = 0; k < b; ++k) {
+      const auto [demo, start] = window(indices[k]);
+      for (int64_t j = 0; j < h; ++j) {
+        // Steps before the demo repeat its first step, steps after it its last.
+        const int64_t step = std::clamp<int64_t>(start + j, 0, demo_length_[demo] - 1);
+        const int64_t row = demo_offset_[demo] + step;
+        float* to = dst + (k * h + j) * c.row_size;
+        if (c.bytes) {
+          const uint8_t* from = c.raw.data() + row * c.row_size;
+          for (int64_t e = 0; e < c.row_size; ++e) to[e] = from[e] * (1.0f / 255.0f);
+        } else {
+          std::copy_n(c.values.data() + row * c.row_size, c.row_size, to);
+        }
+      }
+    }
+    out.emplace(c.key, std::move(t));
+  }
+  return out;
+}
+
+}  // namespace efflow::data

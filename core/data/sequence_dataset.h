@@ -1,0 +1,75 @@
+// Training windows over a robomimic dataset, cut the way Diffusion Policy's SequenceSampler
+// cuts them. A window is `horizon` consecutive steps of one demo; it may start up to
+// `pad_before` steps before the demo's first step and end up to `pad_after` steps after its
+// last, and the steps outside the demo repeat its first or last step. With an observation
+// history of To steps and Ta executed actions, Diffusion Policy uses pad_before = To - 1 (the
+// first window's history is the first step repeated) and pad_after = Ta - 1 (the last
+// windows' predictions run past the end, repeating the final action).
+//
+// Depends on: robomimic.h, efflow/tensor (batches are float32 tensors; uint8 images are kept
+// as bytes and scaled to [0, 1] when a batch is made).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "efflow/data/robomimic.h"
+#include "efflow/policy/shapes.h"
+#include "efflow/tensor/tensor.h"
+#include "efflow_export.h"
+
+namespace efflow::data {
+
+struct SequenceOptions {
+  int horizon = 16;
+  int pad_before = 1;  // To - 1
+  int pad_after = 7;   // Ta - 1
+  // Which demos: "train" or "valid" (the file's masks), or "" for all of them.
+  std::string mask = "train";
+};
+
+// Window `start` offsets of a demo of `length` steps: -pad_before .. length - horizon +
+// pad_after (none when that range is empty).
+EFFLOW_EXPORT std::vector<int64_t> window_starts(int64_t length, const SequenceOptions& options);
+
+class EFFLOW_EXPORT SequenceDataset {
+ public:
+  // Loads `keys`, datasets under data/<demo>/ such as "actions" or "obs/robot0_eef_pos", of
+  // the demos in options.mask. UserError naming the file, demo and dataset when one is missing
+  // or the rows of a key differ in shape between demos; or when no window fits.
+  SequenceDataset(const RobomimicReader& file, std::vector<std::string> keys,
+                  SequenceOptions options);
+
+  int64_t size() const { return static_cast<int64_t>(windows_.size()); }
+  const std::vector<std::string>& demos() const { return demos_; }
+  const std::vector<std::string>& keys() const { return keys_; }
+  const SequenceOptions& options() const { return options_; }
+  // The shape of one step of `key` (e.g. {3} for a position, {84, 84, 3} for an image).
+  const Shape& step_shape(const std::string& key) const;
+  // Which demo window `i` comes from and the demo step of its first row (may be negative).
+  std::pair<int, int64_t> window(int64_t i) const;
+
+  // Windows `indices` stacked: key -> [B, horizon, step shape...], float32.
+  TensorDict batch(std::span<const int64_t> indices) const;
+
+ private:
+  struct Column {
+    std::string key;
+    Shape step_shape;
+    int64_t row_size = 0;
+    bool bytes = false;         // uint8 data (images), scaled by 1/255 in batches
+    std::vector<float> values;  // all demos' rows, concatenated
+    std::vector<uint8_t> raw;
+  };
+  const Column& column(const std::string& key) const;
+
+  SequenceOptions options_;
+  std::vector<std::string> keys_, demos_;
+  std::vector<int64_t> demo_offset_, demo_length_;  // first row and length of each demo
+  std::vector<Column> columns_;
+  std::vector<std::pair<int, int64_t>> windows_;  // (demo, start)
+};
+
+}  // namespace efflow::data

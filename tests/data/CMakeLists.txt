@@ -1,0 +1,1 @@
+efflow_add_test(data_sequence_dataset_test sequence_dataset_test.cc)
