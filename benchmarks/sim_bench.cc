@@ -4,7 +4,8 @@
 //   sim_bench --expert-rates 200 [--tasks lift,stack] [--workers 2]
 //                                     success of every task's expert over N episodes per
 //                                     variant (episode seeds as `efflow collect --seed 0`),
-//                                     printed as a markdown table
+//                                     printed as a markdown table with the reset seeds of
+//                                     failed episodes (replay one with data::record_expert_episode)
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -27,7 +28,8 @@ namespace {
 
 using namespace efflow;
 
-const std::vector<std::string> kTasks = {"lift", "stack", "stack_three", "square", "pick_place", "push_t"};
+const std::vector<std::string> kTasks = {"lift",   "stack",      "stack_three",
+                                         "square", "pick_place", "push_t"};
 
 std::shared_ptr<Task> make_task(const std::string& name) {
   return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "sim_bench");
@@ -86,23 +88,30 @@ void BM_Render(benchmark::State& state, const std::string& camera) {
 }
 
 int expert_rates(int episodes, const std::vector<std::string>& tasks, int workers) {
-  std::printf("| task | variant | expert success | episodes | mean steps (successes) | s |\n");
-  std::printf("|---|---|---|---|---|---|\n");
+  std::printf(
+      "| task | variant | expert success | episodes | mean steps (successes) | s | failed seeds "
+      "|\n");
+  std::printf("|---|---|---|---|---|---|---|\n");
   for (const std::string& name : tasks) {
     std::shared_ptr<Task> probe = make_task(name);
     for (const std::string& variant : probe->variants()) {
       std::atomic<int> next{0}, ok{0};
       std::atomic<long> steps{0};
+      std::mutex failed_mutex;
+      std::vector<int> failed;  // reset seeds of failed episodes, to look at them
       const auto start = std::chrono::steady_clock::now();
       auto work = [&] {
         std::shared_ptr<Task> task = make_task(name);
         for (int k = next++; k < episodes; k = next++) {
           bool success = false;
-          const data::Demo demo = data::record_expert_episode(
-              *task, variant, /*seed=*/k, false, &success);
+          const data::Demo demo =
+              data::record_expert_episode(*task, variant, /*seed=*/k, false, &success);
           if (success) {
             ++ok;
             steps += demo.size();
+          } else {
+            std::lock_guard<std::mutex> lock(failed_mutex);
+            failed.push_back(k);
           }
         }
       };
@@ -111,9 +120,14 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
       for (auto& t : threads) t.join();
       const double s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      std::printf("| %s | %s | %.1f%% (%d/%d) | %d | %.0f | %.0f |\n", name.c_str(),
+      std::sort(failed.begin(), failed.end());
+      std::string seeds;
+      for (size_t f = 0; f < failed.size() && f < 10; ++f)
+        seeds += (f ? ", " : "") + std::to_string(failed[f]);
+      if (failed.size() > 10) seeds += ", ...";
+      std::printf("| %s | %s | %.1f%% (%d/%d) | %d | %.0f | %.0f | %s |\n", name.c_str(),
                   variant.c_str(), 100.0 * ok / episodes, ok.load(), episodes, episodes,
-                  ok ? static_cast<double>(steps) / ok : 0.0, s);
+                  ok ? static_cast<double>(steps) / ok : 0.0, s, seeds.c_str());
       std::fflush(stdout);
     }
   }
