@@ -1,7 +1,7 @@
-// Every Bullet task: the scripted expert succeeds, rotated resets rotate the scene (objects and
-// the bird's-eye view), replay from the initial state is exact, a demo survives the robomimic
-// HDF5 round trip and replays from the file, and an unknown variant is a user error. One typed test
-// suite so that a new task is one line in TaskTypes.
+// Every Bullet task: the scripted expert succeeds and is randomised by its seed, rotated resets
+// rotate the scene (objects and the bird's-eye view), replay from the initial state is exact, a
+// demo survives the robomimic HDF5 round trip and replays from the file, and an unknown variant is
+// a user error. One typed test suite so that a new task is one line in TaskTypes.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -34,6 +34,21 @@ TYPED_TEST(TaskSuite, ExpertSucceedsOnBothVariants) {
       EXPECT_TRUE(r.success) << task.name() << " " << variant << " seed " << seed << " steps "
                              << r.steps;
     }
+}
+
+// Demonstrations are multimodal: from the same initial state, two expert seeds take visibly
+// different paths (grasp, heights, speeds, pushes), and both succeed. Measured: the commanded
+// positions differ by 5-19 cm at some step; a deterministic expert would give 0.
+TYPED_TEST(TaskSuite, ExpertSeedsGiveDifferentDemonstrations) {
+  TypeParam task;
+  const testing::EpisodeResult a = testing::run_expert(task, 4, "D0", 0.0, 11);
+  const testing::EpisodeResult b = testing::run_expert(task, 4, "D0", 0.0, 12);
+  EXPECT_TRUE(a.success && b.success);
+  double largest = 0;  // largest difference of commanded tool positions, same step
+  for (size_t t = 0; t < std::min(a.actions.size(), b.actions.size()); ++t)
+    for (int i = 0; i < 3; ++i)
+      largest = std::max(largest, std::abs(a.actions[t][i] - b.actions[t][i]));
+  EXPECT_GT(largest, 0.02) << task.name();
 }
 
 TYPED_TEST(TaskSuite, RotatedResetRotatesTheScene) {

@@ -17,9 +17,9 @@ struct EpisodeResult {
 };
 
 inline EpisodeResult run_expert(Task& task, uint64_t seed, const std::string& variant,
-                                double rotation = 0.0) {
+                                double rotation = 0.0, uint64_t expert_seed = 0) {
   task.reset(seed, variant, rotation);
-  std::unique_ptr<Expert> expert = task.make_expert(seed + 1000);
+  std::unique_ptr<Expert> expert = task.make_expert(expert_seed ? expert_seed : seed + 1000);
   EpisodeResult r;
   for (int t = 0; t < task.horizon(); ++t) {
     r.actions.push_back(expert->act(task));
