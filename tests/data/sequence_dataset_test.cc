@@ -35,7 +35,10 @@ Demo numbered_demo(int d, int length) {
 class SequenceDatasetTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    path_ = (std::filesystem::temp_directory_path() / "efflow_sequence_dataset.hdf5").string();
+    // One file per test: CTest runs the tests of this fixture in parallel processes.
+    const std::string test = ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    path_ =
+        (std::filesystem::temp_directory_path() / ("efflow_sequence_" + test + ".hdf5")).string();
     RobomimicWriter writer(path_, R"({"env_name": "numbered"})");
     writer.add_demo(numbered_demo(0, 5));
     writer.add_demo(numbered_demo(1, 3));
