@@ -32,6 +32,16 @@ Demo numbered_demo(int d, int length) {
   return demo;
 }
 
+// Windows short enough for the 5- and 3-step demos: horizon 4, one step before, two after.
+SequenceOptions short_windows(const std::string& mask) {
+  SequenceOptions o;
+  o.horizon = 4;
+  o.pad_before = 1;
+  o.pad_after = 2;
+  o.mask = mask;
+  return o;
+}
+
 class SequenceDatasetTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -51,11 +61,7 @@ class SequenceDatasetTest : public ::testing::Test {
 TEST(WindowStarts, MatchDiffusionPolicysSequenceSampler) {
   // create_indices(episode_ends=[5], sequence_length=4, pad_before=1, pad_after=2): starts
   // min_start = -1 .. max_start = 5 - 4 + 2 = 3.
-  SequenceOptions o;
-  o.horizon = 4;
-  o.pad_before = 1;
-  o.pad_after = 2;
-  EXPECT_EQ(window_starts(5, o), (std::vector<int64_t>{-1, 0, 1, 2, 3}));
+  EXPECT_EQ(window_starts(5, short_windows("")), (std::vector<int64_t>{-1, 0, 1, 2, 3}));
   // The paper's horizons (To 2, Tp 16, Ta 8): a 100-step demo gives starts -1 .. 91.
   const std::vector<int64_t> paper = window_starts(100, SequenceOptions{});
   ASSERT_EQ(paper.size(), 93u);
@@ -67,11 +73,7 @@ TEST(WindowStarts, MatchDiffusionPolicysSequenceSampler) {
 
 TEST_F(SequenceDatasetTest, WindowsRepeatTheFirstAndLastStepOutsideADemo) {
   RobomimicReader file(path_);
-  SequenceOptions o;
-  o.horizon = 4;
-  o.pad_before = 1;
-  o.pad_after = 2;
-  o.mask = "";
+  const SequenceOptions o = short_windows("");
   const SequenceDataset data(file, {"actions", "obs/robot0_eef_pos", "obs/agentview_image"}, o);
   ASSERT_EQ(data.size(), 5 + 3);  // starts -1..3 and -1..1
   EXPECT_EQ(data.window(0), (std::pair<int, int64_t>{0, -1}));
@@ -109,11 +111,7 @@ TEST_F(SequenceDatasetTest, WindowsRepeatTheFirstAndLastStepOutsideADemo) {
 
 TEST_F(SequenceDatasetTest, MasksChooseTheDemos) {
   RobomimicReader file(path_);
-  SequenceOptions o;
-  o.horizon = 4;
-  o.pad_before = 1;
-  o.pad_after = 2;
-  o.mask = "valid";
+  SequenceOptions o = short_windows("valid");
   const SequenceDataset valid(file, {"actions"}, o);
   EXPECT_EQ(valid.demos(), std::vector<std::string>{"demo_1"});
   EXPECT_EQ(valid.size(), 3);
@@ -142,7 +140,7 @@ TEST_F(SequenceDatasetTest, WhatDoesNotFitIsAUserErrorNamingIt) {
   EXPECT_THROW(SequenceDataset(file, {"actions"}, o), UserError);
   o.horizon = 4;
   EXPECT_THROW(SequenceDataset(file, {}, o), UserError);
-  const SequenceDataset data(file, {"actions"}, SequenceOptions{4, 1, 2, ""});
+  const SequenceDataset data(file, {"actions"}, short_windows(""));
   EXPECT_THROW(data.step_shape("obs/robot0_eef_pos"), UserError);
 }
 
