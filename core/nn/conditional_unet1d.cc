@@ -140,13 +140,8 @@ ConditionalUnet1D::ConditionalUnet1D(const ConditionalUnet1DOptions& options, Rn
       std::make_shared<Conv1dBlock>(o.down_dims[0], o.down_dims[0], o.kernel_size, 8, rng));
   final_conv->push_back(std::make_shared<Conv1d>(o.down_dims[0], o.input_dim, 1, rng));
 
-  auto step_encoder = std::make_shared<Sequential>();
-  step_encoder->push_back(std::make_shared<SinusoidalPosEmb>(dsed));
-  step_encoder->push_back(std::make_shared<Linear>(dsed, dsed * 4, rng));
-  step_encoder->push_back(std::make_shared<Mish>());
-  step_encoder->push_back(std::make_shared<Linear>(dsed * 4, dsed, rng));
-
-  diffusion_step_encoder_ = register_module("diffusion_step_encoder", step_encoder);
+  diffusion_step_encoder_ =
+      register_module("diffusion_step_encoder", time_embedding_mlp(dsed, rng));
   register_module("up_modules", up_modules);
   register_module("down_modules", down_modules);
   final_conv_ = register_module("final_conv", final_conv);

@@ -1,6 +1,9 @@
 // Encoder: observation history -> condition vector. Plugins of kind "encoder".
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "efflow/nn/module.h"
 #include "efflow/policy/shapes.h"
 
@@ -15,5 +18,13 @@ class EFFLOW_EXPORT Encoder : public nn::Module {
   // observations: name -> [B, To, ...] (normalised) -> condition [B, condition_spec().dim].
   virtual Tensor forward(const TensorDict& observations) const = 0;
 };
+
+// The observations `keys` (each [B, To, key_shapes[i]...]) flattened per step and joined:
+// [B, To, sum of the keys' sizes]. UserError naming `encoder` and the key when one is missing
+// or has another shape.
+EFFLOW_EXPORT Tensor gather_observation_steps(const TensorDict& observations,
+                                              const std::vector<std::string>& keys,
+                                              const std::vector<Shape>& key_shapes,
+                                              int64_t obs_horizon, const std::string& encoder);
 
 }  // namespace efflow

@@ -120,25 +120,9 @@ class StateEquiEncoder : public Encoder {
 
   Tensor forward(const TensorDict& observations) const override {
     EFFLOW_CHECK(net_) << "state_equi encoder: forward() before build()";
-    std::vector<Tensor> parts;
-    int64_t batch = -1;
-    for (size_t i = 0; i < keys_.size(); ++i) {
-      auto it = observations.find(keys_[i]);
-      if (it == observations.end()) {
-        throw UserError("state_equi: observation '" + keys_[i] + "' is missing from the batch");
-      }
-      const Tensor& x = it->second;
-      Shape expected = {batch < 0 ? x.size(0) : batch, obs_horizon_};
-      expected.insert(expected.end(), key_shapes_[i].begin(), key_shapes_[i].end());
-      if (x.shape() != expected) {
-        throw UserError("state_equi: observation '" + keys_[i] + "' must be " +
-                        shape_string(expected) + " ([B, To, ...]), got " + shape_string(x.shape()));
-      }
-      batch = x.size(0);
-      parts.push_back(reshape(x, {batch, obs_horizon_, shape_numel(key_shapes_[i])}));
-    }
-    const Tensor flat =
-        reshape(parts.size() == 1 ? parts[0] : concat(parts, 2), {batch, obs_horizon_ * step_dim_});
+    const Tensor steps =
+        gather_observation_steps(observations, keys_, key_shapes_, obs_horizon_, "state_equi");
+    const Tensor flat = reshape(steps, {steps.size(0), obs_horizon_ * step_dim_});
     const equi::GeometricTensor typed(index_select(flat, 1, flat_index_), net_->in_type(), -1);
     return net_->forward(typed).tensor();
   }

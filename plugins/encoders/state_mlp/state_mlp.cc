@@ -82,24 +82,9 @@ class StateMlpEncoder : public Encoder {
   Tensor forward(const TensorDict& observations) const override {
     EFFLOW_CHECK(built_) << "state_mlp encoder: forward() before build()";
     if (keys_.empty()) return Tensor();
-    std::vector<Tensor> parts;
-    int64_t batch = -1;
-    for (size_t i = 0; i < keys_.size(); ++i) {
-      auto it = observations.find(keys_[i]);
-      if (it == observations.end()) {
-        throw UserError("state_mlp: observation '" + keys_[i] + "' is missing from the batch");
-      }
-      const Tensor& x = it->second;
-      Shape expected = {batch < 0 ? x.size(0) : batch, obs_horizon_};
-      expected.insert(expected.end(), key_shapes_[i].begin(), key_shapes_[i].end());
-      if (x.shape() != expected) {
-        throw UserError("state_mlp: observation '" + keys_[i] + "' must be " +
-                        shape_string(expected) + " ([B, To, ...]), got " + shape_string(x.shape()));
-      }
-      batch = x.size(0);
-      parts.push_back(reshape(x, {batch, obs_horizon_, shape_numel(key_shapes_[i])}));
-    }
-    Tensor flat = reshape(parts.size() == 1 ? parts[0] : concat(parts, 2), {batch, flat_dim_});
+    const Tensor steps =
+        gather_observation_steps(observations, keys_, key_shapes_, obs_horizon_, "state_mlp");
+    Tensor flat = reshape(steps, {steps.size(0), flat_dim_});
     return mlp_ ? mlp_->forward(flat) : flat;
   }
 

@@ -21,16 +21,6 @@
 namespace efflow {
 namespace {
 
-// The same form as the UNet's diffusion_step_encoder (for MeanFlow's second time r).
-std::shared_ptr<nn::Sequential> make_time_embedding(int64_t dim, Rng& rng) {
-  auto mlp = std::make_shared<nn::Sequential>();
-  mlp->push_back(std::make_shared<nn::SinusoidalPosEmb>(dim));
-  mlp->push_back(std::make_shared<nn::Linear>(dim, 4 * dim, rng));
-  mlp->push_back(std::make_shared<nn::Mish>());
-  mlp->push_back(std::make_shared<nn::Linear>(4 * dim, dim, rng));
-  return mlp;
-}
-
 Tensor as_vector(const Tensor& times) { return times.dim() == 0 ? reshape(times, {1}) : times; }
 
 // PlanarLayout -> field type of C_N with contiguous fields: every planar vector becomes
@@ -114,7 +104,7 @@ class EquiUnet1dField : public VelocityField {
     }
     if (shapes.second_time) {
       second_time_embedding_ = register_module(
-          "second_time_embedding", make_time_embedding(options_.diffusion_step_embed_dim, rng));
+          "second_time_embedding", nn::time_embedding_mlp(options_.diffusion_step_embed_dim, rng));
     }
   }
 

@@ -14,15 +14,6 @@
 namespace efflow {
 namespace {
 
-std::shared_ptr<nn::Sequential> make_time_embedding(int64_t dim, Rng& rng) {
-  auto mlp = std::make_shared<nn::Sequential>();
-  mlp->push_back(std::make_shared<nn::SinusoidalPosEmb>(dim));
-  mlp->push_back(std::make_shared<nn::Linear>(dim, 4 * dim, rng));
-  mlp->push_back(std::make_shared<nn::Mish>());
-  mlp->push_back(std::make_shared<nn::Linear>(4 * dim, dim, rng));
-  return mlp;
-}
-
 class MlpField : public VelocityField {
  public:
   explicit MlpField(const Params& p)
@@ -46,10 +37,10 @@ class MlpField : public VelocityField {
     action_dim_ = shapes.action_dim;
     condition_dim_ = condition.dim;
     time_scale_ = shapes.time_embedding_scale;
-    time_embedding_ = register_module("time_embedding", make_time_embedding(time_dim_, rng));
+    time_embedding_ = register_module("time_embedding", nn::time_embedding_mlp(time_dim_, rng));
     if (shapes.second_time) {
       second_time_embedding_ =
-          register_module("second_time_embedding", make_time_embedding(time_dim_, rng));
+          register_module("second_time_embedding", nn::time_embedding_mlp(time_dim_, rng));
     }
     mlp_ = register_module("mlp", std::make_shared<nn::Sequential>());
     int64_t in = horizon_ * action_dim_ + time_dim_ + condition_dim_;

@@ -17,16 +17,6 @@
 namespace efflow {
 namespace {
 
-// The same form as the UNet's diffusion_step_encoder.
-std::shared_ptr<nn::Sequential> make_time_embedding(int64_t dim, Rng& rng) {
-  auto mlp = std::make_shared<nn::Sequential>();
-  mlp->push_back(std::make_shared<nn::SinusoidalPosEmb>(dim));
-  mlp->push_back(std::make_shared<nn::Linear>(dim, 4 * dim, rng));
-  mlp->push_back(std::make_shared<nn::Mish>());
-  mlp->push_back(std::make_shared<nn::Linear>(4 * dim, dim, rng));
-  return mlp;
-}
-
 Tensor as_vector(const Tensor& times) { return times.dim() == 0 ? reshape(times, {1}) : times; }
 
 class Unet1dField : public VelocityField {
@@ -59,7 +49,7 @@ class Unet1dField : public VelocityField {
     }
     if (shapes.second_time) {
       second_time_embedding_ = register_module(
-          "second_time_embedding", make_time_embedding(options_.diffusion_step_embed_dim, rng));
+          "second_time_embedding", nn::time_embedding_mlp(options_.diffusion_step_embed_dim, rng));
     }
   }
 
