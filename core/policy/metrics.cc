@@ -63,18 +63,32 @@ double sliced_wasserstein(const Tensor& a, const Tensor& b, int projections, Rng
 }
 
 double mean_velocity_change(const SampleTrace& trace) {
-  EFFLOW_CHECK(trace.outputs.size() >= 2) << "mean_velocity_change: needs >= 2 evaluations";
+  const size_t n = trace.states.size();
+  EFFLOW_CHECK(n >= 3 && trace.times.size() == n)
+      << "mean_velocity_change: needs >= 3 recorded states with their times (got " << n
+      << " states, " << trace.times.size() << " times)";
+  // v_i = (x_{i+1} - x_i) / (t_{i+1} - t_i): the displacement the sampler actually made per unit
+  // of path time, whatever the network outputs (velocity, epsilon, average velocity).
+  std::vector<std::vector<double>> velocity;
+  for (size_t i = 0; i + 1 < n; ++i) {
+    const double dt = trace.times[i + 1] - trace.times[i];
+    EFFLOW_CHECK(dt > 0) << "mean_velocity_change: path times must increase (step " << i << ")";
+    const std::vector<double> x0 = trace.states[i].to_vector();
+    const std::vector<double> x1 = trace.states[i + 1].to_vector();
+    EFFLOW_CHECK(x0.size() == x1.size()) << "mean_velocity_change: state sizes differ";
+    std::vector<double> v(x0.size());
+    for (size_t j = 0; j < v.size(); ++j) v[j] = (x1[j] - x0[j]) / dt;
+    velocity.push_back(std::move(v));
+  }
+  const int64_t rows = trace.states[0].size(0);
+  const int64_t d = static_cast<int64_t>(velocity[0].size()) / rows;
   double total = 0;
   int64_t count = 0;
-  for (size_t i = 0; i + 1 < trace.outputs.size(); ++i) {
-    const std::vector<double> u0 = trace.outputs[i].to_vector();
-    const std::vector<double> u1 = trace.outputs[i + 1].to_vector();
-    const int64_t rows = trace.outputs[i].size(0);
-    const int64_t d = static_cast<int64_t>(u0.size()) / rows;
+  for (size_t i = 0; i + 1 < velocity.size(); ++i) {
     for (int64_t r = 0; r < rows; ++r) {
       double sq = 0;
       for (int64_t j = 0; j < d; ++j) {
-        const double diff = u1[r * d + j] - u0[r * d + j];
+        const double diff = velocity[i + 1][r * d + j] - velocity[i][r * d + j];
         sq += diff * diff;
       }
       total += std::sqrt(sq);

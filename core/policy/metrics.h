@@ -11,9 +11,11 @@ namespace efflow {
 EFFLOW_EXPORT double sliced_wasserstein(const Tensor& a, const Tensor& b, int projections,
                                         Rng& rng);
 
-// Mean over steps and samples of || u_{i+1} - u_i || (L2 over the action sequence), from a
-// sampling trace: how much the velocity changes along the sampling path (0 for a straight
-// flow). Needs at least two recorded evaluations.
+// Mean over steps and samples of || v_{i+1} - v_i || (L2 over the action sequence), where
+// v_i = (x_{i+1} - x_i) / (t_{i+1} - t_i) is taken from the sampler's recorded states and path
+// times (SampleTrace), so it means the same for every method: 0 for a straight path, and
+// independent of what the network predicts (velocity, epsilon or an average velocity). Needs
+// at least two steps (three states).
 EFFLOW_EXPORT double mean_velocity_change(const SampleTrace& trace);
 
 }  // namespace efflow

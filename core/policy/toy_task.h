@@ -26,6 +26,12 @@ class EFFLOW_EXPORT ToyTask {
   virtual TensorDict evaluation_observations(int64_t count, Rng& rng) const = 0;
   // Observations never seen in training (empty when the task has no such notion).
   virtual TensorDict heldout_observations(int64_t count, Rng& rng) const { return {}; }
+  // For each of the `count` held-out observations, its distance (radians) to the nearest
+  // training observation under the rotations by multiples of 2 pi / heldout_group_order():
+  // an exactly C_N-equivariant model sees a held-out observation at distance 0 as a rotated
+  // training one. Empty when the task has no held-out observations or no such notion.
+  virtual std::vector<double> heldout_orbit_distance_rad(int64_t count) const { return {}; }
+  virtual int64_t heldout_group_order() const { return 0; }
   // One fresh ground-truth action sequence per observation row: [N, Tp, Da].
   virtual Tensor sample_actions(const TensorDict& observations, int64_t rows, Rng& rng) const = 0;
   // The symmetry: rotation about the origin by `angle_rad` of observations and actions.

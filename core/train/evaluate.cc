@@ -151,7 +151,12 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
           mean_sw(policy, task, heldout, options.heldout, per_row, nfe, options.projections, rng));
     }
     result.heldout_sw = sw;
+    for (double d : task.heldout_orbit_distance_rad(options.heldout)) {
+      result.heldout_orbit_distance_deg.push_back(d * 180 / std::numbers::pi);
+    }
+    result.heldout_group_order = task.heldout_group_order();
   }
+  for (const Tensor& p : e.policy->network().parameters()) result.parameters += p.numel();
   if (task.rotatable() && conditional) {
     // Worst over g of SW(samples | g o, g samples | o): zero for an equivariant policy.
     const TensorDict o = heldout.empty() ? first : row(heldout, 0);
@@ -190,7 +195,12 @@ std::string toy_eval_json(const ToyEvalResult& r) {
                       {"heldout_sw", nullptr},
                       {"seconds", r.seconds}};
   if (r.equivariance_sw) j["equivariance_sw"] = *r.equivariance_sw;
-  if (r.heldout_sw) j["heldout_sw"] = *r.heldout_sw;
+  if (r.heldout_sw) {
+    j["heldout_sw"] = *r.heldout_sw;
+    j["heldout_orbit_distance_deg"] = r.heldout_orbit_distance_deg;
+    j["heldout_group_order"] = r.heldout_group_order;
+  }
+  j["parameters"] = r.parameters;
   return j.dump(2);
 }
 

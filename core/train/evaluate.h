@@ -31,6 +31,10 @@ struct ToyEvalResult {
   double velocity_change = 0;
   std::optional<double> equivariance_sw;
   std::optional<std::vector<double>> heldout_sw;
+  // Per held-out observation: degrees to the nearest training observation under C_N.
+  std::vector<double> heldout_orbit_distance_deg;
+  int64_t heldout_group_order = 0;
+  int64_t parameters = 0;  // trainable scalars of the policy network
   double seconds = 0;
 };
 

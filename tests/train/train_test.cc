@@ -5,8 +5,11 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 
+#include "efflow/config/schema.h"
 #include "efflow/policy/candidate_selection.h"
+#include "efflow/policy/toy_task.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
@@ -83,7 +86,51 @@ TEST(Train, RotatedTaskReportsEquivarianceAndHeldout) {
   ASSERT_TRUE(result.equivariance_sw.has_value());
   ASSERT_TRUE(result.heldout_sw.has_value());
   EXPECT_EQ(result.heldout_sw->size(), 1u);
+  EXPECT_EQ(result.heldout_orbit_distance_deg.size(), 2u);
+  EXPECT_EQ(result.heldout_group_order, 8);
+  EXPECT_GT(result.parameters, 0);
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "eval.json"));
+  EXPECT_EQ(j["heldout_orbit_distance_deg"].size(), 2u);
   fs::remove_all(dir);
+}
+
+// Angle of each row of a [N, 1, 2] unit-vector observation.
+std::vector<double> angles_of(const TensorDict& observations) {
+  const std::vector<double> v = observations.at("angle").to_vector();
+  std::vector<double> out;
+  for (size_t i = 0; i + 1 < v.size(); i += 2) out.push_back(std::atan2(v[i + 1], v[i]));
+  return out;
+}
+
+TEST(ToyRotatedMixture, HeldOutAnglesAreAwayFromTheC8OrbitOfTrainingAngles) {
+  const Config config = Config::load(experiment("toy_rotated_fabo_equi"));
+  const auto task = create_plugin<ToyTask>(Registry::global(), config.at("task"));
+  Rng rng(0);
+  const std::vector<double> train = angles_of(task->evaluation_observations(4, rng));
+  const std::vector<double> heldout = angles_of(task->heldout_observations(4, rng));
+  const std::vector<double> reported = task->heldout_orbit_distance_rad(4);
+  ASSERT_EQ(heldout.size(), 4u);
+  ASSERT_EQ(reported.size(), 4u);
+  ASSERT_EQ(task->heldout_group_order(), 8);
+  const double pi = std::numbers::pi;
+  for (size_t h = 0; h < heldout.size(); ++h) {
+    // Brute force over every training angle and every element of C8.
+    double nearest = 2 * pi;
+    for (double a : train) {
+      for (int k = 0; k < 8; ++k) {
+        double d = std::fmod(std::abs(heldout[h] - (a + k * pi / 4)), 2 * pi);
+        nearest = std::min(nearest, std::min(d, 2 * pi - d));
+      }
+    }
+    EXPECT_NEAR(reported[h], nearest, 1e-5) << "held-out angle " << h;
+    // The four training angles' residues mod 45 degrees leave a gap of 23.6 degrees.
+    EXPECT_GT(nearest * 180 / pi, 10.0) << "held-out angle " << h;
+  }
+  // They still cover the circle (one per quadrant).
+  for (size_t h = 1; h < heldout.size(); ++h) {
+    EXPECT_NEAR(std::remainder(heldout[h] - heldout[0], pi / 2), 0.0, 1e-5);
+    EXPECT_GT(std::abs(std::remainder(heldout[h] - heldout[0], 2 * pi)), 1.0);
+  }
 }
 
 TEST(Train, BadConfigFailsBeforeAnythingIsWritten) {
