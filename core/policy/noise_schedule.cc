@@ -44,6 +44,38 @@ NoiseSchedule NoiseSchedule::from_params(const Params& p, const std::string& con
               p.get_double("beta_start"), p.get_double("beta_end"), context);
 }
 
+DdimSpacing parse_ddim_spacing(const std::string& name, const std::string& key) {
+  if (name == "trailing") return DdimSpacing::kTrailing;
+  if (name == "leading") return DdimSpacing::kLeading;
+  throw UserError(key + ": expected 'trailing' or 'leading', got '" + name + "'");
+}
+
+namespace {
+// numpy's round (half to even), so trailing timesteps match diffusers at exact halves
+// (K = 100, nfe = 8: 87.5 -> 88, 62.5 -> 62).
+double round_half_even(double x) {
+  const double r = std::round(x);
+  return std::abs(x - std::trunc(x)) == 0.5 ? 2.0 * std::round(x / 2.0) : r;
+}
+}  // namespace
+
+std::vector<int> ddim_timesteps(int train_steps, int nfe, DdimSpacing spacing) {
+  EFFLOW_CHECK(nfe >= 1 && nfe <= train_steps)
+      << "ddim_timesteps: nfe " << nfe << " outside [1, " << train_steps << "]";
+  std::vector<int> k(nfe);
+  if (spacing == DdimSpacing::kTrailing) {
+    // The same floating-point values as numpy's arange(K, 0, -K/nfe): start + i * step.
+    const double step = -(static_cast<double>(train_steps) / nfe);
+    for (int i = 0; i < nfe; ++i) {
+      k[i] = static_cast<int>(round_half_even(train_steps + i * step)) - 1;
+    }
+  } else {
+    const int ratio = train_steps / nfe;
+    for (int i = 0; i < nfe; ++i) k[i] = (nfe - 1 - i) * ratio;
+  }
+  return k;
+}
+
 std::vector<ParamSpec> noise_schedule_params() {
   return {
       {"num_train_steps", ParamType::kInt, int64_t{100}, "diffusion steps K"},

@@ -31,7 +31,8 @@ class DdpmSampler : public Sampler {
     for (int k = steps - 1; k >= 0; --k) {
       const Tensor eps = field.forward(x, Tensor::full({batch}, k, x0.dtype()), condition);
       if (trace) {
-        trace->times.push_back(1.0 - static_cast<double>(k) / steps);
+        // The state fed at timestep k sits at path time 1 - (k + 1)/K (SampleTrace).
+        trace->times.push_back(1.0 - static_cast<double>(k + 1) / steps);
         trace->states.push_back(x);
         trace->outputs.push_back(eps);
       }
@@ -48,6 +49,10 @@ class DdpmSampler : public Sampler {
         const double variance = std::max(beta_prod_prev / beta_prod * beta, 1e-20);
         x = x + Tensor::randn(x.shape(), rng, x.dtype()) * std::sqrt(variance);
       }
+    }
+    if (trace) {
+      trace->times.push_back(1.0);
+      trace->states.push_back(x);
     }
     return x;
   }

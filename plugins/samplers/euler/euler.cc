@@ -28,6 +28,13 @@ class EulerSampler : public Sampler {
       }
       x = x + u * dt;
     }
+    if (trace) {
+      // As the reference, the steps use dt = 1/N while the grid advances by (1 - eps)/N, so the
+      // last step formally ends at 1 + eps/N; the trace records the data end, 1, which keeps
+      // the recorded times evenly spaced by (1 - eps)/N (SampleTrace).
+      trace->times.push_back(1.0);
+      trace->states.push_back(x);
+    }
     return x;
   }
 

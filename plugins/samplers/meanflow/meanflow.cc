@@ -23,11 +23,15 @@ class MeanFlowSampler : public Sampler {
       const Tensor u = field.forward(z, Tensor::full({batch}, t, x0.dtype()), condition,
                                      Tensor::full({batch}, r, x0.dtype()));
       if (trace) {
-        trace->times.push_back(1.0 - t);
+        trace->times.push_back(1.0 - t);  // path time of SampleTrace: 0 noise, 1 data
         trace->states.push_back(z);
         trace->outputs.push_back(u);
       }
       z = z - u * (t - r);
+    }
+    if (trace) {
+      trace->times.push_back(1.0);  // MeanFlow's t = 0 (data)
+      trace->states.push_back(z);
     }
     return z;
   }
