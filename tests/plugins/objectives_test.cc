@@ -1,13 +1,16 @@
 // Objectives and samplers: on tiny fixed inputs and a fixed linear field, each loss equals a
 // reference computed here independently with scalar loops (replaying the objective's random
-// draws from the same seed), and each loss's gradient passes the gradient check.
+// draws from the same seed), and each loss's gradient passes the gradient check; MeanFlow's
+// du/dt against a float64 reference on a real field.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <numeric>
 
+#include "efflow/policy/flow_path.h"
 #include "efflow/policy/objective.h"
 #include "efflow/policy/sampler.h"
 #include "efflow/registry/registry.h"
@@ -205,6 +208,77 @@ TEST(Objectives, ConsistencyFmMatchesReference) {
   expect_gradcheck(*o, f, 8);
 }
 
+// detach_r evaluates v_r = u(x_r, r) without gradient: the loss is the same, and the gradient
+// is that of a loss built here with v_r detached by hand (without detach_r, of the same loss
+// with v_r attached). The two gradients differ, so the r-branch does carry gradient.
+TEST(Objectives, ConsistencyFmDetachRDropsTheRBranchGradient) {
+  Fixture f;
+  const double delta = 0.2, alpha = 0.3;
+  auto hand_loss = [&](bool detach) {
+    Rng rng(8);
+    const std::vector<double> x0 = normals(rng, kB * kD), t = flow_times(rng, 0.01);
+    std::vector<double> xt, xr, xs, tv, rv, sv, inside, mask;
+    for (int64_t b = 0; b < kB; ++b) {
+      const double r = std::min(t[b] + delta, 1.0), s = t[b] <= 0.5 ? 0.5 : 1.0;
+      const std::vector<double> x1 = f.row(f.x1, b, kD);
+      for (int64_t i = 0; i < kD; ++i) {
+        const double x0i = x0[b * kD + i];
+        xt.push_back(t[b] * x1[i] + (1 - t[b]) * x0i);
+        xr.push_back(r * x1[i] + (1 - r) * x0i);
+        xs.push_back(s * x1[i] + (1 - s) * x0i);
+        tv.push_back(t[b]);
+        rv.push_back(r);
+        sv.push_back(s);
+        inside.push_back(r < 1.0 ? 1.0 : 0.0);
+        mask.push_back((s - t[b]) > 1.01 * delta ? 1.0 : 0.0);
+      }
+    }
+    auto tensor = [](const std::vector<double>& v) {
+      return Tensor::from_vector({kB, kT, kA}, std::span<const double>(v));
+    };
+    auto times = [&](const std::vector<double>& v) {
+      std::vector<double> per_b;
+      for (int64_t b = 0; b < kB; ++b) per_b.push_back(v[b * kD]);
+      return Tensor::from_vector({kB}, std::span<const double>(per_b));
+    };
+    const Tensor v_t = f.field.forward(tensor(xt), times(tv), f.cond, Tensor());
+    Tensor v_r = f.field.forward(tensor(xr), times(rv), f.cond, Tensor());
+    if (detach) v_r = v_r.detach();
+    const Tensor f_t = tensor(xt) + (tensor(sv) - tensor(tv)) * v_t;
+    const Tensor f_r = tensor(inside) * (tensor(xr) + (tensor(sv) - tensor(rv)) * v_r) +
+                       (1.0 - tensor(inside)) * tensor(xs);
+    return mean(square(f_t - f_r)) + mean(tensor(mask) * square(v_t - v_r)) * alpha;
+  };
+  auto gradients = [&](const Tensor& loss) {
+    f.field.zero_grad();
+    loss.backward();
+    std::vector<double> g;
+    for (const Tensor& p : f.field.parameters()) {
+      // b multiplies r, which consistency_fm never passes: no gradient at all.
+      const std::vector<double> v =
+          p.grad().defined() ? p.grad().to_vector() : std::vector<double>(p.numel(), 0.0);
+      g.insert(g.end(), v.begin(), v.end());
+    }
+    return g;
+  };
+  std::vector<std::vector<double>> got;
+  for (bool detach : {false, true}) {
+    auto o =
+        objective("consistency_fm", {{"delta", delta}, {"alpha", alpha}, {"detach_r", detach}});
+    Rng rng(8);
+    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng).total;
+    const Tensor reference = hand_loss(detach);
+    EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
+    got.push_back(gradients(loss));
+    const std::vector<double> want = gradients(reference);
+    ASSERT_EQ(got.back().size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got.back()[i], want[i], 1e-12) << detach;
+  }
+  double difference = 0;
+  for (size_t i = 0; i < got[0].size(); ++i) difference += std::abs(got[0][i] - got[1][i]);
+  EXPECT_GT(difference, 1e-3);
+}
+
 TEST(Objectives, MeanFlowMatchesReferenceWithExactJvp) {
   Fixture f;
   auto o = objective("meanflow", {{"equal_fraction", 0.34}});
@@ -273,6 +347,72 @@ TEST(Objectives, MeanFlowMatchesReferenceWithExactJvp) {
   for (size_t k = 0; k < params.size(); ++k) {
     const std::vector<double> got = params[k].grad().to_vector();
     for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], expected[k][i], 1e-8) << k;
+  }
+}
+
+// MeanFlow's du/dt on the mlp field (t and r each through sinusoid(t * 99) -> MLP, as trained):
+// float32 at the objective's default step against a float64 central difference at h = 1e-6 on
+// the same weights. The plain float32 central difference at h = 5e-3 (the former method) is
+// printed and must be clearly worse, which shows the field does exercise the high frequencies.
+TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
+  const PluginComponent& meanflow = Registry::global().find("objective", "meanflow", "test");
+  double step = 0;
+  for (const ParamSpec& spec : meanflow.entry->params) {
+    if (spec.name == "jvp_step") step = std::get<double>(spec.default_value);
+  }
+  ASSERT_GT(step, 0);
+  PolicyShapes shapes;
+  shapes.action_dim = 2;
+  shapes.horizon = 4;
+  shapes.second_time = true;
+  shapes.time_embedding_scale = 99.0;
+  const ConditionSpec cond_spec{3, 1};
+  auto make_field = [&] {
+    auto field = Registry::global().create<VelocityField>(
+        "mlp", {{"hidden_dims", std::vector<int64_t>{64, 64}}}, "test.mlp");
+    Rng rng(7);
+    field->build(shapes, cond_spec, rng);
+    return field;
+  };
+  auto field32 = make_field(), field64 = make_field();
+  field64->to(DType::kFloat64);
+  const int64_t batch = 16;
+  Rng rng(3);
+  const Tensor z = Tensor::randn({batch, 4, 2}, rng), e = Tensor::randn({batch, 4, 2}, rng);
+  const Tensor cond = Tensor::randn({batch, 3}, rng);
+  const Tensor t = Tensor::uniform({batch}, 0.05, 0.95, rng);
+  const Tensor r = t * Tensor::uniform({batch}, 0.0, 1.0, rng);
+  auto relative_error = [](const Tensor& got, const Tensor& want) {
+    const std::vector<double> g = got.to_vector(), w = want.to_vector();
+    double num = 0, den = 0;
+    for (size_t i = 0; i < g.size(); ++i) {
+      num += (g[i] - w[i]) * (g[i] - w[i]);
+      den += w[i] * w[i];
+    }
+    return std::sqrt(num / den);
+  };
+  // v = e - z (any tangent), and v = 0 (the time direction alone, where the embedding acts).
+  const std::vector<std::pair<std::string, Tensor>> tangents = {
+      {"v = e - z", e - z}, {"v = 0", Tensor::zeros({batch, 4, 2})}};
+  for (const auto& [name, v] : tangents) {
+    auto u64 = [&](double s) {
+      return field64->forward(z.to(DType::kFloat64) + v.to(DType::kFloat64) * s,
+                              t.to(DType::kFloat64) + s, cond.to(DType::kFloat64),
+                              r.to(DType::kFloat64));
+    };
+    const double h = 1e-6;
+    const Tensor reference = (u64(h) - u64(-h)) * (1.0 / (2 * h));
+    const Tensor got = mean_flow_time_derivative(*field32, z, r, t, cond, v, step);
+    EXPECT_EQ(got.dtype(), DType::kFloat32);
+    const double h_old = 5e-3;
+    const Tensor old = (field32->forward(z + v * h_old, t + h_old, cond, r) -
+                        field32->forward(z - v * h_old, t - h_old, cond, r)) *
+                       (1.0 / (2 * h_old));
+    const double error = relative_error(got, reference), old_error = relative_error(old, reference);
+    std::printf("du/dt relative error: %s step %g: %.2e, central difference 5e-3: %.2e\n",
+                name.c_str(), step, error, old_error);
+    EXPECT_LT(error, 1e-3);
+    EXPECT_GT(old_error, 10 * error);
   }
 }
 

@@ -2,10 +2,11 @@
 //   z_t = (1 - t) x + t e,  v = e - x  (t = 0 data, t = 1 noise),
 // and the field predicts the average velocity u(z, r, t) over [r, t]. The target is
 //   u_tgt = v - (t - r) du/dt,  du/dt = JVP of u along (dz, dr, dt) = (v, 0, 1),
-// held constant (stop-gradient), so the JVP needs no backward pass: it is a central difference
-//   (u(z + h v, r, t + h) - u(z - h v, r, t - h)) / 2h
-// in the field's dtype. (t, r) are two logit-normal draws, t the larger; for a fraction of the
-// batch r = t (plain flow matching). Loss: mean_b( w_b * mse_b ), w_b = 1/(mse_b + c)^p detached.
+// held constant (stop-gradient), so the JVP needs no backward pass: it is a five-point finite
+// difference in the field's dtype (mean_flow_time_derivative, flow_path.h, says why that and
+// not a plain central difference, which is 4% low on the time embedding's top frequencies). (t, r)
+// are two logit-normal draws, t the larger; for a fraction of the batch r = t (plain flow
+// matching). Loss: mean_b( w_b * mse_b ), w_b = 1/(mse_b + c)^p detached.
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -60,10 +61,7 @@ class MeanFlow : public Objective {
     Tensor target;
     {
       NoGradGuard no_grad;
-      const double h = jvp_step_;
-      const Tensor up = field.forward(z + v * h, t + h, condition, r);
-      const Tensor um = field.forward(z - v * h, t - h, condition, r);
-      const Tensor dudt = (up - um) * (1.0 / (2 * h));
+      const Tensor dudt = mean_flow_time_derivative(field, z, r, t, condition, v, jvp_step_);
       target = v - (tb - rb) * dudt;
     }
     const Tensor u = field.forward(z, t, condition, r);
@@ -89,7 +87,8 @@ std::vector<ParamSpec> meanflow_params() {
       {"logit_mean", ParamType::kDouble, -0.4, "mean of the logit-normal time draws"},
       {"logit_std", ParamType::kDouble, 1.0, "std of the logit-normal time draws"},
       {"equal_fraction", ParamType::kDouble, 0.25, "fraction of the batch with r = t"},
-      {"jvp_step", ParamType::kDouble, 5e-3, "step h of the central-difference JVP"},
+      {"jvp_step", ParamType::kDouble, 2.5e-3,
+       "step h of the five-point JVP stencil (points at +-h, +-2h); smaller suits float64"},
       {"adaptive_eps", ParamType::kDouble, 1e-3, "c in the adaptive weight 1/(mse + c)^p"},
       {"adaptive_power", ParamType::kDouble, 0.5, "p in the adaptive weight 1/(mse + c)^p"},
   };
