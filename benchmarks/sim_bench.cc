@@ -8,14 +8,13 @@
 //                                     failed episodes (replay one with data::record_expert_episode)
 #include <benchmark/benchmark.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
-#include <cstring>
 #include <mutex>
 #include <numeric>
-#include <sstream>
 #include <thread>
 
 #include "efflow/data/collect.h"
@@ -32,7 +31,7 @@ const std::vector<std::string> kTasks = {"lift",   "stack",      "stack_three",
                                          "square", "pick_place", "push_t"};
 
 std::shared_ptr<Task> make_task(const std::string& name) {
-  return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "sim_bench");
+  return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "--tasks");
 }
 
 // Control steps (20 Hz: 12 physics steps at 240 Hz, one IK solve) driven by the expert.
@@ -88,6 +87,8 @@ void BM_Render(benchmark::State& state, const std::string& camera) {
 }
 
 int expert_rates(int episodes, const std::vector<std::string>& tasks, int workers) {
+  // Every name is checked before the table starts, so a typo costs no episodes.
+  for (const std::string& name : tasks) make_task(name);
   std::printf(
       "| task | variant | expert success | episodes | mean steps (successes) | s | failed seeds "
       "|\n");
@@ -137,20 +138,40 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
 }  // namespace
 
 int main(int argc, char** argv) {
+  CLI::App app{"Speed of the Bullet task suite (Google Benchmark), or its experts' success rates"};
   int rates = 0, workers = 1;
   std::vector<std::string> tasks = kTasks;
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--expert-rates") && i + 1 < argc)
-      rates = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--workers") && i + 1 < argc)
-      workers = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--tasks") && i + 1 < argc) {
-      tasks.clear();
-      std::stringstream list(argv[++i]);
-      for (std::string t; std::getline(list, t, ',');) tasks.push_back(t);
+  app.add_option("--expert-rates", rates,
+                 "Episodes per task and variant: print expert success instead of timing")
+      ->check(CLI::Range(1, 1000000));
+  app.add_option("--tasks", tasks, "Comma-separated tasks for --expert-rates")
+      ->delimiter(',')
+      ->default_str("all");
+  app.add_option("--workers", workers, "Parallel episodes for --expert-rates")
+      ->check(CLI::Range(1, 1024));
+  // Google Benchmark's own --benchmark_* flags go through to it; anything else is an error.
+  app.allow_extras();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::fprintf(stderr, "sim_bench: error: %s (see sim_bench --help)\n", e.what());
+    return 2;
+  }
+  std::vector<std::string> extras = app.remaining();
+  for (const std::string& flag : extras) {
+    if (flag.rfind("--benchmark_", 0) != 0) {
+      std::fprintf(stderr, "sim_bench: error: unknown argument '%s' (see sim_bench --help)\n",
+                   flag.c_str());
+      return 2;
     }
   }
-  if (rates > 0) return expert_rates(rates, tasks, std::max(1, workers));
+  try {
+    if (rates > 0) return expert_rates(rates, tasks, workers);
+  } catch (const UserError& e) {
+    std::fprintf(stderr, "sim_bench: error: %s\n", e.what());
+    return 2;
+  }
   for (const std::string& t : kTasks)
     benchmark::RegisterBenchmark(("BM_ControlStep/" + t).c_str(), BM_ControlStep, t)
         ->Unit(benchmark::kMillisecond);
@@ -160,7 +181,12 @@ int main(int argc, char** argv) {
                                  std::string(camera))
         ->Arg(84)
         ->Unit(benchmark::kMicrosecond);
-  benchmark::Initialize(&argc, argv);
+  std::vector<char*> bench_argv = {argv[0]};
+  for (std::string& flag : extras) bench_argv.push_back(flag.data());
+  int bench_argc = static_cast<int>(bench_argv.size());
+  benchmark::Initialize(&bench_argc, bench_argv.data());
+  // A --benchmark_ flag Google Benchmark does not know (a typo) is left in bench_argv.
+  if (benchmark::ReportUnrecognizedArguments(bench_argc, bench_argv.data())) return 2;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   return 0;

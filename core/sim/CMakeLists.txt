@@ -9,4 +9,5 @@ target_sources(efflow_core PRIVATE
   tabletop_task.cc
   world.cc)
 target_include_directories(efflow_core PRIVATE ${BULLET_INCLUDE_DIRS})
-target_link_libraries(efflow_core PRIVATE ${BULLET_LIBRARIES} Ceres::ceres ${OpenCV_LIBS})
+target_link_libraries(efflow_core PRIVATE ${BULLET_LIBRARIES} Ceres::ceres ${OpenCV_LIBS}
+                                          nlohmann_json::nlohmann_json)

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
+#include <nlohmann/json.hpp>
 
 #include "efflow/sim/ik.h"
 #include "efflow/sim/panda.h"
@@ -296,12 +296,12 @@ void TabletopTask::set_state(std::span<const double> state) {
 }
 
 std::string TabletopTask::env_kwargs_json() const {
-  std::ostringstream out;
-  out.precision(17);
-  out << "{\"variant\": \"" << variant_ << "\", \"seed\": " << seed_
-      << ", \"scene_rotation_rad\": " << scene_rotation_rad_ << ", \"control_freq\": 20"
-      << ", \"physics_dt_s\": " << (world_ ? world_->settings().dt_s : 1.0 / 240.0) << "}";
-  return out.str();
+  const nlohmann::json kwargs = {{"variant", variant_},
+                                 {"seed", seed_},
+                                 {"scene_rotation_rad", scene_rotation_rad_},
+                                 {"control_freq", 20},
+                                 {"physics_dt_s", world_ ? world_->settings().dt_s : 1.0 / 240.0}};
+  return kwargs.dump();
 }
 
 int TabletopTask::body(const std::string& name) const {
