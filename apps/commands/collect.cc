@@ -4,6 +4,7 @@
 //                  [--images] [--seed S] [--workers N]
 #include "efflow/data/collect.h"
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iostream>
@@ -13,6 +14,7 @@
 #include "efflow/data/robomimic.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
+#include "efflow/train/progress.h"
 
 namespace efflow::app {
 namespace {
@@ -56,17 +58,20 @@ void run_collect(const CollectArgs& args) {
   options.workers = args.workers;
   const auto start = std::chrono::steady_clock::now();
   int64_t samples = 0;
-  const data::CollectStats stats = data::collect_demos(
-      [&] { return make_task(args.task); }, options,
-      [&](const data::Demo& d) {
-        writer.add_demo(d);
-        samples += d.size();
-      },
-      [&](int kept, int attempted) {
-        std::cerr << "\rcollect " << args.task << " " << args.variant << ": kept " << kept << "/"
-                  << args.episodes << " (tried " << attempted << ")" << std::flush;
-      });
-  std::cerr << "\n";
+  // A bar on a terminal, a plain line per tenth of the episodes in a log.
+  ProgressBar progress("collect " + args.task + " " + args.variant, args.episodes,
+                       std::max(1, args.episodes / 10));
+  const data::CollectStats stats =
+      data::collect_demos([&] { return make_task(args.task); }, options,
+                          [&](const data::Demo& d) {
+                            writer.add_demo(d);
+                            samples += d.size();
+                          },
+                          [&](int kept, int attempted) {
+                            progress.update(kept, "kept, tried " + std::to_string(attempted));
+                          });
+  progress.finish(std::to_string(stats.kept) + " kept of " + std::to_string(stats.attempted) +
+                  " tried");
   writer.finish();
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -47,7 +47,8 @@ void ProgressBar::update(int64_t done, const std::string& status) {
                  static_cast<long long>(done), static_cast<long long>(total_), status.c_str(), rate,
                  clock_text(eta).c_str());
     std::fflush(out_);
-  } else if (done % plain_every_ == 0 || done == total_) {
+  } else if ((done % plain_every_ == 0 || done == total_) && done != last_plain_done_) {
+    last_plain_done_ = done;
     std::fprintf(out_, "%s %lld/%lld %s  %.1f it/s  ETA %s\n", label_.c_str(),
                  static_cast<long long>(done), static_cast<long long>(total_), status.c_str(), rate,
                  clock_text(eta).c_str());

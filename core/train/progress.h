@@ -1,5 +1,6 @@
 // Progress of long work: a one-line bar redrawn in place on a terminal (step, loss, it/s, ETA),
-// plain lines every `plain_every` steps otherwise (logs, CI).
+// plain lines every `plain_every` steps otherwise (logs, CI), so that a log never collects
+// carriage-return redraws. Used by training and by `efflow collect`.
 #pragma once
 
 #include <chrono>
@@ -14,7 +15,8 @@ namespace efflow {
 class EFFLOW_EXPORT ProgressBar {
  public:
   ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out = stderr);
-  // `status` is shown after the counts, e.g. "loss 0.1234".
+  // `status` is shown after the counts, e.g. "loss 0.1234". May be called again with the same
+  // `done` (e.g. a failed attempt that kept nothing); off a terminal that prints no new line.
   void update(int64_t done, const std::string& status);
   void finish(const std::string& status);
   double elapsed_s() const;
@@ -25,6 +27,7 @@ class EFFLOW_EXPORT ProgressBar {
   int64_t total_, plain_every_;
   std::FILE* out_;
   bool tty_;
+  int64_t last_plain_done_ = -1;
   std::chrono::steady_clock::time_point start_;
   std::chrono::steady_clock::time_point last_draw_;
 };
