@@ -3,14 +3,18 @@
 //   (b) one no-grad forward at batch --infer-batch (the 5 candidates of one decision)
 // Each is the median over --repeats after --warmup runs. Prints one JSON line with the same keys
 // as benchmarks/unet1d_peer_torch.py, so benchmarks/compare_unet1d.py can pair them.
-// The flop counts are of the forward pass (multiply-adds x 2 of every conv/linear); a
-// training step is counted as 3x forward.
+// The flop counts are of the forward pass (multiply-adds x 2 of every conv/linear at the length
+// it runs at, see forward_gflop_per_sample); a training step is counted as 3x forward.
 #include <CLI/CLI.hpp>
 #include <Eigen/Core>
 #include <algorithm>
 #include <chrono>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/conditional_unet1d.h"
@@ -48,29 +52,43 @@ double sgemm_gflops(int threads) {
   return 2.0 * n * n * n / (ms * 1e6);
 }
 
-// Forward multiply-adds of the UNet, counted layer by layer from its parameters: every
-// weight of a conv/linear is used once per output position.
-double forward_gflop(const efflow::nn::ConditionalUnet1D& net, int64_t batch, int64_t horizon) {
-  double flop = 0;
-  // Convolution weights [Cout, Cin, K] run at the length of their level; linear weights once.
-  // The level lengths are horizon / 2^level; we approximate each conv at the length of the level
-  // it belongs to by name: down_modules.L / up_modules.L / mid_modules / final_conv.
+// Forward FLOPs of the UNet (2 x multiply-adds) at batch 1, from the net's real parameter shapes:
+// a linear weight is used once per sample, a conv weight once per position it is applied at.
+// That length follows from where the parameter sits in ConditionalUnet1D (horizon T, L levels):
+//   down_modules.i.{0,1}   residual blocks at T / 2^i
+//   down_modules.i.2       Downsample1d (stride 2): writes T / 2^(i+1)
+//   mid_modules            at T / 2^(L-1), the coarsest length
+//   up_modules.u.{0,1}     u = 0 is next to mid: at T / 2^(L-1-u)
+//   up_modules.u.2         Upsample1d, a ConvTranspose1d: its weight is applied once per *input*
+//                          position, T / 2^(L-1-u) (it writes twice that)
+//   final_conv             at T
+// An unknown conv name throws, so that a change of the network cannot silently miscount.
+double forward_gflop_per_sample(const efflow::nn::ConditionalUnet1D& net, int64_t horizon) {
   const int64_t levels = static_cast<int64_t>(net.options().down_dims.size());
+  double flop = 0;
   for (const auto& [name, p] : net.named_parameters()) {
-    if (p.dim() < 2) continue;
-    int64_t length = 1;
+    if (p.dim() < 2) continue;  // biases, norms
+    int64_t length = 1;         // linear layers
     if (p.dim() == 3) {
-      int64_t level = 0;
-      if (name.rfind("down_modules.", 0) == 0) level = std::stoll(name.substr(13, 1));
-      if (name.rfind("mid_modules.", 0) == 0) level = levels - 1;
-      if (name.rfind("up_modules.", 0) == 0) level = levels - 2 - std::stoll(name.substr(11, 1));
-      length = horizon >> std::max<int64_t>(level, 0);
-      // The downsample conv of a level writes at the next level's length; the upsample at
-      // twice its input length. These corrections are small; ignore them.
+      std::vector<std::string> parts;
+      std::stringstream stream(name);
+      for (std::string part; std::getline(stream, part, '.');) parts.push_back(part);
+      int64_t level = -1;
+      if (parts[0] == "down_modules")
+        level = std::stoll(parts[1]) + (parts[2] == "2" ? 1 : 0);
+      else if (parts[0] == "mid_modules")
+        level = levels - 1;
+      else if (parts[0] == "up_modules")
+        level = levels - 1 - std::stoll(parts[1]);
+      else if (parts[0] == "final_conv")
+        level = 0;
+      if (level < 0 || level >= levels)
+        throw std::runtime_error("unet1d_bench: no length known for conv weight " + name);
+      length = horizon >> level;
     }
     flop += 2.0 * static_cast<double>(p.numel()) * static_cast<double>(length);
   }
-  return flop * static_cast<double>(batch) / 1e9;
+  return flop / 1e9;
 }
 
 }  // namespace
@@ -128,8 +146,9 @@ int main(int argc, char** argv) {
     Tensor y = net.forward(xi, ti, ci);
   });
 
-  const double train_gflop = 3.0 * forward_gflop(net, batch, horizon);
-  const double infer_gflop = forward_gflop(net, infer_batch, horizon);
+  const double forward_gflop = forward_gflop_per_sample(net, horizon);
+  const double train_gflop = 3.0 * forward_gflop * static_cast<double>(batch);
+  const double infer_gflop = forward_gflop * static_cast<double>(infer_batch);
   nlohmann::json out = {{"impl", "efflow"},
                         {"params", net.parameter_count()},
                         {"train_step_ms", train_ms},
