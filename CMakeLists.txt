@@ -49,6 +49,9 @@ file(CREATE_LINK ${CMAKE_SOURCE_DIR}/core ${EFFLOW_GENERATED_INCLUDE}/efflow SYM
 # Plugins are written here so the executable finds them in the build tree without any setting.
 set(EFFLOW_BUILD_PLUGIN_DIR ${CMAKE_BINARY_DIR}/plugins)
 set(EFFLOW_INSTALL_PLUGIN_DIR ${CMAKE_INSTALL_LIBDIR}/efflow/plugins)
+# The shipped configs/ go here; an installed efflow looks up `defaults:` entries in it
+# (core/config/CMakeLists.txt).
+set(EFFLOW_INSTALL_CONFIG_DIR ${CMAKE_INSTALL_DATADIR}/efflow/configs)
 
 add_subdirectory(core)
 add_subdirectory(plugins)
@@ -73,12 +76,13 @@ install(DIRECTORY core/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/efflow
         FILES_MATCHING PATTERN "*.h")
 install(FILES ${EFFLOW_GENERATED_INCLUDE}/efflow_export.h
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY configs/ DESTINATION ${EFFLOW_INSTALL_CONFIG_DIR})
 install(FILES cmake/efflow_plugin.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
 install(EXPORT efflowTargets NAMESPACE efflow:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow)
 configure_package_config_file(cmake/efflow-config.cmake.in
   ${CMAKE_BINARY_DIR}/efflow-config.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/efflow
-  PATH_VARS EFFLOW_INSTALL_PLUGIN_DIR)
+  PATH_VARS EFFLOW_INSTALL_PLUGIN_DIR EFFLOW_INSTALL_CONFIG_DIR)
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/efflow-config-version.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/efflow-config.cmake ${CMAKE_BINARY_DIR}/efflow-config-version.cmake

@@ -1,6 +1,7 @@
 // ConfigNode, YAML reading (yaml-cpp stays in this file), composition, overrides and dumping.
 #include "efflow/config/config.h"
 
+#include <dlfcn.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -549,6 +550,22 @@ std::string display_path(const fs::path& path) {
   return (text.empty() || text.rfind("..", 0) == 0) ? absolute.string() : text;
 }
 
+// efflow's own configs/. A build-tree libefflow_core uses the source tree's, so that edits there
+// count without installing; an installed one uses the copy installed beside it, so that an
+// install works without (and is not changed by) the tree it was built from. The two are told
+// apart by where libefflow_core was loaded from, as the plugin loader does
+// (EFFLOW_CORE_BUILD_LIB_DIR is defined for the whole library in core/registry/).
+fs::path own_config_dir() {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&own_config_dir), &info) == 0 || info.dli_fname == nullptr)
+    return EFFLOW_INSTALL_CONFIG_DIR;
+  std::error_code error;
+  const fs::path lib_dir = fs::weakly_canonical(fs::path(info.dli_fname).parent_path(), error);
+  if (lib_dir == fs::weakly_canonical(EFFLOW_CORE_BUILD_LIB_DIR, error))
+    return EFFLOW_SOURCE_CONFIG_DIR;
+  return (lib_dir / EFFLOW_CONFIG_DIR_FROM_LIBDIR).lexically_normal();
+}
+
 std::string read_text_file(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream buffer;
@@ -614,7 +631,7 @@ class Composer {
         if (!dir.empty()) dirs.emplace_back(dir);
       }
     }
-    dirs.emplace_back(EFFLOW_SOURCE_CONFIG_DIR);
+    dirs.push_back(own_config_dir());
     // Drop repeats (the including folder is often the configs folder itself).
     std::vector<fs::path> unique;
     std::set<std::string> seen;

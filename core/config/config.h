@@ -6,7 +6,8 @@
 // Composition: a file may start with `defaults: [base/train, policies/cfm_mlp]`. Each entry
 // is another config file (".yaml" may be left out), found in the including file's folder,
 // then in the nearest enclosing folder named `configs`, then in every folder of
-// EFFLOW_CONFIG_PATH, then in efflow's own configs/ folder; "./" and "../" entries are
+// EFFLOW_CONFIG_PATH, then in efflow's own configs/ folder (the source tree's for a build-tree
+// libefflow_core, <datadir>/efflow/configs for an installed one); "./" and "../" entries are
 // relative to the including file only. Later entries override earlier ones and the file
 // itself overrides its defaults. Maps merge key by key; anything else is replaced, and a map
 // whose `type:` differs from the one it overrides replaces it whole (a different plugin does
