@@ -1,5 +1,6 @@
 // `efflow plugins`: what the registry found (kind, name, version, library), and
-// `efflow plugins describe NAME|KIND/NAME`: a plugin's parameters with type, default and doc.
+// `efflow plugins describe NAME|KIND/NAME`: a plugin's parameters with type, default, accepted
+// values and doc.
 #include <algorithm>
 #include <iomanip>
 #include <iostream>
@@ -92,10 +93,12 @@ void describe_plugin(const PluginsOptions& options) {
       continue;
     }
     std::cout << "parameters:\n";
-    std::vector<std::vector<std::string>> rows = {{"  NAME", "TYPE", "DEFAULT", "DOC"}};
+    // ALLOWED is the declared range or choices ("[1, 64]", "one of 'reference', 'paper'"),
+    // empty when every value of the type is accepted.
+    std::vector<std::vector<std::string>> rows = {{"  NAME", "TYPE", "DEFAULT", "ALLOWED", "DOC"}};
     for (const ParamSpec& spec : params) {
       rows.push_back({"  " + spec.name, param_type_name(spec.type),
-                      param_value_string(spec.default_value), spec.doc});
+                      param_value_string(spec.default_value), param_domain_string(spec), spec.doc});
     }
     print_table(rows);
   }
@@ -107,7 +110,7 @@ void setup_plugins(CLI::App& parent) {
       parent.add_subcommand("plugins", "List the plugins found (kind, name, version, library)");
   plugins->add_option("--kind", options->kind, "Only plugins of this kind (e.g. objective)");
   CLI::App* describe = plugins->add_subcommand(
-      "describe", "Show a plugin's parameters: type, default and a one-line doc");
+      "describe", "Show a plugin's parameters: type, default, accepted values and a one-line doc");
   describe->add_option("name", options->name, "NAME, or KIND/NAME when several kinds share it")
       ->required();
   describe->callback([options] { describe_plugin(*options); });

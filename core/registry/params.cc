@@ -1,6 +1,7 @@
 // Typed plugin parameters: type names, value printing, coercion and validation.
 #include "efflow/registry/params.h"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <set>
@@ -138,6 +139,127 @@ std::string unknown_key_hint(const std::string& key, const std::vector<ParamSpec
   return "unknown key (expected one of: " + all + ")";
 }
 
+namespace {
+
+bool is_number_type(ParamType type) {
+  return type == ParamType::kInt || type == ParamType::kDouble || type == ParamType::kIntList ||
+         type == ParamType::kDoubleList;
+}
+bool is_string_type(ParamType type) {
+  return type == ParamType::kString || type == ParamType::kStringList;
+}
+bool is_int_type(ParamType type) { return type == ParamType::kInt || type == ParamType::kIntList; }
+
+// A bound as the parameter's type reads: "64" for ints, "64.0" for doubles.
+std::string bound_string(double bound, ParamType type) {
+  if (is_int_type(type) && std::isfinite(bound) && bound == std::floor(bound) &&
+      std::abs(bound) < 9.0e15) {
+    return std::to_string(static_cast<int64_t>(bound));
+  }
+  return format_double(bound);
+}
+
+bool within_bounds(const ParamDomain& d, double v) {
+  // Written as "v is accepted" so that NaN fails every bound.
+  if (d.min && !(d.min_exclusive ? v > *d.min : v >= *d.min)) return false;
+  if (d.max && !(d.max_exclusive ? v < *d.max : v <= *d.max)) return false;
+  return true;
+}
+
+std::string expectation(const ParamSpec& spec) {
+  if (!spec.domain.choices.empty()) return "expected " + param_domain_string(spec);
+  // "an int in [1, 64]" for intervals, "an int >= 1" for one bound.
+  const bool interval = spec.domain.min && spec.domain.max;
+  return std::string("expected ") + (is_int_type(spec.type) ? "an int " : "a double ") +
+         (interval ? "in " : "") + param_domain_string(spec);
+}
+
+}  // namespace
+
+std::string param_domain_string(const ParamSpec& spec) {
+  const ParamDomain& d = spec.domain;
+  if (!d.choices.empty()) {
+    std::string out = "one of ";
+    for (size_t i = 0; i < d.choices.size(); ++i) out += (i ? ", '" : "'") + d.choices[i] + "'";
+    return out;
+  }
+  if (d.min && d.max) {
+    return std::string(d.min_exclusive ? "(" : "[") + bound_string(*d.min, spec.type) + ", " +
+           bound_string(*d.max, spec.type) + (d.max_exclusive ? ")" : "]");
+  }
+  if (d.min) return std::string(d.min_exclusive ? "> " : ">= ") + bound_string(*d.min, spec.type);
+  if (d.max) return std::string(d.max_exclusive ? "< " : "<= ") + bound_string(*d.max, spec.type);
+  return "";
+}
+
+std::optional<ParamDomainViolation> check_param_domain(const ParamSpec& spec,
+                                                       const ParamValue& value) {
+  const ParamDomain& d = spec.domain;
+  if (d.empty()) return std::nullopt;
+  auto number = [&](double v, const std::string& text,
+                    int64_t element) -> std::optional<ParamDomainViolation> {
+    if (within_bounds(d, v)) return std::nullopt;
+    return ParamDomainViolation{element, expectation(spec) + ", got " + text};
+  };
+  auto choice = [&](const std::string& v, int64_t element) -> std::optional<ParamDomainViolation> {
+    if (d.choices.empty() || std::find(d.choices.begin(), d.choices.end(), v) != d.choices.end()) {
+      return std::nullopt;
+    }
+    return ParamDomainViolation{element, expectation(spec) + ", got '" + v + "'"};
+  };
+  if (const auto* i = std::get_if<int64_t>(&value)) {
+    return number(static_cast<double>(*i), std::to_string(*i), -1);
+  }
+  if (const auto* x = std::get_if<double>(&value)) return number(*x, format_double(*x), -1);
+  if (const auto* s = std::get_if<std::string>(&value)) return choice(*s, -1);
+  if (const auto* is = std::get_if<std::vector<int64_t>>(&value)) {
+    for (size_t k = 0; k < is->size(); ++k) {
+      const int64_t v = (*is)[k];
+      if (auto bad = number(static_cast<double>(v), std::to_string(v), static_cast<int64_t>(k))) {
+        return bad;
+      }
+    }
+  }
+  if (const auto* xs = std::get_if<std::vector<double>>(&value)) {
+    for (size_t k = 0; k < xs->size(); ++k) {
+      if (auto bad = number((*xs)[k], format_double((*xs)[k]), static_cast<int64_t>(k))) {
+        return bad;
+      }
+    }
+  }
+  if (const auto* ss = std::get_if<std::vector<std::string>>(&value)) {
+    for (size_t k = 0; k < ss->size(); ++k) {
+      if (auto bad = choice((*ss)[k], static_cast<int64_t>(k))) return bad;
+    }
+  }
+  return std::nullopt;
+}
+
+std::string param_spec_problem(const ParamSpec& spec) {
+  std::optional<ParamValue> fallback = coerce_param_value(spec.default_value, spec.type);
+  if (!fallback) {
+    return std::string("declared ") + param_type_name(spec.type) + " but its default is a " +
+           param_type_name(param_value_type(spec.default_value));
+  }
+  const ParamDomain& d = spec.domain;
+  if ((d.min || d.max) && !is_number_type(spec.type)) {
+    return std::string("declares bounds but is of type ") + param_type_name(spec.type);
+  }
+  if (!d.choices.empty() && !is_string_type(spec.type)) {
+    return std::string("declares choices but is of type ") + param_type_name(spec.type);
+  }
+  if (d.min && d.max &&
+      (*d.min > *d.max || (*d.min == *d.max && (d.min_exclusive || d.max_exclusive)))) {
+    return "its bounds " + param_domain_string(spec) + " admit no value";
+  }
+  if (auto bad = check_param_domain(spec, *fallback)) {
+    return "its default " + param_value_string(*fallback) + " is outside its domain (" +
+           (bad->element >= 0 ? "element " + std::to_string(bad->element) + ": " : "") +
+           bad->message + ")";
+  }
+  return "";
+}
+
 Params Params::validated(const std::vector<ParamSpec>& specs,
                          const std::map<std::string, ParamValue>& given,
                          const std::string& context) {
@@ -152,19 +274,21 @@ Params Params::validated(const std::vector<ParamSpec>& specs,
   for (const ParamSpec& spec : specs) {
     auto it = given.find(spec.name);
     if (it == given.end()) {
-      std::optional<ParamValue> value = coerce_param_value(spec.default_value, spec.type);
-      EFFLOW_CHECK(value.has_value())
-          << "parameter '" << spec.name << "' declares type " << param_type_name(spec.type)
-          << " but its default is a " << param_type_name(param_value_type(spec.default_value));
-      params.set(spec.name, *value);
+      const std::string problem = param_spec_problem(spec);
+      EFFLOW_CHECK(problem.empty()) << "parameter '" << spec.name << "' " << problem;
+      params.set(spec.name, *coerce_param_value(spec.default_value, spec.type));
       continue;
     }
     std::optional<ParamValue> value = coerce_param_value(it->second, spec.type);
+    const std::string key = join_key_path(context, spec.name);
     if (!value) {
-      throw UserError(join_key_path(context, spec.name) + ": expected " +
-                      param_type_name(spec.type) + ", got " +
+      throw UserError(key + ": expected " + param_type_name(spec.type) + ", got " +
                       param_type_name(param_value_type(it->second)) + " " +
                       param_value_string(it->second));
+    }
+    if (auto bad = check_param_domain(spec, *value)) {
+      throw UserError(key + (bad->element >= 0 ? "[" + std::to_string(bad->element) + "]" : "") +
+                      ": " + bad->message);
     }
     params.set(spec.name, *value);
   }

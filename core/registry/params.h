@@ -1,12 +1,14 @@
-// Typed plugin parameters: what a plugin declares it accepts (ParamSpec) and the validated
-// values it is constructed with (Params). core/config turns YAML into Params, rejecting
-// unknown keys and wrong types with the key's full path.
+// Typed plugin parameters: what a plugin declares it accepts (ParamSpec: type, default, doc and
+// the accepted range or choices) and the validated values it is constructed with (Params).
+// core/config turns YAML into Params, rejecting unknown keys, wrong types and values outside
+// the declared domain with the key's full path.
 #pragma once
 
 #include <cstdint>
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -30,12 +32,73 @@ EFFLOW_EXPORT std::string format_double(double value);
 // "policy.objective" + "delta_t" -> "policy.objective.delta_t" (either side may be empty).
 EFFLOW_EXPORT std::string join_key_path(const std::string& context, const std::string& key);
 
+// The values a parameter accepts beyond its type; every part is optional and a list parameter
+// applies it to each element. Declared with the named constructors,
+//   {"group_order", ParamType::kInt, int64_t{8}, "N of C_N", ParamDomain::between(1, 64)}
+//   {"delta_t", ParamType::kDouble, 0.01, "step", ParamDomain::above(0.0).and_below(1.0)}
+//   {"form", ParamType::kString, std::string("reference"), "...",
+//    ParamDomain::one_of({"reference", "paper"})}
+// or with designated initializers ({.min = 1}); every member has a default so that both, and
+// specs without a domain, stay warning-free.
+struct ParamDomain {
+  // Bounds of numbers (int, double and their lists), inclusive unless marked exclusive. A double
+  // holds every int a parameter sensibly takes, so one representation serves both types.
+  std::optional<double> min = {};
+  std::optional<double> max = {};
+  bool min_exclusive = false;
+  bool max_exclusive = false;
+  // The accepted strings (string and string list parameters), in the order messages list them.
+  std::vector<std::string> choices = {};
+
+  static ParamDomain at_least(double v) { return {.min = v}; }
+  static ParamDomain above(double v) { return {.min = v, .min_exclusive = true}; }
+  static ParamDomain at_most(double v) { return {.max = v}; }
+  static ParamDomain below(double v) { return {.max = v, .max_exclusive = true}; }
+  static ParamDomain between(double lo, double hi) { return {.min = lo, .max = hi}; }
+  static ParamDomain one_of(std::vector<std::string> choices) {
+    return {.choices = std::move(choices)};
+  }
+  // An upper bound added to a lower one: ParamDomain::at_least(0.0).and_below(1.0) is [0, 1).
+  ParamDomain and_at_most(double v) const {
+    ParamDomain d = *this;
+    d.max = v;
+    d.max_exclusive = false;
+    return d;
+  }
+  ParamDomain and_below(double v) const {
+    ParamDomain d = and_at_most(v);
+    d.max_exclusive = true;
+    return d;
+  }
+  bool empty() const { return !min && !max && choices.empty(); }
+};
+
+// Part of the plugin ABI (plugin_abi.h): a change of its layout needs a new ABI version.
 struct ParamSpec {
   std::string name;
   ParamType type;
   ParamValue default_value;
   std::string doc;  // one line
+  ParamDomain domain = {};
 };
+
+// The domain in words for `efflow plugins describe`: "[1, 64]", "(0.0, 1.0)", ">= 1",
+// "one of 'reference', 'paper'", or "" when any value of the type is accepted.
+EFFLOW_EXPORT std::string param_domain_string(const ParamSpec& spec);
+
+// A value outside its parameter's domain: `element` is the offending list index (-1 for a
+// scalar) and `message` reads "expected an int in [1, 64], got 0" (no key; callers add it).
+struct ParamDomainViolation {
+  int64_t element = -1;
+  std::string message;
+};
+// `value` must already have spec.type (coerce_param_value); nullopt when it is accepted.
+EFFLOW_EXPORT std::optional<ParamDomainViolation> check_param_domain(const ParamSpec& spec,
+                                                                     const ParamValue& value);
+
+// What is wrong with a declaration, or "": a default that is not of its type or outside its
+// domain, bounds on a non-number, choices on a non-string, or bounds that admit nothing.
+EFFLOW_EXPORT std::string param_spec_problem(const ParamSpec& spec);
 
 // "unknown key (did you mean X?)" or "unknown key (expected one of: ...)" for a key that is
 // none of `specs` (nor of `extra_keys`, e.g. "type" of a plugin block).
@@ -47,8 +110,10 @@ EFFLOW_EXPORT std::string unknown_key_hint(const std::string& key,
 class EFFLOW_EXPORT Params {
  public:
   Params() = default;
-  // Fills in defaults for missing keys; throws UserError naming `context` (e.g.
-  // "policy.objective") for unknown keys or wrong types.
+  // Fills in defaults for missing keys; throws UserError naming the key's full path below
+  // `context` (e.g. "policy.objective.form") for unknown keys, wrong types and values outside
+  // the declared domain ("policy.objective.form: expected one of 'reference', 'paper', got
+  // 'x'"; list elements as "hidden_dims[1]").
   static Params validated(const std::vector<ParamSpec>& specs,
                           const std::map<std::string, ParamValue>& given,
                           const std::string& context);

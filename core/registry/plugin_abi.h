@@ -1,6 +1,9 @@
 // The plugin ABI: the one C entry point every plugin library exports, and the plain
-// descriptor it returns. The loader checks abi_version and struct_size before touching
+// descriptor it returns. The loader checks abi_version and the struct sizes before touching
 // anything else, so an old or foreign library is refused with a message naming its file.
+//
+// ABI versions: 1 the first; 2 ParamSpec gained its ParamDomain (ranges and choices) and the
+// descriptor param_spec_struct_size.
 //
 // A plugin library registers its components in one file, e.g.
 //   EFFLOW_PLUGIN_LIBRARY("cfm", "0.1.0",
@@ -19,7 +22,7 @@
 
 extern "C" {
 
-#define EFFLOW_PLUGIN_ABI_VERSION 1u
+#define EFFLOW_PLUGIN_ABI_VERSION 2u
 #define EFFLOW_PLUGIN_ENTRY_SYMBOL "efflow_plugin_descriptor"
 
 struct EfflowPluginEntry;  // C++ payload, see below; opaque to the C part
@@ -34,6 +37,10 @@ struct EfflowPluginDescriptor {
   // sizeof(EfflowPluginEntry) at build time: the entries are C++ objects (std::string,
   // std::function), so a library built against another standard-library ABI is refused too.
   uint32_t entry_struct_size;
+  // sizeof(efflow::ParamSpec) at build time: the entries hold their specs in a std::vector, so
+  // entry_struct_size does not change when ParamSpec does; this catches a layout change that
+  // came without a new ABI version.
+  uint32_t param_spec_struct_size;
 };
 
 typedef const EfflowPluginDescriptor* (*EfflowPluginEntryPoint)(void);
@@ -76,6 +83,7 @@ EfflowPluginEntry plugin_entry(std::string name, std::string summary, std::vecto
                                                       library_version,                \
                                                       entries.data(),                 \
                                                       entries.size(),                 \
-                                                      sizeof(EfflowPluginEntry)};     \
+                                                      sizeof(EfflowPluginEntry),      \
+                                                      sizeof(efflow::ParamSpec)};     \
     return &descriptor;                                                               \
   }

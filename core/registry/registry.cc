@@ -139,6 +139,11 @@ void Registry::load_library(const std::string& given_path) {
            " bytes, but this efflow expects " + std::to_string(sizeof(EfflowPluginEntry)) +
            " (built with another compiler or standard library?); rebuild the plugin");
   }
+  if (descriptor->param_spec_struct_size != sizeof(ParamSpec)) {
+    refuse("plugin parameter declaration (ParamSpec) size " +
+           std::to_string(descriptor->param_spec_struct_size) + " bytes, but this efflow expects " +
+           std::to_string(sizeof(ParamSpec)) + "; rebuild the plugin against this efflow");
+  }
   if (descriptor->entry_count > 0 && descriptor->entries == nullptr) refuse("entries is null");
   const std::string library_name = descriptor->library_name ? descriptor->library_name : "";
   const std::string library_version =
@@ -158,9 +163,8 @@ void Registry::load_library(const std::string& given_path) {
         refuse(id + " declares parameter '" + spec.name + "' twice");
       }
       if (spec.name == "type") refuse(id + " declares a parameter named 'type' (reserved)");
-      if (!coerce_param_value(spec.default_value, spec.type)) {
-        refuse(id + " parameter '" + spec.name + "' is declared " + param_type_name(spec.type) +
-               " but its default is a " + param_type_name(param_value_type(spec.default_value)));
+      if (std::string problem = param_spec_problem(spec); !problem.empty()) {
+        refuse(id + " parameter '" + spec.name + "' " + problem);
       }
     }
     auto key = std::make_pair(entry.kind, entry.name);

@@ -10,4 +10,4 @@ efflow_add_test(cli_test cli_test.cc)
 target_compile_definitions(cli_test PRIVATE
   EFFLOW_EXE="$<TARGET_FILE:efflow>"
   EFFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/plugin_fixtures")
-add_dependencies(cli_test efflow efflow_plugin_fixtures)
+add_dependencies(cli_test efflow efflow_plugin_fixtures objective_fabo)

@@ -91,6 +91,18 @@ TEST_F(CliTest, DescribeListsEveryParameter) {
   }
 }
 
+TEST_F(CliTest, DescribeShowsDeclaredRangesAndChoices) {
+  CommandResult run = efflow("plugins describe fabo");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.table.find("NAME TYPE DEFAULT ALLOWED DOC\n"), std::string::npos) << run.out;
+  EXPECT_NE(run.table.find(" form string reference one of 'reference', 'paper' 'reference' ("),
+            std::string::npos)
+      << run.out;
+  EXPECT_NE(run.table.find(" delta_t double 0.01 (0.0, 1.0) time step"), std::string::npos)
+      << run.out;
+  EXPECT_NE(run.table.find(" lambda_scale double 1.0 >= 0.0 scale"), std::string::npos) << run.out;
+}
+
 TEST_F(CliTest, DescribeUnknownNameFailsWithHintAndExitCode2) {
   CommandResult run = efflow("plugins describe addr");
   EXPECT_EQ(run.exit_code, 2);

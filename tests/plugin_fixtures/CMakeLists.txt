@@ -1,7 +1,7 @@
 # Tiny plugin libraries for the registry and config tests. Each lands in its own folder under
 # the build tree's tests/plugin_fixtures/, never in plugins/, so the real search path never
-# sees them: good/ (well-formed), duplicate/, abi_mismatch/, size_mismatch/, no_entry/,
-# unresolved/.
+# sees them: good/ (well-formed), duplicate/, abi_mismatch/, size_mismatch/,
+# param_spec_size_mismatch/, no_entry/, unresolved/.
 function(efflow_add_fixture_plugin name folder)
   add_library(${name} MODULE ${ARGN})
   target_link_libraries(${name} PRIVATE efflow::core)
@@ -17,5 +17,7 @@ efflow_add_fixture_plugin(test_widgets_copy duplicate duplicate.cc)
 efflow_add_fixture_plugin(bad_abi abi_mismatch bad_abi.cc)
 efflow_add_fixture_plugin(bad_size size_mismatch bad_abi.cc)
 target_compile_definitions(bad_size PRIVATE BAD_SIZE)
+efflow_add_fixture_plugin(bad_param_spec_size param_spec_size_mismatch bad_abi.cc)
+target_compile_definitions(bad_param_spec_size PRIVATE BAD_PARAM_SPEC_SIZE)
 efflow_add_fixture_plugin(no_entry no_entry no_entry.cc)
 efflow_add_fixture_plugin(unresolved unresolved unresolved.cc)

@@ -142,7 +142,8 @@ TEST(RegistryTest, RefusesAbiVersionMismatchNamingTheFile) {
   std::string message = user_error([&] { registry.load_library(path); });
   EXPECT_NE(message.find(fs::canonical(path).string()), std::string::npos) << message;
   EXPECT_NE(message.find("plugin ABI version 99, but this efflow"), std::string::npos) << message;
-  EXPECT_NE(message.find("expects 1"), std::string::npos) << message;
+  EXPECT_NE(message.find("expects " + std::to_string(EFFLOW_PLUGIN_ABI_VERSION)), std::string::npos)
+      << message;
   EXPECT_TRUE(registry.components().empty());
 }
 
@@ -155,6 +156,21 @@ TEST(RegistryTest, RefusesDescriptorSizeMismatchNamingTheFile) {
                          std::to_string(sizeof(EfflowPluginDescriptor) + 8) + " bytes"),
             std::string::npos)
       << message;
+}
+
+// ParamSpec sits in a std::vector inside each entry, so only its own size check sees a change of
+// its layout (as when ParamDomain was added).
+TEST(RegistryTest, RefusesParamSpecSizeMismatchNamingTheFile) {
+  Registry registry;
+  const std::string path = fixture("param_spec_size_mismatch", "bad_param_spec_size");
+  std::string message = user_error([&] { registry.load_library(path); });
+  EXPECT_NE(message.find(fs::canonical(path).string()), std::string::npos) << message;
+  EXPECT_NE(message.find("plugin parameter declaration (ParamSpec) size " +
+                         std::to_string(sizeof(ParamSpec) - 8) +
+                         " bytes, but this efflow expects " + std::to_string(sizeof(ParamSpec))),
+            std::string::npos)
+      << message;
+  EXPECT_TRUE(registry.components().empty());
 }
 
 TEST(RegistryTest, ReportsDlopenErrorVerbatimWithPath) {
