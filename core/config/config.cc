@@ -216,7 +216,7 @@ std::string ConfigNode::where() const {
 
 void ConfigNode::fail(const std::string& message) const {
   std::string prefix = where();
-  throw UserError(prefix.empty() ? message : prefix + ": " + message);
+  throw ConfigError(prefix.empty() ? message : prefix + ": " + message);
 }
 
 const ConfigNode& ConfigNode::operator[](size_t index) const {

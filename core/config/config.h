@@ -30,6 +30,14 @@
 
 namespace efflow {
 
+// A UserError whose message already names its file, line and key path (ConfigNode::fail and
+// with_block_context in schema.h throw it), so that an enclosing block context passes it on
+// unchanged instead of prefixing a second location.
+class EFFLOW_EXPORT ConfigError : public UserError {
+ public:
+  using UserError::UserError;
+};
+
 class ConfigNode;
 // Deep merge: keys of `over` replace or (maps into maps) merge into `base`, except that a map
 // with a different `type:` replaces the map it overrides.
@@ -61,7 +69,7 @@ class EFFLOW_EXPORT ConfigNode {
   int line() const { return line_; }
   // "file:line: path" (parts left out when unknown), the prefix of every message about it.
   std::string where() const;
-  // Throws UserError "<where>: <message>".
+  // Throws ConfigError (a UserError) "<where>: <message>".
   [[noreturn]] void fail(const std::string& message) const;
 
   // Maps (in file order) and lists. size() is 0 for null and scalars.

@@ -2,6 +2,7 @@
 #include "efflow/config/schema.h"
 
 #include <algorithm>
+#include <cctype>
 
 namespace efflow {
 
@@ -20,7 +21,13 @@ Params section_params(const ConfigNode& section, const std::vector<ParamSpec>& s
   }
   for (const ParamSpec& spec : specs) {
     if (const ConfigNode* value = section.find(spec.name)) {
-      params.set(spec.name, value->as_param(spec.type));
+      ParamValue typed = value->as_param(spec.type);
+      if (auto bad = check_param_domain(spec, typed)) {
+        // A list element is named by its own node: "policy.x.hidden_dims[1]" at its line.
+        (bad->element >= 0 ? (*value)[static_cast<size_t>(bad->element)] : *value)
+            .fail(bad->message);
+      }
+      params.set(spec.name, std::move(typed));
     } else {
       std::optional<ParamValue> fallback = coerce_param_value(spec.default_value, spec.type);
       EFFLOW_CHECK(fallback.has_value())
@@ -95,6 +102,73 @@ PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
   return choice;
 }
 
+namespace {
+
+bool is_key_path(const std::string& text) {
+  if (text.empty()) return false;
+  for (char c : text) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '.' || c == '[' ||
+          c == ']')) {
+      return false;
+    }
+  }
+  return true;
+}
+
+// The node at `dotted` ("a.b[2]") below `node`, or nullptr unless every part is present.
+const ConfigNode* find_key_path(const ConfigNode& node, const std::string& dotted) {
+  const ConfigNode* at = &node;
+  size_t i = 0;
+  while (at != nullptr && i < dotted.size()) {
+    if (dotted[i] == '.') {
+      ++i;
+    } else if (dotted[i] == '[') {
+      size_t close = dotted.find(']', i);
+      if (close == std::string::npos || !at->is_list()) return nullptr;
+      const std::string digits = dotted.substr(i + 1, close - i - 1);
+      if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos) {
+        return nullptr;
+      }
+      const size_t index = std::stoul(digits);
+      at = index < at->size() ? &(*at)[index] : nullptr;
+      i = close + 1;
+    } else {
+      size_t end = dotted.find_first_of(".[", i);
+      if (end == std::string::npos) end = dotted.size();
+      at = at->is_map() ? at->find(dotted.substr(i, end - i)) : nullptr;
+      i = end;
+    }
+  }
+  return at;
+}
+
+bool starts_with(const std::string& text, const std::string& prefix) {
+  return text.compare(0, prefix.size(), prefix) == 0;
+}
+
+}  // namespace
+
+void rethrow_in_block(const ConfigNode& block, const UserError& error) {
+  if (dynamic_cast<const ConfigError*>(&error) != nullptr) throw ConfigError(error.what());
+  std::string message = error.what();
+  const std::string& own = block.path();
+  if (!own.empty() && starts_with(message, own + ": ")) {
+    message.erase(0, own.size() + 2);
+  } else if (!own.empty() && starts_with(message, own + ".")) {
+    message.erase(0, own.size() + 1);
+  }
+  const ConfigNode* node = &block;
+  while (node->is_map()) {
+    const size_t colon = message.find(": ");
+    if (colon == std::string::npos || !is_key_path(message.substr(0, colon))) break;
+    const ConfigNode* key = find_key_path(*node, message.substr(0, colon));
+    if (key == nullptr) break;
+    node = key;
+    message.erase(0, colon + 2);
+  }
+  node->fail(message);
+}
+
 // ---------------------------------------------------------------------------------------------
 
 void ConfigSchema::claim(const std::string& key) {
@@ -104,8 +178,8 @@ void ConfigSchema::claim(const std::string& key) {
 }
 
 ConfigSchema& ConfigSchema::field(ParamSpec spec) {
-  EFFLOW_CHECK(coerce_param_value(spec.default_value, spec.type).has_value())
-      << "default of config field '" << spec.name << "' is not a " << param_type_name(spec.type);
+  const std::string problem = param_spec_problem(spec);
+  EFFLOW_CHECK(problem.empty()) << "config field '" << spec.name << "' " << problem;
   claim(spec.name);
   fields_.push_back(std::move(spec));
   return *this;

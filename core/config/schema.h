@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "efflow/config/config.h"
@@ -40,13 +41,36 @@ struct PluginChoice {
 EFFLOW_EXPORT PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
                                           const ConfigNode& block);
 
+// Rethrows a UserError raised on behalf of `block` (a plugin's factory or build(), options read
+// from a section) as a ConfigError naming where it comes from: "<file>:<line>: <path>: <message>".
+// A message that starts with keys the block sets ("group_order: ...", "velocity_field: ...",
+// "hidden_dims[1]: ...") is placed at that key instead, with the key's own line and full path
+// ("exp.yaml:9: policy.velocity_field.group_order: ..."), descending through nested blocks; a
+// key the block leaves at its default stays in the message after the block's path. A message
+// that begins with the block's own path ("policy: ...") does not get it twice, and a
+// ConfigError (already located) passes unchanged.
+[[noreturn]] EFFLOW_EXPORT void rethrow_in_block(const ConfigNode& block, const UserError& error);
+
+// Runs f() and returns what it returns; a UserError it throws goes through rethrow_in_block.
+//   e.policy = with_block_context(config.at("policy"), [&] { return std::make_unique<Policy>(
+//       std::move(components), shapes, rng); });
+template <class F>
+decltype(auto) with_block_context(const ConfigNode& block, F&& f) {
+  try {
+    return std::forward<F>(f)();
+  } catch (const UserError& error) {
+    rethrow_in_block(block, error);
+  }
+}
+
 // Creates the plugin a block names, e.g. create_plugin<Objective>(registry, config.at(
-// "policy.objective")). Errors from the plugin's factory get the block's location as prefix.
+// "policy.objective")). Errors from the plugin's factory are placed in the block
+// (with_block_context), e.g. "exp.yaml:4: policy.objective.delta_t: must be < eps".
 template <class Interface>
 std::shared_ptr<Interface> create_plugin(const Registry& registry, const ConfigNode& block) {
   PluginChoice choice = resolve_plugin(registry, Interface::kKind, block);
-  return std::static_pointer_cast<Interface>(
-      registry.instantiate(*choice.component, choice.params, block.where()));
+  return std::static_pointer_cast<Interface>(with_block_context(
+      block, [&] { return registry.instantiate(*choice.component, choice.params, ""); }));
 }
 
 // The shape of one config map: typed fields with defaults, nested sections, plugin blocks and

@@ -112,9 +112,100 @@ TEST(PluginBlockTest, CreatesFromConfigWithFileAndPathInErrors) {
   Config list = Config::parse("policy:\n  widget: {type: adder, sizes: 3}\n", "exp.yaml");
   EXPECT_EQ(user_error([&] { create_plugin<TestWidget>(widgets(), list.at("policy.widget")); }),
             "exp.yaml:2: policy.widget.sizes: expected int list such as [1, 2], got int 3");
-  Config factory = Config::parse("policy:\n  widget: {type: adder, repeat: -2}\n", "exp.yaml");
+  // The factory's message starts with the parameter's name: it is placed at that key.
+  Config factory =
+      Config::parse("policy:\n  widget:\n    type: adder\n    repeat: -2\n", "exp.yaml");
   EXPECT_EQ(user_error([&] { create_plugin<TestWidget>(widgets(), factory.at("policy.widget")); }),
-            "exp.yaml:2: policy.widget: repeat: must be >= 0, got -2");
+            "exp.yaml:4: policy.widget.repeat: must be >= 0, got -2");
+}
+
+std::vector<ParamSpec> ranged_specs() {
+  return {{"form",
+           ParamType::kString,
+           std::string("reference"),
+           "which form",
+           {.choices = {"reference", "paper"}}},
+          {"group_order", ParamType::kInt, int64_t{8}, "C_N", {.min = 1, .max = 64}},
+          {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{8}, "widths", {.min = 1}}};
+}
+
+TEST(SectionParamsTest, ChecksDeclaredRangesAndChoicesAtTheKeysLine) {
+  Config good = Config::parse(
+      "policy:\n  objective:\n    form: paper\n    group_order: 64\n    hidden_dims: [1, 2]\n",
+      "exp.yaml");
+  Params p = section_params(good.at("policy.objective"), ranged_specs());
+  EXPECT_EQ(p.get_string("form"), "paper");
+  EXPECT_EQ(p.get_int("group_order"), 64);
+
+  Config form =
+      Config::parse("policy:\n  objective:\n    group_order: 2\n    form: x\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { section_params(form.at("policy.objective"), ranged_specs()); }),
+            "exp.yaml:4: policy.objective.form: expected one of 'reference', 'paper', got 'x'");
+  Config order = Config::parse("policy:\n  objective: {group_order: 0}\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { section_params(order.at("policy.objective"), ranged_specs()); }),
+            "exp.yaml:2: policy.objective.group_order: expected an int in [1, 64], got 0");
+  // A list element is named by its index, at its own line.
+  Config list =
+      Config::parse("policy:\n  objective:\n    hidden_dims:\n      - 4\n      - 0\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { section_params(list.at("policy.objective"), ranged_specs()); }),
+            "exp.yaml:5: policy.objective.hidden_dims[1]: expected an int >= 1, got 0");
+  // The same check runs for config sections (ConfigSchema fields).
+  ConfigSchema schema;
+  for (const ParamSpec& spec : ranged_specs()) schema.field(spec);
+  Config top = Config::parse("group_order: 99\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { schema.validate(top.root(), nullptr); }),
+            "exp.yaml:1: group_order: expected an int in [1, 64], got 99");
+}
+
+// A UserError thrown by `message`'s owner, rethrown in `block`.
+std::string placed(const ConfigNode& block, const std::string& message) {
+  return user_error([&] { with_block_context(block, [&] { throw UserError(message); }); });
+}
+
+TEST(BlockContextTest, NamesTheBlockOrTheKeyTheMessageStartsWith) {
+  Config c = Config::parse(
+      "policy:\n"                         // 1
+      "  candidates: 4\n"                 // 2
+      "  velocity_field:\n"               // 3
+      "    type: equi_unet1d\n"           // 4
+      "    group_order: 4\n"              // 5
+      "    down_dims: [8, 16]\n"          // 6
+      "  encoder: {type: state_equi}\n",  // 7
+      "exp.yaml");
+  const ConfigNode& policy = c.at("policy");
+  const ConfigNode& field = c.at("policy.velocity_field");
+  // Not about a key: the block's own location.
+  EXPECT_EQ(placed(field, "the action layout does not cover the action"),
+            "exp.yaml:4: policy.velocity_field: the action layout does not cover the action");
+  EXPECT_EQ(placed(field, "equi_unet1d: layout: no"),
+            "exp.yaml:4: policy.velocity_field: equi_unet1d: layout: no");
+  // A key the block sets: its line and full path.
+  EXPECT_EQ(placed(field, "group_order: 4, but the encoder's condition has group_order 8"),
+            "exp.yaml:5: policy.velocity_field.group_order: 4, but the encoder's condition has "
+            "group_order 8");
+  EXPECT_EQ(placed(field, "down_dims[1]: too wide"),
+            "exp.yaml:6: policy.velocity_field.down_dims[1]: too wide");
+  // A key left at its default stays in the message.
+  EXPECT_EQ(placed(field, "kernel_size: must be odd"),
+            "exp.yaml:4: policy.velocity_field: kernel_size: must be odd");
+  // Through nested blocks, by "a: b: ..." or "a.b: ...".
+  EXPECT_EQ(placed(policy, "velocity_field: group_order: 4 is not 8"),
+            "exp.yaml:5: policy.velocity_field.group_order: 4 is not 8");
+  EXPECT_EQ(placed(policy, "velocity_field.down_dims: too deep"),
+            "exp.yaml:6: policy.velocity_field.down_dims: too deep");
+  EXPECT_EQ(placed(policy, "encoder: keys: 'x' is not an observation"),
+            "exp.yaml:7: policy.encoder: keys: 'x' is not an observation");
+  // The block's own path is not repeated; an already located error passes unchanged.
+  EXPECT_EQ(placed(policy, "policy: the objective needs a second time"),
+            "exp.yaml:2: policy: the objective needs a second time");
+  EXPECT_EQ(placed(policy, "policy.candidates: must be <= 3"),
+            "exp.yaml:2: policy.candidates: must be <= 3");
+  EXPECT_EQ(user_error([&] {
+              with_block_context(policy, [&] { c.at("policy.velocity_field.type").as_int(); });
+            }),
+            "exp.yaml:4: policy.velocity_field.type: expected int, got string 'equi_unet1d'");
+  // Without an error, f's result comes back.
+  EXPECT_EQ(with_block_context(policy, [] { return 7; }), 7);
 }
 
 TEST(ConfigSchemaTest, AcceptsAValidConfig) {
