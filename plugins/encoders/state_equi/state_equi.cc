@@ -30,18 +30,7 @@ class StateEquiEncoder : public Encoder {
         group_order_(p.get_int("group_order")),
         hidden_fields_(p.get_int("hidden_fields")),
         out_fields_(p.get_int("out_fields")),
-        layers_(p.get_int("layers")) {
-    if (group_order_ < 1 || group_order_ > 64) {
-      throw UserError("group_order: expected 1..64, got " + std::to_string(group_order_));
-    }
-    if (hidden_fields_ < 1) {
-      throw UserError("hidden_fields: expected >= 1, got " + std::to_string(hidden_fields_));
-    }
-    if (out_fields_ < 1) {
-      throw UserError("out_fields: expected >= 1, got " + std::to_string(out_fields_));
-    }
-    if (layers_ < 1) throw UserError("layers: expected >= 1, got " + std::to_string(layers_));
-  }
+        layers_(p.get_int("layers")) {}  // ranges declared in state_equi_params()
   std::string type_name() const override { return "StateEquiEncoder"; }
 
   void build(const PolicyShapes& shapes, Rng& rng) override {
@@ -62,7 +51,7 @@ class StateEquiEncoder : public Encoder {
     for (const auto& key : keys_) {
       auto it = shapes.observations.find(key);
       if (it == shapes.observations.end() || it->second.is_image) {
-        throw UserError("state_equi.keys: '" + key +
+        throw UserError("keys: '" + key +
                         "' is not a low-dim observation of this task (available: " + join(low_dim) +
                         ")");
       }
@@ -141,12 +130,16 @@ std::vector<ParamSpec> state_equi_params() {
   return {
       {"keys", ParamType::kStringList, std::vector<std::string>{},
        "low-dim observation keys to use, in this order ([] = all, sorted by name)"},
-      {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)"},
-      {"hidden_fields", ParamType::kInt, int64_t{32}, "regular fields of each hidden layer"},
+      {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)",
+       ParamDomain::between(1, 64)},
+      {"hidden_fields", ParamType::kInt, int64_t{32}, "regular fields of each hidden layer",
+       ParamDomain::at_least(1)},
       {"out_fields", ParamType::kInt, int64_t{16},
-       "regular fields of the condition (its dim is out_fields * group_order)"},
+       "regular fields of the condition (its dim is out_fields * group_order)",
+       ParamDomain::at_least(1)},
       {"layers", ParamType::kInt, int64_t{2},
-       "equivariant linear maps (ReLU between them); 1 = a single linear lift"},
+       "equivariant linear maps (ReLU between them); 1 = a single linear lift",
+       ParamDomain::at_least(1)},
   };
 }
 

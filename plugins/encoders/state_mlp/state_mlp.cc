@@ -29,11 +29,8 @@ class StateMlpEncoder : public Encoder {
       : requested_keys_(p.get_string_list("keys")),
         hidden_dims_(p.get_int_list("hidden_dims")),
         output_dim_(p.get_int("output_dim")) {
-    for (int64_t h : hidden_dims_) {
-      if (h <= 0) {
-        throw UserError("hidden_dims: every entry must be positive, got " + std::to_string(h));
-      }
-    }
+    // hidden_dims entries >= 1 are declared in state_mlp_params(); output_dim matters only
+    // with hidden layers, so its check relates the two.
     if (!hidden_dims_.empty() && output_dim_ <= 0) {
       throw UserError("output_dim: expected > 0 with hidden_dims, got " +
                       std::to_string(output_dim_));
@@ -53,7 +50,7 @@ class StateMlpEncoder : public Encoder {
     for (const auto& key : keys_) {
       auto it = shapes.observations.find(key);
       if (it == shapes.observations.end() || it->second.is_image) {
-        throw UserError("state_mlp.keys: '" + key + "' is not a low-dim observation of this task " +
+        throw UserError("keys: '" + key + "' is not a low-dim observation of this task " +
                         "(available: " + join(low_dim) + ")");
       }
       key_shapes_.push_back(it->second.shape);
@@ -105,7 +102,8 @@ std::vector<ParamSpec> state_mlp_params() {
        "low-dim observation keys to use, in this order ([] = all, sorted by name)"},
       {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{},
        "hidden layer widths of the MLP ([] = no MLP: the flattened observations are the "
-       "condition)"},
+       "condition)",
+       ParamDomain::at_least(1)},
       {"output_dim", ParamType::kInt, int64_t{64},
        "condition size when hidden_dims is not empty (ignored otherwise)"},
   };

@@ -44,17 +44,11 @@ equi::ActionFieldLayout field_layout(const PlanarLayout& layout, const equi::Cyc
 
 class EquiUnet1dField : public VelocityField {
  public:
+  // The ranges of the parameters are declared in equi_unet1d_params(); build() checks what
+  // relates them to the task's shapes and the encoder.
   explicit EquiUnet1dField(const Params& p) {
-    const int64_t order = p.get_int("group_order");
-    if (order < 1 || order > 64) {
-      throw UserError("group_order: expected 1..64, got " + std::to_string(order));
-    }
-    options_.group_order = static_cast<int>(order);
+    options_.group_order = static_cast<int>(p.get_int("group_order"));
     options_.action_embed_fields = p.get_int("action_embed_fields");
-    if (options_.action_embed_fields < 1) {
-      throw UserError("action_embed_fields: expected >= 1, got " +
-                      std::to_string(options_.action_embed_fields));
-    }
     options_.down_dims = p.get_int_list("down_dims");
     options_.kernel_size = p.get_int("kernel_size");
     options_.n_groups = p.get_int("n_groups");
@@ -67,8 +61,8 @@ class EquiUnet1dField : public VelocityField {
     EFFLOW_CHECK(!unet_) << "equi_unet1d field: build() called twice";
     const int64_t n = options_.group_order;
     if (condition.dim > 0 && condition.group_order != n) {
-      throw UserError("equi_unet1d: group_order is " + std::to_string(n) +
-                      " but the encoder's condition has group_order " +
+      throw UserError("group_order: " + std::to_string(n) +
+                      ", but the encoder's condition has group_order " +
                       std::to_string(condition.group_order) +
                       (condition.group_order == 1
                            ? " (a plain condition; use an equivariant encoder such as state_equi)"
@@ -76,8 +70,8 @@ class EquiUnet1dField : public VelocityField {
                       "; the condition must be regular fields of the same group");
     }
     if (condition.dim % n != 0) {
-      throw UserError("equi_unet1d: condition dim " + std::to_string(condition.dim) +
-                      " is not a multiple of group_order " + std::to_string(n));
+      throw UserError("group_order: the encoder's condition dim " + std::to_string(condition.dim) +
+                      " is not a multiple of " + std::to_string(n));
     }
     if (shapes.action_layout.dim() != shapes.action_dim) {
       throw UserError("equi_unet1d: the action layout (" + shapes.action_layout.to_string() +
@@ -88,7 +82,7 @@ class EquiUnet1dField : public VelocityField {
     const size_t levels = std::max<size_t>(options_.down_dims.size(), 1);
     const int64_t factor = int64_t{1} << (levels - 1);
     if (shapes.horizon % factor != 0) {
-      throw UserError("equi_unet1d: the prediction horizon " + std::to_string(shapes.horizon) +
+      throw UserError("down_dims: the prediction horizon " + std::to_string(shapes.horizon) +
                       " must be divisible by 2^(len(down_dims) - 1) = " + std::to_string(factor) +
                       " (shorten down_dims or change the horizon)");
     }
@@ -136,15 +130,19 @@ class EquiUnet1dField : public VelocityField {
 
 std::vector<ParamSpec> equi_unet1d_params() {
   return {
-      {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)"},
+      {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)",
+       ParamDomain::between(1, 64)},
       {"action_embed_fields", ParamType::kInt, int64_t{16},
-       "regular fields the action is lifted to = UNet channels per group slice (paper: 64)"},
+       "regular fields the action is lifted to = UNet channels per group slice (paper: 64)",
+       ParamDomain::at_least(1)},
       {"down_dims", ParamType::kIntList, std::vector<int64_t>{64, 128, 256},
-       "channels per UNet level (paper scale: [512, 1024, 2048])"},
-      {"kernel_size", ParamType::kInt, int64_t{5}, "odd temporal kernel size of the conv blocks"},
-      {"n_groups", ParamType::kInt, int64_t{8}, "GroupNorm groups (each of down_dims divisible)"},
+       "channels per UNet level (paper scale: [512, 1024, 2048])", ParamDomain::at_least(1)},
+      {"kernel_size", ParamType::kInt, int64_t{5}, "odd temporal kernel size of the conv blocks",
+       ParamDomain::at_least(1)},
+      {"n_groups", ParamType::kInt, int64_t{8}, "GroupNorm groups (each of down_dims divisible)",
+       ParamDomain::at_least(1)},
       {"diffusion_step_embed_dim", ParamType::kInt, int64_t{64},
-       "size of the time embedding (paper scale: 128)"},
+       "even size of the time embedding (paper scale: 128)", ParamDomain::at_least(4)},
       {"cond_predict_scale", ParamType::kBool, true,
        "FiLM with scale and bias (true) or bias only (false)"},
   };

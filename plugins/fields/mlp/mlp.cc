@@ -18,15 +18,11 @@ class MlpField : public VelocityField {
  public:
   explicit MlpField(const Params& p)
       : hidden_dims_(p.get_int_list("hidden_dims")), time_dim_(p.get_int("time_embed_dim")) {
+    // Entries >= 1 and time_embed_dim >= 4 are declared in mlp_params(); the list's length and
+    // the parity are not expressible there.
     if (hidden_dims_.empty()) throw UserError("hidden_dims: expected at least one hidden layer");
-    for (int64_t h : hidden_dims_) {
-      if (h <= 0) {
-        throw UserError("hidden_dims: every entry must be positive, got " + std::to_string(h));
-      }
-    }
-    if (time_dim_ < 4 || time_dim_ % 2 != 0) {
-      throw UserError("time_embed_dim: expected an even number >= 4, got " +
-                      std::to_string(time_dim_));
+    if (time_dim_ % 2 != 0) {
+      throw UserError("time_embed_dim: expected an even number, got " + std::to_string(time_dim_));
     }
   }
   std::string type_name() const override { return "MlpField"; }
@@ -104,9 +100,10 @@ class MlpField : public VelocityField {
 std::vector<ParamSpec> mlp_params() {
   return {
       {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{256, 256, 256},
-       "widths of the hidden layers (Mish after each)"},
+       "widths of the hidden layers (Mish after each)", ParamDomain::at_least(1)},
       {"time_embed_dim", ParamType::kInt, int64_t{64},
-       "size d of the time embedding: sinusoid(d) -> Linear(d, 4d) -> Mish -> Linear(4d, d)"},
+       "even size d of the time embedding: sinusoid(d) -> Linear(d, 4d) -> Mish -> Linear(4d, d)",
+       ParamDomain::at_least(4)},
   };
 }
 

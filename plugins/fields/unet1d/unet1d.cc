@@ -35,7 +35,7 @@ class Unet1dField : public VelocityField {
     const size_t levels = std::max<size_t>(options_.down_dims.size(), 1);
     const int64_t factor = int64_t{1} << (levels - 1);
     if (shapes.horizon % factor != 0) {
-      throw UserError("unet1d: the prediction horizon " + std::to_string(shapes.horizon) +
+      throw UserError("down_dims: the prediction horizon " + std::to_string(shapes.horizon) +
                       " must be divisible by 2^(len(down_dims) - 1) = " + std::to_string(factor) +
                       " (shorten down_dims or change the horizon)");
     }
@@ -81,11 +81,13 @@ class Unet1dField : public VelocityField {
 std::vector<ParamSpec> unet1d_params() {
   return {
       {"down_dims", ParamType::kIntList, std::vector<int64_t>{64, 128, 256},
-       "channels per UNet level (paper scale: [512, 1024, 2048])"},
-      {"kernel_size", ParamType::kInt, int64_t{5}, "odd temporal kernel size of the conv blocks"},
-      {"n_groups", ParamType::kInt, int64_t{8}, "GroupNorm groups (each of down_dims divisible)"},
+       "channels per UNet level (paper scale: [512, 1024, 2048])", ParamDomain::at_least(1)},
+      {"kernel_size", ParamType::kInt, int64_t{5}, "odd temporal kernel size of the conv blocks",
+       ParamDomain::at_least(1)},
+      {"n_groups", ParamType::kInt, int64_t{8}, "GroupNorm groups (each of down_dims divisible)",
+       ParamDomain::at_least(1)},
       {"diffusion_step_embed_dim", ParamType::kInt, int64_t{64},
-       "size of the time embedding (paper scale: 128)"},
+       "even size of the time embedding (paper scale: 128)", ParamDomain::at_least(4)},
       {"cond_predict_scale", ParamType::kBool, true,
        "FiLM with scale and bias (true) or bias only (false)"},
   };

@@ -27,7 +27,8 @@ class ConditionalFlowMatching : public Objective {
 };
 
 std::vector<ParamSpec> cfm_params() {
-  return {{"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps"}};
+  return {{"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps",
+           ParamDomain::at_least(0.0).and_below(1.0)}};
 }
 
 }  // namespace

@@ -25,11 +25,7 @@ class ConsistencyFlowMatching : public Objective {
         boundary_(p.get_double("boundary")),
         delta_(p.get_double("delta")),
         alpha_(p.get_double("alpha")),
-        detach_r_(p.get_bool("detach_r")) {
-    if (segments_ < 1) {
-      throw UserError("consistency_fm.segments: expected >= 1, got " + std::to_string(segments_));
-    }
-  }
+        detach_r_(p.get_bool("detach_r")) {}
 
   LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition,
                  Rng& rng) const override {
@@ -87,12 +83,16 @@ class ConsistencyFlowMatching : public Objective {
 
 std::vector<ParamSpec> consistency_params() {
   return {
-      {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps"},
-      {"segments", ParamType::kInt, int64_t{2}, "number of time segments (boundaries linspace)"},
+      {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps",
+       ParamDomain::at_least(0.0).and_below(1.0)},
+      {"segments", ParamType::kInt, int64_t{2}, "number of time segments (boundaries linspace)",
+       ParamDomain::at_least(1)},
       {"boundary", ParamType::kDouble, 1.0,
        "r at or past this uses the path point at the segment end"},
-      {"delta", ParamType::kDouble, 0.01, "r = min(t + delta, 1)"},
-      {"alpha", ParamType::kDouble, 1e-5, "weight of the velocity consistency term"},
+      {"delta", ParamType::kDouble, 0.01, "r = min(t + delta, 1)",
+       ParamDomain::above(0.0).and_below(1.0)},
+      {"alpha", ParamType::kDouble, 1e-5, "weight of the velocity consistency term",
+       ParamDomain::at_least(0.0)},
       {"detach_r", ParamType::kBool, false,
        "evaluate v_r without gradient (original paper's code); false as the policy code"},
   };

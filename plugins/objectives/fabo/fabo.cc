@@ -25,17 +25,8 @@ class FlowAccelerationBound : public Objective {
         eps_(p.get_double("eps")),
         lambda_scale_(p.get_double("lambda_scale")),
         data_weight_(p.get_double("data_weight")) {
-    const std::string& form = p.get_string("form");
-    if (form == "reference") {
-      form_ = FaboForm::kReference;
-    } else if (form == "paper") {
-      form_ = FaboForm::kPaper;
-    } else {
-      throw UserError("fabo.form: expected 'reference' or 'paper', got '" + form + "'");
-    }
-    if (!(delta_t_ > 0 && delta_t_ < 1)) {
-      throw UserError("fabo.delta_t: expected a value in (0, 1), got " + std::to_string(delta_t_));
-    }
+    // form and delta_t are checked against their declared domains before this runs.
+    form_ = p.get_string("form") == "paper" ? FaboForm::kPaper : FaboForm::kReference;
   }
 
   LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition,
@@ -69,12 +60,16 @@ class FlowAccelerationBound : public Objective {
 std::vector<ParamSpec> fabo_params() {
   return {
       {"form", ParamType::kString, std::string("reference"),
-       "'reference' (authors' code: 2 dt^2 CFM at r + weighted |v_t - v_r|^2) or 'paper'"},
-      {"delta_t", ParamType::kDouble, 0.01, "time step dt between the two evaluations"},
-      {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps"},
+       "'reference' (authors' code: 2 dt^2 CFM at r + weighted |v_t - v_r|^2) or 'paper'",
+       ParamDomain::one_of({"reference", "paper"})},
+      {"delta_t", ParamType::kDouble, 0.01, "time step dt between the two evaluations",
+       ParamDomain::above(0.0).and_below(1.0)},
+      {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps",
+       ParamDomain::at_least(0.0).and_below(1.0)},
       {"lambda_scale", ParamType::kDouble, 1.0,
-       "scale of the acceleration weight lambda(t) = (1 - t)^2"},
-      {"data_weight", ParamType::kDouble, 1.0, "extra weight on the data (CFM) term"},
+       "scale of the acceleration weight lambda(t) = (1 - t)^2", ParamDomain::at_least(0.0)},
+      {"data_weight", ParamType::kDouble, 1.0, "extra weight on the data (CFM) term",
+       ParamDomain::at_least(0.0)},
   };
 }
 

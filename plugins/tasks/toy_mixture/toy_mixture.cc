@@ -13,9 +13,7 @@ namespace {
 class ToyMixture : public ToyTask {
  public:
   explicit ToyMixture(const Params& p) : train_size_(p.get_int("train_size")) {
-    mixture_.horizon = p.get_int("horizon");
-    if (mixture_.horizon < 1) throw UserError("toy_mixture.horizon: expected >= 1");
-    if (train_size_ < 1) throw UserError("toy_mixture.train_size: expected >= 1");
+    mixture_.horizon = p.get_int("horizon");  // ranges declared with the parameters
     const double step = p.get_double("step");
     // Six modes on two rings, irregular weights and widths.
     const double radii[6] = {2.0, 2.0, 2.0, 1.0, 1.0, 1.0};
@@ -51,12 +49,14 @@ class ToyMixture : public ToyTask {
 }  // namespace
 }  // namespace efflow
 
-EFFLOW_PLUGIN_LIBRARY(
-    "task_toy_mixture", "0.1.0",
-    efflow::plugin_entry<efflow::ToyTask>(
-        "toy_mixture", "Unconditional 2-D mixture of six separated modes",
-        std::vector<efflow::ParamSpec>{
-            {"horizon", efflow::ParamType::kInt, int64_t{1}, "steps per action sequence"},
-            {"step", efflow::ParamType::kDouble, 0.1, "per-step drift along each mode's direction"},
-            {"train_size", efflow::ParamType::kInt, int64_t{20000}, "training samples"}},
-        [](const efflow::Params& p) { return new efflow::ToyMixture(p); }))
+EFFLOW_PLUGIN_LIBRARY("task_toy_mixture", "0.1.0",
+                      efflow::plugin_entry<efflow::ToyTask>(
+                          "toy_mixture", "Unconditional 2-D mixture of six separated modes",
+                          std::vector<efflow::ParamSpec>{
+                              {"horizon", efflow::ParamType::kInt, int64_t{1},
+                               "steps per action sequence", efflow::ParamDomain::at_least(1)},
+                              {"step", efflow::ParamType::kDouble, 0.1,
+                               "per-step drift along each mode's direction"},
+                              {"train_size", efflow::ParamType::kInt, int64_t{20000},
+                               "training samples", efflow::ParamDomain::at_least(1)}},
+                          [](const efflow::Params& p) { return new efflow::ToyMixture(p); }))
