@@ -6,12 +6,34 @@
 
 namespace efflow {
 
+namespace {
+void require_at_least(const char* name, int64_t value, int64_t least) {
+  if (value < least) {
+    throw UserError(std::string(name) + ": expected an int >= " + std::to_string(least) + ", got " +
+                    std::to_string(value));
+  }
+}
+void require_window(const char* name, const char* from_name, int64_t from, int64_t count,
+                    int64_t horizon) {
+  if (from + count > horizon) {
+    throw UserError(std::string(name) + ": steps [" + from_name + ", " + from_name + " + " + name +
+                    ") = [" + std::to_string(from) + ", " + std::to_string(from + count) +
+                    ") must lie inside the prediction horizon of " + std::to_string(horizon) +
+                    " steps");
+  }
+}
+}  // namespace
+
 void CandidateSelectionOptions::check(int64_t horizon) const {
-  EFFLOW_CHECK(candidates >= 1 && reset_every >= 1) << "candidate selection: m and k must be >= 1";
-  EFFLOW_CHECK(overlap_from + overlap <= horizon && overlap <= horizon)
-      << "candidate selection: overlap window exceeds the horizon " << horizon;
-  EFFLOW_CHECK(execute_from + execute <= horizon)
-      << "candidate selection: executed window exceeds the horizon " << horizon;
+  require_at_least("candidates", candidates, 1);
+  require_at_least("reset_every", reset_every, 1);
+  require_at_least("overlap_from", overlap_from, 0);
+  require_at_least("overlap", overlap, 1);
+  require_at_least("execute_from", execute_from, 0);
+  require_at_least("execute", execute, 1);
+  require_at_least("nfe", nfe, 1);
+  require_window("overlap", "overlap_from", overlap_from, overlap, horizon);
+  require_window("execute", "execute_from", execute_from, execute, horizon);
 }
 
 int64_t select_by_overlap(const Tensor& previous, const Tensor& candidates, int64_t overlap_from,

@@ -12,7 +12,7 @@
 
 namespace efflow {
 
-struct CandidateSelectionOptions {
+struct EFFLOW_EXPORT CandidateSelectionOptions {
   int64_t candidates = 5;    // m
   int64_t reset_every = 10;  // k: calls 0, k, 2k, ... pick a random candidate
   int64_t overlap_from = 8;  // previous prediction's steps compared start here
@@ -20,7 +20,9 @@ struct CandidateSelectionOptions {
   int64_t execute_from = 1;  // executed steps [execute_from, execute_from + execute)
   int64_t execute = 8;
   int nfe = 1;
-  // InternalError unless the windows fit inside the horizon.
+  // These come from configs: UserError naming the option ("overlap: ...") unless every count is
+  // positive (offsets non-negative) and both windows fit inside the horizon. The message starts
+  // with the option's name so that with_block_context places it at the config key.
   void check(int64_t horizon) const;
 };
 

@@ -1,0 +1,4 @@
+efflow_add_test(policy_candidate_selection_test candidate_selection_test.cc)
+efflow_add_test(policy_normalizer_test normalizer_test.cc)
+efflow_add_test(policy_metrics_test metrics_test.cc)
+efflow_add_test(policy_pose_test pose_test.cc)
