@@ -22,17 +22,20 @@ EFFLOW_EXPORT Tensor per_sample_mean(const Tensor& x);
 // (dz, dr, dt) = (v, 0, 1), in the field's dtype and without gradient (the target it feeds is
 // stop-gradient). z, v [B, ...]; t, r [B]; step h > 0 (EFFLOW_CHECK).
 //
-// Why a five-point stencil, (8 (u(h) - u(-h)) - (u(2h) - u(-2h))) / 12h with
-// u(s) = u(z + s v, r, t + s): the fields embed t * 99 in sinusoids of frequency up to 1, so u
-// has components sin(w t) with w up to 99. A central difference returns w cos(w t) scaled by
-// sin(w h)/(w h) = 1 - (w h)^2/6 + ...: at h = 5e-3 that is 4% low on the top frequencies.
-// The stencil (Richardson extrapolation of two central differences) scales them by
-// 1 - (w h)^4/30 + ...: 1.3e-4 at h = 2.5e-3. The alternatives cost more or are not at hand:
-// the engine has no forward mode; a float64 central difference needs a float64 copy of the
-// weights every step (the field is const and float32, Module::to() converts in place) and
-// double-precision GEMMs; a smaller float32 step trades truncation for rounding (rounding error
-// ~ 1e-7 |u| / h: at h = 5e-4, where truncation is 4e-4, it is already ~2e-4 |u|). The stencil
-// costs two more no-grad forward passes and keeps the float32 rounding error at ~1e-7 |u| / h.
+// It is the five-point stencil (8 (u(h) - u(-h)) - (u(2h) - u(-2h))) / 12h with
+// u(s) = u(z + s v, r, t + s), i.e. Richardson extrapolation of two central differences. Why:
+// the fields embed 99 t in sinusoids of frequency up to 1, so u has components sin(w t) with w
+// up to 99 (more through the nonlinearities). A central difference returns w cos(w t) scaled by
+// sin(w h)/(w h) = 1 - (w h)^2/6 + ...: 4% low at h = 5e-3 on the top frequency (measured on
+// the whole du/dt against a float64 reference: 2.9% for the mlp field, 4.6-7% for unet1d). The
+// stencil's factor is 1 - (w h)^4/30 + ...: 3e-6 at h = 1e-3, so what is left is float32
+// rounding, mostly of t +- s and z +- s v themselves (~6e-8 / h relative). Measured at
+// h = 1e-3: 5e-5 .. 1.2e-4 (mlp and unet1d, float32). The alternatives: no forward mode in the
+// engine; a float64 difference would need a float64 copy of the weights every step (the field is
+// const and Module::to() converts in place); a smaller float32 central step cannot get below ~3e-4
+// on these fields (h = 2.5e-4 .. 5e-4, truncation and rounding then balance). The stencil costs two
+// more no-grad forward passes (unet1d [64, 128, 256], batch 80: the training step goes from ~170 to
+// ~230 ms on one core), for 3-5x less error than the best central step.
 EFFLOW_EXPORT Tensor mean_flow_time_derivative(const VelocityField& field, const Tensor& z,
                                                const Tensor& r, const Tensor& t,
                                                const Tensor& condition, const Tensor& v,

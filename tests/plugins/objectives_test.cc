@@ -350,10 +350,11 @@ TEST(Objectives, MeanFlowMatchesReferenceWithExactJvp) {
   }
 }
 
-// MeanFlow's du/dt on the mlp field (t and r each through sinusoid(t * 99) -> MLP, as trained):
-// float32 at the objective's default step against a float64 central difference at h = 1e-6 on
-// the same weights. The plain float32 central difference at h = 5e-3 (the former method) is
-// printed and must be clearly worse, which shows the field does exercise the high frequencies.
+// MeanFlow's du/dt on the mlp and unet1d fields (t and r each through sinusoid(99 t) -> MLP, as
+// trained): float32 at the objective's default step against a float64 central difference at
+// h = 1e-6 on the same weights. The float32 central difference at h = 5e-3 (the former method)
+// is printed and must be clearly worse, which shows the fields do exercise the high
+// frequencies.
 TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
   const PluginComponent& meanflow = Registry::global().find("objective", "meanflow", "test");
   double step = 0;
@@ -363,22 +364,13 @@ TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
   ASSERT_GT(step, 0);
   PolicyShapes shapes;
   shapes.action_dim = 2;
-  shapes.horizon = 4;
+  shapes.horizon = 8;
   shapes.second_time = true;
   shapes.time_embedding_scale = 99.0;
   const ConditionSpec cond_spec{3, 1};
-  auto make_field = [&] {
-    auto field = Registry::global().create<VelocityField>(
-        "mlp", {{"hidden_dims", std::vector<int64_t>{64, 64}}}, "test.mlp");
-    Rng rng(7);
-    field->build(shapes, cond_spec, rng);
-    return field;
-  };
-  auto field32 = make_field(), field64 = make_field();
-  field64->to(DType::kFloat64);
   const int64_t batch = 16;
   Rng rng(3);
-  const Tensor z = Tensor::randn({batch, 4, 2}, rng), e = Tensor::randn({batch, 4, 2}, rng);
+  const Tensor z = Tensor::randn({batch, 8, 2}, rng), e = Tensor::randn({batch, 8, 2}, rng);
   const Tensor cond = Tensor::randn({batch, 3}, rng);
   const Tensor t = Tensor::uniform({batch}, 0.05, 0.95, rng);
   const Tensor r = t * Tensor::uniform({batch}, 0.0, 1.0, rng);
@@ -393,26 +385,40 @@ TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
   };
   // v = e - z (any tangent), and v = 0 (the time direction alone, where the embedding acts).
   const std::vector<std::pair<std::string, Tensor>> tangents = {
-      {"v = e - z", e - z}, {"v = 0", Tensor::zeros({batch, 4, 2})}};
-  for (const auto& [name, v] : tangents) {
-    auto u64 = [&](double s) {
-      return field64->forward(z.to(DType::kFloat64) + v.to(DType::kFloat64) * s,
-                              t.to(DType::kFloat64) + s, cond.to(DType::kFloat64),
-                              r.to(DType::kFloat64));
+      {"v = e - z", e - z}, {"v = 0", Tensor::zeros({batch, 8, 2})}};
+  const std::vector<std::pair<std::string, std::map<std::string, ParamValue>>> fields = {
+      {"mlp", {{"hidden_dims", std::vector<int64_t>{64, 64}}}},
+      {"unet1d", {{"down_dims", std::vector<int64_t>{16, 32}}}}};
+  for (const auto& [field_name, field_params] : fields) {
+    auto make_field = [&] {
+      auto field = Registry::global().create<VelocityField>(field_name, field_params, "test");
+      Rng init(7);
+      field->build(shapes, cond_spec, init);
+      return field;
     };
-    const double h = 1e-6;
-    const Tensor reference = (u64(h) - u64(-h)) * (1.0 / (2 * h));
-    const Tensor got = mean_flow_time_derivative(*field32, z, r, t, cond, v, step);
-    EXPECT_EQ(got.dtype(), DType::kFloat32);
-    const double h_old = 5e-3;
-    const Tensor old = (field32->forward(z + v * h_old, t + h_old, cond, r) -
-                        field32->forward(z - v * h_old, t - h_old, cond, r)) *
-                       (1.0 / (2 * h_old));
-    const double error = relative_error(got, reference), old_error = relative_error(old, reference);
-    std::printf("du/dt relative error: %s step %g: %.2e, central difference 5e-3: %.2e\n",
-                name.c_str(), step, error, old_error);
-    EXPECT_LT(error, 1e-3);
-    EXPECT_GT(old_error, 10 * error);
+    auto field32 = make_field(), field64 = make_field();
+    field64->to(DType::kFloat64);
+    for (const auto& [name, v] : tangents) {
+      auto u64 = [&](double s) {
+        return field64->forward(z.to(DType::kFloat64) + v.to(DType::kFloat64) * s,
+                                t.to(DType::kFloat64) + s, cond.to(DType::kFloat64),
+                                r.to(DType::kFloat64));
+      };
+      const double h = 1e-6;
+      const Tensor reference = (u64(h) - u64(-h)) * (1.0 / (2 * h));
+      const Tensor got = mean_flow_time_derivative(*field32, z, r, t, cond, v, step);
+      EXPECT_EQ(got.dtype(), DType::kFloat32);
+      const double h_old = 5e-3;
+      const Tensor old = (field32->forward(z + v * h_old, t + h_old, cond, r) -
+                          field32->forward(z - v * h_old, t - h_old, cond, r)) *
+                         (1.0 / (2 * h_old));
+      const double error = relative_error(got, reference);
+      const double old_error = relative_error(old, reference);
+      std::printf("%s du/dt, %s: relative error %.2e (step %g), central difference 5e-3: %.2e\n",
+                  field_name.c_str(), name.c_str(), error, step, old_error);
+      EXPECT_LT(error, 1e-3) << field_name << ", " << name;
+      EXPECT_GT(old_error, 10 * error) << field_name << ", " << name;
+    }
   }
 }
 

@@ -87,7 +87,7 @@ std::vector<ParamSpec> meanflow_params() {
       {"logit_mean", ParamType::kDouble, -0.4, "mean of the logit-normal time draws"},
       {"logit_std", ParamType::kDouble, 1.0, "std of the logit-normal time draws"},
       {"equal_fraction", ParamType::kDouble, 0.25, "fraction of the batch with r = t"},
-      {"jvp_step", ParamType::kDouble, 2.5e-3,
+      {"jvp_step", ParamType::kDouble, 1e-3,
        "step h of the five-point JVP stencil (points at +-h, +-2h); smaller suits float64"},
       {"adaptive_eps", ParamType::kDouble, 1e-3, "c in the adaptive weight 1/(mse + c)^p"},
       {"adaptive_power", ParamType::kDouble, 0.5, "p in the adaptive weight 1/(mse + c)^p"},
