@@ -38,10 +38,11 @@ if(NOT EXISTS ${library})
   message(FATAL_ERROR "the out-of-tree build did not produce ${library}")
 endif()
 
-# The installed binary has no RPATH into the scratch prefix, hence LD_LIBRARY_PATH. A config
-# path from the caller's environment would hide which configs/ folder was used.
-set(efflow_env ${CMAKE_COMMAND} -E env --unset=EFFLOW_CONFIG_PATH
-    EFFLOW_PLUGIN_PATH=${WORK_DIR}/build LD_LIBRARY_PATH=${prefix}/lib:${prefix}/lib64)
+# No LD_LIBRARY_PATH: the installed efflow finds its libefflow_core by its RPATH, as README's
+# walkthrough relies on. A config path from the caller's environment would hide which configs/
+# folder was used.
+set(efflow_env ${CMAKE_COMMAND} -E env --unset=EFFLOW_CONFIG_PATH --unset=LD_LIBRARY_PATH
+    EFFLOW_PLUGIN_PATH=${WORK_DIR}/build)
 run(${efflow_env} ${prefix}/bin/efflow plugins --kind test_widget)
 if(NOT out MATCHES "test_widget +scaler +0\\.3\\.0 +[^\n]*efflow_plugin_oot_widgets\\.so")
   message(FATAL_ERROR "`efflow plugins` does not list the out-of-tree plugin:\n${out}")
