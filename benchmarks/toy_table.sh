@@ -14,7 +14,7 @@ if [[ "${1:-}" == "--seeds" ]]; then seeds=$2; shift 2; fi
 out=${1:-runs/toy_table}
 mkdir -p "$out"
 export EFFLOW_NUM_THREADS=${EFFLOW_NUM_THREADS:-1}
-efflow=build/apps/efflow
+efflow=${EFFLOW:-build/apps/efflow}  # EFFLOW: e.g. an installed snapshot, so rebuilds do not reach a running table
 
 run() {  # run EXPERIMENT SEED NFE_LIST
   local dir="$out/$1/seed$2"

@@ -1,8 +1,13 @@
-// `efflow eval RUN_DIR [--nfe 1,2,5,10]`: measures a trained toy run and writes RUN_DIR/eval.json.
+// `efflow eval RUN_DIR [flags]`: measures a trained run and writes RUN_DIR/eval.json.
+//   toy tasks:       --nfe 1,2,5,10 --samples N --projections P --raw-weights
+//   simulated tasks: --checkpoint best|final|latest --episodes N --nfe 1,3,5 --seed S
+//                    --workers N --video DIR
+#include <filesystem>
 #include <iostream>
 
 #include "command.h"
 #include "efflow/train/evaluate.h"
+#include "efflow/train/trainer.h"
 
 namespace efflow::app {
 namespace {
@@ -14,17 +19,41 @@ struct EvalArgs {
   int64_t samples = 0;
   int projections = 0;
   bool raw_weights = false;
+  std::string checkpoint = "final";
+  int64_t episodes = 0;
+  int64_t seed = -1;
+  int workers = 0;
+  std::string video_dir;
 };
 
+bool is_toy_run(const std::string& run_dir) {
+  const std::string path = run_config_path(run_dir);
+  if (!std::filesystem::exists(path)) {
+    throw UserError(run_dir + ": not a run directory (no config.yaml)");
+  }
+  return is_toy_experiment(Config::load(path), Registry::global());
+}
+
 void run_eval(const EvalArgs& args) {
+  for (int n : args.nfe) {
+    if (n < 1) throw UserError("--nfe: expected positive integers, got " + std::to_string(n));
+  }
+  if (!is_toy_run(args.run_dir)) {
+    SimEvalOverrides o;
+    o.checkpoint = args.checkpoint;
+    o.episodes = args.episodes;
+    o.nfe = args.nfe;
+    if (args.seed >= 0) o.seed = static_cast<uint64_t>(args.seed);
+    o.workers = args.workers;
+    o.video_dir = args.video_dir;
+    std::cout << evaluate_sim_run(args.run_dir, Registry::global(), o) << std::endl;
+    return;
+  }
   ToyEvalOptions options = toy_eval_options(args.run_dir);
   if (!args.nfe.empty()) options.nfe = args.nfe;
   if (args.samples > 0) options.samples = args.samples;
   if (args.projections > 0) options.projections = args.projections;
   if (args.raw_weights) options.use_ema = false;
-  for (int n : options.nfe) {
-    if (n < 1) throw UserError("--nfe: expected positive integers, got " + std::to_string(n));
-  }
   const ToyEvalResult result = evaluate_toy_run(args.run_dir, Registry::global(), options);
   std::cout << toy_eval_json(result) << std::endl;
 }
@@ -34,9 +63,14 @@ void setup_eval(CLI::App& parent) {
   CLI::App* cmd = parent.add_subcommand("eval", "Evaluate a trained run; writes RUN_DIR/eval.json");
   cmd->add_option("run_dir", args->run_dir, "Run directory printed by efflow train")->required();
   cmd->add_option("--nfe", args->nfe, "Numbers of function evaluations")->delimiter(',');
-  cmd->add_option("--samples", args->samples, "Samples per NFE (>= 4000 for the report)");
-  cmd->add_option("--projections", args->projections, "Sliced Wasserstein directions");
-  cmd->add_flag("--raw-weights", args->raw_weights, "Use the trained weights, not the EMA");
+  cmd->add_option("--samples", args->samples, "Toy: samples per NFE (>= 4000 for the report)");
+  cmd->add_option("--projections", args->projections, "Toy: sliced Wasserstein directions");
+  cmd->add_flag("--raw-weights", args->raw_weights, "Toy: use the trained weights, not the EMA");
+  cmd->add_option("--checkpoint", args->checkpoint, "Simulated: best, final or latest");
+  cmd->add_option("--episodes", args->episodes, "Simulated: episodes per NFE");
+  cmd->add_option("--seed", args->seed, "Simulated: evaluation seed (episode seeds follow it)");
+  cmd->add_option("--workers", args->workers, "Simulated: episode worker threads");
+  cmd->add_option("--video", args->video_dir, "Simulated: MP4s of the first episodes here");
   cmd->callback([args] { run_eval(*args); });
 }
 

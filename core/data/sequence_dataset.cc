@@ -25,6 +25,8 @@ SequenceDataset::SequenceDataset(const RobomimicReader& file, std::vector<std::s
   demos_ = options_.mask.empty() ? file.demo_names() : file.mask(options_.mask);
   if (demos_.empty())
     throw UserError("'" + file.path() + "': no demos in mask '" + options_.mask + "'");
+  if (options_.max_demos > 0 && static_cast<int64_t>(demos_.size()) > options_.max_demos)
+    demos_.resize(static_cast<size_t>(options_.max_demos));
   for (const std::string& key : keys_) {
     Column c;
     c.key = key;

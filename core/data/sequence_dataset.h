@@ -28,6 +28,8 @@ struct SequenceOptions {
   int pad_after = 7;   // Ta - 1
   // Which demos: "train" or "valid" (the file's masks), or "" for all of them.
   std::string mask = "train";
+  // Only the first max_demos demos of the mask (in the mask's order); 0 = all.
+  int64_t max_demos = 0;
 };
 
 // Window `start` offsets of a demo of `length` steps: -pad_before .. length - horizon +

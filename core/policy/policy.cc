@@ -53,14 +53,18 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
 }
 
 void Policy::fit_normalizers(const TensorDict& observations, const Tensor& actions,
-                             const NormalizationPlan& action_plan) {
+                             const NormalizationPlan& action_plan,
+                             const std::map<std::string, NormalizationPlan>& observation_plans) {
   network_->action_normalizer().fit(actions, action_plan);
   for (const auto& [key, spec] : shapes_.observations) {
     Normalizer* n = network_->observation_normalizer(key);
     if (!n) continue;
     auto it = observations.find(key);
     EFFLOW_CHECK(it != observations.end()) << "fit_normalizers: missing observation " << key;
-    n->fit(reshape(it->second, {-1, n->dim()}), NormalizationPlan::from_layout(spec.layout));
+    auto plan = observation_plans.find(key);
+    n->fit(reshape(it->second, {-1, n->dim()}), plan != observation_plans.end()
+                                                    ? plan->second
+                                                    : NormalizationPlan::from_layout(spec.layout));
   }
 }
 

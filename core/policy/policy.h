@@ -50,9 +50,11 @@ class EFFLOW_EXPORT Policy {
   // encoder and the field, and allocates the normalisers (identity until fit_normalizers()).
   Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng);
 
-  // actions [N, Tp, Da] and observations [N, To, ...] of the training set.
+  // actions [N, Tp, Da] and observations [N, To, ...] of the training set. Observation keys
+  // without a plan in `observation_plans` use NormalizationPlan::from_layout of their layout.
   void fit_normalizers(const TensorDict& observations, const Tensor& actions,
-                       const NormalizationPlan& action_plan);
+                       const NormalizationPlan& action_plan,
+                       const std::map<std::string, NormalizationPlan>& observation_plans = {});
 
   LossTerms loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const;
   // `candidates` samples for each of the `batch` observation rows in one field call:

@@ -204,6 +204,20 @@ ObservationDict TabletopTask::observe(bool with_images) const {
   return obs;
 }
 
+std::map<std::string, ObservationSymmetry> TabletopTask::observation_symmetry() const {
+  std::map<std::string, ObservationSymmetry> out = {
+      {"robot0_eef_pos", ObservationSymmetry::kPosition},
+      {"robot0_eef_quat", ObservationSymmetry::kQuaternion},
+      {"robot0_gripper_qpos", ObservationSymmetry::kInvariant},
+      {"robot0_joint_pos", ObservationSymmetry::kNotEquivariant}};
+  for (const BodySpec& spec : specs_) {
+    if (!spec.observed) continue;
+    out[spec.name + "_pos"] = ObservationSymmetry::kPosition;
+    out[spec.name + "_quat"] = ObservationSymmetry::kQuaternion;
+  }
+  return out;
+}
+
 std::vector<std::string> TabletopTask::cameras() const {
   return {"agentview", "robot0_eye_in_hand", "birdview"};
 }

@@ -51,6 +51,7 @@ class EFFLOW_EXPORT TabletopTask : public Task {
   int action_dim() const override { return 7; }
   double control_hz() const override { return 20.0; }
   ObservationDict observe(bool with_images) const override;
+  std::map<std::string, ObservationSymmetry> observation_symmetry() const override;
   std::vector<std::string> cameras() const override;
   Image render(const std::string& camera, int width, int height) const override;
   std::vector<double> get_state() const override;

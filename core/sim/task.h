@@ -37,6 +37,23 @@ struct Image {
 
 class Task;
 
+// How a low-dim observation turns when the scene turns about the vertical axis (the symmetry
+// of the equivariant policies), so that the policy side can type it:
+//   kPosition      [3]: (x, y) turn as a planar vector, z stays
+//   kQuaternion    [4]: (x, y, z, w) of an orientation; it turns at half the angle, so the
+//                  policy converts it to the first two rows of its matrix (column pairs turn)
+//   kPlanarPoints  [N, 2]: N planar vectors
+//   kInvariant     any shape: unchanged (gripper opening)
+//   kNotEquivariant: changes with the scene in no fixed way (joint angles of the arm, whose
+//                  base does not turn): an equivariant encoder refuses it
+enum class ObservationSymmetry {
+  kPosition,
+  kQuaternion,
+  kPlanarPoints,
+  kInvariant,
+  kNotEquivariant
+};
+
 // A scripted demonstrator. It keeps its own phase between calls and draws its random choices
 // (grasp, approach, timing) from the seed it was made with.
 class EFFLOW_EXPORT Expert {
@@ -70,6 +87,8 @@ class EFFLOW_EXPORT Task {
 
   // Low-dim observations (robomimic names); images too when `with_images`.
   virtual ObservationDict observe(bool with_images) const = 0;
+  // The symmetry of each low-dim observation key observe() returns.
+  virtual std::map<std::string, ObservationSymmetry> observation_symmetry() const { return {}; }
   virtual std::vector<std::string> cameras() const { return {}; }
   // Draws the current scene from a camera in cameras(); UserError for an unknown camera.
   virtual Image render(const std::string& camera, int width, int height) const {

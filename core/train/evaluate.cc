@@ -4,12 +4,15 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <numbers>
 
 #include "efflow/config/schema.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/policy/metrics.h"
+#include "efflow/sim/renderer.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
@@ -37,6 +40,18 @@ ConfigSchema eval_schema() {
            "rotations by multiples of 2 pi / N in the equivariance measurement"});
   s.field({"use_ema", ParamType::kBool, d.use_ema, "evaluate the EMA weights"});
   s.field({"seed", ParamType::kInt, static_cast<int64_t>(d.seed), "seed of the evaluation noise"});
+  // Simulated tasks (rollouts).
+  const RolloutOptions r;
+  s.field({"every", ParamType::kInt, int64_t{0},
+           "simulated tasks: training steps between rollout evaluations; 0 = only at the end"});
+  s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE"});
+  s.field({"workers", ParamType::kInt, int64_t{1}, "simulated tasks: episode worker threads"});
+  s.field({"candidates", ParamType::kInt, r.selection.candidates,
+           "simulated tasks: candidates per decision (one batched call)"});
+  s.field({"reset_every", ParamType::kInt, r.selection.reset_every,
+           "simulated tasks: a random candidate on the first and every k-th decision"});
+  s.field({"max_steps", ParamType::kInt, int64_t{0},
+           "simulated tasks: steps per episode; 0 = the task's horizon"});
   return s;
 }
 EFFLOW_CONFIG_SECTION("eval", eval_schema);
@@ -115,14 +130,18 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   }
   const Config config = Config::load(config_path);
   validate_experiment(config, registry);
-  ToyExperiment e = build_toy_experiment(config, registry, 0);
+  Experiment e = build_experiment(config, registry, 0);
+  if (!e.is_toy()) {
+    throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
+                    "' is evaluated by rollouts (efflow eval RUN_DIR --episodes N)");
+  }
   const nn::Archive archive = nn::Archive::load(checkpoint);
   const std::string group =
       options.use_ema && archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model";
   nn::read_module(archive, group, e.policy->network());
   e.policy->network().eval();
   const Policy& policy = *e.policy;
-  const ToyTask& task = *e.task;
+  const ToyTask& task = *e.toy_task;
 
   ToyEvalResult result;
   result.task = e.task_name;
@@ -183,6 +202,178 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   }
   fs::rename(tmp, out);
   return result;
+}
+
+SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment) {
+  EFFLOW_CHECK(!experiment.is_toy()) << "sim_evaluation of a toy experiment";
+  const ConfigNode* section = config.find("eval");
+  const Params p =
+      experiment_schema().sections().at("eval").params(section ? *section : ConfigNode());
+  SimEvaluation e;
+  e.every = p.get_int("every");
+  e.options.variant = experiment.variant;
+  e.options.episodes = p.get_int("episodes");
+  e.options.seed = static_cast<uint64_t>(p.get_int("seed"));
+  e.options.nfe.clear();
+  for (int64_t n : p.get_int_list("nfe")) e.options.nfe.push_back(static_cast<int>(n));
+  e.options.workers = static_cast<int>(p.get_int("workers"));
+  e.options.max_steps = static_cast<int>(p.get_int("max_steps"));
+  CandidateSelectionOptions& sel = e.options.selection;
+  sel.candidates = p.get_int("candidates");
+  sel.reset_every = p.get_int("reset_every");
+  const PolicyShapes& shapes = experiment.data->shapes();
+  // Executed steps [To - 1, To - 1 + Ta) of the prediction (the reference's [1, 9) for To = 2):
+  // the prediction starts at the oldest observation of the history.
+  const ConfigNode* data = config.find("data");
+  const int64_t ta = data && data->find("action_steps") ? data->at("action_steps").as_int() : 8;
+  sel.execute_from = shapes.obs_horizon - 1;
+  sel.execute = ta;
+  sel.overlap_from = ta;
+  sel.overlap = std::min<int64_t>(ta, shapes.horizon - ta);
+  if (e.options.episodes < 1) config.at("eval.episodes").fail("expected >= 1");
+  if (e.every < 0) config.at("eval.every").fail("expected >= 0");
+  with_block_context(section ? *section : config.root(), [&] { sel.check(shapes.horizon); });
+  e.features = experiment.data->observation_features();
+  const Registry* registry = &Registry::global();
+  const Config copy = config;
+  e.make_task = [registry, copy] { return make_sim_task(copy, *registry); };
+  return e;
+}
+
+std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const RolloutResult& r : results) {
+    j["success_nfe" + std::to_string(r.nfe)] = r.success_rate;
+    j["decision_ms_nfe" + std::to_string(r.nfe)] = r.decision_ms_median;
+  }
+  return j.dump();
+}
+
+namespace {
+
+// The camera views side by side, with a coloured frame once the outcome is known (green:
+// success, red: failure).
+Image outcome_frame(const Task& task, int size, std::optional<bool> outcome) {
+  std::vector<Image> views;
+  for (const std::string& camera : task.cameras()) views.push_back(task.render(camera, size, size));
+  Image frame = sim::hconcat(views);
+  if (outcome) {
+    const uint8_t colour[3] = {static_cast<uint8_t>(*outcome ? 40 : 220),
+                               static_cast<uint8_t>(*outcome ? 200 : 40), 40};
+    const int border = std::max(2, size / 32);
+    for (int y = 0; y < frame.height; ++y) {
+      for (int x = 0; x < frame.width; ++x) {
+        if (x >= border && x < frame.width - border && y >= border && y < frame.height - border)
+          continue;
+        for (int c = 0; c < 3; ++c) frame.rgb[(y * frame.width + x) * 3 + c] = colour[c];
+      }
+    }
+  }
+  return frame;
+}
+
+}  // namespace
+
+std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
+                             const SimEvalOverrides& overrides) {
+  const std::string config_path = run_config_path(run_dir);
+  if (!fs::exists(config_path)) {
+    throw UserError(run_dir + ": not a run directory (no config.yaml)");
+  }
+  if (overrides.checkpoint != "best" && overrides.checkpoint != "final" &&
+      overrides.checkpoint != "latest") {
+    throw UserError("--checkpoint: expected best, final or latest, got '" + overrides.checkpoint +
+                    "'");
+  }
+  const std::string checkpoint = run_checkpoint_path(run_dir, overrides.checkpoint);
+  if (!fs::exists(checkpoint)) {
+    throw UserError(checkpoint + ": no such checkpoint (did the training finish?)");
+  }
+  const Config config = Config::load(config_path);
+  validate_experiment(config, registry);
+  Experiment e = build_experiment(config, registry, 0);
+  if (e.is_toy()) {
+    throw UserError(run_dir +
+                    ": a toy run is evaluated by its distribution metrics (efflow eval "
+                    "RUN_DIR --nfe ...), not rollouts");
+  }
+  const nn::Archive archive = nn::Archive::load(checkpoint);
+  const std::string group =
+      archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model";
+  nn::read_module(archive, group, e.policy->network());
+  e.policy->network().eval();
+  SimEvaluation evaluation = sim_evaluation(config, e);
+  if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
+  if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;
+  if (overrides.seed) evaluation.options.seed = *overrides.seed;
+  if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
+
+  // Videos of the first episodes of the first NFE, written by the worker that runs them.
+  std::map<int64_t, std::unique_ptr<sim::VideoWriter>> videos;
+  std::mutex video_mutex;
+  bool first_nfe = true;
+  if (!overrides.video_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(overrides.video_dir, ec);
+    if (ec) throw UserError(overrides.video_dir + ": cannot create the video folder");
+    evaluation.options.on_step = [&](int64_t episode, const Task& task, bool done) {
+      if (!first_nfe || episode >= overrides.videos) return;
+      const Image frame =
+          outcome_frame(task, 160, done ? std::optional(task.success()) : std::nullopt);
+      std::unique_ptr<sim::VideoWriter>* writer;
+      {
+        std::lock_guard<std::mutex> lock(video_mutex);
+        writer = &videos[episode];
+      }
+      if (!*writer) {
+        const std::string path =
+            (fs::path(overrides.video_dir) / ("episode_" + std::to_string(episode) + ".mp4"))
+                .string();
+        *writer =
+            std::make_unique<sim::VideoWriter>(path, frame.width, frame.height, task.control_hz());
+      }
+      for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) (*writer)->write(frame);
+    };
+  }
+  std::vector<RolloutResult> results;
+  for (int nfe : evaluation.options.nfe) {
+    SimEvaluation one = evaluation;
+    one.options.nfe = {nfe};
+    results.push_back(one.run(*e.policy).front());
+    first_nfe = false;
+    for (auto& [k, writer] : videos) writer->close();
+  }
+  nlohmann::json j = {{"task", e.task_name},
+                      {"variant", e.variant},
+                      {"objective", e.objective_name},
+                      {"checkpoint", overrides.checkpoint},
+                      {"episodes", evaluation.options.episodes},
+                      {"seed_base", kEvalSeedBase + evaluation.options.seed * 100003ull}};
+  nlohmann::json per_nfe = nlohmann::json::array();
+  for (const RolloutResult& r : results) {
+    nlohmann::json episodes = nlohmann::json::array();
+    for (const EpisodeOutcome& o : r.episodes) {
+      episodes.push_back({{"seed", o.seed}, {"success", o.success}, {"steps", o.steps}});
+    }
+    per_nfe.push_back({{"nfe", r.nfe},
+                       {"success_rate", r.success_rate},
+                       {"decision_ms_mean", r.decision_ms_mean},
+                       {"decision_ms_median", r.decision_ms_median},
+                       {"decision_ms_p99", r.decision_ms_p99},
+                       {"episodes", episodes}});
+  }
+  j["results"] = per_nfe;
+  if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
+  const std::string text = j.dump(2);
+  const fs::path out = fs::path(run_dir) / "eval.json";
+  const fs::path tmp = fs::path(run_dir) / ".eval.json.tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) throw UserError(out.string() + ": cannot write");
+    f << text << "\n";
+  }
+  fs::rename(tmp, out);
+  return text;
 }
 
 std::string toy_eval_json(const ToyEvalResult& r) {

@@ -9,6 +9,8 @@
 
 #include "efflow/config/config.h"
 #include "efflow/registry/registry.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/rollout.h"
 
 namespace efflow {
 
@@ -46,5 +48,34 @@ EFFLOW_EXPORT ToyEvalOptions toy_eval_options(const std::string& run_dir);
 EFFLOW_EXPORT ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& registry,
                                              const ToyEvalOptions& options);
 EFFLOW_EXPORT std::string toy_eval_json(const ToyEvalResult& result);
+
+// Simulated tasks: rollouts of a policy from the run's `eval:` section (episodes, nfe, workers,
+// candidates, every).
+struct SimEvaluation {
+  int64_t every = 0;  // training steps between evaluations; 0 = only at the end
+  RolloutOptions options;
+  std::vector<ObservationFeature> features;
+  std::function<std::shared_ptr<Task>()> make_task;
+  std::vector<RolloutResult> run(const Policy& policy) const {
+    return run_rollouts(policy, features, make_task, options);
+  }
+};
+EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
+// {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.
+EFFLOW_EXPORT std::string rollout_summary_text(const std::vector<RolloutResult>& results);
+
+struct SimEvalOverrides {
+  std::string checkpoint = "final";  // best | final | latest
+  int64_t episodes = 0;              // 0: the run's eval.episodes
+  std::vector<int> nfe;              // empty: the run's eval.nfe
+  std::optional<uint64_t> seed;
+  int workers = 0;
+  std::string video_dir;  // MP4s of the first episodes ("" = none)
+  int videos = 3;
+};
+// Loads RUN_DIR's config and checkpoint, runs the rollouts, writes RUN_DIR/eval.json
+// atomically and returns its text. UserError naming the path for a missing run or checkpoint.
+EFFLOW_EXPORT std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
+                                           const SimEvalOverrides& overrides);
 
 }  // namespace efflow

@@ -1,5 +1,7 @@
 #include "efflow/train/experiment.h"
 
+#include <algorithm>
+
 #include "efflow/config/schema.h"
 
 namespace efflow {
@@ -14,11 +16,25 @@ ConfigSchema policy_schema() {
   return s;
 }
 
+ConfigSchema data_schema() {
+  const DemoDataOptions d;
+  ConfigSchema s("demonstrations of a simulated task (robomimic-layout HDF5)");
+  s.field({"path", ParamType::kString, std::string(), "dataset file (efflow collect writes one)"});
+  s.field({"demos", ParamType::kInt, d.demos, "train on the first N demos of mask/train; 0 = all"});
+  s.field({"obs_keys", ParamType::kStringList, std::vector<std::string>{},
+           "low-dim observation keys (robomimic names; quaternions become rotation rows)"});
+  s.field({"obs_horizon", ParamType::kInt, d.obs_horizon, "observation history To"});
+  s.field({"horizon", ParamType::kInt, d.horizon, "predicted steps Tp"});
+  s.field({"action_steps", ParamType::kInt, d.action_steps, "executed steps Ta per decision"});
+  return s;
+}
+
 ConfigSchema top_schema() {
   ConfigSchema s;
   s.field({"name", ParamType::kString, std::string("run"), "run name: runs/<name>/<timestamp>"});
   // The task block names a plugin of kind toy_task or task: checked by validate_experiment.
-  s.free_form("task", "{type: <toy_task or task plugin>, ...parameters}");
+  s.free_form("task", "{type: <toy_task or task plugin>, [variant: D1], ...parameters}");
+  s.section("data", data_schema());
   s.section("policy", policy_schema());
   return s;
 }
@@ -31,6 +47,72 @@ const ConfigNode& task_block(const Config& config) {
   return block;
 }
 
+// The task block as the plugin sees it: without efflow's own `variant` key.
+ConfigNode plugin_block(const ConfigNode& block) {
+  ConfigNode copy = block;
+  copy.erase("variant");
+  return copy;
+}
+
+std::string sim_variant(const Config& config, const Task& task) {
+  const ConfigNode& block = task_block(config);
+  const ConfigNode* v = block.find("variant");
+  const std::vector<std::string> variants = task.variants();
+  if (!v) {
+    block.fail("a simulated task needs `variant:` (one of " + [&] {
+      std::string all;
+      for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
+      return all;
+    }() + ")");
+  }
+  if (std::find(variants.begin(), variants.end(), v->as_string()) == variants.end()) {
+    std::string all;
+    for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
+    v->fail("task '" + task.name() + "' has no variant '" + v->as_string() + "' (expected one of " +
+            all + ")");
+  }
+  return v->as_string();
+}
+
+PolicyComponents policy_components(const Config& config, const Registry& registry) {
+  const ConfigNode& policy = config.at("policy");
+  PolicyComponents c;
+  c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"));
+  c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"));
+  c.objective = create_plugin<Objective>(registry, policy.at("objective"));
+  if (const ConfigNode* sampler = policy.find("sampler")) {
+    c.sampler = create_plugin<Sampler>(registry, *sampler);
+  } else {
+    ConfigNode block = ConfigNode::map();
+    block.set("type", ConfigNode::from_string(c.objective->default_sampler()));
+    c.sampler = create_plugin<Sampler>(registry, block);
+  }
+  return c;
+}
+
+DemoDataOptions demo_options(const Config& config) {
+  const ConfigNode* section = config.find("data");
+  const Params p =
+      experiment_schema().sections().at("data").params(section ? *section : ConfigNode());
+  DemoDataOptions o;
+  o.path = p.get_string("path");
+  o.demos = p.get_int("demos");
+  o.obs_keys = p.get_string_list("obs_keys");
+  o.obs_horizon = p.get_int("obs_horizon");
+  o.horizon = p.get_int("horizon");
+  o.action_steps = p.get_int("action_steps");
+  if (o.path.empty()) {
+    (section ? *section : task_block(config))
+        .fail(
+            "a simulated task trains from demonstrations: set data.path (efflow collect "
+            "writes a dataset)");
+  }
+  if (o.obs_keys.empty()) {
+    (section ? *section : task_block(config)).fail("data.obs_keys: expected at least one key");
+  }
+  return o;
+}
+
 }  // namespace
 
 bool is_toy_experiment(const Config& config, const Registry& registry) {
@@ -41,34 +123,53 @@ bool is_toy_experiment(const Config& config, const Registry& registry) {
 void validate_experiment(const Config& config, const Registry& registry) {
   experiment_schema().validate(config.root(), &registry);
   const ConfigNode& block = task_block(config);
-  const std::string kind = is_toy_experiment(config, registry) ? ToyTask::kKind : "task";
-  resolve_plugin(registry, kind, block);  // unknown name or bad parameters fail here
+  if (is_toy_experiment(config, registry)) {
+    resolve_plugin(registry, ToyTask::kKind, block);  // unknown name or bad parameters fail here
+    if (const ConfigNode* variant = block.find("variant")) {
+      variant->fail("toy tasks have no variants");
+    }
+    if (const ConfigNode* data = config.find("data")) {
+      data->fail("a toy task makes its own training set; remove the data section");
+    }
+  } else {
+    const ConfigNode plugin = plugin_block(block);
+    resolve_plugin(registry, Task::kKind, plugin);
+    sim_variant(config, *create_plugin<Task>(registry, plugin));
+    demo_options(config);
+  }
 }
 
-ToyExperiment build_toy_experiment(const Config& config, const Registry& registry, uint64_t seed) {
-  if (!is_toy_experiment(config, registry)) {
-    task_block(config).at("type").fail(
-        "training on simulated tasks needs a demonstration dataset, which efflow train does not "
-        "read yet; use a toy task (efflow plugins lists kind toy_task)");
-  }
-  ToyExperiment e;
-  e.task = create_plugin<ToyTask>(registry, task_block(config));
-  e.task_name = e.task->name();
-  const ConfigNode& policy = config.at("policy");
-  PolicyComponents c;
-  c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"));
-  c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"));
-  c.objective = create_plugin<Objective>(registry, policy.at("objective"));
-  e.objective_name = policy.at("objective").at("type").as_string();
-  if (const ConfigNode* sampler = policy.find("sampler")) {
-    c.sampler = create_plugin<Sampler>(registry, *sampler);
-  } else {
-    ConfigNode block = ConfigNode::map();
-    block.set("type", ConfigNode::from_string(c.objective->default_sampler()));
-    c.sampler = create_plugin<Sampler>(registry, block);
-  }
+std::shared_ptr<Task> make_sim_task(const Config& config, const Registry& registry) {
+  return create_plugin<Task>(registry, plugin_block(task_block(config)));
+}
+
+std::unique_ptr<Policy> build_policy(const Config& config, const Registry& registry,
+                                     const PolicyShapes& shapes, uint64_t seed) {
+  PolicyComponents components = policy_components(config, registry);
   Rng rng(seed);
-  e.policy = std::make_unique<Policy>(std::move(c), e.task->shapes(), rng);
+  // build() of the encoder and the field sees the shapes: its errors belong to the policy block.
+  return with_block_context(config.at("policy"), [&] {
+    return std::make_unique<Policy>(std::move(components), shapes, rng);
+  });
+}
+
+Experiment build_experiment(const Config& config, const Registry& registry, uint64_t seed) {
+  Experiment e;
+  e.objective_name = config.at("policy").at("objective").at("type").as_string();
+  if (is_toy_experiment(config, registry)) {
+    e.toy_task = create_plugin<ToyTask>(registry, task_block(config));
+    e.task_name = e.toy_task->name();
+    Rng data_rng = Rng(seed + 1).fork();
+    e.data = make_toy_data_source(*e.toy_task, data_rng);
+  } else {
+    const std::shared_ptr<Task> task = make_sim_task(config, registry);
+    e.task_name = task->name();
+    e.variant = sim_variant(config, *task);
+    const ConfigNode* section = config.find("data");
+    e.data = with_block_context(section ? *section : task_block(config),
+                                [&] { return make_demo_data_source(demo_options(config), *task); });
+  }
+  e.policy = build_policy(config, registry, e.data->shapes(), seed);
   return e;
 }
 

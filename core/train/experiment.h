@@ -1,13 +1,17 @@
 // core/train: turning a resolved experiment config into a trained policy and measured results.
-// Depends on everything below it (policy, registry, config, nn).
+// Depends on everything below it (policy, registry, config, data, sim, nn).
 //
-// An experiment config has these top-level sections (validated; unknown keys are errors):
+// An experiment is a data source + a policy + an evaluator (DESIGN.md). Its config has these
+// top-level sections (validated; unknown keys are errors):
 //   name:    run name (runs/<name>/<timestamp>)
-//   task:    {type: <toy_task or task plugin>, ...its parameters}
+//   task:    {type: <toy_task or task plugin>, ...its parameters}; a simulated task also takes
+//            `variant` (D0, D1, ...), which efflow reads, not the plugin
+//   data:    demonstrations for a simulated task (data_schema(): path, demos, obs_keys,
+//            horizons); a toy task makes its own training set and has no data section
 //   policy:  {encoder: {type..}, velocity_field: {type..}, objective: {type..}, sampler: {type..}}
 //            (sampler optional: the objective's default)
 //   train:   steps, batch size, optimiser, schedule, EMA, logging, checkpoints (train_schema())
-//   eval:    what `efflow eval` measures by default (eval_schema())
+//   eval:    what is measured during training and by `efflow eval` (eval_schema())
 #pragma once
 
 #include <memory>
@@ -17,24 +21,35 @@
 #include "efflow/policy/policy.h"
 #include "efflow/policy/toy_task.h"
 #include "efflow/registry/registry.h"
+#include "efflow/sim/task.h"
+#include "efflow/train/data_source.h"
 
 namespace efflow {
 
-// A policy and its toy task, built from a config. Building twice from the same config and
-// seed gives the same initial weights.
-struct ToyExperiment {
-  std::shared_ptr<ToyTask> task;
+// Built from a config: the data is read once, the policy built once (normalisers not yet
+// fitted). A toy experiment keeps its ToyTask (ground truth for the evaluation); a simulated
+// one knows how to make fresh task instances for rollouts.
+struct Experiment {
+  std::unique_ptr<DataSource> data;
   std::unique_ptr<Policy> policy;
   std::string objective_name;
   std::string task_name;
+  std::shared_ptr<ToyTask> toy_task;  // null for a simulated task
+  std::string variant;                // simulated tasks
+  bool is_toy() const { return toy_task != nullptr; }
 };
 
 // Validates the whole config against the experiment schema and the registry (UserError naming
 // file, line and key), so that nothing is created for a bad config.
 EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry);
-// Builds task and policy (normalisers not yet fitted). UserError if the task is not a toy task.
-EFFLOW_EXPORT ToyExperiment build_toy_experiment(const Config& config, const Registry& registry,
-                                                 uint64_t seed);
+// Builds data source and policy. Same config and seed, same initial weights and data.
+EFFLOW_EXPORT Experiment build_experiment(const Config& config, const Registry& registry,
+                                          uint64_t seed);
+// Another policy of the same structure for `shapes` (e.g. the EMA copy): no data is read.
+EFFLOW_EXPORT std::unique_ptr<Policy> build_policy(const Config& config, const Registry& registry,
+                                                   const PolicyShapes& shapes, uint64_t seed);
+// A fresh instance of the experiment's simulated task (one per rollout worker).
+EFFLOW_EXPORT std::shared_ptr<Task> make_sim_task(const Config& config, const Registry& registry);
 // True when the config's task names a toy_task plugin.
 EFFLOW_EXPORT bool is_toy_experiment(const Config& config, const Registry& registry);
 

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "efflow/config/schema.h"
 #include "efflow/nn/adamw.h"
@@ -15,6 +16,7 @@
 #include "efflow/nn/serialize.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
+#include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/progress.h"
 
@@ -60,12 +62,6 @@ void prepare_run_dir(const std::string& run_dir) {
   if (ec) throw UserError(run_dir + ": cannot create the run directory: " + ec.message());
 }
 
-TensorDict select_rows(const TensorDict& all, const std::vector<int64_t>& rows) {
-  TensorDict out;
-  for (const auto& [key, x] : all) out[key] = index_select(x, 0, rows);
-  return out;
-}
-
 void save_checkpoint(const std::string& path, const PolicyNetwork& model, const nn::Module* ema,
                      const nn::AdamW& optimizer, int64_t step) {
   nn::Archive archive;
@@ -104,19 +100,21 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   if (train.get_int("threads") > 0) set_num_threads(static_cast<int>(train.get_int("threads")));
 
   // Everything that can fail on bad input happens before the run directory exists.
-  ToyExperiment experiment = build_toy_experiment(config, registry, seed);
+  Experiment experiment = build_experiment(config, registry, seed);
   Policy& policy = *experiment.policy;
+  const DataSource& data = *experiment.data;
   Rng rng(seed + 1);
-  Rng data_rng = rng.fork();
-  const ToyBatch data = experiment.task->training_set(data_rng);
-  const NormalizationPlan plan = NormalizationPlan::from_layout(policy.shapes().action_layout);
-  policy.fit_normalizers(data.observations, data.actions, plan);
+  rng.fork();  // the toy data source drew its training set from this fork
+  {
+    const TrainingRows all = data.all_rows();
+    policy.fit_normalizers(all.observations, all.actions, data.action_plan(),
+                           data.observation_plans());
+  }
 
   std::unique_ptr<Policy> ema_policy;
   std::unique_ptr<nn::EmaModel> ema;
   if (train.get_bool("ema")) {
-    ToyExperiment copy = build_toy_experiment(config, registry, seed);
-    ema_policy = std::move(copy.policy);
+    ema_policy = build_policy(config, registry, data.shapes(), seed);
     nn::EmaOptions ema_options;
     ema_options.power = train.get_double("ema_power");
     ema_options.max_value = train.get_double("ema_max");
@@ -124,6 +122,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     std::shared_ptr<nn::Module> averaged(&ema_policy->network(), [](nn::Module*) {});
     ema = std::make_unique<nn::EmaModel>(averaged, policy.network(), ema_options);
   }
+  const Policy& evaluated = ema_policy ? *ema_policy : policy;
+  std::optional<SimEvaluation> evaluation;
+  if (!experiment.is_toy()) evaluation = sim_evaluation(config, experiment);
   nn::AdamWOptions adam;
   adam.lr = train.get_double("lr");
   adam.beta1 = train.get_double("beta1");
@@ -142,17 +143,39 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   std::ofstream metrics(fs::path(run_dir) / "metrics.jsonl");
   if (!metrics) throw UserError(run_dir + "/metrics.jsonl: cannot open for writing");
 
-  const int64_t rows = data.actions.size(0);
+  const int64_t rows = data.size();
   ProgressBar progress("train " + experiment.objective_name, steps, log_every);
   double window_loss = 0;
   int64_t window = 0;
+  double best_score = -1;
+  std::string last_success;
   TrainOutcome outcome;
   outcome.run_dir = run_dir;
+  // Rollouts of the evaluated (EMA) policy: a metrics line, and checkpoints/best.h5 when the
+  // success rate at the first NFE improves.
+  auto evaluate_now = [&](int64_t step) {
+    const std::vector<RolloutResult> results = evaluation->run(evaluated);
+    nlohmann::json line = {{"step", step},
+                           {"eval", nlohmann::json::parse(rollout_summary_text(results))}};
+    metrics << line.dump() << "\n" << std::flush;
+    const double score = results.front().success_rate;
+    char text[48];
+    std::snprintf(text, sizeof text, " | success %.2f", score);
+    last_success = text;
+    if (score > best_score) {
+      best_score = score;
+      save_checkpoint(run_checkpoint_path(run_dir, "best"), policy.network(),
+                      ema ? &ema->averaged() : nullptr, optimizer, step);
+    }
+    outcome.last_success_rate = score;
+    outcome.best_success_rate = best_score;
+  };
   for (int64_t step = 1; step <= steps; ++step) {
     std::vector<int64_t> index(batch);
     for (int64_t& i : index) i = rng.uniform_int(0, rows);
-    const TensorDict obs = select_rows(data.observations, index);
-    const Tensor actions = index_select(data.actions, 0, index);
+    const TrainingRows batch_rows = data.rows(index);
+    const TensorDict& obs = batch_rows.observations;
+    const Tensor& actions = batch_rows.actions;
     optimizer.set_lr(adam.lr * schedule.multiplier(step - 1));
     optimizer.zero_grad();
     LossTerms loss = policy.loss(obs, actions, rng);
@@ -170,7 +193,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     ++window;
     char status[64];
     std::snprintf(status, sizeof status, "loss %.4f", value);
-    progress.update(step, status);
+    progress.update(step, status + last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
                              {"loss", window_loss / window},
@@ -183,11 +206,15 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       window_loss = 0;
       window = 0;
     }
+    if (evaluation && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
+      evaluate_now(step);
+    }
     if (checkpoint_every > 0 && step % checkpoint_every == 0 && step != steps) {
       save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
                       ema ? &ema->averaged() : nullptr, optimizer, step);
     }
   }
+  if (evaluation) evaluate_now(steps);
   save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
                   ema ? &ema->averaged() : nullptr, optimizer, steps);
   save_checkpoint(run_checkpoint_path(run_dir, "final"), policy.network(),

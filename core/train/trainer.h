@@ -19,6 +19,8 @@ struct TrainOutcome {
   int64_t steps = 0;
   double seconds = 0;
   double final_loss = 0;  // mean over the last logging window
+  // Simulated tasks: success rate at the first evaluated NFE, last and best evaluation.
+  double last_success_rate = -1, best_success_rate = -1;
 };
 
 // Trains the experiment into `run_dir` (created; must not exist or be empty). The config must

@@ -120,6 +120,13 @@ ObservationDict PushTTask::observe(bool with_images) const {
   return obs;
 }
 
+std::map<std::string, ObservationSymmetry> PushTTask::observation_symmetry() const {
+  std::map<std::string, ObservationSymmetry> out = TabletopTask::observation_symmetry();
+  out["tblock_keypoints"] = ObservationSymmetry::kPlanarPoints;
+  out["robot0_pusher_pos"] = ObservationSymmetry::kPosition;
+  return out;
+}
+
 std::unique_ptr<Expert> PushTTask::make_expert(uint64_t seed) const {
   return std::make_unique<PushTExpert>(seed);
 }

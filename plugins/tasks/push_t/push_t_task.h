@@ -41,6 +41,7 @@ class PushTTask : public sim::TabletopTask {
   bool success() const override;
   double reward() const override;
   ObservationDict observe(bool with_images) const override;
+  std::map<std::string, ObservationSymmetry> observation_symmetry() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
 
   // Fraction of the goal T covered by the block (0..1).

@@ -1,0 +1,261 @@
+#include "efflow/train/data_source.h"
+
+#include <numeric>
+
+#include "efflow/data/sequence_dataset.h"
+#include "efflow/policy/pose.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+namespace {
+
+std::vector<int64_t> every_row(int64_t n) {
+  std::vector<int64_t> rows(n);
+  std::iota(rows.begin(), rows.end(), 0);
+  return rows;
+}
+
+class ToyDataSource : public DataSource {
+ public:
+  ToyDataSource(const ToyTask& task, Rng& rng)
+      : name_(task.name()), shapes_(task.shapes()), data_(task.training_set(rng)) {}
+  std::string description() const override {
+    return name_ + " training set (" + std::to_string(size()) + " rows)";
+  }
+  const PolicyShapes& shapes() const override { return shapes_; }
+  NormalizationPlan action_plan() const override {
+    return NormalizationPlan::from_layout(shapes_.action_layout);
+  }
+  std::map<std::string, NormalizationPlan> observation_plans() const override {
+    std::map<std::string, NormalizationPlan> plans;
+    for (const auto& [key, spec] : shapes_.observations) {
+      if (!spec.is_image) plans[key] = NormalizationPlan::from_layout(spec.layout);
+    }
+    return plans;
+  }
+  int64_t size() const override { return data_.actions.size(0); }
+  TrainingRows rows(std::span<const int64_t> indices) const override {
+    const std::vector<int64_t> index(indices.begin(), indices.end());
+    TrainingRows out;
+    for (const auto& [key, x] : data_.observations)
+      out.observations[key] = index_select(x, 0, index);
+    out.actions = index_select(data_.actions, 0, index);
+    return out;
+  }
+
+ private:
+  std::string name_;
+  PolicyShapes shapes_;
+  ToyBatch data_;
+};
+
+const char* symmetry_name(ObservationSymmetry s) {
+  switch (s) {
+    case ObservationSymmetry::kPosition:
+      return "position";
+    case ObservationSymmetry::kQuaternion:
+      return "quaternion";
+    case ObservationSymmetry::kPlanarPoints:
+      return "planar points";
+    case ObservationSymmetry::kInvariant:
+      return "invariant";
+    case ObservationSymmetry::kNotEquivariant:
+      return "not equivariant";
+  }
+  return "?";
+}
+
+// The reference's action plan for the 10-D pose: (x, y) one symmetric range, z min-max,
+// rotation rows and gripper as they are.
+NormalizationPlan pose10_plan() { return NormalizationPlan::pose10(); }
+
+class DemoDataSource : public DataSource {
+ public:
+  DemoDataSource(const DemoDataOptions& options, const Task& task) : options_(options) {
+    if (options.obs_horizon < 1 || options.horizon < options.obs_horizon ||
+        options.action_steps < 1 || options.action_steps > options.horizon) {
+      throw UserError(
+          "data: expected 1 <= obs_horizon <= horizon and 1 <= action_steps <= "
+          "horizon (got obs_horizon " +
+          std::to_string(options.obs_horizon) + ", horizon " + std::to_string(options.horizon) +
+          ", action_steps " + std::to_string(options.action_steps) + ")");
+    }
+    if (task.action_dim() != kTaskActionDim) {
+      throw UserError("data: task '" + task.name() + "' takes " +
+                      std::to_string(task.action_dim()) +
+                      "-D actions; demonstrations are converted from 7-D (position, "
+                      "axis-angle, gripper) to the 10-D pose");
+    }
+    const data::RobomimicReader file(options.path);
+    data::SequenceOptions seq;
+    seq.horizon = static_cast<int>(options.horizon);
+    seq.pad_before = static_cast<int>(options.obs_horizon - 1);
+    seq.pad_after = static_cast<int>(options.action_steps - 1);
+    seq.mask = "train";
+    seq.max_demos = options.demos;
+    std::vector<std::string> keys = {"actions"};
+    for (const std::string& k : options.obs_keys) keys.push_back("obs/" + k);
+    windows_ = std::make_unique<data::SequenceDataset>(file, keys, seq);
+    if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {
+      throw UserError("'" + options.path + "': data.demos is " + std::to_string(options.demos) +
+                      " but mask/train has only " + std::to_string(windows_->demos().size()) +
+                      " demos");
+    }
+    const Shape& action_shape = windows_->step_shape("actions");
+    if (action_shape != Shape{kTaskActionDim}) {
+      throw UserError("'" + options.path + "': data/" + windows_->demos()[0] +
+                      "/actions has rows of shape " + shape_string(action_shape) + ", task '" +
+                      task.name() + "' takes " + std::to_string(kTaskActionDim) + "-D actions");
+    }
+    const auto symmetry = task.observation_symmetry();
+    shapes_.action_dim = kPoseActionDim;
+    shapes_.horizon = options.horizon;
+    shapes_.obs_horizon = options.obs_horizon;
+    shapes_.action_layout = PlanarLayout::pose10();
+    for (const std::string& key : options.obs_keys) {
+      auto it = symmetry.find(key);
+      if (it == symmetry.end()) {
+        throw UserError("data.obs_keys: task '" + task.name() + "' declares no observation '" +
+                        key + "'");
+      }
+      ObservationFeature f =
+          observation_feature(key, it->second, windows_->step_shape("obs/" + key));
+      shapes_.observations[key] = ObservationSpec{f.feature_shape, f.layout, false};
+      features_.push_back(std::move(f));
+    }
+  }
+
+  std::string description() const override {
+    return "'" + options_.path + "': " + std::to_string(windows_->demos().size()) + " demos, " +
+           std::to_string(size()) + " windows";
+  }
+  const PolicyShapes& shapes() const override { return shapes_; }
+  NormalizationPlan action_plan() const override { return pose10_plan(); }
+  std::map<std::string, NormalizationPlan> observation_plans() const override {
+    std::map<std::string, NormalizationPlan> plans;
+    for (const ObservationFeature& f : features_) plans[f.key] = f.plan;
+    return plans;
+  }
+  int64_t size() const override { return windows_->size(); }
+  std::vector<ObservationFeature> observation_features() const override { return features_; }
+
+  TrainingRows rows(std::span<const int64_t> indices) const override {
+    const TensorDict raw = windows_->batch(indices);
+    const int64_t b = static_cast<int64_t>(indices.size()), tp = shapes_.horizon;
+    const int64_t to = shapes_.obs_horizon;
+    TrainingRows out;
+    {
+      const Tensor& a = raw.at("actions");  // [B, Tp, 7] float32
+      const float* src = a.data<float>();
+      std::vector<float> pose(static_cast<size_t>(b * tp * kPoseActionDim));
+      for (int64_t r = 0; r < b * tp; ++r) {
+        double in[kTaskActionDim];
+        for (int i = 0; i < kTaskActionDim; ++i) in[i] = src[r * kTaskActionDim + i];
+        const std::array<double, 10> p = pose10_from_task_action(in);
+        for (int i = 0; i < kPoseActionDim; ++i)
+          pose[r * kPoseActionDim + i] = static_cast<float>(p[i]);
+      }
+      out.actions = Tensor::from_vector({b, tp, kPoseActionDim}, std::span<const float>(pose));
+    }
+    for (const ObservationFeature& f : features_) {
+      const Tensor& x = raw.at("obs/" + f.key);  // [B, Tp, raw...]
+      const float* src = x.data<float>();
+      Shape shape = {b, to};
+      shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
+      Tensor t = Tensor::empty(shape);
+      float* dst = t.data<float>();
+      // The history is the window's first To steps (Diffusion Policy's alignment).
+      for (int64_t k = 0; k < b; ++k) {
+        for (int64_t j = 0; j < to; ++j) {
+          convert_observation(
+              f, {src + (k * tp + j) * f.raw_size(), static_cast<size_t>(f.raw_size())},
+              dst + (k * to + j) * f.feature_size());
+        }
+      }
+      out.observations[f.key] = std::move(t);
+    }
+    return out;
+  }
+
+ private:
+  DemoDataOptions options_;
+  std::unique_ptr<data::SequenceDataset> windows_;
+  PolicyShapes shapes_;
+  std::vector<ObservationFeature> features_;
+};
+
+}  // namespace
+
+TrainingRows DataSource::all_rows() const {
+  const std::vector<int64_t> rows_ = every_row(size());
+  return rows(rows_);
+}
+
+std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& task, Rng& rng) {
+  return std::make_unique<ToyDataSource>(task, rng);
+}
+
+std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
+                                                  const Task& task) {
+  return std::make_unique<DemoDataSource>(options, task);
+}
+
+ObservationFeature observation_feature(const std::string& key, ObservationSymmetry symmetry,
+                                       const Shape& raw_shape) {
+  ObservationFeature f;
+  f.key = key;
+  f.symmetry = symmetry;
+  f.raw_shape = raw_shape;
+  const int64_t n = shape_numel(raw_shape);
+  auto expect = [&](bool ok, const std::string& what) {
+    if (!ok) {
+      throw UserError("observation '" + key + "' (" + symmetry_name(symmetry) + "): expected " +
+                      what + ", got shape " + shape_string(raw_shape));
+    }
+  };
+  switch (symmetry) {
+    case ObservationSymmetry::kPosition:
+      expect(raw_shape == Shape{3}, "[3]");
+      f.feature_shape = {3};
+      f.layout = PlanarLayout{{{0, 1}}, {2}};
+      f.plan.symmetric_pairs = {{0, 1}};
+      f.plan.min_max = {2};
+      break;
+    case ObservationSymmetry::kQuaternion:
+      expect(raw_shape == Shape{4}, "[4] (x, y, z, w)");
+      f.feature_shape = {kRotation6dDim};
+      // Rows (R00 R01 R02), (R10 R11 R12): the column pairs (R0j, R1j) turn; unchanged by the
+      // normaliser, as the reference leaves rotations.
+      f.layout = PlanarLayout{{{0, 3}, {1, 4}, {2, 5}}, {}};
+      break;
+    case ObservationSymmetry::kPlanarPoints:
+      expect(raw_shape.size() == 2 && raw_shape[1] == 2, "[N, 2]");
+      f.feature_shape = raw_shape;
+      f.layout = PlanarLayout::planar_sequence(raw_shape[0]);
+      f.plan = NormalizationPlan::from_layout(f.layout);
+      break;
+    case ObservationSymmetry::kInvariant:
+    case ObservationSymmetry::kNotEquivariant:
+      f.feature_shape = raw_shape;
+      for (int64_t i = 0; i < n; ++i) f.plan.min_max.push_back(i);
+      if (symmetry == ObservationSymmetry::kInvariant) {
+        for (int64_t i = 0; i < n; ++i) f.layout.scalars.push_back(i);
+      }
+      break;
+  }
+  return f;
+}
+
+void convert_observation(const ObservationFeature& f, std::span<const float> raw, float* out) {
+  EFFLOW_CHECK(static_cast<int64_t>(raw.size()) == f.raw_size())
+      << "convert_observation: " << f.key << " has " << raw.size() << " values";
+  if (f.symmetry == ObservationSymmetry::kQuaternion) {
+    const double q[4] = {raw[0], raw[1], raw[2], raw[3]};
+    const std::array<double, 6> rows = rotation6d_from_quat_xyzw(q);
+    for (int i = 0; i < kRotation6dDim; ++i) out[i] = static_cast<float>(rows[i]);
+    return;
+  }
+  std::copy(raw.begin(), raw.end(), out);
+}
+
+}  // namespace efflow

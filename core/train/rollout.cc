@@ -1,0 +1,147 @@
+#include "efflow/train/rollout.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <deque>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include "efflow/policy/pose.h"
+#include "efflow/tensor/ops.h"
+
+namespace efflow {
+namespace {
+
+// The policy's observation history [1, To, ...] from the last To observations (the first one
+// repeated at an episode's start, as the training windows' padding).
+TensorDict history_tensors(const std::deque<ObservationDict>& history,
+                           const std::vector<ObservationFeature>& features, int64_t to) {
+  TensorDict out;
+  for (const ObservationFeature& f : features) {
+    Shape shape = {1, to};
+    shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
+    Tensor t = Tensor::empty(shape);
+    float* dst = t.data<float>();
+    for (int64_t j = 0; j < to; ++j) {
+      const size_t from_end = static_cast<size_t>(to - 1 - j);
+      const ObservationDict& obs =
+          history[history.size() - 1 - std::min(from_end, history.size() - 1)];
+      auto it = obs.find(f.key);
+      EFFLOW_CHECK(it != obs.end()) << "rollout: the task gives no observation " << f.key;
+      convert_observation(f, it->second.f32, dst + j * f.feature_size());
+    }
+    out[f.key] = std::move(t);
+  }
+  return out;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+  return v[i];
+}
+
+}  // namespace
+
+void parallel_episodes(int64_t count, int workers,
+                       const std::function<void(int worker, int64_t index)>& work) {
+  workers = static_cast<int>(std::clamp<int64_t>(workers, 1, std::max<int64_t>(count, 1)));
+  std::atomic<int64_t> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto loop = [&](int w) {
+    try {
+      for (int64_t i = next++; i < count && !failed; i = next++) work(w, i);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+      failed = true;
+    }
+  };
+  if (workers == 1) {
+    loop(0);
+  } else {
+    std::vector<std::thread> threads;
+    for (int w = 0; w < workers; ++w) threads.emplace_back(loop, w);
+    for (std::thread& t : threads) t.join();
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+std::vector<RolloutResult> run_rollouts(const Policy& policy,
+                                        const std::vector<ObservationFeature>& features,
+                                        const std::function<std::shared_ptr<Task>()>& make_task,
+                                        const RolloutOptions& options) {
+  if (options.episodes < 1) throw UserError("eval.episodes: expected >= 1");
+  if (policy.shapes().action_dim != kPoseActionDim) {
+    throw UserError("rollouts: the policy predicts " + std::to_string(policy.shapes().action_dim) +
+                    "-D actions; simulated tasks are driven by the 10-D pose");
+  }
+  const int workers = std::max(1, options.workers);
+  std::vector<std::shared_ptr<Task>> tasks(workers);
+  std::vector<RolloutResult> results;
+  const int64_t to = policy.shapes().obs_horizon;
+  for (int nfe : options.nfe) {
+    RolloutResult result;
+    result.nfe = nfe;
+    result.episodes.resize(options.episodes);
+    std::vector<std::vector<double>> decision_ms(options.episodes);
+    parallel_episodes(options.episodes, workers, [&](int w, int64_t k) {
+      if (!tasks[w]) tasks[w] = make_task();
+      Task& task = *tasks[w];
+      const uint64_t seed = kEvalSeedBase + options.seed * 100003ull + static_cast<uint64_t>(k);
+      CandidateSelectionOptions selection = options.selection;
+      selection.nfe = nfe;
+      // Each episode's sampling noise is its own stream: the outcome does not depend on which
+      // worker ran it.
+      CandidateSelectionRuntime runtime(policy, selection, seed ^ 0x9e3779b97f4a7c15ull);
+      task.reset(seed, options.variant);
+      const int max_steps = options.max_steps > 0 ? options.max_steps : task.horizon();
+      std::deque<ObservationDict> history = {task.observe(false)};
+      EpisodeOutcome& outcome = result.episodes[k];
+      outcome.seed = seed;
+      int steps = 0;
+      bool success = false;
+      while (steps < max_steps && !success) {
+        const auto start = std::chrono::steady_clock::now();
+        const Tensor actions = runtime.act(history_tensors(history, features, to));  // [Ta, 10]
+        decision_ms[k].push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                .count());
+        const std::vector<double> flat = actions.to_vector();
+        for (int64_t a = 0; a < actions.size(0) && steps < max_steps && !success; ++a) {
+          const std::array<double, 7> action = task_action_from_pose10(
+              std::span<const double>(flat.data() + a * kPoseActionDim, kPoseActionDim));
+          task.step(action);
+          ++steps;
+          success = task.success();
+          history.push_back(task.observe(false));
+          if (static_cast<int64_t>(history.size()) > to) history.pop_front();
+          if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
+        }
+      }
+      outcome.success = success;
+      outcome.steps = steps;
+    });
+    std::vector<double> all_ms;
+    int64_t successes = 0;
+    for (int64_t k = 0; k < options.episodes; ++k) {
+      all_ms.insert(all_ms.end(), decision_ms[k].begin(), decision_ms[k].end());
+      successes += result.episodes[k].success ? 1 : 0;
+    }
+    result.success_rate = static_cast<double>(successes) / static_cast<double>(options.episodes);
+    double sum = 0;
+    for (double m : all_ms) sum += m;
+    result.decision_ms_mean = all_ms.empty() ? 0 : sum / static_cast<double>(all_ms.size());
+    result.decision_ms_median = percentile(all_ms, 0.5);
+    result.decision_ms_p99 = percentile(all_ms, 0.99);
+    results.push_back(std::move(result));
+  }
+  return results;
+}
+
+}  // namespace efflow

@@ -1,0 +1,60 @@
+// Rollouts of a policy in a simulated task: the policy runtime (observation history, m batched
+// candidates per decision with candidate selection, execute Ta steps, re-plan) driving Task
+// episodes from fixed seeds, spread over worker threads (one Task each; the Policy is shared,
+// read-only). Success rate per NFE and the time of each policy decision.
+//
+// Evaluation seeds are kEvalSeedBase + episode: disjoint from the demonstrations' seeds
+// (efflow collect uses seed * 1000003 + k with small seeds and k < attempts).
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "efflow/policy/candidate_selection.h"
+#include "efflow/policy/policy.h"
+#include "efflow/sim/task.h"
+#include "efflow/train/data_source.h"
+
+namespace efflow {
+
+constexpr uint64_t kEvalSeedBase = 1'000'000'000ull;
+
+struct RolloutOptions {
+  std::string variant = "D1";
+  int64_t episodes = 50;
+  uint64_t seed = 0;  // episode k resets with kEvalSeedBase + seed * 100003 + k
+  std::vector<int> nfe = {1};
+  int workers = 1;
+  CandidateSelectionOptions selection;  // candidates, reset_every, windows (nfe set per run)
+  int max_steps = 0;                    // 0: the task's horizon
+  // Called after every step of episode `episode` (for videos); from the worker's thread.
+  std::function<void(int64_t episode, const Task& task, bool done)> on_step;
+};
+
+struct EpisodeOutcome {
+  uint64_t seed = 0;
+  bool success = false;
+  int steps = 0;
+};
+
+struct RolloutResult {
+  int nfe = 1;
+  double success_rate = 0;
+  double decision_ms_mean = 0, decision_ms_median = 0, decision_ms_p99 = 0;
+  std::vector<EpisodeOutcome> episodes;
+};
+
+// `features` says how each observation key of the policy is made from Task::observe (the data
+// source's conversion). UserError for options out of range.
+EFFLOW_EXPORT std::vector<RolloutResult> run_rollouts(
+    const Policy& policy, const std::vector<ObservationFeature>& features,
+    const std::function<std::shared_ptr<Task>()>& make_task, const RolloutOptions& options);
+
+// Runs `count` jobs on `workers` threads (job index -> work(worker, index)); the first exception
+// is rethrown after all threads stop. The one pool for episode workers.
+EFFLOW_EXPORT void parallel_episodes(int64_t count, int workers,
+                                     const std::function<void(int worker, int64_t index)>& work);
+
+}  // namespace efflow
