@@ -8,6 +8,8 @@ function(efflow_add_plugin name)
                                            CXX_VISIBILITY_PRESET hidden)
   if(DEFINED EFFLOW_BUILD_PLUGIN_DIR)
     set_target_properties(${name} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${EFFLOW_BUILD_PLUGIN_DIR})
+    set_property(GLOBAL APPEND PROPERTY EFFLOW_BUILD_PLUGIN_FILES
+                 efflow_plugin_${name}${CMAKE_SHARED_MODULE_SUFFIX})
     install(TARGETS ${name} LIBRARY DESTINATION ${EFFLOW_INSTALL_PLUGIN_DIR})
   endif()
 endfunction()

@@ -1,8 +1,23 @@
 # Every plugin lives in plugins/<kind>/<name>/ with its own CMakeLists.txt calling
-# efflow_add_plugin(). They are found here, so adding a folder is all it takes.
-file(GLOB plugin_dirs LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*/*)
-foreach(dir ${plugin_dirs})
-  if(EXISTS ${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
+# efflow_add_plugin(). They are found here, so adding a folder is all it takes: CONFIGURE_DEPENDS
+# makes a plain `cmake --build build` re-run CMake when a plugin's CMakeLists.txt appears or goes
+# away. The files are globbed rather than the folders so that a CMakeLists.txt written into a
+# folder that already existed at the last configure counts too.
+file(GLOB plugin_lists CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*/CMakeLists.txt)
+list(SORT plugin_lists)
+foreach(list_file ${plugin_lists})
+  get_filename_component(dir ${list_file} DIRECTORY)
+  add_subdirectory(${dir})
+endforeach()
+
+# A removed (or renamed) plugin leaves its library in build/plugins/, where efflow would still
+# load it; drop every plugin library there that no folder builds any more.
+get_property(built_plugins GLOBAL PROPERTY EFFLOW_BUILD_PLUGIN_FILES)
+file(GLOB present_plugins ${EFFLOW_BUILD_PLUGIN_DIR}/efflow_plugin_*${CMAKE_SHARED_MODULE_SUFFIX})
+foreach(file ${present_plugins})
+  get_filename_component(file_name ${file} NAME)
+  if(NOT file_name IN_LIST built_plugins)
+    message(STATUS "Removing ${file}: no folder under plugins/ builds it any more")
+    file(REMOVE ${file})
   endif()
 endforeach()
