@@ -5,10 +5,12 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -578,6 +580,13 @@ class Composer {
   Composer(const ConfigLoadOptions& options, std::vector<std::string>& sources)
       : options_(options), sources_(sources) {}
 
+  // Config-group choices from the command line (hydra's convention): folder -> entry node
+  // naming the file, e.g. "tasks" -> "stack_d1" for `task=stack_d1`. They replace the top-level
+  // file's `defaults:` entry in that folder, or are appended when it has none.
+  void choose_group(const std::string& folder, ConfigNode entry) {
+    groups_[folder] = std::move(entry);
+  }
+
   ConfigNode load(const fs::path& file, const std::string& display) {
     std::error_code error;
     const std::string key = fs::weakly_canonical(file, error).string();
@@ -595,13 +604,22 @@ class Composer {
         defaults->fail("expected a list of config files such as [base/train], got " +
                        defaults->describe());
       }
-      for (size_t i = 0; i < defaults->size(); ++i) {
-        const ConfigNode& entry = (*defaults)[i];
+      std::vector<ConfigNode> entries;
+      for (size_t i = 0; i < defaults->size(); ++i) entries.push_back((*defaults)[i]);
+      if (stack_.size() == 1) apply_groups(entries);
+      for (const ConfigNode& entry : entries) {
         const std::string& name = entry.as_string();
         fs::path found = resolve(entry, name, file);
         merge_config(result, load(found, display_path(found)));
       }
       own.erase("defaults");
+    } else if (stack_.size() == 1 && !groups_.empty()) {
+      std::vector<ConfigNode> entries;
+      apply_groups(entries);
+      for (const ConfigNode& entry : entries) {
+        fs::path found = resolve(entry, entry.as_string(), file);
+        merge_config(result, load(found, display_path(found)));
+      }
     }
     stack_.pop_back();
     stack_display_.pop_back();
@@ -612,6 +630,27 @@ class Composer {
   }
 
  private:
+  void apply_groups(std::vector<ConfigNode>& entries) const {
+    for (const auto& [folder, choice] : groups_) {
+      const std::string wanted = folder + "/" + choice.as_string();
+      bool replaced = false;
+      for (ConfigNode& entry : entries) {
+        const std::string& name = entry.as_string();
+        if (name.rfind(folder + "/", 0) == 0) {
+          ConfigNode chosen = ConfigNode::from_string(wanted);
+          chosen.set_origin(choice.origin(), choice.line());
+          entry = chosen;
+          replaced = true;
+        }
+      }
+      if (!replaced) {
+        ConfigNode chosen = ConfigNode::from_string(wanted);
+        chosen.set_origin(choice.origin(), choice.line());
+        entries.push_back(chosen);
+      }
+    }
+  }
+
   std::vector<fs::path> search_dirs(const fs::path& including) const {
     std::vector<fs::path> dirs = {including.parent_path()};
     std::error_code error;
@@ -694,6 +733,7 @@ class Composer {
   std::vector<std::string>& sources_;
   std::vector<std::string> stack_;
   std::vector<std::string> stack_display_;
+  std::map<std::string, ConfigNode> groups_;  // config-group folder -> chosen name
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -765,6 +805,13 @@ void merge_config(ConfigNode& base, const ConfigNode& over) {
   base.set_origin(over.origin(), over.line());
 }
 
+std::string config_group_folder(const std::string& key) {
+  static const std::map<std::string, std::string> groups = {
+      {"task", "tasks"}, {"policy", "policies"}, {"obs", "obs"}};
+  auto it = groups.find(key);
+  return it == groups.end() ? "" : it->second;
+}
+
 Config Config::load(const std::string& path, const std::vector<std::string>& overrides,
                     const ConfigLoadOptions& options) {
   std::error_code error;
@@ -774,8 +821,25 @@ Config Config::load(const std::string& path, const std::vector<std::string>& ove
   }
   Config config;
   Composer composer(options, config.sources_);
+  std::vector<std::string> values;
+  for (const std::string& assignment : overrides) {
+    const size_t equals = assignment.find('=');
+    const std::string key = assignment.substr(0, equals);
+    const std::string value = equals == std::string::npos ? "" : assignment.substr(equals + 1);
+    const std::string folder = config_group_folder(key);
+    const bool bare_name = !value.empty() && std::all_of(value.begin(), value.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+    });
+    if (!folder.empty() && bare_name) {
+      ConfigNode entry = ConfigNode::from_string(value);
+      entry.set_origin("command line override '" + assignment + "'", 0);
+      composer.choose_group(folder, std::move(entry));
+    } else {
+      values.push_back(assignment);
+    }
+  }
   config.root_ = composer.load(path, path);
-  for (const std::string& assignment : overrides) config.apply_override(assignment);
+  for (const std::string& assignment : values) config.apply_override(assignment);
   return config;
 }
 

@@ -132,10 +132,16 @@ struct ConfigLoadOptions {
   std::vector<std::string> search_dirs;
 };
 
+// Config groups (hydra's convention): an override `task=NAME` (a bare name, no dots) selects
+// configs/tasks/NAME.yaml in place of the experiment's `defaults:` entry under tasks/;
+// `policy=NAME` likewise for policies/. Returns the folder of a group key, "" for other keys.
+EFFLOW_EXPORT std::string config_group_folder(const std::string& key);
+
 class EFFLOW_EXPORT Config {
  public:
   Config() : root_(ConfigNode::map()) {}
-  // Reads `path` with its defaults (recursively) and applies `overrides` (each "a.b=VALUE").
+  // Reads `path` with its defaults (recursively) and applies `overrides` (each "a.b=VALUE", or
+  // a config-group choice "task=NAME", see config_group_folder).
   static Config load(const std::string& path, const std::vector<std::string>& overrides = {},
                      const ConfigLoadOptions& options = {});
   // One YAML document, no `defaults:` resolution; `origin` names it in messages.

@@ -210,7 +210,7 @@ std::map<std::string, ObservationSymmetry> TabletopTask::observation_symmetry() 
       {"robot0_eef_quat", ObservationSymmetry::kQuaternion},
       {"robot0_gripper_qpos", ObservationSymmetry::kInvariant},
       {"robot0_joint_pos", ObservationSymmetry::kNotEquivariant}};
-  for (const BodySpec& spec : specs_) {
+  for (const BodySpec& spec : bodies()) {  // the same list for every variant, before any reset
     if (!spec.observed) continue;
     out[spec.name + "_pos"] = ObservationSymmetry::kPosition;
     out[spec.name + "_quat"] = ObservationSymmetry::kQuaternion;

@@ -215,6 +215,42 @@ TEST_F(ConfigFilesTest, ComposesDefaultsInOrder) {
   EXPECT_EQ(fast.at("train.steps").as_int(), 7);
 }
 
+TEST_F(ConfigFilesTest, ConfigGroupsReplaceTheExperimentsDefaultForTheirFolder) {
+  write("configs/tasks/lift.yaml", "task: {type: lift}\ndata: {path: lift.hdf5}\n");
+  write("configs/tasks/stack.yaml", "task: {type: stack}\n");
+  write("configs/policies/fast.yaml", "policy: {objective: {type: fabo}}\n");
+  write("configs/policies/slow.yaml", "policy: {objective: {type: ddpm}}\n");
+  write("configs/experiments/exp.yaml",
+        "defaults: [tasks/lift, policies/fast]\ntrain: {steps: 3}\n");
+  const Config chosen =
+      Config::load("configs/experiments/exp.yaml", {"task=stack", "policy=slow", "train.steps=4"});
+  EXPECT_EQ(chosen.at("task.type").as_string(), "stack");
+  EXPECT_EQ(chosen.at("policy.objective.type").as_string(), "ddpm");
+  EXPECT_EQ(chosen.at("train.steps").as_int(), 4);
+  // The replaced file contributes nothing (lift's data section is gone).
+  EXPECT_EQ(chosen.find("data"), nullptr);
+  EXPECT_EQ(chosen.sources(),
+            (std::vector<std::string>{"configs/tasks/stack.yaml", "configs/policies/slow.yaml",
+                                      "configs/experiments/exp.yaml",
+                                      "command line override 'train.steps=4'"}));
+  // A group the experiment has no default for is appended; a map value is an ordinary override.
+  write("configs/experiments/bare.yaml", "train: {steps: 3}\n");
+  EXPECT_EQ(
+      Config::load("configs/experiments/bare.yaml", {"task=lift"}).at("task.type").as_string(),
+      "lift");
+  EXPECT_EQ(Config::load("configs/experiments/exp.yaml", {"task={type: toy_mixture}"})
+                .at("task.type")
+                .as_string(),
+            "toy_mixture");
+  // An unknown name fails naming the override and the nearest file.
+  const std::string message =
+      user_error([] { Config::load("configs/experiments/exp.yaml", {"task=stak"}); });
+  EXPECT_EQ(
+      message.rfind("command line override 'task=stak': config file 'tasks/stak' not found", 0), 0u)
+      << message;
+  EXPECT_NE(message.find("did you mean tasks/stack?"), std::string::npos) << message;
+}
+
 TEST_F(ConfigFilesTest, MissingFilesNameThePathAndTheIncludingFile) {
   EXPECT_EQ(user_error([] { Config::load("configs/nope.yaml"); }),
             "configs/nope.yaml: config file not found");

@@ -10,6 +10,7 @@
 #include "efflow/config/config.h"
 #include "efflow/config/schema.h"
 #include "efflow/registry/registry.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow {
 namespace {
@@ -70,6 +71,8 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
 
     const bool experiment = file.parent_path().filename() == "experiments";
     if (!schema.empty()) schema.validate(config.root(), plugins, /*partial=*/!experiment);
+    // An experiment is checked whole as efflow train checks it (task variant, data section).
+    if (experiment && plugins) validate_experiment(config, registry);
     for (const auto& [path, kind] : kPluginBlocks) {
       const ConfigNode* block = config.find(path);
       if (block == nullptr || !block->is_map() || !block->has("type")) continue;
@@ -79,7 +82,9 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
         block_kind = "toy_task";
       }
       if (!kinds.count(block_kind)) continue;  // no plugins of that kind in this build
-      resolve_plugin(registry, block_kind, *block);
+      ConfigNode plugin_block = *block;
+      if (block_kind == "task") plugin_block.erase("variant");  // efflow's key, not the plugin's
+      resolve_plugin(registry, block_kind, plugin_block);
     }
   }
 }

@@ -1,0 +1,5 @@
+# EquiMF: the equivariant network trained with MeanFlow's average-velocity objective, MeanFlow's one/few-step sampler.
+defaults: [../networks/equi_state]
+policy:
+  objective: {type: meanflow}
+  sampler: {type: meanflow}

@@ -1,0 +1,8 @@
+# stack, variant D1, from low-dim state: the dataset efflow collect writes with
+#   efflow collect --task stack --variant D1 --episodes 112 --out data/stack_d1.hdf5 --workers 2
+# (112 episodes: the default 10% validation split leaves 101 in mask/train). data.path is
+# relative to the directory efflow runs in.
+task: {type: stack, variant: D1}
+data:
+  path: data/stack_d1.hdf5
+  obs_keys: [robot0_eef_pos, robot0_eef_quat, robot0_gripper_qpos, cubeA_pos, cubeA_quat, cubeB_pos, cubeB_quat]
