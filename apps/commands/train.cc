@@ -1,5 +1,6 @@
-// `efflow train CONFIG [key=value ...] [--out DIR]`: resolves and validates the config, trains,
-// and prints the run directory (last line of stdout, so scripts can capture it).
+// `efflow train CONFIG [key=value ...] [--out DIR] [--resume RUN_DIR]`: resolves and validates
+// the config, trains, and prints the run directory (last line of stdout, so scripts can capture
+// it). `efflow train --resume RUN_DIR` alone continues a run from its own config.yaml.
 #include <iostream>
 
 #include "command.h"
@@ -14,23 +15,37 @@ struct TrainArgs {
   std::string config;
   std::vector<std::string> overrides;
   std::string out;
+  std::string resume;
 };
 
 void run_train(const TrainArgs& args) {
-  const Config config = Config::load(args.config, args.overrides);
+  if (args.config.empty() && args.resume.empty()) {
+    throw UserError("train: give an experiment config, or --resume RUN_DIR");
+  }
+  if (!args.resume.empty() && !args.out.empty()) {
+    throw UserError("train: --resume RUN_DIR continues that run; --out does not apply");
+  }
+  const std::string config_path = args.config.empty() ? run_config_path(args.resume) : args.config;
+  const Config config = Config::load(config_path, args.overrides);
   const Registry& registry = Registry::global();
   validate_experiment(config, registry);
-  const std::string run_dir = args.out.empty() ? default_run_dir(config) : args.out;
-  const TrainOutcome outcome = train_experiment(config, registry, run_dir);
+  TrainOptions options;
+  options.resume = !args.resume.empty();
+  const std::string run_dir =
+      options.resume ? args.resume : (args.out.empty() ? default_run_dir(config) : args.out);
+  const TrainOutcome outcome = train_experiment(config, registry, run_dir, options);
   std::cout << outcome.run_dir << std::endl;
 }
 
 void setup_train(CLI::App& parent) {
   auto args = std::make_shared<TrainArgs>();
   CLI::App* cmd = parent.add_subcommand("train", "Train a policy from an experiment config");
-  cmd->add_option("config", args->config, "Experiment config (YAML)")->required();
+  cmd->add_option("config", args->config, "Experiment config (YAML)");
   cmd->add_option("overrides", args->overrides, "Overrides a.b.c=value (YAML-typed)");
   cmd->add_option("--out", args->out, "Run directory (default runs/<name>/<timestamp>)");
+  cmd->add_option(
+      "--resume", args->resume,
+      "Continue this run from its latest checkpoint (bit-identical to no interruption)");
   cmd->callback([args] { run_train(*args); });
 }
 

@@ -1,6 +1,7 @@
 #include "efflow/tensor/tensor.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <map>
@@ -387,5 +388,30 @@ int64_t Rng::uniform_int(int64_t low, int64_t high_exclusive) {
 }
 
 Rng Rng::fork() { return Rng(next_u64()); }
+
+std::string Rng::state() const {
+  // Four state words, the spare-normal flag and the spare's bits, as hexadecimal words.
+  uint64_t spare_bits;
+  std::memcpy(&spare_bits, &spare_normal_, sizeof spare_bits);
+  char text[6 * 17 + 1];
+  std::snprintf(
+      text, sizeof text, "%016llx %016llx %016llx %016llx %016llx %016llx",
+      static_cast<unsigned long long>(state_[0]), static_cast<unsigned long long>(state_[1]),
+      static_cast<unsigned long long>(state_[2]), static_cast<unsigned long long>(state_[3]),
+      static_cast<unsigned long long>(has_spare_normal_ ? 1 : 0),
+      static_cast<unsigned long long>(spare_bits));
+  return text;
+}
+
+void Rng::set_state(const std::string& text) {
+  unsigned long long w[6];
+  EFFLOW_CHECK(std::sscanf(text.c_str(), "%llx %llx %llx %llx %llx %llx", &w[0], &w[1], &w[2],
+                           &w[3], &w[4], &w[5]) == 6)
+      << "Rng::set_state: not a generator state: '" << text << "'";
+  for (int i = 0; i < 4; ++i) state_[i] = w[i];
+  has_spare_normal_ = w[4] != 0;
+  const uint64_t spare_bits = w[5];
+  std::memcpy(&spare_normal_, &spare_bits, sizeof spare_bits);
+}
 
 }  // namespace efflow

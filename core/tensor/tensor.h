@@ -115,6 +115,10 @@ class EFFLOW_EXPORT Rng {
   double normal();   // N(0, 1)
   int64_t uniform_int(int64_t low, int64_t high_exclusive);
   Rng fork();  // an independent generator derived from this one's stream
+  // The whole state as text (checkpoints: a resumed run draws the same numbers), and back.
+  // InternalError for text that state() did not produce.
+  std::string state() const;
+  void set_state(const std::string& text);
 
  private:
   uint64_t state_[4];

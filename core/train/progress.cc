@@ -15,10 +15,12 @@ std::string clock_text(double seconds) {
 }
 }  // namespace
 
-ProgressBar::ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out)
+ProgressBar::ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out,
+                         int64_t first)
     : label_(std::move(label)),
       total_(std::max<int64_t>(total, 1)),
       plain_every_(std::max<int64_t>(plain_every, 1)),
+      first_(first),
       out_(out),
       tty_(isatty(fileno(out)) != 0),
       start_(std::chrono::steady_clock::now()),
@@ -30,7 +32,7 @@ double ProgressBar::elapsed_s() const {
 
 double ProgressBar::rate_per_s(int64_t done) const {
   const double e = elapsed_s();
-  return e > 0 ? static_cast<double>(done) / e : 0.0;
+  return e > 0 ? static_cast<double>(done - first_) / e : 0.0;
 }
 
 void ProgressBar::update(int64_t done, const std::string& status) {

@@ -14,7 +14,9 @@ namespace efflow {
 
 class EFFLOW_EXPORT ProgressBar {
  public:
-  ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out = stderr);
+  // `first`: work already done before this bar started (a resumed run); rates count from it.
+  ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out = stderr,
+              int64_t first = 0);
   // `status` is shown after the counts, e.g. "loss 0.1234". May be called again with the same
   // `done` (e.g. a failed attempt that kept nothing); off a terminal that prints no new line.
   void update(int64_t done, const std::string& status);
@@ -24,7 +26,7 @@ class EFFLOW_EXPORT ProgressBar {
 
  private:
   std::string label_;
-  int64_t total_, plain_every_;
+  int64_t total_, plain_every_, first_;
   std::FILE* out_;
   bool tty_;
   int64_t last_plain_done_ = -1;

@@ -62,21 +62,100 @@ void prepare_run_dir(const std::string& run_dir) {
   if (ec) throw UserError(run_dir + ": cannot create the run directory: " + ec.message());
 }
 
-void save_checkpoint(const std::string& path, const PolicyNetwork& model, const nn::Module* ema,
-                     const nn::AdamW& optimizer, int64_t step) {
+// Everything the loop's future depends on, so that a run resumed from it continues exactly as
+// the uninterrupted run would have: weights, EMA with its update count, optimiser moments,
+// the random stream (data order and noise), the loss window and the best success so far.
+struct LoopState {
+  int64_t step = 0;
+  double window_loss = 0;
+  int64_t window = 0;
+  double best_score = -1;
+};
+
+void save_checkpoint(const std::string& path, const PolicyNetwork& model, const nn::EmaModel* ema,
+                     const nn::AdamW& optimizer, const Rng& rng, const LoopState& state) {
   nn::Archive archive;
   nn::write_module(archive, "model", model);
-  if (ema) nn::write_module(archive, "ema", *ema);
+  if (ema) nn::write_ema(archive, "ema", *ema);
   nn::write_optimizer(archive, "optimizer", optimizer);
-  archive.set_attribute("step", step);
+  archive.set_attribute("step", state.step);
+  archive.set_attribute("rng", rng.state());
+  archive.set_attribute("window_loss", state.window_loss);
+  archive.set_attribute("window", state.window);
+  archive.set_attribute("best_score", state.best_score);
   archive.save(path);
+}
+
+LoopState load_checkpoint(const std::string& path, PolicyNetwork& model, nn::EmaModel* ema,
+                          nn::AdamW& optimizer, Rng& rng) {
+  const nn::Archive archive = nn::Archive::load(path);
+  nn::read_module(archive, "model", model);
+  if (ema) nn::read_ema(archive, "ema", *ema);
+  nn::read_optimizer(archive, "optimizer", optimizer);
+  rng.set_state(archive.string_attribute("rng"));
+  LoopState state;
+  state.step = archive.int_attribute("step");
+  state.window_loss = archive.double_attribute("window_loss");
+  state.window = archive.int_attribute("window");
+  state.best_score = archive.double_attribute("best_score");
+  return state;
+}
+
+// The first key whose value differs between two configs ("" when they are the same).
+std::string first_difference(const ConfigNode& a, const ConfigNode& b, const std::string& path) {
+  if (a.same_value(b)) return "";
+  if (a.is_map() && b.is_map()) {
+    std::vector<std::string> keys = a.keys();
+    for (const std::string& k : b.keys()) {
+      if (!a.has(k)) keys.push_back(k);
+    }
+    for (const std::string& k : keys) {
+      const std::string sub = path.empty() ? k : path + "." + k;
+      if (!a.has(k) || !b.has(k)) return sub;
+      const std::string d = first_difference(a.at(k), b.at(k), sub);
+      if (!d.empty()) return d;
+    }
+  }
+  return path.empty() ? "(root)" : path;
+}
+
+// metrics.jsonl keeps the lines up to `step` (a killed run may have logged past its last
+// checkpoint), and the trainer appends from there.
+void truncate_metrics(const fs::path& file, int64_t step) {
+  std::vector<std::string> kept;
+  {
+    std::ifstream in(file);
+    for (std::string line; std::getline(in, line);) {
+      if (line.empty()) continue;
+      try {
+        if (nlohmann::json::parse(line).at("step").get<int64_t>() <= step) kept.push_back(line);
+      } catch (const nlohmann::json::exception&) {
+        break;  // a line cut by the kill
+      }
+    }
+  }
+  const fs::path tmp = file.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    for (const std::string& line : kept) out << line << "\n";
+  }
+  fs::rename(tmp, file);
 }
 
 }  // namespace
 
 std::string default_run_dir(const Config& config) {
   const ConfigNode* name = config.find("name");
-  return (fs::path("runs") / (name ? name->as_string() : "run") / timestamp()).string();
+  const fs::path base = fs::path("runs") / (name ? name->as_string() : "run") / timestamp();
+  std::error_code ec;
+  fs::create_directories(base.parent_path(), ec);
+  // Runs started in the same second (a sweep) get -2, -3, ...: creating the directory is the
+  // atomic claim, so two processes never share one.
+  for (int n = 1;; ++n) {
+    const fs::path dir = n == 1 ? base : fs::path(base.string() + "-" + std::to_string(n));
+    if (fs::create_directory(dir, ec)) return dir.string();
+    if (ec) throw UserError(dir.string() + ": cannot create the run directory: " + ec.message());
+  }
 }
 
 std::string run_config_path(const std::string& run_dir) {
@@ -88,7 +167,7 @@ std::string run_checkpoint_path(const std::string& run_dir, const std::string& t
 }
 
 TrainOutcome train_experiment(const Config& config, const Registry& registry,
-                              const std::string& run_dir) {
+                              const std::string& run_dir, const TrainOptions& options) {
   const Params train = experiment_schema().sections().at("train").params(
       config.find("train") ? *config.find("train") : ConfigNode());
   const int64_t steps = train.get_int("steps"), batch = train.get_int("batch_size");
@@ -137,17 +216,39 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const double clip = train.get_double("grad_clip_norm");
   const std::vector<Tensor> parameters = policy.network().parameters();
 
-  prepare_run_dir(run_dir);
-  config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this file "
-                                         "to repeat it"});
-  std::ofstream metrics(fs::path(run_dir) / "metrics.jsonl");
-  if (!metrics) throw UserError(run_dir + "/metrics.jsonl: cannot open for writing");
+  LoopState state;
+  const fs::path metrics_path = fs::path(run_dir) / "metrics.jsonl";
+  if (options.resume) {
+    const std::string saved_path = run_config_path(run_dir);
+    if (!fs::exists(saved_path)) {
+      throw UserError(run_dir + ": not a run directory to resume (no config.yaml)");
+    }
+    const Config saved = Config::load(saved_path);
+    const std::string changed = first_difference(saved.root(), config.root(), "");
+    if (!changed.empty()) {
+      throw UserError(saved_path + ": " + changed +
+                      ": differs from the config given; a run resumes only with the config it "
+                      "started with");
+    }
+    const std::string latest = run_checkpoint_path(run_dir, "latest");
+    if (fs::exists(latest)) {
+      state = load_checkpoint(latest, policy.network(), ema.get(), optimizer, rng);
+    }
+    // Without a checkpoint the run starts over: same seed, same result.
+    truncate_metrics(metrics_path, state.step);
+  } else {
+    prepare_run_dir(run_dir);
+    config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this "
+                                           "file to repeat it"});
+  }
+  std::ofstream metrics(metrics_path, options.resume ? std::ios::app : std::ios::trunc);
+  if (!metrics) throw UserError(metrics_path.string() + ": cannot open for writing");
 
   const int64_t rows = data.size();
-  ProgressBar progress("train " + experiment.objective_name, steps, log_every);
-  double window_loss = 0;
-  int64_t window = 0;
-  double best_score = -1;
+  ProgressBar progress("train " + experiment.objective_name, steps, log_every, stderr, state.step);
+  double& window_loss = state.window_loss;
+  int64_t& window = state.window;
+  double& best_score = state.best_score;
   std::string last_success;
   TrainOutcome outcome;
   outcome.run_dir = run_dir;
@@ -164,13 +265,14 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     last_success = text;
     if (score > best_score) {
       best_score = score;
-      save_checkpoint(run_checkpoint_path(run_dir, "best"), policy.network(),
-                      ema ? &ema->averaged() : nullptr, optimizer, step);
+      state.step = step;
+      save_checkpoint(run_checkpoint_path(run_dir, "best"), policy.network(), ema.get(), optimizer,
+                      rng, state);
     }
     outcome.last_success_rate = score;
     outcome.best_success_rate = best_score;
   };
-  for (int64_t step = 1; step <= steps; ++step) {
+  for (int64_t step = state.step + 1; step <= steps; ++step) {
     std::vector<int64_t> index(batch);
     for (int64_t& i : index) i = rng.uniform_int(0, rows);
     const TrainingRows batch_rows = data.rows(index);
@@ -210,15 +312,17 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       evaluate_now(step);
     }
     if (checkpoint_every > 0 && step % checkpoint_every == 0 && step != steps) {
-      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
-                      ema ? &ema->averaged() : nullptr, optimizer, step);
+      state.step = step;
+      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(),
+                      optimizer, rng, state);
     }
   }
-  if (evaluation) evaluate_now(steps);
-  save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(),
-                  ema ? &ema->averaged() : nullptr, optimizer, steps);
-  save_checkpoint(run_checkpoint_path(run_dir, "final"), policy.network(),
-                  ema ? &ema->averaged() : nullptr, optimizer, steps);
+  if (evaluation && state.step < steps) evaluate_now(steps);
+  state.step = steps;
+  save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(), optimizer,
+                  rng, state);
+  save_checkpoint(run_checkpoint_path(run_dir, "final"), policy.network(), ema.get(), optimizer,
+                  rng, state);
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
   char status[96];

@@ -23,12 +23,21 @@ struct TrainOutcome {
   double last_success_rate = -1, best_success_rate = -1;
 };
 
-// Trains the experiment into `run_dir` (created; must not exist or be empty). The config must
-// have passed validate_experiment().
-EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry& registry,
-                                            const std::string& run_dir);
+struct TrainOptions {
+  // Continue the run in `run_dir` from checkpoints/latest.h5 (from the start when it has none):
+  // the final weights are bit-identical to an uninterrupted run's. Refused, naming the key,
+  // when `config` differs from the run's config.yaml.
+  bool resume = false;
+};
 
-// The default run directory: runs/<name>/<YYYYmmdd-HHMMSS>.
+// Trains the experiment into `run_dir` (created; must not exist or be empty unless resuming).
+// The config must have passed validate_experiment().
+EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry& registry,
+                                            const std::string& run_dir,
+                                            const TrainOptions& options = {});
+
+// A new, empty run directory runs/<name>/<YYYYmmdd-HHMMSS>[-N], created here so that runs
+// started in the same second by several processes never share one.
 EFFLOW_EXPORT std::string default_run_dir(const Config& config);
 
 // Paths inside a run directory.

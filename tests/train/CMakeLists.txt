@@ -2,3 +2,11 @@ efflow_add_test(train_test train_test.cc)
 target_link_libraries(train_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_test objective_cfm objective_fabo sampler_euler task_toy_mixture
                  task_toy_rotated_mixture field_mlp field_unet1d encoder_state_mlp)
+# The demonstration data source, on files the test collects with lift's expert; the task's
+# source is built in (as in tests/sim), since a plugin is otherwise only dlopen'ed.
+efflow_add_test(train_data_source_test data_source_test.cc
+  ${CMAKE_SOURCE_DIR}/plugins/tasks/lift/lift_task.cc)
+target_include_directories(train_data_source_test PRIVATE ${CMAKE_SOURCE_DIR})
+efflow_add_test(resume_test resume_test.cc)
+add_dependencies(resume_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
+                 encoder_state_mlp)

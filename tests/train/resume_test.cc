@@ -1,0 +1,141 @@
+// Exact resume: a real `efflow train` process is killed with SIGKILL at a random moment, then
+// `efflow train --resume RUN_DIR` finishes it; the final checkpoint must equal, bit for bit, that
+// of an uninterrupted run of the same config. And a changed config is refused, naming the key.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "efflow/nn/serialize.h"
+#include "efflow/tensor/tensor.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kEfflow = std::string(EFFLOW_BUILD_DIR) + "/apps/efflow";
+const std::string kConfig = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_fabo.yaml";
+const std::vector<std::string> kOverrides = {"train.steps=400", "train.checkpoint_every=25",
+                                             "train.log_every=25", "train.batch_size=64"};
+
+fs::path scratch(const std::string& name) {
+  fs::path dir =
+      fs::temp_directory_path() / ("efflow_resume_test_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+// Starts efflow with `args` (stdout/stderr to `log`); returns its pid.
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    setenv("EFFLOW_NUM_THREADS", "1", 1);
+    std::vector<char*> argv = {const_cast<char*>(kEfflow.c_str())};
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    execv(kEfflow.c_str(), argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int wait_for(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+}
+
+std::vector<std::string> train_args(const fs::path& out) {
+  std::vector<std::string> args = {"train", kConfig};
+  args.insert(args.end(), kOverrides.begin(), kOverrides.end());
+  args.push_back("--out");
+  args.push_back(out.string());
+  return args;
+}
+
+// Every tensor and attribute of two checkpoints, compared bit for bit.
+void expect_identical(const std::string& a_file, const std::string& b_file) {
+  const nn::Archive a = nn::Archive::load(a_file), b = nn::Archive::load(b_file);
+  for (const std::string& group : {"model/params", "model/buffers", "ema/params", "ema/buffers"}) {
+    const std::vector<std::string> names = a.names_in(group);
+    ASSERT_EQ(names, b.names_in(group)) << group;
+    ASSERT_FALSE(names.empty()) << group;
+    for (const std::string& name : names) {
+      const Tensor& x = a.get(group + "/" + name);
+      const Tensor& y = b.get(group + "/" + name);
+      ASSERT_EQ(x.shape(), y.shape()) << name;
+      ASSERT_EQ(std::memcmp(x.data<float>(), y.data<float>(), x.numel() * sizeof(float)), 0)
+          << group << "/" << name << " differs";
+    }
+  }
+  for (const char* key : {"step", "window"}) EXPECT_EQ(a.int_attribute(key), b.int_attribute(key));
+  EXPECT_EQ(a.string_attribute("rng"), b.string_attribute("rng"));
+  EXPECT_EQ(a.int_attribute("ema/optimization_step"), b.int_attribute("ema/optimization_step"));
+}
+
+TEST(Resume, SigkillAtARandomStepThenResumeGivesBitIdenticalWeights) {
+  const fs::path reference = scratch("reference"), killed = scratch("killed");
+  ASSERT_EQ(wait_for(spawn(train_args(reference), scratch("reference.log"))), 0);
+
+  // Kill after a random delay within the run (it takes about 2-4 s on one thread), once a
+  // checkpoint exists so that the resume has something to continue from.
+  std::mt19937 gen(static_cast<unsigned>(std::random_device{}()));
+  const fs::path log = scratch("killed.log");
+  const pid_t pid = spawn(train_args(killed), log);
+  const auto start = std::chrono::steady_clock::now();
+  while (!fs::exists(killed / "checkpoints/latest.h5") &&
+         std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  std::this_thread::sleep_for(
+      std::chrono::milliseconds(std::uniform_int_distribution<>(0, 800)(gen)));
+  ::kill(pid, SIGKILL);
+  const int status = wait_for(pid);
+  ASSERT_TRUE(status == -SIGKILL || status == 0) << status;
+  if (status == -SIGKILL) EXPECT_FALSE(fs::exists(killed / "checkpoints/final.h5"));
+
+  ASSERT_EQ(wait_for(spawn({"train", "--resume", killed.string()}, scratch("resumed.log"))), 0)
+      << std::ifstream(scratch("resumed.log")).rdbuf();
+  expect_identical(reference / "checkpoints/final.h5", killed / "checkpoints/final.h5");
+  // metrics.jsonl holds each logged step once, as the uninterrupted run's.
+  auto lines = [](const fs::path& f) {
+    std::ifstream in(f);
+    int n = 0;
+    for (std::string line; std::getline(in, line);) ++n;
+    return n;
+  };
+  EXPECT_EQ(lines(killed / "metrics.jsonl"), lines(reference / "metrics.jsonl"));
+  fs::remove_all(reference);
+  fs::remove_all(killed);
+}
+
+TEST(Resume, RefusesAChangedConfigNamingTheKey) {
+  const fs::path run = scratch("changed");
+  std::vector<std::string> args = train_args(run);
+  args[2] = "train.steps=30";
+  ASSERT_EQ(wait_for(spawn(args, scratch("changed.log"))), 0);
+  std::vector<std::string> resume = {"train", kConfig, "train.steps=31", "--resume", run.string()};
+  const fs::path log = scratch("changed_resume.log");
+  EXPECT_EQ(wait_for(spawn(resume, log)), 2);
+  std::stringstream text;
+  text << std::ifstream(log).rdbuf();
+  EXPECT_NE(text.str().find("train.steps: differs from the config given"), std::string::npos)
+      << text.str();
+  fs::remove_all(run);
+}
+
+}  // namespace
+}  // namespace efflow
