@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 #include "efflow/tensor/error.h"
@@ -113,15 +114,6 @@ void write_names(H5::Group& group, const std::string& name, const std::vector<st
   if (!names.empty()) ds.write(buffer.data(), type);
 }
 
-int demo_index(const std::string& name) {
-  if (name.rfind("demo_", 0) != 0) return -1;
-  try {
-    return std::stoi(name.substr(5));
-  } catch (...) {
-    return -1;
-  }
-}
-
 }  // namespace
 
 struct RobomimicWriter::Impl {
@@ -198,134 +190,360 @@ void RobomimicWriter::finish(double valid_fraction) {
   }
 }
 
+// --- Reading -------------------------------------------------------------------------------
+// The reader takes files as robomimic and h5py write them, not only RobomimicWriter's: it
+// checks only what it is asked to read, when it is asked, so that a file without next_obs,
+// rewards or env_args still serves training on actions and obs.
+
+namespace {
+
+// The number of a demo group, or -1 when `name` is not demo_<digits> (data may hold other
+// groups, and "demo_1a" must not pass for demo 1).
+int64_t demo_index(const std::string& name) {
+  constexpr size_t kPrefix = 5;  // "demo_"
+  if (name.size() <= kPrefix || name.size() > kPrefix + 18 || name.rfind("demo_", 0) != 0)
+    return -1;
+  int64_t v = 0;
+  for (size_t i = kPrefix; i < name.size(); ++i) {
+    if (name[i] < '0' || name[i] > '9') return -1;
+    v = v * 10 + (name[i] - '0');
+  }
+  return v;
+}
+
+// "a, b, c", cut after `limit` items so that one line stays readable for 1000-demo files.
+std::string join_some(const std::vector<std::string>& items, size_t limit = 16) {
+  if (items.empty()) return "nothing";
+  std::string out;
+  for (size_t i = 0; i < items.size() && i < limit; ++i) out += (i ? ", " : "") + items[i];
+  if (items.size() > limit) out += ", ... (" + std::to_string(items.size()) + " in all)";
+  return out;
+}
+
+// The type of the object a link leads to; unknown for a missing or dangling link.
+H5O_type_t child_type(const H5::Group& group, const std::string& name) {
+  try {
+    if (!group.nameExists(name)) return H5O_TYPE_UNKNOWN;
+    return group.childObjType(name);
+  } catch (const H5::Exception&) {
+    return H5O_TYPE_UNKNOWN;
+  }
+}
+
+// A group's members as `prefix`name, groups marked with a trailing '/', in name order.
+std::vector<std::string> members(const H5::Group& group, const std::string& prefix) {
+  std::vector<std::string> out;
+  for (hsize_t i = 0; i < group.getNumObjs(); ++i) {
+    const std::string name = group.getObjnameByIdx(i);
+    out.push_back(prefix + name + (child_type(group, name) == H5O_TYPE_GROUP ? "/" : ""));
+  }
+  return out;
+}
+
+std::vector<std::string> split_path(const std::string& path) {
+  std::vector<std::string> parts;
+  size_t begin = 0;
+  while (begin <= path.size()) {
+    const size_t end = std::min(path.find('/', begin), path.size());
+    if (end > begin) parts.push_back(path.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  return parts;
+}
+
+const char* class_name(H5T_class_t cls) {
+  switch (cls) {
+    case H5T_STRING:
+      return "strings";
+    case H5T_COMPOUND:
+      return "compound records";
+    case H5T_ENUM:
+      return "enum values";
+    case H5T_REFERENCE:
+      return "references";
+    case H5T_VLEN:
+      return "variable-length sequences";
+    case H5T_ARRAY:
+      return "array elements";
+    case H5T_OPAQUE:
+      return "opaque bytes";
+    case H5T_BITFIELD:
+      return "bit fields";
+    case H5T_INTEGER:
+      return "integers";
+    case H5T_FLOAT:
+      return "floats";
+    default:
+      return "values of an unknown type";
+  }
+}
+
+}  // namespace
+
 struct RobomimicReader::Impl {
   H5::H5File file;
+  std::string path;
+  std::vector<std::string> demos;  // by number; read once, the file is opened read-only
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw UserError("'" + path + "': " + what);
+  }
+
+  H5::Group data() const { return file.openGroup("data"); }
+
+  H5::Group demo_group(const std::string& demo) const {
+    H5::Group d = data();
+    if (child_type(d, demo) != H5O_TYPE_GROUP)
+      fail("there is no group 'data/" + demo + "' (data has: " + join_some(demos) + ")");
+    return d.openGroup(demo);
+  }
+
+  // Walks `dataset` ("actions", "obs/robot0_eef_pos") down from data/<demo>. Returns the
+  // deepest group reached, whether the whole path is a dataset, and what that group holds, so
+  // that a missing key is reported with what is there instead.
+  struct Found {
+    H5::Group group;
+    std::string leaf;
+    std::string prefix;  // the group's path below the demo, "" or "obs/"
+    bool ok = false;
+  };
+  Found find(const std::string& demo, const std::string& dataset) const {
+    const std::vector<std::string> parts = split_path(dataset);
+    // A chain, not one reassigned Group: HDF5 1.10's classes deprecate copy assignment.
+    std::vector<H5::Group> chain{demo_group(demo)};
+    std::string prefix;
+    for (size_t i = 0; i + 1 < parts.size(); ++i) {
+      if (child_type(chain.back(), parts[i]) != H5O_TYPE_GROUP) return {chain.back(), "", prefix};
+      chain.push_back(chain.back().openGroup(parts[i]));
+      prefix += parts[i] + "/";
+    }
+    if (parts.empty()) return {chain.back(), "", prefix};
+    const bool ok = child_type(chain.back(), parts.back()) == H5O_TYPE_DATASET;
+    return {chain.back(), parts.back(), prefix, ok};
+  }
+
+  H5::DataSet open(const std::string& demo, const std::string& dataset) const {
+    Found f = find(demo, dataset);
+    if (!f.ok)
+      fail("data/" + demo + " has no dataset '" + dataset +
+           "' (it has: " + join_some(members(f.group, f.prefix)) + ")");
+    return f.group.openDataSet(f.leaf);
+  }
+
+  // A scalar numeric attribute; `where` names it in errors, e.g. "data/demo_0.num_samples".
+  int64_t int_attr(const H5::H5Object& object, const std::string& name,
+                   const std::string& where) const {
+    H5::Attribute attr = object.openAttribute(name);
+    const H5T_class_t cls = attr.getTypeClass();
+    if ((cls != H5T_INTEGER && cls != H5T_FLOAT) || attr.getSpace().getSimpleExtentNpoints() != 1)
+      fail("attribute '" + where + "' is not a single number");
+    int64_t v = 0;
+    attr.read(H5::PredType::NATIVE_INT64, &v);
+    return v;
+  }
+
+  // Turns HDF5's exceptions (which are not std::exceptions, so the CLI would report them as a
+  // crash) into a UserError naming the file and what was being read.
+  template <class F>
+  auto guard(const std::string& what, F&& body) const -> decltype(body()) {
+    try {
+      return body();
+    } catch (const H5::Exception& e) {
+      fail("reading " + what + " failed: " + e.getDetailMsg());
+    }
+  }
 };
 
 RobomimicReader::RobomimicReader(const std::string& path)
     : impl_(std::make_unique<Impl>()), path_(path) {
   quiet_hdf5();
+  impl_->path = path;
   try {
     impl_->file.openFile(path, H5F_ACC_RDONLY);
   } catch (const H5::Exception&) {
     throw UserError("cannot open dataset '" + path + "' (missing or not an HDF5 file)");
   }
-  auto need = [&](bool ok, const std::string& what) {
-    if (!ok) throw UserError("'" + path + "' is not a robomimic dataset: missing " + what);
-  };
-  need(impl_->file.nameExists("data"), "group 'data'");
-  H5::Group data = impl_->file.openGroup("data");
-  need(data.attrExists("env_args"), "attribute 'data.env_args'");
-  need(data.attrExists("total"), "attribute 'data.total'");
-  need(impl_->file.nameExists("mask"), "group 'mask'");
-  for (const std::string& demo : demo_names()) {
-    H5::Group g = data.openGroup(demo);
-    need(g.attrExists("num_samples"), "attribute 'data/" + demo + ".num_samples'");
-    for (const char* ds : {"actions", "states", "rewards", "dones", "obs", "next_obs"})
-      need(g.nameExists(ds), "'data/" + demo + "/" + ds + "'");
-  }
+  impl_->guard("the demo list", [&] {
+    const auto refuse = [&](const std::string& what) {
+      throw UserError("'" + path + "' is not a robomimic dataset: " + what);
+    };
+    if (child_type(impl_->file.openGroup("/"), "data") != H5O_TYPE_GROUP)
+      refuse("missing group 'data'");
+    const H5::Group data = impl_->data();
+    for (hsize_t i = 0; i < data.getNumObjs(); ++i) {
+      const std::string name = data.getObjnameByIdx(i);
+      if (demo_index(name) < 0) continue;  // e.g. a "mask" or "meta" group of another tool
+      if (child_type(data, name) != H5O_TYPE_GROUP) impl_->fail("data/" + name + " is not a group");
+      impl_->demos.push_back(name);
+    }
+    // HDF5 lists links by name (demo_0, demo_11, demo_2); demos go by their number. Equal
+    // numbers (demo_1, demo_01) keep name order so that the order never depends on the file.
+    std::sort(impl_->demos.begin(), impl_->demos.end(),
+              [](const std::string& a, const std::string& b) {
+                const int64_t ia = demo_index(a), ib = demo_index(b);
+                return ia != ib ? ia < ib : a < b;
+              });
+    // An empty data group is still a dataset (no demos collected) when it says what it is.
+    if (impl_->demos.empty() && !data.attrExists("env_args"))
+      refuse("group 'data' has no demo_<i> groups and no attribute 'env_args'");
+  });
 }
 
 RobomimicReader::~RobomimicReader() = default;
 
 std::string RobomimicReader::env_args_json() const {
-  H5::Attribute attr = impl_->file.openGroup("data").openAttribute("env_args");
-  H5::StrType type = attr.getStrType();
-  std::string value;
-  attr.read(type, value);
-  return value;
+  return impl_->guard("attribute 'data.env_args'", [&] {
+    const H5::Group data = impl_->data();
+    if (!data.attrExists("env_args"))
+      impl_->fail("group 'data' has no attribute 'env_args' (the environment's JSON description)");
+    H5::Attribute attr = data.openAttribute("env_args");
+    if (attr.getTypeClass() != H5T_STRING)
+      impl_->fail("attribute 'data.env_args' is not a string (it holds " +
+                  std::string(class_name(attr.getTypeClass())) + ")");
+    // Its own string type, variable-length (h5py's str) or fixed (np.bytes_): HDF5 does not
+    // convert between ASCII and UTF-8.
+    std::string value;
+    attr.read(attr.getStrType(), value);
+    return value;
+  });
 }
 
 int64_t RobomimicReader::total() const {
-  int64_t v = 0;
-  impl_->file.openGroup("data").openAttribute("total").read(H5::PredType::NATIVE_INT64, &v);
-  return v;
+  return impl_->guard("attribute 'data.total'", [&] {
+    const H5::Group data = impl_->data();
+    if (data.attrExists("total")) return impl_->int_attr(data, "total", "data.total");
+    // robomimic's total is the sum of the demos' lengths; files without it still have those.
+    int64_t sum = 0;
+    for (const std::string& demo : impl_->demos) sum += num_samples(demo);
+    return sum;
+  });
 }
 
-std::vector<std::string> RobomimicReader::demo_names() const {
-  H5::Group data = impl_->file.openGroup("data");
-  std::vector<std::string> names;
-  for (hsize_t i = 0; i < data.getNumObjs(); ++i) {
-    std::string n = data.getObjnameByIdx(i);
-    if (demo_index(n) >= 0) names.push_back(n);
-  }
-  std::sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) {
-    return demo_index(a) < demo_index(b);
-  });
-  return names;
-}
+std::vector<std::string> RobomimicReader::demo_names() const { return impl_->demos; }
 
 std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
-  H5::Group mask = impl_->file.openGroup("mask");
-  if (!mask.nameExists(name)) throw UserError("'" + path_ + "' has no dataset 'mask/" + name + "'");
-  H5::DataSet ds = mask.openDataSet(name);
-  H5::StrType type = ds.getStrType();
-  const size_t width = type.getSize();
-  hsize_t n = 0;
-  ds.getSpace().getSimpleExtentDims(&n);
-  std::vector<char> buffer(n * width + 1, '\0');
-  if (n > 0) ds.read(buffer.data(), type);
-  std::vector<std::string> out;
-  for (hsize_t i = 0; i < n; ++i) {
-    std::string s(buffer.data() + i * width, width);
-    s.erase(std::find(s.begin(), s.end(), '\0'), s.end());
-    out.push_back(s);
-  }
-  return out;
+  return impl_->guard("dataset 'mask/" + name + "'", [&] {
+    const H5::Group root = impl_->file.openGroup("/");
+    if (child_type(root, "mask") != H5O_TYPE_GROUP)
+      impl_->fail("no dataset 'mask/" + name + "' (the file has no group 'mask')");
+    const H5::Group group = root.openGroup("mask");
+    if (child_type(group, name) != H5O_TYPE_DATASET)
+      impl_->fail("no dataset 'mask/" + name + "' (mask has: " + join_some(members(group, "")) +
+                  ")");
+    H5::DataSet ds = group.openDataSet(name);
+    if (ds.getTypeClass() != H5T_STRING)
+      impl_->fail("dataset 'mask/" + name + "' holds " + class_name(ds.getTypeClass()) +
+                  ", not demo names");
+    const H5::DataSpace space = ds.getSpace();
+    const auto n = static_cast<size_t>(space.getSimpleExtentNpoints());
+    // The file's own string type as the memory type: no ASCII/UTF-8 conversion, which HDF5
+    // refuses.
+    const H5::StrType type = ds.getStrType();
+    std::vector<std::string> out;
+    if (n == 0) return out;
+    if (type.isVariableStr()) {
+      // h5py's str and string_dtype(): one pointer per name, allocated by HDF5.
+      std::vector<char*> names(n, nullptr);
+      ds.read(names.data(), type);
+      for (char* s : names) out.emplace_back(s ? s : "");
+      H5::DataSet::vlenReclaim(names.data(), type, space);
+    } else {
+      // numpy 'S' arrays and RobomimicWriter: fixed width, padded with NULs (or spaces).
+      const size_t width = type.getSize();
+      std::vector<char> buffer(n * width, '\0');
+      ds.read(buffer.data(), type);
+      for (size_t i = 0; i < n; ++i) {
+        std::string s(buffer.data() + i * width, width);
+        s.erase(std::find(s.begin(), s.end(), '\0'), s.end());
+        s.erase(s.find_last_not_of(' ') + 1);
+        out.push_back(std::move(s));
+      }
+    }
+    return out;
+  });
 }
 
 int64_t RobomimicReader::num_samples(const std::string& demo) const {
-  int64_t v = 0;
-  impl_->file.openGroup("data")
-      .openGroup(demo)
-      .openAttribute("num_samples")
-      .read(H5::PredType::NATIVE_INT64, &v);
-  return v;
+  return impl_->guard("data/" + demo + ".num_samples", [&] {
+    const H5::Group g = impl_->demo_group(demo);
+    if (g.attrExists("num_samples"))
+      return impl_->int_attr(g, "num_samples", "data/" + demo + ".num_samples");
+    // robomimic sets num_samples to the number of actions; count those when it is missing.
+    if (!has(demo, "actions"))
+      impl_->fail("data/" + demo + " has no attribute 'num_samples' and no dataset 'actions'");
+    const H5::DataSpace space = impl_->open(demo, "actions").getSpace();
+    if (space.getSimpleExtentNdims() < 1)
+      impl_->fail("data/" + demo + "/actions has no rows to count (it is a scalar)");
+    std::vector<hsize_t> dims(space.getSimpleExtentNdims());
+    space.getSimpleExtentDims(dims.data());
+    return static_cast<int64_t>(dims[0]);
+  });
 }
 
 bool RobomimicReader::has(const std::string& demo, const std::string& dataset) const {
-  H5::Group data = impl_->file.openGroup("data");
-  if (!data.nameExists(demo)) return false;
-  H5::Group g = data.openGroup(demo);
-  const auto slash = dataset.find('/');
-  if (slash == std::string::npos) return g.nameExists(dataset);
-  return g.nameExists(dataset.substr(0, slash)) &&
-         g.openGroup(dataset.substr(0, slash)).nameExists(dataset.substr(slash + 1));
+  return impl_->guard("data/" + demo + "/" + dataset, [&] {
+    if (child_type(impl_->data(), demo) != H5O_TYPE_GROUP) return false;
+    return impl_->find(demo, dataset).ok;
+  });
 }
 
 Array RobomimicReader::read(const std::string& demo, const std::string& dataset) const {
-  if (!has(demo, dataset))
-    throw UserError("'" + path_ + "' has no dataset 'data/" + demo + "/" + dataset + "'");
-  H5::DataSet ds = impl_->file.openDataSet("data/" + demo + "/" + dataset);
-  H5::DataSpace space = ds.getSpace();
-  const int rank = space.getSimpleExtentNdims();
-  std::vector<hsize_t> dims(rank);
-  space.getSimpleExtentDims(dims.data());
-  Array out;
-  size_t count = 1;
-  for (hsize_t d : dims) {
-    out.shape.push_back(static_cast<int64_t>(d));
-    count *= d;
-  }
-  if (count == 0) return out;
-  const H5T_class_t cls = ds.getTypeClass();
-  if (cls == H5T_INTEGER && ds.getIntType().getSize() == 1) {
-    out.bytes.resize(count);
-    ds.read(out.bytes.data(), H5::PredType::NATIVE_UINT8);
-  } else if (cls == H5T_INTEGER || cls == H5T_FLOAT) {
-    out.values.resize(count);
-    ds.read(out.values.data(), H5::PredType::NATIVE_DOUBLE);
-  } else {
-    throw UserError("'" + path_ + "': dataset 'data/" + demo + "/" + dataset + "' is not numeric");
-  }
-  return out;
+  const std::string where = "data/" + demo + "/" + dataset;
+  return impl_->guard(where, [&] {
+    H5::DataSet ds = impl_->open(demo, dataset);
+    const H5::DataSpace space = ds.getSpace();
+    Array out;
+    if (space.getSimpleExtentType() == H5S_NULL) return out;
+    std::vector<hsize_t> dims(space.getSimpleExtentNdims());
+    space.getSimpleExtentDims(dims.data());
+    size_t count = 1;
+    for (hsize_t d : dims) {
+      out.shape.push_back(static_cast<int64_t>(d));
+      count *= d;
+    }
+    const H5T_class_t cls = ds.getTypeClass();
+    const bool integer_enum =
+        cls == H5T_ENUM && ds.getEnumType().getSuper().getClass() == H5T_INTEGER;
+    if (cls != H5T_INTEGER && cls != H5T_FLOAT && !integer_enum)
+      impl_->fail("dataset '" + where + "' holds " + class_name(cls) + ", not numbers");
+    if (count == 0) return out;
+    if (cls == H5T_INTEGER && ds.getIntType().getSize() == 1 &&
+        ds.getIntType().getSign() == H5T_SGN_NONE) {
+      // uint8 (images) stays bytes; int8 would lose its sign there, so it becomes values.
+      out.bytes.resize(count);
+      ds.read(out.bytes.data(), H5::PredType::NATIVE_UINT8);
+    } else if (integer_enum) {
+      // h5py stores numpy bool as an enum {FALSE, TRUE} over int8, and HDF5 converts enums
+      // only to enums: read the stored integers as they are, then convert them in place.
+      const H5::EnumType type = ds.getEnumType();
+      std::vector<unsigned char> buffer(count * std::max(type.getSize(), sizeof(double)));
+      ds.read(buffer.data(), type);
+      type.getSuper().convert(H5::PredType::NATIVE_DOUBLE, count, buffer.data(), nullptr);
+      out.values.resize(count);
+      std::memcpy(out.values.data(), buffer.data(), count * sizeof(double));
+    } else {
+      // float64 (robomimic's actions and low-dim obs), float32, any integer: as double.
+      out.values.resize(count);
+      ds.read(out.values.data(), H5::PredType::NATIVE_DOUBLE);
+    }
+    return out;
+  });
 }
 
 std::vector<std::string> RobomimicReader::obs_keys(const std::string& demo) const {
-  H5::Group g = impl_->file.openGroup("data/" + demo + "/obs");
-  std::vector<std::string> keys;
-  for (hsize_t i = 0; i < g.getNumObjs(); ++i) keys.push_back(g.getObjnameByIdx(i));
-  return keys;
+  return impl_->guard("data/" + demo + "/obs", [&] {
+    const H5::Group g = impl_->demo_group(demo);
+    if (child_type(g, "obs") != H5O_TYPE_GROUP)
+      impl_->fail("data/" + demo + " has no group 'obs' (it has: " + join_some(members(g, "")) +
+                  ")");
+    const H5::Group obs = g.openGroup("obs");
+    std::vector<std::string> keys;
+    for (hsize_t i = 0; i < obs.getNumObjs(); ++i) {
+      const std::string name = obs.getObjnameByIdx(i);
+      if (child_type(obs, name) == H5O_TYPE_DATASET) keys.push_back(name);
+    }
+    return keys;
+  });
 }
 
 }  // namespace efflow::data

@@ -4,6 +4,7 @@
 //                        states [T, S]; groups obs/ and next_obs/ with one dataset per key
 //                        ([T, ...], float32, or uint8 for images)
 //   mask/train, mask/valid  demo names (fixed-length byte strings)
+// That is what RobomimicWriter writes; RobomimicReader needs less (see below).
 //
 // Depends on: efflow/sim/task.h (ObservationDict), HDF5 C++ API (in robomimic.cc only).
 #pragma once
@@ -57,23 +58,35 @@ class EFFLOW_EXPORT RobomimicWriter {
   int64_t total_ = 0;
 };
 
+// Reads files written by robomimic and h5py as well as RobomimicWriter's. Only what is asked
+// for must exist: data/ needs demo_<i> groups (or, with none, attribute env_args), and a
+// dataset, mask or attribute is looked up when it is read. Numeric datasets of any integer or
+// float type (robomimic stores float64) come back as double, uint8 as bytes, h5py's bool
+// enums as 0/1; masks may be fixed-length ('S' arrays) or variable-length strings, ASCII or
+// UTF-8. Every failure is a one-line UserError naming the file, demo and key.
 class EFFLOW_EXPORT RobomimicReader {
  public:
-  // Opens and checks the layout; UserError naming the file and the missing group, dataset or
-  // attribute when it is not a robomimic dataset.
+  // Opens the file; UserError naming it when it cannot be opened or has no group 'data' with
+  // demos (or attribute env_args).
   explicit RobomimicReader(const std::string& path);
   ~RobomimicReader();
 
   const std::string& path() const { return path_; }
+  // Attribute data.env_args; UserError naming the file and attribute when it is missing.
   std::string env_args_json() const;
+  // Attribute data.total, or the demos' num_samples summed when the file has no total.
   int64_t total() const;
-  std::vector<std::string> demo_names() const;  // demo_0, demo_1, ... in index order
-  std::vector<std::string> mask(const std::string& name) const;  // "train" / "valid"
+  // demo_<i> groups of data/ by their number (demo_0, demo_2, demo_11): numbers may have gaps.
+  std::vector<std::string> demo_names() const;
+  // Demo names in mask/<name> ("train", "valid", or any other filter key), in stored order.
+  std::vector<std::string> mask(const std::string& name) const;
+  // Attribute num_samples, or the number of rows of actions when the demo has no such attribute.
   int64_t num_samples(const std::string& demo) const;
-  // A dataset under data/<demo>/, e.g. "actions", "states", "obs/robot0_eef_pos".
+  // A dataset under data/<demo>/, e.g. "actions", "states", "obs/robot0_eef_pos"; UserError
+  // "'<file>': data/<demo> has no dataset '<key>' (it has: ...)" when it is not there.
   Array read(const std::string& demo, const std::string& dataset) const;
-  std::vector<std::string> obs_keys(const std::string& demo) const;
-  bool has(const std::string& demo, const std::string& dataset) const;
+  std::vector<std::string> obs_keys(const std::string& demo) const;     // datasets under obs/
+  bool has(const std::string& demo, const std::string& dataset) const;  // a dataset there
 
  private:
   struct Impl;
