@@ -127,7 +127,9 @@ TEST_F(SequenceDatasetTest, WhatDoesNotFitIsAUserErrorNamingIt) {
     SequenceDataset(file, {"actions", "obs/nope"}, o);
     FAIL() << "no error";
   } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("data/demo_0/obs/nope"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("data/demo_0 has no dataset 'obs/nope'"),
+              std::string::npos)
+        << e.what();
   }
   // Horizon 16 with padding 1 + 7 needs 8 steps; the demos have 5 and 3.
   try {
