@@ -1,7 +1,8 @@
 // Every Bullet task: the scripted expert succeeds and is randomised by its seed, rotated resets
-// rotate the scene (objects and the bird's-eye view), replay from the initial state is exact, a
-// demo survives the robomimic HDF5 round trip and replays from the file, and an unknown variant is
-// a user error. One typed test suite so that a new task is one line in TaskTypes.
+// rotate the scene (objects and the bird's-eye view), every observation has a declared symmetry
+// that a rotated reset obeys, replay from the initial state is exact, a demo survives the
+// robomimic HDF5 round trip and replays from the file, and an unknown variant is a user error. One
+// typed test suite so that a new task is one line in TaskTypes.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -54,6 +55,20 @@ TYPED_TEST(TaskSuite, ExpertSeedsGiveDifferentDemonstrations) {
 TYPED_TEST(TaskSuite, RotatedResetRotatesTheScene) {
   TypeParam task;
   testing::expect_rotated_reset(task, "D1", 1.1);
+}
+
+TYPED_TEST(TaskSuite, EveryObservationHasADeclaredSymmetryOfItsShape) {
+  TypeParam task;
+  testing::expect_declared_symmetries(task, "D1");
+}
+
+// A quarter turn and a general angle; both variants, one seed (resets are cheap, episodes are
+// not run).
+TYPED_TEST(TaskSuite, RotatedResetTurnsEachObservationAsItsSymmetrySays) {
+  TypeParam task;
+  for (const std::string variant : {"D0", "D1"})
+    for (const double angle : {M_PI / 2, 1.1})
+      testing::expect_observations_turn_as_declared(task, variant, angle);
 }
 
 TYPED_TEST(TaskSuite, BirdviewOfARotatedResetIsTheRotatedImage) {
