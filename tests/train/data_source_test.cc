@@ -1,0 +1,286 @@
+// The demonstration data source on a tiny dataset that the test collects with lift's expert:
+// shapes, Diffusion Policy's windows with 7-D actions converted to the 10-D pose and quaternions
+// to rotation rows, data.demos taking the first demos of mask/train, and bad input refused with
+// a message that says which file, demo and key.
+#include "efflow/train/data_source.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+
+#include "efflow/data/collect.h"
+#include "efflow/data/robomimic.h"
+#include "efflow/policy/pose.h"
+#include "plugins/tasks/lift/lift_task.h"
+
+namespace efflow {
+namespace {
+
+constexpr int64_t kTo = 2, kTp = 16, kTa = 8;
+const std::vector<std::string> kKeys = {"robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos",
+                                        "cube_pos", "cube_quat"};
+
+bool is_quat(const std::string& key) {
+  return key.size() > 5 && key.substr(key.size() - 5) == "_quat";
+}
+
+// Three successful lift D0 demos, collected once per test program (ctest runs every test as
+// its own program, so this is per test there).
+const std::vector<data::Demo>& lift_demos() {
+  static const std::vector<data::Demo> demos = [] {
+    std::vector<data::Demo> kept;
+    data::CollectOptions options;
+    options.variant = "D0";
+    options.episodes = 3;
+    options.seed = 5;
+    data::collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
+                        [&](const data::Demo& d) { kept.push_back(d); }, {});
+    return kept;
+  }();
+  return demos;
+}
+
+class DemoDataSourceTest : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_EQ(lift_demos().size(), 3u); }
+  void TearDown() override {
+    for (const std::string& p : written_) std::filesystem::remove(p);
+  }
+  // Writes `demos` to a file of this test's own (tests may run in parallel). With three demos
+  // the writer's 10% validation split is demo_2, so mask/train is demo_0, demo_1.
+  std::string write(const std::string& name, const std::vector<data::Demo>& demos) {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    const std::string path = (std::filesystem::temp_directory_path() /
+                              ("efflow_data_source_" + std::string(info->name()) + "_" + name +
+                               "_" + std::to_string(::getpid()) + ".hdf5"))
+                                 .string();
+    data::RobomimicWriter writer(path, R"({"env_name": "lift"})");
+    for (const data::Demo& d : demos) writer.add_demo(d);
+    writer.finish();
+    written_.push_back(path);
+    return path;
+  }
+  DemoDataOptions options(const std::string& path, int64_t demos = 0) const {
+    DemoDataOptions o;
+    o.path = path;
+    o.demos = demos;
+    o.obs_keys = kKeys;
+    o.obs_horizon = kTo;
+    o.horizon = kTp;
+    o.action_steps = kTa;
+    return o;
+  }
+  tasks::LiftTask task_;  // never reset: the trainer types keys with a fresh task
+
+ private:
+  std::vector<std::string> written_;
+};
+
+// What rows() should give, computed from the stored arrays: windows start at -(To - 1) .. T -
+// Tp + (Ta - 1) of each demo in turn, steps outside the demo repeat its first or last step.
+struct ExpectedRows {
+  int64_t count = 0;
+  std::vector<double> actions;                         // [rows, Tp, 10]
+  std::map<std::string, std::vector<double>> history;  // key -> [rows, To, feature]
+};
+
+ExpectedRows expected_rows(const data::RobomimicReader& file,
+                           const std::vector<std::string>& demos) {
+  ExpectedRows e;
+  for (const std::string& demo : demos) {
+    const data::Array a = file.read(demo, "actions");
+    std::map<std::string, data::Array> obs;
+    for (const std::string& key : kKeys) obs[key] = file.read(demo, "obs/" + key);
+    const int64_t t = a.rows();
+    for (int64_t start = -(kTo - 1); start <= t - kTp + (kTa - 1); ++start) {
+      ++e.count;
+      auto step = [&](int64_t j) { return std::clamp<int64_t>(start + j, 0, t - 1); };
+      for (int64_t j = 0; j < kTp; ++j) {
+        const std::array<double, 10> p =
+            pose10_from_task_action(std::span<const double>(&a.values[step(j) * 7], 7));
+        e.actions.insert(e.actions.end(), p.begin(), p.end());
+      }
+      for (const std::string& key : kKeys) {
+        const data::Array& x = obs.at(key);
+        // (Array::row_size() is not exported from the core library.)
+        int64_t n = 1;
+        for (size_t d = 1; d < x.shape.size(); ++d) n *= x.shape[d];
+        for (int64_t j = 0; j < kTo; ++j) {
+          const double* raw = &x.values[step(j) * n];
+          std::vector<double>& out = e.history[key];
+          if (is_quat(key)) {
+            const std::array<double, 6> rows =
+                rotation6d_from_quat_xyzw(std::span<const double>(raw, 4));
+            out.insert(out.end(), rows.begin(), rows.end());
+          } else {
+            out.insert(out.end(), raw, raw + n);
+          }
+        }
+      }
+    }
+  }
+  return e;
+}
+
+void expect_rows_are(const DataSource& source, const ExpectedRows& e) {
+  ASSERT_EQ(source.size(), e.count);
+  const TrainingRows rows = source.all_rows();
+  ASSERT_EQ(rows.actions.shape(), (Shape{e.count, kTp, 10}));
+  const std::vector<double> actions = rows.actions.to_vector();
+  for (size_t i = 0; i < actions.size(); ++i)
+    ASSERT_NEAR(actions[i], e.actions[i], 1e-5)
+        << "row " << i / (kTp * 10) << " step " << i / 10 % kTp << " value " << i % 10;
+  for (const std::string& key : kKeys) {
+    const int64_t n = is_quat(key) ? 6 : (key == "robot0_gripper_qpos" ? 2 : 3);
+    ASSERT_EQ(rows.observations.at(key).shape(), (Shape{e.count, kTo, n})) << key;
+    const std::vector<double> got = rows.observations.at(key).to_vector();
+    const std::vector<double>& want = e.history.at(key);
+    for (size_t i = 0; i < got.size(); ++i)
+      ASSERT_NEAR(got[i], want[i], 1e-6)
+          << key << " row " << i / (kTo * n) << " step " << i / n % kTo << " value " << i % n;
+  }
+}
+
+TEST_F(DemoDataSourceTest, ShapesAreThePoseActionsAndTheFeaturesOfEachKey) {
+  const std::string path = write("lift", lift_demos());
+  const std::unique_ptr<DataSource> source = make_demo_data_source(options(path), task_);
+  const PolicyShapes& s = source->shapes();
+  EXPECT_EQ(s.action_dim, 10);
+  EXPECT_EQ(s.horizon, kTp);
+  EXPECT_EQ(s.obs_horizon, kTo);
+  EXPECT_EQ(s.action_layout.to_string(), PlanarLayout::pose10().to_string());
+  ASSERT_EQ(s.observations.size(), kKeys.size());
+  const std::map<std::string, Shape> want = {{"robot0_eef_pos", {3}},
+                                             {"robot0_eef_quat", {6}},
+                                             {"robot0_gripper_qpos", {2}},
+                                             {"cube_pos", {3}},
+                                             {"cube_quat", {6}}};
+  for (const auto& [key, shape] : want) {
+    ASSERT_TRUE(s.observations.contains(key)) << key;
+    EXPECT_EQ(s.observations.at(key).shape, shape) << key;
+    EXPECT_FALSE(s.observations.at(key).is_image) << key;
+    EXPECT_EQ(s.observations.at(key).layout.dim(), shape_numel(shape)) << key;
+  }
+  // The features say how a Task's observe() becomes these, in the order of obs_keys.
+  const std::vector<ObservationFeature> features = source->observation_features();
+  ASSERT_EQ(features.size(), kKeys.size());
+  for (size_t i = 0; i < kKeys.size(); ++i) {
+    EXPECT_EQ(features[i].key, kKeys[i]);
+    EXPECT_EQ(features[i].feature_shape, want.at(kKeys[i]));
+    EXPECT_EQ(features[i].raw_shape, is_quat(kKeys[i]) ? Shape{4} : (i == 2 ? Shape{2} : Shape{3}));
+  }
+  EXPECT_EQ(features[1].symmetry, ObservationSymmetry::kQuaternion);
+  EXPECT_EQ(features[2].symmetry, ObservationSymmetry::kInvariant);
+  EXPECT_EQ(features[3].symmetry, ObservationSymmetry::kPosition);
+}
+
+TEST_F(DemoDataSourceTest, RowsAreTheStoredWindowsConverted) {
+  const std::string path = write("lift", lift_demos());
+  const std::unique_ptr<DataSource> source = make_demo_data_source(options(path), task_);
+  const data::RobomimicReader file(path);
+  ASSERT_EQ(file.mask("train"), (std::vector<std::string>{"demo_0", "demo_1"}));
+  expect_rows_are(*source, expected_rows(file, file.mask("train")));
+
+  // Written out for the first window, whose history is the first step repeated (pad_before =
+  // To - 1): its actions are a0, a0, a1, ...; both of its observations are o0.
+  const std::vector<int64_t> first = {0};
+  const TrainingRows row = source->rows(first);
+  const data::Array a = file.read("demo_0", "actions");
+  const std::vector<double> actions = row.actions.to_vector();
+  for (int64_t j = 0; j < kTp; ++j) {
+    const int64_t stored = std::max<int64_t>(j - 1, 0);
+    const std::array<double, 10> p =
+        pose10_from_task_action(std::span<const double>(&a.values[stored * 7], 7));
+    for (int i = 0; i < 10; ++i) EXPECT_NEAR(actions[j * 10 + i], p[i], 1e-5) << j << " " << i;
+  }
+  const data::Array quat = file.read("demo_0", "obs/cube_quat");
+  const std::array<double, 6> r0 =
+      rotation6d_from_quat_xyzw(std::span<const double>(&quat.values[0], 4));
+  const std::vector<double> cube_quat = row.observations.at("cube_quat").to_vector();
+  const data::Array eef = file.read("demo_0", "obs/robot0_eef_pos");
+  const std::vector<double> eef_pos = row.observations.at("robot0_eef_pos").to_vector();
+  for (int64_t j = 0; j < kTo; ++j) {
+    for (int i = 0; i < 6; ++i) EXPECT_NEAR(cube_quat[j * 6 + i], r0[i], 1e-6) << j << " " << i;
+    for (int i = 0; i < 3; ++i) EXPECT_NEAR(eef_pos[j * 3 + i], eef.values[i], 1e-6) << j;
+  }
+  // The expert moves, so a padded window is not every window's shape: the second one starts at
+  // the demo's first step.
+  EXPECT_NE(source->rows(std::vector<int64_t>{1}).actions.to_vector(), actions);
+}
+
+TEST_F(DemoDataSourceTest, DemosTakesTheFirstDemosOfTheTrainMask) {
+  const std::string path = write("lift", lift_demos());
+  const data::RobomimicReader file(path);
+  const std::vector<std::string> train = file.mask("train");
+  ASSERT_EQ(train.size(), 2u);
+  {
+    const std::unique_ptr<DataSource> one = make_demo_data_source(options(path, 1), task_);
+    SCOPED_TRACE("demos = 1");
+    expect_rows_are(*one, expected_rows(file, {train[0]}));
+  }
+  {
+    const std::unique_ptr<DataSource> two = make_demo_data_source(options(path, 2), task_);
+    SCOPED_TRACE("demos = 2");
+    expect_rows_are(*two, expected_rows(file, train));
+  }
+  try {
+    make_demo_data_source(options(path, 3), task_);
+    ADD_FAILURE() << "data.demos = 3 with 2 train demos was accepted";
+  } catch (const UserError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(path), std::string::npos) << what;
+    EXPECT_NE(what.find("3"), std::string::npos) << what;
+  }
+}
+
+// The message of the UserError that make_demo_data_source throws ("" when it throws none).
+std::string refusal(const DemoDataOptions& options, const Task& task) {
+  try {
+    make_demo_data_source(options, task);
+  } catch (const UserError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST_F(DemoDataSourceTest, BadInputIsRefusedNamingTheFileDemoAndKey) {
+  const std::string path = write("lift", lift_demos());
+  {
+    DemoDataOptions o = options(path);
+    o.obs_keys.push_back("cube_velocity");
+    const std::string what = refusal(o, task_);
+    ASSERT_FALSE(what.empty()) << "a key the file does not have was accepted";
+    EXPECT_NE(what.find(path), std::string::npos) << what;
+    EXPECT_NE(what.find("demo_0"), std::string::npos) << what;
+    EXPECT_NE(what.find("cube_velocity"), std::string::npos) << what;
+  }
+  {
+    std::vector<data::Demo> six = lift_demos();
+    for (data::Demo& d : six)
+      for (std::vector<double>& a : d.actions) a.resize(6);
+    const std::string six_path = write("six", six);
+    const std::string what = refusal(options(six_path), task_);
+    ASSERT_FALSE(what.empty()) << "[T, 6] actions were accepted";
+    EXPECT_NE(what.find(six_path), std::string::npos) << what;
+    EXPECT_NE(what.find("actions"), std::string::npos) << what;
+  }
+  {
+    // In the file, but lift declares no symmetry for it: the policy could not type it.
+    std::vector<data::Demo> extra = lift_demos();
+    for (data::Demo& d : extra)
+      for (ObservationDict& o : d.obs) o["cube_color"] = ObservationArray{{3}, {1, 0, 0}, {}};
+    const std::string extra_path = write("extra", extra);
+    DemoDataOptions o = options(extra_path);
+    o.obs_keys.push_back("cube_color");
+    const std::string what = refusal(o, task_);
+    ASSERT_FALSE(what.empty()) << "a key without a declared symmetry was accepted";
+    EXPECT_NE(what.find("cube_color"), std::string::npos) << what;
+    // The same file is fine without that key.
+    EXPECT_EQ(refusal(options(extra_path), task_), "");
+  }
+}
+
+}  // namespace
+}  // namespace efflow
