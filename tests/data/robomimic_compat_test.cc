@@ -151,14 +151,14 @@ TEST_F(RobomimicCompatTest, DemosGoByNumberAndFloat64ComesBackExactly) {
   EXPECT_FALSE(reader.has("demo_5", "actions"));
   EXPECT_EQ(reader.obs_keys("demo_0"),
             (std::vector<std::string>{"cube_pos", "object", "robot0_eef_pos"}));
+  // numpy bool (an HDF5 enum) reads as 0 / 1.
+  const Array dones = reader.read("demo_0", "dones");
+  EXPECT_EQ(dones.values, (std::vector<double>{0, 0, 1}));
   // num_samples as int32, as int64, and counted from the actions; total summed from them.
   EXPECT_EQ(reader.num_samples("demo_11"), 2);
   EXPECT_EQ(reader.num_samples("demo_0"), 3);
   EXPECT_EQ(reader.num_samples("demo_2"), 4);
   EXPECT_EQ(reader.total(), 9);
-  // numpy bool (an HDF5 enum) reads as 0 / 1.
-  const Array dones = reader.read("demo_0", "dones");
-  EXPECT_EQ(dones.values, (std::vector<double>{0, 0, 1}));
 }
 
 TEST_F(RobomimicCompatTest, MasksOfEveryStringKind) {
@@ -254,7 +254,8 @@ TEST_F(RobomimicCompatTest, EnvArgsAndTotalAreReadAsStored) {
     // A string where a number belongs.
     H5::Group g = data.createGroup("demo_4");
     H5::StrType text(H5::PredType::C_S1, 5);
-    g.createAttribute("num_samples", text, H5::DataSpace(H5S_SCALAR)).write(text, "three");
+    g.createAttribute("num_samples", text, H5::DataSpace(H5S_SCALAR))
+        .write(text, std::string("three"));
     write_vlen_names(g, "actions", {"up", "down"}, H5T_CSET_UTF8);
   }
   const RobomimicReader reader(path_);
@@ -286,6 +287,18 @@ TEST_F(RobomimicCompatTest, FilesOfAnotherLayoutAreRefused) {
             "'" + path_ +
                 "' is not a robomimic dataset: group 'data' has no demo_<i> groups and no "
                 "attribute 'env_args'");
+  // No demos, but saying what it is: a dataset nothing was collected into.
+  {
+    H5::H5File file(path_, H5F_ACC_TRUNC);
+    H5::Group data = file.createGroup("data");
+    H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+    data.createAttribute("env_args", type, H5::DataSpace(H5S_SCALAR))
+        .write(type, std::string("{}"));
+  }
+  const RobomimicReader empty(path_);
+  EXPECT_TRUE(empty.demo_names().empty());
+  EXPECT_EQ(empty.total(), 0);
+  EXPECT_EQ(empty.env_args_json(), "{}");
 }
 
 }  // namespace
