@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/registry/params.h"
+#include "efflow/nn/params.h"
 #include "efflow/tensor/error.h"
 #include "efflow_export.h"
 

@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "efflow/config/config.h"
-#include "efflow/registry/params.h"
+#include "efflow/nn/params.h"
 #include "efflow/registry/registry.h"
 #include "efflow_export.h"
 

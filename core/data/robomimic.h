@@ -32,7 +32,7 @@ struct Demo {
 };
 
 // A dense row-major array read from a dataset.
-struct Array {
+struct EFFLOW_EXPORT Array {
   std::vector<int64_t> shape;
   std::vector<double> values;  // numeric data converted to double
   std::vector<uint8_t> bytes;  // uint8 data (images) stays as bytes

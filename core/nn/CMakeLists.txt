@@ -2,6 +2,7 @@
 # (serialize.cc only) so that users of efflow::core do not need its headers.
 target_sources(efflow_core PRIVATE
   activation.cc
+  params.cc
   conditional_unet1d.cc
   conv.cc
   embedding.cc

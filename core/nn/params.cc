@@ -1,5 +1,5 @@
 // Typed plugin parameters: type names, value printing, coercion and validation.
-#include "efflow/registry/params.h"
+#include "efflow/nn/params.h"
 
 #include <algorithm>
 #include <charconv>

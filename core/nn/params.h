@@ -2,6 +2,9 @@
 // the accepted range or choices) and the validated values it is constructed with (Params).
 // core/config turns YAML into Params, rejecting unknown keys, wrong types and values outside
 // the declared domain with the key's full path.
+//
+// It sits in nn/, below policy/, so that the policy components (noise schedules, candidate
+// selection options) can declare parameters without policy/ depending on registry/.
 #pragma once
 
 #include <cstdint>

@@ -78,11 +78,14 @@ std::vector<int> ddim_timesteps(int train_steps, int nfe, DdimSpacing spacing) {
 
 std::vector<ParamSpec> noise_schedule_params() {
   return {
-      {"num_train_steps", ParamType::kInt, int64_t{100}, "diffusion steps K"},
+      {"num_train_steps", ParamType::kInt, int64_t{100}, "diffusion steps K",
+       ParamDomain::at_least(1)},
       {"beta_schedule", ParamType::kString, std::string("squaredcos_cap_v2"),
-       "squaredcos_cap_v2 or linear"},
-      {"beta_start", ParamType::kDouble, 1e-4, "first beta (linear schedule only)"},
-      {"beta_end", ParamType::kDouble, 0.02, "last beta (linear schedule only)"},
+       "squaredcos_cap_v2 or linear", ParamDomain::one_of({"squaredcos_cap_v2", "linear"})},
+      {"beta_start", ParamType::kDouble, 1e-4, "first beta (linear schedule only)",
+       ParamDomain::above(0.0).and_below(1.0)},
+      {"beta_end", ParamType::kDouble, 0.02, "last beta (linear schedule only)",
+       ParamDomain::above(0.0).and_below(1.0)},
   };
 }
 

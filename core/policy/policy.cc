@@ -118,4 +118,14 @@ Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, in
   return reshape(actions, {batch, candidates, shapes_.horizon, shapes_.action_dim});
 }
 
+Tensor Policy::sample_from_noise(const TensorDict& observations, const Tensor& x0, int nfe,
+                                 Rng& rng) const {
+  NoGradGuard no_grad;
+  EFFLOW_CHECK(x0.dim() == 3 && x0.size(1) == shapes_.horizon && x0.size(2) == shapes_.action_dim)
+      << "Policy::sample_from_noise: noise " << shape_string(x0.shape());
+  const Tensor condition = this->condition(observations);
+  const Tensor x = components_.sampler->sample(network_->field(), condition, x0, nfe, rng);
+  return network_->action_normalizer().unnormalize(x);
+}
+
 }  // namespace efflow

@@ -62,6 +62,11 @@ class EFFLOW_EXPORT Policy {
   // Runs without gradient recording.
   Tensor sample(const TensorDict& observations, int64_t batch, int nfe, int64_t candidates,
                 Rng& rng, SampleTrace* trace = nullptr) const;
+  // As sample() with candidates = 1, from the given prior noise x0 [batch, Tp, Da] in the
+  // normalised action space (equivariance checks turn the noise with the scene). Returns
+  // [batch, Tp, Da] in raw units.
+  Tensor sample_from_noise(const TensorDict& observations, const Tensor& x0, int nfe,
+                           Rng& rng) const;
   // The encoder's condition [B, Dc], or undefined when the encoder produces none (Dc = 0).
   Tensor condition(const TensorDict& observations) const;
 

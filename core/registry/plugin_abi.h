@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/registry/params.h"
+#include "efflow/nn/params.h"
 
 extern "C" {
 

@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/registry/params.h"
+#include "efflow/nn/params.h"
 #include "efflow/registry/plugin_abi.h"
 
 namespace efflow {

@@ -29,10 +29,6 @@ class MeanFlow : public Objective {
         jvp_step_(p.get_double("jvp_step")),
         weight_eps_(p.get_double("adaptive_eps")),
         weight_power_(p.get_double("adaptive_power")) {
-    if (!(equal_fraction_ >= 0 && equal_fraction_ <= 1)) {
-      throw UserError("meanflow.equal_fraction: expected a value in [0, 1]");
-    }
-    if (!(jvp_step_ > 0)) throw UserError("meanflow.jvp_step: expected > 0");
   }
 
   LossTerms loss(const VelocityField& field, const Tensor& x, const Tensor& condition,
@@ -85,12 +81,17 @@ class MeanFlow : public Objective {
 std::vector<ParamSpec> meanflow_params() {
   return {
       {"logit_mean", ParamType::kDouble, -0.4, "mean of the logit-normal time draws"},
-      {"logit_std", ParamType::kDouble, 1.0, "std of the logit-normal time draws"},
-      {"equal_fraction", ParamType::kDouble, 0.25, "fraction of the batch with r = t"},
+      {"logit_std", ParamType::kDouble, 1.0, "std of the logit-normal time draws",
+       ParamDomain::above(0.0)},
+      {"equal_fraction", ParamType::kDouble, 0.25, "fraction of the batch with r = t",
+       ParamDomain::between(0.0, 1.0)},
       {"jvp_step", ParamType::kDouble, 1e-3,
-       "step h of the five-point JVP stencil (points at +-h, +-2h); smaller suits float64"},
-      {"adaptive_eps", ParamType::kDouble, 1e-3, "c in the adaptive weight 1/(mse + c)^p"},
-      {"adaptive_power", ParamType::kDouble, 0.5, "p in the adaptive weight 1/(mse + c)^p"},
+       "step h of the five-point JVP stencil (points at +-h, +-2h); smaller suits float64",
+       ParamDomain::above(0.0).and_below(0.25)},
+      {"adaptive_eps", ParamType::kDouble, 1e-3, "c in the adaptive weight 1/(mse + c)^p",
+       ParamDomain::above(0.0)},
+      {"adaptive_power", ParamType::kDouble, 0.5, "p in the adaptive weight 1/(mse + c)^p",
+       ParamDomain::at_least(0.0)},
   };
 }
 

@@ -72,7 +72,8 @@ class DdimSampler : public Sampler {
 std::vector<ParamSpec> ddim_params() {
   std::vector<ParamSpec> p = noise_schedule_params();
   p.push_back({"timestep_spacing", ParamType::kString, std::string("trailing"),
-               "trailing (first step at K - 1) or leading (last step at 0), as diffusers"});
+               "trailing (first step at K - 1) or leading (last step at 0), as diffusers",
+               ParamDomain::one_of({"trailing", "leading"})});
   p.push_back({"clip_sample", ParamType::kBool, true, "clip the predicted x0 each step"});
   p.push_back({"clip_sample_range", ParamType::kDouble, 1.0, "clip x0 to [-range, range]"});
   return p;

@@ -1,0 +1,191 @@
+// Measurements of a trained policy of a simulated task (RUN_DIR from efflow train):
+//   --equivariance: the policy on observations turned about z (a quarter turn, and 1.1 rad,
+//     which C8 does not contain) with the prior noise turned alike, against the turned action
+//     of the unturned input: relative error ||pi(g o, g x0) - g pi(o, x0)|| / ||pi(o, x0)||,
+//     over the initial observations of --seeds evaluation episodes;
+//   --cost: the train step (forward + backward + AdamW, batch --batch) and the m-candidate
+//     decision of this policy and of the same config with another velocity field / encoder
+//     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats.
+// Usage: build/benchmarks/policy_bench RUN_DIR [--checkpoint final] [--seeds 10]
+//        [--angles 1.5707963,1.1] [--cost] [--compare KEY=VALUE ...]
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "efflow/nn/adamw.h"
+#include "efflow/nn/serialize.h"
+#include "efflow/policy/toy_task.h"
+#include "efflow/registry/registry.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
+#include "efflow/train/evaluate.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/rollout.h"
+#include "efflow/train/trainer.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+TensorDict first_history(Task& task, const std::vector<ObservationFeature>& features, int64_t to,
+                         uint64_t seed, const std::string& variant) {
+  task.reset(seed, variant);
+  const ObservationDict obs = task.observe(false);
+  TensorDict out;
+  for (const ObservationFeature& f : features) {
+    std::vector<float> one(f.feature_size());
+    convert_observation(f, obs.at(f.key).f32, one.data());
+    std::vector<float> rows;
+    for (int64_t j = 0; j < to; ++j) rows.insert(rows.end(), one.begin(), one.end());
+    Shape shape = {1, to};
+    shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
+    out[f.key] = Tensor::from_vector(shape, std::span<const float>(rows));
+  }
+  return out;
+}
+
+double norm(const Tensor& x) {
+  double s = 0;
+  for (double v : x.to_vector()) s += v * v;
+  return std::sqrt(s);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+struct Cost {
+  double train_ms = 0, decision_ms = 0;
+  int64_t parameters = 0;
+};
+
+Cost measure_cost(const Config& config, int64_t batch, int repeats, int nfe, int64_t candidates) {
+  Experiment e = build_experiment(config, Registry::global(), 0);
+  const TrainingRows all = e.data->all_rows();
+  e.policy->fit_normalizers(all.observations, all.actions, e.data->action_plan(),
+                            e.data->observation_plans());
+  nn::AdamW optimizer(e.policy->network().named_parameters(), nn::AdamWOptions{});
+  Rng rng(1);
+  Cost cost;
+  for (const Tensor& p : e.policy->network().parameters()) cost.parameters += p.numel();
+  std::vector<double> train, decide;
+  for (int r = 0; r < repeats + 1; ++r) {
+    std::vector<int64_t> index(batch);
+    for (int64_t& i : index) i = rng.uniform_int(0, e.data->size());
+    const TrainingRows rows = e.data->rows(index);
+    const auto t0 = std::chrono::steady_clock::now();
+    optimizer.zero_grad();
+    e.policy->loss(rows.observations, rows.actions, rng).total.backward();
+    optimizer.step();
+    const auto t1 = std::chrono::steady_clock::now();
+    TensorDict one;
+    for (const auto& [k, x] : rows.observations) one[k] = slice(x, 0, 0, 1);
+    e.policy->sample(one, 1, nfe, candidates, rng);
+    const auto t2 = std::chrono::steady_clock::now();
+    if (r == 0) continue;  // warm-up
+    train.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    decide.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  cost.train_ms = median(train);
+  cost.decision_ms = median(decide);
+  return cost;
+}
+
+int run(int argc, char** argv) {
+  CLI::App app("Equivariance and cost of a trained simulated-task policy");
+  std::string run_dir, checkpoint = "final";
+  int seeds = 10, repeats = 10, nfe = 1, threads = 0;
+  int64_t batch = 64, candidates = 5;
+  std::vector<double> angles = {M_PI / 2, 1.1};
+  bool equivariance = false, cost = false;
+  std::vector<std::string> compare;
+  app.add_option("run_dir", run_dir, "Run directory")->required();
+  app.add_option("--checkpoint", checkpoint, "best, final or latest");
+  app.add_option("--seeds", seeds, "Episodes whose first observation is turned");
+  app.add_option("--angles", angles, "Turns in radians")->delimiter(',');
+  app.add_flag("--equivariance", equivariance, "Measure the equivariance error");
+  app.add_flag("--cost", cost, "Measure train step and decision time");
+  app.add_option("--compare", compare, "Overrides of a second config for --cost");
+  app.add_option("--batch", batch, "Train-step batch for --cost");
+  app.add_option("--repeats", repeats, "Timed repeats for --cost");
+  app.add_option("--nfe", nfe, "Sampling steps");
+  app.add_option("--candidates", candidates, "Candidates per decision for --cost");
+  app.add_option("--threads", threads, "Threads (0: EFFLOW_NUM_THREADS / all)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (threads > 0) set_num_threads(threads);
+  const Registry& registry = Registry::global();
+  const Config config = Config::load(run_config_path(run_dir));
+  validate_experiment(config, registry);
+  nlohmann::json out = {{"run_dir", run_dir}};
+  if (equivariance) {
+    Experiment e = build_experiment(config, registry, 0);
+    const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run_dir, checkpoint));
+    nn::read_module(archive, archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
+                    e.policy->network());
+    const Policy& policy = *e.policy;
+    const std::vector<ObservationFeature> features = e.data->observation_features();
+    const std::shared_ptr<Task> task = make_sim_task(config, registry);
+    const PolicyShapes& shapes = policy.shapes();
+    for (double angle : angles) {
+      std::vector<double> errors;
+      for (int s = 0; s < seeds; ++s) {
+        const TensorDict o = first_history(*task, features, shapes.obs_horizon,
+                                           kEvalSeedBase + static_cast<uint64_t>(s), e.variant);
+        TensorDict go;
+        for (const ObservationFeature& f : features) {
+          const Tensor& x = o.at(f.key);
+          const Tensor flat = reshape(x, {1, shapes.obs_horizon, f.feature_size()});
+          go[f.key] = reshape(rotate_planar(flat, f.layout, angle), x.shape());
+        }
+        Rng noise_rng(100 + s);
+        const Tensor x0 = Tensor::randn({1, shapes.horizon, shapes.action_dim}, noise_rng);
+        const Tensor gx0 = rotate_planar(x0, shapes.action_layout, angle);
+        Rng rng(7);
+        const Tensor a = policy.sample_from_noise(o, x0, nfe, rng);
+        const Tensor ga = policy.sample_from_noise(go, gx0, nfe, rng);
+        errors.push_back(norm(ga - rotate_planar(a, shapes.action_layout, angle)) / norm(a));
+      }
+      double mean = 0;
+      for (double v : errors) mean += v / errors.size();
+      out["equivariance"].push_back({{"angle_rad", angle},
+                                     {"relative_error_mean", mean},
+                                     {"relative_error_max", *std::max_element(errors.begin(), errors.end())}});
+    }
+  }
+  if (cost) {
+    const Cost own = measure_cost(config, batch, repeats, nfe, candidates);
+    out["cost"] = {{"train_ms", own.train_ms}, {"decision_ms", own.decision_ms},
+                   {"parameters", own.parameters}, {"batch", batch}, {"candidates", candidates}};
+    if (!compare.empty()) {
+      const Config other = Config::load(run_config_path(run_dir), compare);
+      validate_experiment(other, registry);
+      const Cost c = measure_cost(other, batch, repeats, nfe, candidates);
+      out["compare"] = {{"overrides", compare}, {"train_ms", c.train_ms},
+                        {"decision_ms", c.decision_ms}, {"parameters", c.parameters}};
+    }
+  }
+  std::cout << out.dump(2) << std::endl;
+  return 0;
+}
+
+}  // namespace
+}  // namespace efflow
+
+int main(int argc, char** argv) {
+  try {
+    return efflow::run(argc, argv);
+  } catch (const efflow::UserError& e) {
+    std::cerr << "policy_bench: error: " << e.what() << std::endl;
+    return 2;
+  }
+}
