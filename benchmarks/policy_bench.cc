@@ -103,7 +103,7 @@ int run(int argc, char** argv) {
   int seeds = 10, repeats = 10, nfe = 1, threads = 0;
   int64_t batch = 64, candidates = 5;
   std::vector<double> angles = {M_PI / 2, 1.1};
-  bool equivariance = false, cost = false;
+  bool equivariance = false, cost = false, fit = false;
   std::vector<std::string> compare;
   app.add_option("run_dir", run_dir, "Run directory")->required();
   app.add_option("--checkpoint", checkpoint, "best, final or latest");
@@ -111,6 +111,7 @@ int run(int argc, char** argv) {
   app.add_option("--angles", angles, "Turns in radians")->delimiter(',');
   app.add_flag("--equivariance", equivariance, "Measure the equivariance error");
   app.add_flag("--cost", cost, "Measure train step and decision time");
+  app.add_flag("--fit", fit, "Error of the predicted actions on training windows (raw units)");
   app.add_option("--compare", compare, "Overrides of a second config for --cost");
   app.add_option("--batch", batch, "Train-step batch for --cost");
   app.add_option("--repeats", repeats, "Timed repeats for --cost");
@@ -130,7 +131,8 @@ int run(int argc, char** argv) {
   if (equivariance) {
     Experiment e = build_experiment(config, registry, 0);
     const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run_dir, checkpoint));
-    nn::read_module(archive, archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
+    nn::read_module(archive,
+                    archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
                     e.policy->network());
     const Policy& policy = *e.policy;
     const std::vector<ObservationFeature> features = e.data->observation_features();
@@ -157,21 +159,60 @@ int run(int argc, char** argv) {
       }
       double mean = 0;
       for (double v : errors) mean += v / errors.size();
-      out["equivariance"].push_back({{"angle_rad", angle},
-                                     {"relative_error_mean", mean},
-                                     {"relative_error_max", *std::max_element(errors.begin(), errors.end())}});
+      out["equivariance"].push_back(
+          {{"angle_rad", angle},
+           {"relative_error_mean", mean},
+           {"relative_error_max", *std::max_element(errors.begin(), errors.end())}});
     }
+  }
+  if (fit) {
+    // How far the policy's samples are from the demonstrations' actions on training windows:
+    // mean |error| of position (m), rotation rows and gripper over the executed steps [1, 9).
+    Experiment e = build_experiment(config, registry, 0);
+    const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run_dir, checkpoint));
+    nn::read_module(archive,
+                    archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
+                    e.policy->network());
+    Rng rng(3);
+    std::vector<int64_t> index;
+    for (int i = 0; i < 64; ++i) index.push_back(rng.uniform_int(0, e.data->size()));
+    const TrainingRows rows = e.data->rows(index);
+    const Tensor pred = e.policy->sample(rows.observations, 64, nfe, 1, rng);  // [64, 1, Tp, 10]
+    const std::vector<double> p = pred.to_vector(), t = rows.actions.to_vector();
+    const int64_t tp = e.policy->shapes().horizon;
+    double pos = 0, rot = 0, grip = 0, pos0 = 0;
+    int64_t n = 0;
+    for (int64_t b = 0; b < 64; ++b) {
+      for (int64_t j = 1; j < 9; ++j, ++n) {
+        const int64_t o = (b * tp + j) * 10;
+        for (int d = 0; d < 3; ++d) pos += std::abs(p[o + d] - t[o + d]) / 3;
+        for (int d = 3; d < 9; ++d) rot += std::abs(p[o + d] - t[o + d]) / 6;
+        grip += std::abs(p[o + 9] - t[o + 9]);
+        // The error of "stay where the first predicted step is": the scale of the motion.
+        const int64_t o1 = (b * tp + 1) * 10;
+        for (int d = 0; d < 3; ++d) pos0 += std::abs(t[o1 + d] - t[o + d]) / 3;
+      }
+    }
+    out["fit"] = {{"position_m", pos / n},
+                  {"rotation", rot / n},
+                  {"gripper", grip / n},
+                  {"position_motion_m", pos0 / n}};
   }
   if (cost) {
     const Cost own = measure_cost(config, batch, repeats, nfe, candidates);
-    out["cost"] = {{"train_ms", own.train_ms}, {"decision_ms", own.decision_ms},
-                   {"parameters", own.parameters}, {"batch", batch}, {"candidates", candidates}};
+    out["cost"] = {{"train_ms", own.train_ms},
+                   {"decision_ms", own.decision_ms},
+                   {"parameters", own.parameters},
+                   {"batch", batch},
+                   {"candidates", candidates}};
     if (!compare.empty()) {
       const Config other = Config::load(run_config_path(run_dir), compare);
       validate_experiment(other, registry);
       const Cost c = measure_cost(other, batch, repeats, nfe, candidates);
-      out["compare"] = {{"overrides", compare}, {"train_ms", c.train_ms},
-                        {"decision_ms", c.decision_ms}, {"parameters", c.parameters}};
+      out["compare"] = {{"overrides", compare},
+                        {"train_ms", c.train_ms},
+                        {"decision_ms", c.decision_ms},
+                        {"parameters", c.parameters}};
     }
   }
   std::cout << out.dump(2) << std::endl;

@@ -1,14 +1,26 @@
 #!/usr/bin/env bash
-# The main job, end to end on a fresh machine: build efflow, print the self-check summary
-# (gradient checks and equivariance errors), train EfficientFlow (FABO) on the default toy task
-# and evaluate it at 1, 2, 5 and 10 NFE, then measure the ConditionalUnet1D training step and
-# 5-candidate inference at the reference scale ([64, 128, 256], batch 64, horizon 16).
+# The main job, end to end at small scale on a fresh machine (after scripts/install-deps.sh):
+# build efflow, collect 112 scripted demonstrations of stack D1 (101 in mask/train), train
+# EfficientFlow (C8-equivariant state policy, FABO, 1-step Euler) from low-dim state, evaluate
+# 50 episodes at NFE 1 with seeds disjoint from the demonstrations', and print the success rate
+# and the path of a video. About 20 minutes on 2 cores after the build.
+#   MAIN_JOB_STEPS=N   training steps (default 5000)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-build/apps/efflow selfcheck
-run_dir=runs/main-job/toy_fabo-$(date +%Y%m%d-%H%M%S)
-build/apps/efflow train configs/experiments/toy_fabo.yaml --out "$run_dir"
-build/apps/efflow eval "$run_dir" --nfe 1,2,5,10
-build/benchmarks/unet1d_bench --dims 64,128,256 --batch 64 --horizon 16 --action-dim 10 \
-  --cond-dim 128 --threads "$(nproc)"
+efflow=build/apps/efflow
+threads=$(nproc)
+mkdir -p data
+if [[ ! -f data/stack_d1.hdf5 ]]; then
+  "$efflow" collect --task stack --variant D1 --episodes 112 --seed 1 --workers "$threads" \
+    --out data/stack_d1.hdf5.part
+  mv data/stack_d1.hdf5.part data/stack_d1.hdf5
+fi
+run_dir=$("$efflow" --threads "$threads" train configs/experiments/bullet_state.yaml \
+  task=stack_d1 policy=efficientflow "policy.velocity_field.down_dims=[16,32,64]" \
+  train.steps="${MAIN_JOB_STEPS:-5000}" eval.every=0 eval.episodes=10 | tail -n 1)
+# efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
+"$efflow" --threads "$threads" eval "$run_dir" --episodes 50 --nfe 1 --workers "$threads" \
+  --video "$run_dir/videos" > /dev/null
+echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/)"
+echo "video: $run_dir/videos/episode_0.mp4"

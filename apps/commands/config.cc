@@ -39,7 +39,7 @@ void setup_config(CLI::App& parent) {
   command->add_option("file", options->file, "Config file (YAML)")->required();
   command->add_option("overrides", options->overrides,
                       "KEY=VALUE overrides, VALUE in YAML (train.steps=2000, "
-                      "policy.sampler.nfe=[1,3,5])");
+                      "eval.nfe=[1,3,5] task=stack_d1)");
   command->add_flag("--check", options->check,
                     "Also validate every section and plugin block (unknown keys, types, names)");
   command->callback([options] { run_config(*options); });

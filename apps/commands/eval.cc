@@ -2,8 +2,10 @@
 //   toy tasks:       --nfe 1,2,5,10 --samples N --projections P --raw-weights
 //   simulated tasks: --checkpoint best|final|latest --episodes N --nfe 1,3,5 --seed S
 //                    --workers N --video DIR
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "command.h"
 #include "efflow/train/evaluate.h"
@@ -46,7 +48,18 @@ void run_eval(const EvalArgs& args) {
     if (args.seed >= 0) o.seed = static_cast<uint64_t>(args.seed);
     o.workers = args.workers;
     o.video_dir = args.video_dir;
-    std::cout << evaluate_sim_run(args.run_dir, Registry::global(), o) << std::endl;
+    const std::string text = evaluate_sim_run(args.run_dir, Registry::global(), o);
+    std::cout << text << std::endl;
+    const nlohmann::json j = nlohmann::json::parse(text);
+    for (const auto& r : j["results"]) {
+      std::fprintf(stderr,
+                   "%s %s, %s, NFE %d: success %.2f over %d episodes, %.1f ms per decision "
+                   "(median; p99 %.1f)\n",
+                   j["task"].get<std::string>().c_str(), j["variant"].get<std::string>().c_str(),
+                   j["objective"].get<std::string>().c_str(), r["nfe"].get<int>(),
+                   r["success_rate"].get<double>(), j["episodes"].get<int>(),
+                   r["decision_ms_median"].get<double>(), r["decision_ms_p99"].get<double>());
+    }
     return;
   }
   ToyEvalOptions options = toy_eval_options(args.run_dir);

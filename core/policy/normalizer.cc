@@ -34,15 +34,19 @@ void Normalizer::fit(const Tensor& data, const NormalizationPlan& plan) {
       absmax[j] = std::max(absmax[j], std::abs(x));
     }
   }
+  constexpr double kRangeEps = 1e-4;
   std::vector<float> scale(d, 1.0f), offset(d, 0.0f);
   for (auto [a, b] : plan.symmetric_pairs) {
     const double m = std::max(absmax[a], absmax[b]);
-    if (m > 1e-12) scale[a] = scale[b] = static_cast<float>(1.0 / m);
+    if (m > kRangeEps) scale[a] = scale[b] = static_cast<float>(1.0 / m);
   }
   for (int64_t j : plan.min_max) {
     const double range = hi[j] - lo[j];
     offset[j] = static_cast<float>(0.5 * (hi[j] + lo[j]));
-    if (range > 1e-12) scale[j] = static_cast<float>(2.0 / range);
+    // A feature that barely moves in the data (a cube resting on the table: z varies by 1e-5 m
+    // of solver noise) keeps scale 1: stretching its noise to [-1, 1] would turn a 0.1 mm
+    // difference at run time into a large input (Diffusion Policy's range_eps, 1e-4).
+    if (range > kRangeEps) scale[j] = static_cast<float>(2.0 / range);
   }
   scale_.copy_(Tensor::from_vector({d}, std::span<const float>(scale)).to(scale_.dtype()));
   offset_.copy_(Tensor::from_vector({d}, std::span<const float>(offset)).to(offset_.dtype()));

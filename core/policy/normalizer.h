@@ -27,7 +27,7 @@ class EFFLOW_EXPORT Normalizer : public nn::Module {
  public:
   explicit Normalizer(int64_t dim);  // identity until fit()
   std::string type_name() const override { return "Normalizer"; }
-  // data [..., dim] (any leading shape). A constant feature keeps scale 1.
+  // data [..., dim] (any leading shape). A feature whose range is below 1e-4 keeps scale 1.
   void fit(const Tensor& data, const NormalizationPlan& plan);
   Tensor normalize(const Tensor& x) const;    // [..., dim]
   Tensor unnormalize(const Tensor& y) const;  // [..., dim]
