@@ -273,7 +273,7 @@ TEST(Samplers, DdimRejectsAnUnknownSpacing) {
     FAIL() << "expected a UserError";
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find(
-                  "timestep_spacing: expected 'trailing' or 'leading', got 'trialing'"),
+                  "timestep_spacing: expected one of 'trailing', 'leading', got 'trialing'"),
               std::string::npos)
         << e.what();
   }
