@@ -18,7 +18,7 @@
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/serialize.h"
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/registry/registry.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"

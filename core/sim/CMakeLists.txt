@@ -6,6 +6,7 @@ target_sources(efflow_core PRIVATE
   planar_geometry.cc
   renderer.cc
   staged_expert.cc
+  toy_task.cc
   tabletop_task.cc
   world.cc)
 target_include_directories(efflow_core PRIVATE ${BULLET_INCLUDE_DIRS})

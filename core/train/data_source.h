@@ -17,7 +17,7 @@
 
 #include "efflow/policy/normalizer.h"
 #include "efflow/policy/shapes.h"
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/sim/task.h"
 
 namespace efflow {

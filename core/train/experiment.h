@@ -19,7 +19,7 @@
 
 #include "efflow/config/config.h"
 #include "efflow/policy/policy.h"
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
 #include "efflow/train/data_source.h"

@@ -10,6 +10,7 @@
 
 #include "efflow/policy/pose.h"
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
 
 namespace efflow {
 namespace {
@@ -82,6 +83,15 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
                     "-D actions; simulated tasks are driven by the 10-D pose");
   }
   const int workers = std::max(1, options.workers);
+  // Episode workers share the cores: each runs its GEMMs on cores / workers threads, so that
+  // OpenMP teams do not oversubscribe the machine and spin-wait (restored on return).
+  struct ThreadShare {
+    int saved = num_threads();
+    explicit ThreadShare(int workers) {
+      if (workers > 1) set_num_threads(std::max(1, saved / workers));
+    }
+    ~ThreadShare() { set_num_threads(saved); }
+  } share(workers);
   std::vector<std::shared_ptr<Task>> tasks(workers);
   std::vector<RolloutResult> results;
   const int64_t to = policy.shapes().obs_horizon;

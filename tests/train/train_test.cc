@@ -9,7 +9,7 @@
 
 #include "efflow/config/schema.h"
 #include "efflow/policy/candidate_selection.h"
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"

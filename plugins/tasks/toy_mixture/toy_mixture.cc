@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/registry/plugin_abi.h"
 
 namespace efflow {

@@ -1,4 +1,4 @@
-#include "efflow/policy/toy_task.h"
+#include "efflow/sim/toy_task.h"
 
 #include <cmath>
 

@@ -1,6 +1,8 @@
 // ToyTask: a known distribution of (observation, action sequence) pairs with no physics, for
 // measuring what the paper claims on ground truth: sample quality per NFE, straightness of
 // the sampling path, and equivariance. Plugins of kind "toy_task" (plugins/tasks/toy_*).
+// It lives beside Task (task.h): the two kinds of task an experiment runs on, the toy ones
+// without physics; policy/ knows neither.
 #pragma once
 
 #include "efflow/policy/shapes.h"
