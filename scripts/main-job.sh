@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The main job, end to end at small scale on a fresh machine (after scripts/install-deps.sh):
 # build efflow, collect 112 scripted demonstrations of stack D1 (101 in mask/train), train
-# EfficientFlow (C8-equivariant state policy, FABO, 1-step Euler) from low-dim state, evaluate
-# 50 episodes at NFE 1 with seeds disjoint from the demonstrations', and print the success rate
-# and the path of a video. About 20 minutes on 2 cores after the build.
-#   MAIN_JOB_STEPS=N   training steps (default 5000)
+# EfficientFlow (C8-equivariant state policy, FABO, Euler) from low-dim state, evaluate 50
+# episodes at NFE 1 (and 3) with seeds disjoint from the demonstrations', and print the success
+# rates and the path of a video. About 20 minutes on 2 idle cores after the build. At this
+# budget expect a low 1-step success (benchmarks/results/policy.md, run c: 0.08 at NFE 1 and
+# 0.34 at NFE 3 after 6000 steps).
+#   MAIN_JOB_STEPS=N   training steps (default 6000)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
@@ -18,9 +20,9 @@ if [[ ! -f data/stack_d1.hdf5 ]]; then
 fi
 run_dir=$("$efflow" --threads "$threads" train configs/experiments/bullet_state.yaml \
   task=stack_d1 policy=efficientflow "policy.velocity_field.down_dims=[16,32,64]" \
-  train.steps="${MAIN_JOB_STEPS:-5000}" eval.every=0 eval.episodes=10 | tail -n 1)
+  train.steps="${MAIN_JOB_STEPS:-6000}" eval.every=0 eval.episodes=10 | tail -n 1)
 # efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
-"$efflow" --threads "$threads" eval "$run_dir" --episodes 50 --nfe 1 --workers "$threads" \
+"$efflow" --threads "$threads" eval "$run_dir" --episodes 50 --nfe 1,3 --workers "$threads" \
   --video "$run_dir/videos" > /dev/null
 echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/)"
 echo "video: $run_dir/videos/episode_0.mp4"
