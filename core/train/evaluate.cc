@@ -43,15 +43,20 @@ ConfigSchema eval_schema() {
   // Simulated tasks (rollouts).
   const RolloutOptions r;
   s.field({"every", ParamType::kInt, int64_t{0},
-           "simulated tasks: training steps between rollout evaluations; 0 = only at the end"});
-  s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE"});
-  s.field({"workers", ParamType::kInt, int64_t{1}, "simulated tasks: episode worker threads"});
+           "simulated tasks: training steps between rollout evaluations; 0 = only at the end",
+           ParamDomain::at_least(0)});
+  s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE",
+           ParamDomain::at_least(1)});
+  s.field({"workers", ParamType::kInt, int64_t{1}, "simulated tasks: episode worker threads",
+           ParamDomain::at_least(1)});
   s.field({"candidates", ParamType::kInt, r.selection.candidates,
-           "simulated tasks: candidates per decision (one batched call)"});
+           "simulated tasks: candidates per decision (one batched call)",
+           ParamDomain::at_least(1)});
   s.field({"reset_every", ParamType::kInt, r.selection.reset_every,
-           "simulated tasks: a random candidate on the first and every k-th decision"});
+           "simulated tasks: a random candidate on the first and every k-th decision",
+           ParamDomain::at_least(1)});
   s.field({"max_steps", ParamType::kInt, int64_t{0},
-           "simulated tasks: steps per episode; 0 = the task's horizon"});
+           "simulated tasks: steps per episode; 0 = the task's horizon", ParamDomain::at_least(0)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("eval", eval_schema);
@@ -224,14 +229,11 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   const PolicyShapes& shapes = experiment.data->shapes();
   // Executed steps [To - 1, To - 1 + Ta) of the prediction (the reference's [1, 9) for To = 2):
   // the prediction starts at the oldest observation of the history.
-  const ConfigNode* data = config.find("data");
-  const int64_t ta = data && data->find("action_steps") ? data->at("action_steps").as_int() : 8;
+  const int64_t ta = experiment.action_steps;
   sel.execute_from = shapes.obs_horizon - 1;
   sel.execute = ta;
   sel.overlap_from = ta;
   sel.overlap = std::min<int64_t>(ta, shapes.horizon - ta);
-  if (e.options.episodes < 1) config.at("eval.episodes").fail("expected >= 1");
-  if (e.every < 0) config.at("eval.every").fail("expected >= 0");
   with_block_context(section ? *section : config.root(), [&] { sel.check(shapes.horizon); });
   e.features = experiment.data->observation_features();
   const Registry* registry = &Registry::global();

@@ -166,8 +166,10 @@ Experiment build_experiment(const Config& config, const Registry& registry, uint
     e.task_name = task->name();
     e.variant = sim_variant(config, *task);
     const ConfigNode* section = config.find("data");
+    const DemoDataOptions options = demo_options(config);
+    e.action_steps = options.action_steps;
     e.data = with_block_context(section ? *section : task_block(config),
-                                [&] { return make_demo_data_source(demo_options(config), *task); });
+                                [&] { return make_demo_data_source(options, *task); });
   }
   e.policy = build_policy(config, registry, e.data->shapes(), seed);
   return e;

@@ -19,9 +19,9 @@
 
 #include "efflow/config/config.h"
 #include "efflow/policy/policy.h"
-#include "efflow/sim/toy_task.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/train/data_source.h"
 
 namespace efflow {
@@ -36,6 +36,7 @@ struct Experiment {
   std::string task_name;
   std::shared_ptr<ToyTask> toy_task;  // null for a simulated task
   std::string variant;                // simulated tasks
+  int64_t action_steps = 8;           // simulated tasks: Ta, steps executed per decision
   bool is_toy() const { return toy_task != nullptr; }
 };
 

@@ -10,3 +10,6 @@ target_include_directories(train_data_source_test PRIVATE ${CMAKE_SOURCE_DIR})
 efflow_add_test(resume_test resume_test.cc)
 add_dependencies(resume_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
                  encoder_state_mlp)
+target_link_libraries(train_data_source_test PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(train_data_source_test lift field_unet1d encoder_state_mlp objective_fabo
+                 sampler_euler)

@@ -9,10 +9,15 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "efflow/data/collect.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/policy/pose.h"
+#include "efflow/train/evaluate.h"
+#include "efflow/train/experiment.h"
+#include "efflow/train/trainer.h"
 #include "plugins/tasks/lift/lift_task.h"
 
 namespace efflow {
@@ -280,6 +285,61 @@ TEST_F(DemoDataSourceTest, BadInputIsRefusedNamingTheFileDemoAndKey) {
     // The same file is fine without that key.
     EXPECT_EQ(refusal(options(extra_path), task_), "");
   }
+}
+
+}  // namespace
+}  // namespace efflow
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The whole path on a simulated task, small: demonstrations -> efflow's trainer (state
+// policy, rollouts during training) -> efflow eval's eval.json. Success is not asserted (a
+// few steps learn nothing); the files and their fields are.
+TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts) {
+  const std::string path = write("e2e", lift_demos());
+  const fs::path run =
+      fs::temp_directory_path() / ("efflow_sim_train_" + std::to_string(::getpid()));
+  fs::remove_all(run);
+  const Config config =
+      Config::load(std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+                   {"task=lift_d0", "policy=nonequi", "data.path=" + path,
+                    "policy.velocity_field.down_dims=[8,16]", "train.steps=4", "train.log_every=2",
+                    "train.checkpoint_every=2", "train.warmup_steps=1", "eval.every=2",
+                    "eval.episodes=2", "eval.workers=2", "eval.max_steps=16"});
+  const Registry& registry = Registry::global();
+  validate_experiment(config, registry);
+  const TrainOutcome outcome = train_experiment(config, registry, run.string());
+  EXPECT_GE(outcome.last_success_rate, 0.0);
+  for (const char* f : {"checkpoints/best.h5", "checkpoints/final.h5", "metrics.jsonl"}) {
+    EXPECT_TRUE(fs::exists(run / f)) << f;
+  }
+  int evaluations = 0;
+  std::ifstream metrics(run / "metrics.jsonl");
+  for (std::string line; std::getline(metrics, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (j.contains("eval")) {
+      ++evaluations;
+      EXPECT_TRUE(j["eval"].contains("success_nfe1")) << line;
+    }
+  }
+  EXPECT_EQ(evaluations, 2);  // at step 2 and at the end
+
+  SimEvalOverrides overrides;
+  overrides.checkpoint = "best";
+  overrides.nfe = {1, 2};
+  const auto j = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, overrides));
+  ASSERT_EQ(j["results"].size(), 2u);
+  for (const auto& r : j["results"]) {
+    ASSERT_EQ(r["episodes"].size(), 2u);
+    EXPECT_GE(r["decision_ms_median"].get<double>(), 0.0);
+    // Evaluation seeds are disjoint from the demonstrations' (collect: seed * 1000003 + k).
+    for (const auto& e : r["episodes"]) EXPECT_GE(e["seed"].get<uint64_t>(), kEvalSeedBase);
+  }
+  EXPECT_TRUE(fs::exists(run / "eval.json"));
+  fs::remove_all(run);
 }
 
 }  // namespace
