@@ -18,14 +18,15 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_CXX_VISIBILITY_PRESET hidden)
 set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-# The installed `efflow` finds libefflow_core beside it without LD_LIBRARY_PATH.
-set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -march=${EFFLOW_ARCH})
 # GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen uses them.
 add_compile_options(-Wno-maybe-uninitialized)
 
 include(GNUInstallDirs)
+# The installed `efflow` finds libefflow_core beside it without LD_LIBRARY_PATH. After
+# GNUInstallDirs: before it CMAKE_INSTALL_LIBDIR is empty on a fresh configure.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(GenerateExportHeader)
 include(cmake/efflow_plugin.cmake)
 
