@@ -18,8 +18,8 @@
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/serialize.h"
-#include "efflow/sim/toy_task.h"
 #include "efflow/registry/registry.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/train/evaluate.h"

@@ -401,10 +401,9 @@ void compare(const Archive& archive, const std::string& group, const NamedTensor
 [[noreturn]] void report(const Archive& archive, const std::vector<std::string>& problems) {
   // A checkpoint of another network differs everywhere: a few problems say which, the count
   // says how much (keeps the error one readable line).
-  std::string message = describe_source(archive) + ": cannot load (" +
-                        std::to_string(problems.size()) +
-                        (problems.size() == 1 ? " problem" : " problems") +
-                        "; is it from another config?): ";
+  std::string message =
+      describe_source(archive) + ": cannot load (" + std::to_string(problems.size()) +
+      (problems.size() == 1 ? " problem" : " problems") + "; is it from another config?): ";
   const size_t shown = std::min<size_t>(problems.size(), 2);
   for (size_t i = 0; i < shown; ++i) message += (i ? "; " : "") + problems[i];
   if (problems.size() > shown)

@@ -17,8 +17,8 @@
 
 #include "efflow/policy/normalizer.h"
 #include "efflow/policy/shapes.h"
-#include "efflow/sim/toy_task.h"
 #include "efflow/sim/task.h"
+#include "efflow/sim/toy_task.h"
 
 namespace efflow {
 

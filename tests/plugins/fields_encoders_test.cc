@@ -10,9 +10,9 @@
 #include "efflow/equi/field_type.h"
 #include "efflow/nn/conditional_unet1d.h"
 #include "efflow/policy/encoder.h"
-#include "efflow/sim/toy_task.h"
 #include "efflow/policy/velocity_field.h"
 #include "efflow/registry/registry.h"
+#include "efflow/sim/toy_task.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 

@@ -28,8 +28,7 @@ class MeanFlow : public Objective {
         equal_fraction_(p.get_double("equal_fraction")),
         jvp_step_(p.get_double("jvp_step")),
         weight_eps_(p.get_double("adaptive_eps")),
-        weight_power_(p.get_double("adaptive_power")) {
-  }
+        weight_power_(p.get_double("adaptive_power")) {}
 
   LossTerms loss(const VelocityField& field, const Tensor& x, const Tensor& condition,
                  Rng& rng) const override {

@@ -7,8 +7,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "efflow/sim/toy_task.h"
 #include "efflow/registry/plugin_abi.h"
+#include "efflow/sim/toy_task.h"
 
 namespace efflow {
 namespace {
