@@ -17,7 +17,6 @@
 #include <nlohmann/json.hpp>
 
 #include "efflow/nn/adamw.h"
-#include "efflow/nn/serialize.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/toy_task.h"
 #include "efflow/tensor/ops.h"
@@ -35,18 +34,7 @@ namespace fs = std::filesystem;
 TensorDict first_history(Task& task, const std::vector<ObservationFeature>& features, int64_t to,
                          uint64_t seed, const std::string& variant) {
   task.reset(seed, variant);
-  const ObservationDict obs = task.observe(false);
-  TensorDict out;
-  for (const ObservationFeature& f : features) {
-    std::vector<float> one(f.feature_size());
-    convert_observation(f, obs.at(f.key).f32, one.data());
-    std::vector<float> rows;
-    for (int64_t j = 0; j < to; ++j) rows.insert(rows.end(), one.begin(), one.end());
-    Shape shape = {1, to};
-    shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
-    out[f.key] = Tensor::from_vector(shape, std::span<const float>(rows));
-  }
-  return out;
+  return observation_history({task.observe(false)}, features, to);
 }
 
 double norm(const Tensor& x) {
@@ -130,10 +118,7 @@ int run(int argc, char** argv) {
   nlohmann::json out = {{"run_dir", run_dir}};
   if (equivariance) {
     Experiment e = build_experiment(config, registry, 0);
-    const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run_dir, checkpoint));
-    nn::read_module(archive,
-                    archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
-                    e.policy->network());
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), e.policy->network());
     const Policy& policy = *e.policy;
     const std::vector<ObservationFeature> features = e.data->observation_features();
     const std::shared_ptr<Task> task = make_sim_task(config, registry);
@@ -169,10 +154,7 @@ int run(int argc, char** argv) {
     // How far the policy's samples are from the demonstrations' actions on training windows:
     // mean |error| of position (m), rotation rows and gripper over the executed steps [1, 9).
     Experiment e = build_experiment(config, registry, 0);
-    const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run_dir, checkpoint));
-    nn::read_module(archive,
-                    archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model",
-                    e.policy->network());
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), e.policy->network());
     Rng rng(3);
     std::vector<int64_t> index;
     for (int i = 0; i < 64; ++i) index.push_back(rng.uniform_int(0, e.data->size()));

@@ -1,6 +1,7 @@
 #include "efflow/data/sequence_dataset.h"
 
 #include <algorithm>
+#include <utility>
 
 #include "efflow/tensor/error.h"
 
@@ -70,6 +71,27 @@ const SequenceDataset::Column& SequenceDataset::column(const std::string& key) c
   for (const Column& c : columns_)
     if (c.key == key) return c;
   throw UserError("sequence dataset: no key '" + key + "' (loaded keys only)");
+}
+
+SequenceDataset::Column& SequenceDataset::column(const std::string& key) {
+  return const_cast<Column&>(std::as_const(*this).column(key));
+}
+
+void SequenceDataset::convert_column(
+    const std::string& key, const Shape& step_shape,
+    const std::function<void(std::span<const float>, float*)>& convert) {
+  Column& c = column(key);
+  if (c.bytes) throw UserError("sequence dataset: '" + key + "' holds bytes (images)");
+  const int64_t rows = static_cast<int64_t>(c.values.size()) / c.row_size;
+  const int64_t new_size = shape_numel(step_shape);
+  std::vector<float> converted(static_cast<size_t>(rows * new_size));
+  for (int64_t r = 0; r < rows; ++r) {
+    convert({c.values.data() + r * c.row_size, static_cast<size_t>(c.row_size)},
+            converted.data() + r * new_size);
+  }
+  c.values = std::move(converted);
+  c.step_shape = step_shape;
+  c.row_size = new_size;
 }
 
 const Shape& SequenceDataset::step_shape(const std::string& key) const {

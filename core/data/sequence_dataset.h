@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -53,6 +54,12 @@ class EFFLOW_EXPORT SequenceDataset {
   // Which demo window `i` comes from and the demo step of its first row (may be negative).
   std::pair<int, int64_t> window(int64_t i) const;
 
+  // Rewrites every row of the float column `key` once, in place: convert(row in, row out),
+  // rows of `step_shape` afterwards (e.g. 7-D task actions -> 10-D poses), so that batches
+  // need no per-step conversion. UserError for an unknown or byte (image) key.
+  void convert_column(const std::string& key, const Shape& step_shape,
+                      const std::function<void(std::span<const float>, float*)>& convert);
+
   // Windows `indices` stacked: key -> [B, horizon, step shape...], float32.
   TensorDict batch(std::span<const int64_t> indices) const;
 
@@ -66,6 +73,7 @@ class EFFLOW_EXPORT SequenceDataset {
     std::vector<uint8_t> raw;
   };
   const Column& column(const std::string& key) const;
+  Column& column(const std::string& key);
 
   SequenceOptions options_;
   std::vector<std::string> keys_, demos_;

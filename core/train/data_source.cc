@@ -107,6 +107,12 @@ class DemoDataSource : public DataSource {
                       "/actions has rows of shape " + shape_string(action_shape) + ", task '" +
                       task.name() + "' takes " + std::to_string(kTaskActionDim) + "-D actions");
     }
+    windows_->convert_column("actions", {kPoseActionDim}, [](std::span<const float> a, float* out) {
+      double in[kTaskActionDim];
+      std::copy(a.begin(), a.end(), in);
+      const std::array<double, kPoseActionDim> pose = pose10_from_task_action(in);
+      std::copy(pose.begin(), pose.end(), out);
+    });
     const auto symmetry = task.observation_symmetry();
     shapes_.action_dim = kPoseActionDim;
     shapes_.horizon = options.horizon;
@@ -120,6 +126,11 @@ class DemoDataSource : public DataSource {
       }
       ObservationFeature f =
           observation_feature(key, it->second, windows_->step_shape("obs/" + key));
+      if (f.feature_shape != f.raw_shape) {
+        windows_->convert_column(
+            "obs/" + key, f.feature_shape,
+            [&f](std::span<const float> raw, float* out) { convert_observation(f, raw, out); });
+      }
       shapes_.observations[key] = ObservationSpec{f.feature_shape, f.layout, false};
       features_.push_back(std::move(f));
     }
@@ -139,40 +150,15 @@ class DemoDataSource : public DataSource {
   int64_t size() const override { return windows_->size(); }
   std::vector<ObservationFeature> observation_features() const override { return features_; }
 
+  // The columns were converted once at load (actions to the 10-D pose, quaternions to
+  // rotation rows): a batch only gathers, and keeps the window's first To observation steps
+  // (Diffusion Policy's alignment).
   TrainingRows rows(std::span<const int64_t> indices) const override {
-    const TensorDict raw = windows_->batch(indices);
-    const int64_t b = static_cast<int64_t>(indices.size()), tp = shapes_.horizon;
-    const int64_t to = shapes_.obs_horizon;
+    TensorDict raw = windows_->batch(indices);
     TrainingRows out;
-    {
-      const Tensor& a = raw.at("actions");  // [B, Tp, 7] float32
-      const float* src = a.data<float>();
-      std::vector<float> pose(static_cast<size_t>(b * tp * kPoseActionDim));
-      for (int64_t r = 0; r < b * tp; ++r) {
-        double in[kTaskActionDim];
-        for (int i = 0; i < kTaskActionDim; ++i) in[i] = src[r * kTaskActionDim + i];
-        const std::array<double, 10> p = pose10_from_task_action(in);
-        for (int i = 0; i < kPoseActionDim; ++i)
-          pose[r * kPoseActionDim + i] = static_cast<float>(p[i]);
-      }
-      out.actions = Tensor::from_vector({b, tp, kPoseActionDim}, std::span<const float>(pose));
-    }
+    out.actions = std::move(raw.at("actions"));
     for (const ObservationFeature& f : features_) {
-      const Tensor& x = raw.at("obs/" + f.key);  // [B, Tp, raw...]
-      const float* src = x.data<float>();
-      Shape shape = {b, to};
-      shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
-      Tensor t = Tensor::empty(shape);
-      float* dst = t.data<float>();
-      // The history is the window's first To steps (Diffusion Policy's alignment).
-      for (int64_t k = 0; k < b; ++k) {
-        for (int64_t j = 0; j < to; ++j) {
-          convert_observation(
-              f, {src + (k * tp + j) * f.raw_size(), static_cast<size_t>(f.raw_size())},
-              dst + (k * to + j) * f.feature_size());
-        }
-      }
-      out.observations[f.key] = std::move(t);
+      out.observations[f.key] = slice(raw.at("obs/" + f.key), 1, 0, shapes_.obs_horizon);
     }
     return out;
   }

@@ -10,7 +10,6 @@
 #include <numbers>
 
 #include "efflow/config/schema.h"
-#include "efflow/nn/serialize.h"
 #include "efflow/policy/metrics.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/tensor/ops.h"
@@ -140,11 +139,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
                     "' is evaluated by rollouts (efflow eval RUN_DIR --episodes N)");
   }
-  const nn::Archive archive = nn::Archive::load(checkpoint);
-  const std::string group =
-      options.use_ema && archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model";
-  nn::read_module(archive, group, e.policy->network());
-  e.policy->network().eval();
+  load_policy_weights(checkpoint, e.policy->network(), options.use_ema);
   const Policy& policy = *e.policy;
   const ToyTask& task = *e.toy_task;
 
@@ -299,11 +294,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
                     ": a toy run is evaluated by its distribution metrics (efflow eval "
                     "RUN_DIR --nfe ...), not rollouts");
   }
-  const nn::Archive archive = nn::Archive::load(checkpoint);
-  const std::string group =
-      archive.contains("ema/buffers/normalizers.action.scale") ? "ema" : "model";
-  nn::read_module(archive, group, e.policy->network());
-  e.policy->network().eval();
+  load_policy_weights(checkpoint, e.policy->network());
   SimEvaluation evaluation = sim_evaluation(config, e);
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
   if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;

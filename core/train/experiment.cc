@@ -58,16 +58,10 @@ std::string sim_variant(const Config& config, const Task& task) {
   const ConfigNode& block = task_block(config);
   const ConfigNode* v = block.find("variant");
   const std::vector<std::string> variants = task.variants();
-  if (!v) {
-    block.fail("a simulated task needs `variant:` (one of " + [&] {
-      std::string all;
-      for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
-      return all;
-    }() + ")");
-  }
+  std::string all;
+  for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
+  if (!v) block.fail("a simulated task needs `variant:` (one of " + all + ")");
   if (std::find(variants.begin(), variants.end(), v->as_string()) == variants.end()) {
-    std::string all;
-    for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
     v->fail("task '" + task.name() + "' has no variant '" + v->as_string() + "' (expected one of " +
             all + ")");
   }

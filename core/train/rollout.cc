@@ -15,10 +15,17 @@
 namespace efflow {
 namespace {
 
-// The policy's observation history [1, To, ...] from the last To observations (the first one
-// repeated at an episode's start, as the training windows' padding).
-TensorDict history_tensors(const std::deque<ObservationDict>& history,
-                           const std::vector<ObservationFeature>& features, int64_t to) {
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+  return v[i];
+}
+
+}  // namespace
+
+TensorDict observation_history(const std::deque<ObservationDict>& history,
+                               const std::vector<ObservationFeature>& features, int64_t to) {
   TensorDict out;
   for (const ObservationFeature& f : features) {
     Shape shape = {1, to};
@@ -37,15 +44,6 @@ TensorDict history_tensors(const std::deque<ObservationDict>& history,
   }
   return out;
 }
-
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t i = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
-  return v[i];
-}
-
-}  // namespace
 
 void parallel_episodes(int64_t count, int workers,
                        const std::function<void(int worker, int64_t index)>& work) {
@@ -118,7 +116,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       bool success = false;
       while (steps < max_steps && !success) {
         const auto start = std::chrono::steady_clock::now();
-        const Tensor actions = runtime.act(history_tensors(history, features, to));  // [Ta, 10]
+        const Tensor actions = runtime.act(observation_history(history, features, to));  // [Ta, 10]
         decision_ms[k].push_back(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
                 .count());

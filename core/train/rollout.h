@@ -7,6 +7,7 @@
 // (efflow collect uses seed * 1000003 + k with small seeds and k < attempts).
 #pragma once
 
+#include <deque>
 #include <functional>
 #include <memory>
 #include <string>
@@ -51,6 +52,13 @@ struct RolloutResult {
 EFFLOW_EXPORT std::vector<RolloutResult> run_rollouts(
     const Policy& policy, const std::vector<ObservationFeature>& features,
     const std::function<std::shared_ptr<Task>()>& make_task, const RolloutOptions& options);
+
+// The policy's observation history [1, To, ...] per feature from the last To observations of
+// `history` (oldest first; the first one repeated while there are fewer, as the training
+// windows' padding).
+EFFLOW_EXPORT TensorDict observation_history(const std::deque<ObservationDict>& history,
+                                             const std::vector<ObservationFeature>& features,
+                                             int64_t to);
 
 // Runs `count` jobs on `workers` threads (job index -> work(worker, index)); the first exception
 // is rethrown after all threads stop. The one pool for episode workers.

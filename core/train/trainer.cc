@@ -158,6 +158,14 @@ std::string default_run_dir(const Config& config) {
   }
 }
 
+void load_policy_weights(const std::string& checkpoint, PolicyNetwork& network, bool use_ema) {
+  const nn::Archive archive = nn::Archive::load(checkpoint);
+  // A run trained with train.ema=false has no "ema" group.
+  const bool ema = use_ema && archive.contains("ema/buffers/normalizers.action.scale");
+  nn::read_module(archive, ema ? "ema" : "model", network);
+  network.eval();
+}
+
 std::string run_config_path(const std::string& run_dir) {
   return (fs::path(run_dir) / "config.yaml").string();
 }

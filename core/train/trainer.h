@@ -10,6 +10,7 @@
 #include <string>
 
 #include "efflow/config/config.h"
+#include "efflow/policy/policy.h"
 #include "efflow/registry/registry.h"
 
 namespace efflow {
@@ -39,6 +40,12 @@ EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry
 // A new, empty run directory runs/<name>/<YYYYmmdd-HHMMSS>[-N], created here so that runs
 // started in the same second by several processes never share one.
 EFFLOW_EXPORT std::string default_run_dir(const Config& config);
+
+// Loads a checkpoint's weights into `network` for evaluation: the EMA copy when `use_ema` and
+// the checkpoint has one, the trained weights otherwise; then eval mode. UserError naming the
+// file for a missing file or a checkpoint of another network.
+EFFLOW_EXPORT void load_policy_weights(const std::string& checkpoint, PolicyNetwork& network,
+                                       bool use_ema = true);
 
 // Paths inside a run directory.
 EFFLOW_EXPORT std::string run_config_path(const std::string& run_dir);
