@@ -19,7 +19,7 @@ if [[ ! -f data/stack_d1.hdf5 ]]; then
   mv data/stack_d1.hdf5.part data/stack_d1.hdf5
 fi
 run_dir=$("$efflow" --threads "$threads" train configs/experiments/bullet_state.yaml \
-  task=stack_d1 policy=efficientflow "policy.velocity_field.down_dims=[16,32,64]" \
+  task=stack_d1 policy=efficientflow \
   train.steps="${MAIN_JOB_STEPS:-6000}" eval.every=0 eval.episodes=10 | tail -n 1)
 # efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
 "$efflow" --threads "$threads" eval "$run_dir" --episodes 50 --nfe 1,3 --workers "$threads" \

@@ -26,6 +26,7 @@ struct EvalArgs {
   int64_t seed = -1;
   int workers = 0;
   std::string video_dir;
+  std::string sampler;
 };
 
 bool is_toy_run(const std::string& run_dir) {
@@ -45,6 +46,7 @@ void run_eval(const EvalArgs& args) {
     o.checkpoint = args.checkpoint;
     o.episodes = args.episodes;
     o.nfe = args.nfe;
+    o.sampler = args.sampler;
     if (args.seed >= 0) o.seed = static_cast<uint64_t>(args.seed);
     o.workers = args.workers;
     o.video_dir = args.video_dir;
@@ -53,10 +55,11 @@ void run_eval(const EvalArgs& args) {
     const nlohmann::json j = nlohmann::json::parse(text);
     for (const auto& r : j["results"]) {
       std::fprintf(stderr,
-                   "%s %s, %s, NFE %d: success %.2f over %d episodes, %.1f ms per decision "
+                   "%s %s, %s, %s NFE %d: success %.2f over %d episodes, %.1f ms per decision "
                    "(median; p99 %.1f)\n",
                    j["task"].get<std::string>().c_str(), j["variant"].get<std::string>().c_str(),
-                   j["objective"].get<std::string>().c_str(), r["nfe"].get<int>(),
+                   j["objective"].get<std::string>().c_str(),
+                   r["sampler"].get<std::string>().c_str(), r["nfe"].get<int>(),
                    r["success_rate"].get<double>(), j["episodes"].get<int>(),
                    r["decision_ms_median"].get<double>(), r["decision_ms_p99"].get<double>());
     }
@@ -79,6 +82,8 @@ void setup_eval(CLI::App& parent) {
   cmd->add_option("--samples", args->samples, "Toy: samples per NFE (>= 4000 for the report)");
   cmd->add_option("--projections", args->projections, "Toy: sliced Wasserstein directions");
   cmd->add_flag("--raw-weights", args->raw_weights, "Toy: use the trained weights, not the EMA");
+  cmd->add_option("--sampler", args->sampler,
+                  "Simulated: sample with this sampler type (e.g. ddim) instead of the run's");
   cmd->add_option("--checkpoint", args->checkpoint, "Simulated: best, final or latest");
   cmd->add_option("--episodes", args->episodes, "Simulated: episodes per NFE");
   cmd->add_option("--seed", args->seed, "Simulated: evaluation seed (episode seeds follow it)");

@@ -13,7 +13,6 @@ train:
   checkpoint_every: 500
 eval:
   every: 1000          # rollouts of the EMA policy during training (checkpoints/best.h5)
-  episodes: 50
-  nfe: [1]
+  episodes: 50         # at each NFE of the policy file's eval.nfe
   workers: 2
   seed: 0

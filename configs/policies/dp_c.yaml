@@ -3,3 +3,7 @@ defaults: [../networks/plain_state]
 policy:
   objective: {type: ddpm}
   sampler: {type: ddpm}
+eval:
+  nfe: [100]           # the full DDPM chain (picks checkpoints/best.h5), then DDIM:
+  extra_sampler: {type: ddim}
+  extra_nfe: [10]

@@ -3,3 +3,5 @@ defaults: [../networks/equi_state]
 policy:
   objective: {type: cfm}
   sampler: {type: euler}
+eval:
+  nfe: [1, 3, 5]       # rollouts at each (the first picks checkpoints/best.h5)

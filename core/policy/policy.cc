@@ -118,6 +118,13 @@ Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, in
   return reshape(actions, {batch, candidates, shapes_.horizon, shapes_.action_dim});
 }
 
+Policy Policy::with_sampler(std::shared_ptr<Sampler> sampler) const {
+  EFFLOW_CHECK(sampler) << "Policy::with_sampler: no sampler";
+  Policy copy(*this);
+  copy.components_.sampler = std::move(sampler);
+  return copy;
+}
+
 Tensor Policy::sample_from_noise(const TensorDict& observations, const Tensor& x0, int nfe,
                                  Rng& rng) const {
   NoGradGuard no_grad;

@@ -74,6 +74,9 @@ class EFFLOW_EXPORT Policy {
   PolicyNetwork& network() const { return *network_; }
   const Objective& objective() const { return *components_.objective; }
   const Sampler& sampler() const { return *components_.sampler; }
+  // The same policy (network, normalisers and objective shared, not copied) sampled by
+  // `sampler`: a DDPM-trained policy evaluated with DDIM, for instance.
+  Policy with_sampler(std::shared_ptr<Sampler> sampler) const;
 
  private:
   TensorDict normalize_observations(const TensorDict& observations) const;

@@ -56,6 +56,11 @@ ConfigSchema eval_schema() {
            ParamDomain::at_least(1)});
   s.field({"max_steps", ParamType::kInt, int64_t{0},
            "simulated tasks: steps per episode; 0 = the task's horizon", ParamDomain::at_least(0)});
+  s.plugin("extra_sampler", "sampler", false,
+           "simulated tasks: a second sampler evaluated after the policy's own, at extra_nfe "
+           "(e.g. {type: ddim} for a DDPM-trained policy)");
+  s.field({"extra_nfe", ParamType::kIntList, std::vector<int64_t>{},
+           "simulated tasks: numbers of function evaluations of extra_sampler"});
   return s;
 }
 EFFLOW_CONFIG_SECTION("eval", eval_schema);
@@ -230,18 +235,40 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   sel.overlap_from = ta;
   sel.overlap = std::min<int64_t>(ta, shapes.horizon - ta);
   with_block_context(section ? *section : config.root(), [&] { sel.check(shapes.horizon); });
-  e.features = experiment.data->observation_features();
   const Registry* registry = &Registry::global();
+  if (const ConfigNode* extra = section ? section->find("extra_sampler") : nullptr) {
+    e.extra_sampler = create_plugin<Sampler>(*registry, *extra);
+    e.extra_sampler_type = extra->at("type").as_string();
+    for (int64_t n : p.get_int_list("extra_nfe")) e.extra_nfe.push_back(static_cast<int>(n));
+    if (e.extra_nfe.empty()) section->at("extra_nfe").fail("expected the NFEs of extra_sampler");
+  } else if (!p.get_int_list("extra_nfe").empty()) {
+    section->at("extra_nfe").fail("given without eval.extra_sampler");
+  }
+  e.features = experiment.data->observation_features();
   const Config copy = config;
   e.make_task = [registry, copy] { return make_sim_task(copy, *registry); };
   return e;
 }
 
+std::vector<RolloutResult> SimEvaluation::run(const Policy& policy) const {
+  std::vector<RolloutResult> results = run_rollouts(policy, features, make_task, options);
+  if (extra_sampler && !extra_nfe.empty()) {
+    RolloutOptions extra = options;
+    extra.nfe = extra_nfe;
+    for (RolloutResult& r :
+         run_rollouts(policy.with_sampler(extra_sampler), features, make_task, extra)) {
+      r.sampler = extra_sampler_type;
+      results.push_back(std::move(r));
+    }
+  }
+  return results;
+}
+
 std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
   nlohmann::json j = nlohmann::json::object();
   for (const RolloutResult& r : results) {
-    j["success_nfe" + std::to_string(r.nfe)] = r.success_rate;
-    j["decision_ms_nfe" + std::to_string(r.nfe)] = r.decision_ms_median;
+    j["success_" + rollout_label(r)] = r.success_rate;
+    j["decision_ms_" + rollout_label(r)] = r.decision_ms_median;
   }
   return j.dump();
 }
@@ -297,6 +324,18 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   load_policy_weights(checkpoint, e.policy->network());
   SimEvaluation evaluation = sim_evaluation(config, e);
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
+  std::optional<Policy> swapped;
+  if (!overrides.sampler.empty()) {
+    ConfigNode block = ConfigNode::map();
+    block.set("type", ConfigNode::from_string(overrides.sampler));
+    try {
+      swapped = e.policy->with_sampler(create_plugin<Sampler>(registry, block));
+    } catch (const UserError& error) {
+      throw UserError(std::string("--sampler: ") + error.what());
+    }
+  }
+  const Policy& policy = swapped ? *swapped : *e.policy;
+  if (!overrides.nfe.empty() || swapped) evaluation.extra_sampler.reset();
   if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;
   if (overrides.seed) evaluation.options.seed = *overrides.seed;
   if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
@@ -328,13 +367,21 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
       for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) (*writer)->write(frame);
     };
   }
+  // One evaluation per NFE (and sampler), so that the videos come from the first one only.
   std::vector<RolloutResult> results;
-  for (int nfe : evaluation.options.nfe) {
-    SimEvaluation one = evaluation;
-    one.options.nfe = {nfe};
-    results.push_back(one.run(*e.policy).front());
+  auto run_one = [&](const Policy& p, int nfe, const std::string& sampler_type) {
+    RolloutOptions one = evaluation.options;
+    one.nfe = {nfe};
+    RolloutResult r = run_rollouts(p, evaluation.features, evaluation.make_task, one).front();
+    r.sampler = sampler_type;
+    results.push_back(std::move(r));
     first_nfe = false;
     for (auto& [k, writer] : videos) writer->close();
+  };
+  for (int nfe : evaluation.options.nfe) run_one(policy, nfe, overrides.sampler);
+  if (evaluation.extra_sampler) {
+    const Policy extra = e.policy->with_sampler(evaluation.extra_sampler);
+    for (int nfe : evaluation.extra_nfe) run_one(extra, nfe, evaluation.extra_sampler_type);
   }
   nlohmann::json j = {{"task", e.task_name},
                       {"variant", e.variant},
@@ -349,6 +396,8 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
       episodes.push_back({{"seed", o.seed}, {"success", o.success}, {"steps", o.steps}});
     }
     per_nfe.push_back({{"nfe", r.nfe},
+                       {"sampler", r.sampler.empty() ? e.sampler_name : r.sampler},
+                       {"label", rollout_label(r)},
                        {"success_rate", r.success_rate},
                        {"decision_ms_mean", r.decision_ms_mean},
                        {"decision_ms_median", r.decision_ms_median},

@@ -50,15 +50,17 @@ EFFLOW_EXPORT ToyEvalResult evaluate_toy_run(const std::string& run_dir, const R
 EFFLOW_EXPORT std::string toy_eval_json(const ToyEvalResult& result);
 
 // Simulated tasks: rollouts of a policy from the run's `eval:` section (episodes, nfe, workers,
-// candidates, every).
+// candidates, every), at each of `options.nfe` with the policy's own sampler, then at each of
+// `extra_nfe` with `extra_sampler` (eval.extra_sampler: DDIM for a DDPM-trained policy).
 struct SimEvaluation {
   int64_t every = 0;  // training steps between evaluations; 0 = only at the end
   RolloutOptions options;
+  std::shared_ptr<Sampler> extra_sampler;  // null: none
+  std::string extra_sampler_type;
+  std::vector<int> extra_nfe;
   std::vector<ObservationFeature> features;
   std::function<std::shared_ptr<Task>()> make_task;
-  std::vector<RolloutResult> run(const Policy& policy) const {
-    return run_rollouts(policy, features, make_task, options);
-  }
+  EFFLOW_EXPORT std::vector<RolloutResult> run(const Policy& policy) const;
 };
 EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
 // {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.
@@ -67,7 +69,10 @@ EFFLOW_EXPORT std::string rollout_summary_text(const std::vector<RolloutResult>&
 struct SimEvalOverrides {
   std::string checkpoint = "final";  // best | final | latest
   int64_t episodes = 0;              // 0: the run's eval.episodes
-  std::vector<int> nfe;              // empty: the run's eval.nfe
+  std::vector<int> nfe;              // empty: the run's eval.nfe (and its extra sampler's)
+  // Sampler type used in place of the policy's own, with its default parameters ("" = the
+  // policy's). Given with --nfe or alone; either drops the run's eval.extra_sampler.
+  std::string sampler;
   std::optional<uint64_t> seed;
   int workers = 0;
   std::string video_dir;  // MP4s of the first episodes ("" = none)

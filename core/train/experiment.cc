@@ -166,6 +166,9 @@ Experiment build_experiment(const Config& config, const Registry& registry, uint
                                 [&] { return make_demo_data_source(options, *task); });
   }
   e.policy = build_policy(config, registry, e.data->shapes(), seed);
+  const ConfigNode* sampler = config.at("policy").find("sampler");
+  e.sampler_name =
+      sampler ? sampler->at("type").as_string() : e.policy->objective().default_sampler();
   return e;
 }
 

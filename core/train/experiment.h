@@ -33,6 +33,7 @@ struct Experiment {
   std::unique_ptr<DataSource> data;
   std::unique_ptr<Policy> policy;
   std::string objective_name;
+  std::string sampler_name;  // the policy's sampler (configured, or the objective's default)
   std::string task_name;
   std::shared_ptr<ToyTask> toy_task;  // null for a simulated task
   std::string variant;                // simulated tasks

@@ -45,6 +45,11 @@ TensorDict observation_history(const std::deque<ObservationDict>& history,
   return out;
 }
 
+std::string rollout_label(const RolloutResult& result) {
+  const std::string nfe = "nfe" + std::to_string(result.nfe);
+  return result.sampler.empty() ? nfe : result.sampler + "_" + nfe;
+}
+
 void parallel_episodes(int64_t count, int workers,
                        const std::function<void(int worker, int64_t index)>& work) {
   workers = static_cast<int>(std::clamp<int64_t>(workers, 1, std::max<int64_t>(count, 1)));

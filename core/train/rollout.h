@@ -42,10 +42,17 @@ struct EpisodeOutcome {
 
 struct RolloutResult {
   int nfe = 1;
+  // Type of the sampler when it is not the policy's own (an evaluation's extra sampler, or
+  // efflow eval --sampler); empty for the policy's own.
+  std::string sampler;
   double success_rate = 0;
   double decision_ms_mean = 0, decision_ms_median = 0, decision_ms_p99 = 0;
   std::vector<EpisodeOutcome> episodes;
 };
+
+// "nfe5" for the policy's own sampler, "ddim_nfe10" for another: the key suffix of the
+// result in metrics.jsonl and the name of its column in tables.
+EFFLOW_EXPORT std::string rollout_label(const RolloutResult& result);
 
 // `features` says how each observation key of the policy is made from Task::observe (the data
 // source's conversion). UserError for options out of range.

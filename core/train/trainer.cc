@@ -263,9 +263,14 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   // Rollouts of the evaluated (EMA) policy: a metrics line, and checkpoints/best.h5 when the
   // success rate at the first NFE improves.
   auto evaluate_now = [&](int64_t step) {
+    const auto start = std::chrono::steady_clock::now();
     const std::vector<RolloutResult> results = evaluation->run(evaluated);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    // eval_s lets tables separate training time from evaluation time (elapsed_s has both).
     nlohmann::json line = {{"step", step},
-                           {"eval", nlohmann::json::parse(rollout_summary_text(results))}};
+                           {"eval", nlohmann::json::parse(rollout_summary_text(results))},
+                           {"eval_s", seconds}};
     metrics << line.dump() << "\n" << std::flush;
     const double score = results.front().success_rate;
     char text[48];

@@ -342,5 +342,62 @@ TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts
   fs::remove_all(run);
 }
 
+// A DDPM-trained policy is evaluated with its own chain (NFE 100) and, through
+// eval.extra_sampler, with DDIM: in-training metrics and efflow eval label each result by its
+// sampler, and efflow eval --sampler swaps the sampler for the NFEs given.
+TEST_F(DemoDataSourceTest, DiffusionPolicyIsEvaluatedWithItsChainAndWithDdim) {
+  const std::string path = write("ddpm", lift_demos());
+  const fs::path run =
+      fs::temp_directory_path() / ("efflow_sim_ddpm_" + std::to_string(::getpid()));
+  fs::remove_all(run);
+  const Config config = Config::load(
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+      {"task=lift_d0", "policy=dp_c", "data.path=" + path, "policy.velocity_field.down_dims=[8,16]",
+       "train.steps=2", "train.warmup_steps=1", "eval.episodes=1", "eval.max_steps=8"});
+  const Registry& registry = Registry::global();
+  validate_experiment(config, registry);
+  train_experiment(config, registry, run.string());
+  std::ifstream metrics(run / "metrics.jsonl");
+  int evaluations = 0;
+  for (std::string line; std::getline(metrics, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (!j.contains("eval")) continue;
+    ++evaluations;
+    EXPECT_TRUE(j["eval"].contains("success_nfe100")) << line;
+    EXPECT_TRUE(j["eval"].contains("success_ddim_nfe10")) << line;
+    EXPECT_GE(j["eval_s"].get<double>(), 0.0) << line;
+  }
+  EXPECT_EQ(evaluations, 1);
+
+  const auto both = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
+  ASSERT_EQ(both["results"].size(), 2u);
+  EXPECT_EQ(both["results"][0]["sampler"], "ddpm");
+  EXPECT_EQ(both["results"][0]["nfe"], 100);
+  EXPECT_EQ(both["results"][1]["sampler"], "ddim");
+  EXPECT_EQ(both["results"][1]["label"], "ddim_nfe10");
+
+  SimEvalOverrides swapped;
+  swapped.sampler = "ddim";
+  swapped.nfe = {2};
+  const auto one = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, swapped));
+  ASSERT_EQ(one["results"].size(), 1u);
+  EXPECT_EQ(one["results"][0]["sampler"], "ddim");
+  EXPECT_EQ(one["results"][0]["nfe"], 2);
+
+  SimEvalOverrides unknown;
+  unknown.sampler = "nosuch";
+  try {
+    evaluate_sim_run(run.string(), registry, unknown);
+    ADD_FAILURE() << "an unknown sampler was accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("--sampler"), std::string::npos) << e.what();
+  }
+  // The chain alone refuses another NFE rather than silently running 100 steps.
+  SimEvalOverrides ten;
+  ten.nfe = {10};
+  EXPECT_THROW(evaluate_sim_run(run.string(), registry, ten), UserError);
+  fs::remove_all(run);
+}
+
 }  // namespace
 }  // namespace efflow
