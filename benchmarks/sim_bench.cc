@@ -5,7 +5,7 @@
 //                                     success of every task's expert over N episodes per
 //                                     variant (episode seeds as `efflow collect --seed 0`),
 //                                     printed as a markdown table with the reset seeds of
-//                                     failed episodes (replay one with data::record_expert_episode)
+//                                     failed episodes (replay one with record_expert_episode)
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
@@ -15,13 +15,13 @@
 #include <cstdio>
 #include <mutex>
 #include <numeric>
-#include <thread>
 
-#include "efflow/data/collect.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/ik.h"
 #include "efflow/sim/staged_expert.h"
 #include "efflow/sim/tabletop_task.h"
+#include "efflow/train/collect.h"
+#include "efflow/train/rollout.h"
 
 namespace {
 
@@ -96,29 +96,26 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
   for (const std::string& name : tasks) {
     std::shared_ptr<Task> probe = make_task(name);
     for (const std::string& variant : probe->variants()) {
-      std::atomic<int> next{0}, ok{0};
+      std::atomic<int> ok{0};
       std::atomic<long> steps{0};
       std::mutex failed_mutex;
       std::vector<int> failed;  // reset seeds of failed episodes, to look at them
+      std::vector<std::shared_ptr<Task>> worker_tasks(std::max(1, workers));
       const auto start = std::chrono::steady_clock::now();
-      auto work = [&] {
-        std::shared_ptr<Task> task = make_task(name);
-        for (int k = next++; k < episodes; k = next++) {
-          bool success = false;
-          const data::Demo demo =
-              data::record_expert_episode(*task, variant, /*seed=*/k, false, &success);
-          if (success) {
-            ++ok;
-            steps += demo.size();
-          } else {
-            std::lock_guard<std::mutex> lock(failed_mutex);
-            failed.push_back(k);
-          }
+      parallel_episodes(episodes, workers, [&](int worker, int64_t k) {
+        std::shared_ptr<Task>& task = worker_tasks[worker];
+        if (!task) task = make_task(name);
+        bool success = false;
+        const data::Demo demo = record_expert_episode(
+            *task, variant, /*seed=*/static_cast<uint64_t>(k), false, &success);
+        if (success) {
+          ++ok;
+          steps += demo.size();
+        } else {
+          std::lock_guard<std::mutex> lock(failed_mutex);
+          failed.push_back(static_cast<int>(k));
         }
-      };
-      std::vector<std::thread> threads;
-      for (int w = 0; w < workers; ++w) threads.emplace_back(work);
-      for (auto& t : threads) t.join();
+      });
       const double s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       std::sort(failed.begin(), failed.end());

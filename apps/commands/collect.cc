@@ -2,7 +2,7 @@
 // robomimic's HDF5 layout.
 //   efflow collect --task stack --variant D1 --episodes 100 --out data/stack_d1.hdf5
 //                  [--images] [--seed S] [--workers N]
-#include "efflow/data/collect.h"
+#include "efflow/train/collect.h"
 
 #include <algorithm>
 #include <chrono>
@@ -50,7 +50,7 @@ void run_collect(const CollectArgs& args) {
                     "' does not exist");
   data::RobomimicWriter writer(args.out, env_args.dump());
 
-  data::CollectOptions options;
+  CollectOptions options;
   options.variant = args.variant;
   options.episodes = args.episodes;
   options.seed = args.seed;
@@ -61,15 +61,15 @@ void run_collect(const CollectArgs& args) {
   // A bar on a terminal, a plain line per tenth of the episodes in a log.
   ProgressBar progress("collect " + args.task + " " + args.variant, args.episodes,
                        std::max(1, args.episodes / 10));
-  const data::CollectStats stats =
-      data::collect_demos([&] { return make_task(args.task); }, options,
-                          [&](const data::Demo& d) {
-                            writer.add_demo(d);
-                            samples += d.size();
-                          },
-                          [&](int kept, int attempted) {
-                            progress.update(kept, "kept, tried " + std::to_string(attempted));
-                          });
+  const CollectStats stats =
+      collect_demos([&] { return make_task(args.task); }, options,
+                    [&](const data::Demo& d) {
+                      writer.add_demo(d);
+                      samples += d.size();
+                    },
+                    [&](int kept, int attempted) {
+                      progress.update(kept, "kept, tried " + std::to_string(attempted));
+                    });
   progress.finish(std::to_string(stats.kept) + " kept of " + std::to_string(stats.attempted) +
                   " tried");
   writer.finish();

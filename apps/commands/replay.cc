@@ -6,11 +6,11 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
-#include "efflow/data/collect.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/sim/task.h"
+#include "efflow/train/collect.h"
 
 namespace efflow::app {
 namespace {
@@ -62,7 +62,7 @@ void run_replay(const ReplayArgs& args) {
         video->write(frame);
       };
     }
-    const data::ReplayResult r = data::replay_demo(*task, reader, demo, on_step);
+    const ReplayResult r = replay_demo(*task, reader, demo, on_step);
     std::cout << demo << ": " << (r.success ? "success" : "FAILED") << " after " << r.steps
               << " steps (largest state deviation " << r.max_state_error << ")\n";
     if (!r.success) ++failures;

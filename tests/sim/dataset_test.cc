@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "efflow/data/collect.h"
 #include "efflow/data/robomimic.h"
+#include "efflow/train/collect.h"
 #include "plugins/tasks/lift/lift_task.h"
 
 namespace efflow::data {

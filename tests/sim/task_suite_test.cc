@@ -7,8 +7,8 @@
 
 #include <filesystem>
 
-#include "efflow/data/collect.h"
 #include "efflow/data/robomimic.h"
+#include "efflow/train/collect.h"
 #include "plugins/tasks/lift/lift_task.h"
 #include "plugins/tasks/pick_place/pick_place_task.h"
 #include "plugins/tasks/push_t/push_t_task.h"
@@ -101,7 +101,7 @@ TYPED_TEST(TaskSuite, ReplayFromTheInitialStateIsExact) {
 TYPED_TEST(TaskSuite, DemoSurvivesTheHdf5RoundTripAndReplaysFromTheFile) {
   TypeParam task;
   bool success = false;
-  const data::Demo demo = data::record_expert_episode(task, "D1", 11, false, &success);
+  const data::Demo demo = record_expert_episode(task, "D1", 11, false, &success);
   ASSERT_TRUE(success);
   const std::string path =
       (std::filesystem::temp_directory_path() / ("efflow_suite_" + task.name() + ".hdf5")).string();
@@ -126,7 +126,7 @@ TYPED_TEST(TaskSuite, DemoSurvivesTheHdf5RoundTripAndReplaysFromTheFile) {
     const size_t last = static_cast<size_t>(demo.size() - 1) * first.f32.size();
     EXPECT_EQ(static_cast<float>(a.values[last]), demo.obs.back().at(key).f32[0]) << key;
   }
-  const data::ReplayResult r = data::replay_demo(task, reader, "demo_0");
+  const ReplayResult r = replay_demo(task, reader, "demo_0");
   EXPECT_TRUE(r.success);
   EXPECT_EQ(r.max_state_error, 0.0);
   std::filesystem::remove(path);

@@ -12,9 +12,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "efflow/data/collect.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/policy/pose.h"
+#include "efflow/train/collect.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
@@ -36,12 +36,12 @@ bool is_quat(const std::string& key) {
 const std::vector<data::Demo>& lift_demos() {
   static const std::vector<data::Demo> demos = [] {
     std::vector<data::Demo> kept;
-    data::CollectOptions options;
+    CollectOptions options;
     options.variant = "D0";
     options.episodes = 3;
     options.seed = 5;
-    data::collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
-                        [&](const data::Demo& d) { kept.push_back(d); }, {});
+    collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
+                  [&](const data::Demo& d) { kept.push_back(d); }, {});
     return kept;
   }();
   return demos;

@@ -1,16 +1,19 @@
-#include "efflow/data/collect.h"
+#include "efflow/train/collect.h"
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <map>
 #include <mutex>
-#include <thread>
 
 #include "efflow/tensor/error.h"
+#include "efflow/train/rollout.h"
 
-namespace efflow::data {
+namespace efflow {
+
+using data::Demo;
+using data::Array;
+using data::RobomimicReader;
 
 Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed, bool with_images,
                            bool* success, double scene_rotation_rad) {
@@ -47,58 +50,36 @@ CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_ta
   const int workers = std::max(1, options.workers);
   const int max_attempts =
       options.max_attempts > 0 ? options.max_attempts : 3 * options.episodes + 20;
+  std::vector<std::shared_ptr<Task>> tasks(workers);  // one per worker, made on first use
+  // Attempts finish out of order; they are handed on in index order, so the file does not
+  // depend on the number of workers. Attempts past the last one needed are skipped.
   std::mutex mutex;
-  std::condition_variable changed;
   std::map<int, std::pair<bool, Demo>> finished;  // attempt index -> (success, demo)
-  std::atomic<int> next_attempt{0};
-  std::atomic<bool> stop{false};
-  std::string worker_error;
-
-  auto work = [&]() {
-    try {
-      std::shared_ptr<Task> task = make_task();
-      while (!stop) {
-        const int k = next_attempt++;
-        if (k >= max_attempts) break;
-        bool ok = false;
-        Demo demo = record_expert_episode(*task, options.variant, options.seed * 1000003ull + k,
-                                          options.with_images, &ok);
-        std::lock_guard<std::mutex> lock(mutex);
-        finished.emplace(k, std::make_pair(ok, ok ? std::move(demo) : Demo{}));
-        changed.notify_all();
-      }
-    } catch (const std::exception& e) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (worker_error.empty()) worker_error = e.what();
-      stop = true;
-      changed.notify_all();
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int w = 0; w < workers; ++w) threads.emplace_back(work);
-
-  CollectStats stats;
   int next_to_emit = 0;
-  {
-    std::unique_lock<std::mutex> lock(mutex);
-    while (stats.kept < options.episodes && next_to_emit < max_attempts) {
-      changed.wait(lock, [&] { return finished.count(next_to_emit) || stop; });
-      if (!finished.count(next_to_emit)) break;  // stopped by an error
-      auto node = finished.extract(next_to_emit);
+  std::atomic<bool> enough{false};
+  CollectStats stats;
+  parallel_episodes(max_attempts, workers, [&](int worker, int64_t index) {
+    if (enough) return;
+    if (!tasks[worker]) tasks[worker] = make_task();
+    const int k = static_cast<int>(index);
+    bool ok = false;
+    Demo demo = record_expert_episode(*tasks[worker], options.variant,
+                                      options.seed * 1000003ull + k, options.with_images, &ok);
+    std::lock_guard<std::mutex> lock(mutex);
+    finished.emplace(k, std::make_pair(ok, ok ? std::move(demo) : Demo{}));
+    for (auto it = finished.find(next_to_emit); it != finished.end() && !enough;
+         it = finished.find(next_to_emit)) {
+      auto node = finished.extract(it);
       ++next_to_emit;
       ++stats.attempted;
-      lock.unlock();
       if (node.mapped().first) {
         sink(node.mapped().second);
         ++stats.kept;
       }
       if (progress) progress(stats.kept, stats.attempted);
-      lock.lock();
+      if (stats.kept == options.episodes) enough = true;
     }
-    stop = true;
-  }
-  for (auto& t : threads) t.join();
-  if (!worker_error.empty()) throw UserError(worker_error);
+  });
   return stats;
 }
 
@@ -126,4 +107,4 @@ ReplayResult replay_demo(Task& task, const RobomimicReader& file, const std::str
   return result;
 }
 
-}  // namespace efflow::data
+}  // namespace efflow

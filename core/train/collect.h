@@ -1,8 +1,8 @@
 // Collecting scripted demonstrations: run a task's expert for episodes, keep the successful
 // ones (in the order of their episode index, whatever the number of workers), and hand them
-// to a sink such as RobomimicWriter. Also replay of a stored demo.
-//
-// Depends on: robomimic.h, efflow/sim/task.h.
+// to a sink such as RobomimicWriter. Also replay of a stored demo. These are rollouts (an
+// expert or recorded actions driving a Task), so they live in train/ beside the policy's,
+// on the same episode pool (parallel_episodes); data/ only reads and writes the files.
 #pragma once
 
 #include <functional>
@@ -12,13 +12,13 @@
 #include "efflow/data/robomimic.h"
 #include "efflow/sim/task.h"
 
-namespace efflow::data {
+namespace efflow {
 
 // Runs the expert from reset(seed, variant, rotation) until success (then stops) or the
 // horizon. `success` tells which.
-EFFLOW_EXPORT Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed,
-                                         bool with_images, bool* success,
-                                         double scene_rotation_rad = 0.0);
+EFFLOW_EXPORT data::Demo record_expert_episode(Task& task, const std::string& variant,
+                                               uint64_t seed, bool with_images, bool* success,
+                                               double scene_rotation_rad = 0.0);
 
 struct CollectOptions {
   std::string variant = "D0";
@@ -34,11 +34,12 @@ struct CollectStats {
   int attempted = 0;
 };
 
-// Workers each own a task from `make_task`. `sink` receives kept demos in episode order;
-// `progress(kept, attempted)` is called after every finished attempt (from the caller thread).
+// Workers each own a task from `make_task`. `sink` receives kept demos in episode order and
+// `progress(kept, attempted)` is called after every attempt taken in that order; both are
+// called one at a time (from whichever worker finished the next attempt in order).
 EFFLOW_EXPORT CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_task,
                                          const CollectOptions& options,
-                                         const std::function<void(const Demo&)>& sink,
+                                         const std::function<void(const data::Demo&)>& sink,
                                          const std::function<void(int, int)>& progress);
 
 struct ReplayResult {
@@ -49,8 +50,8 @@ struct ReplayResult {
 
 // Restores states[0] of `demo`, applies its actions and checks success at the end.
 // `on_step` (optional) is called after reset and after each step (e.g. to record video).
-EFFLOW_EXPORT ReplayResult replay_demo(Task& task, const RobomimicReader& file,
+EFFLOW_EXPORT ReplayResult replay_demo(Task& task, const data::RobomimicReader& file,
                                        const std::string& demo,
                                        const std::function<void(const Task&)>& on_step = {});
 
-}  // namespace efflow::data
+}  // namespace efflow
