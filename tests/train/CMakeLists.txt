@@ -7,9 +7,9 @@ add_dependencies(train_test objective_cfm objective_fabo sampler_euler task_toy_
 efflow_add_test(train_data_source_test data_source_test.cc
   ${CMAKE_SOURCE_DIR}/plugins/tasks/lift/lift_task.cc)
 target_include_directories(train_data_source_test PRIVATE ${CMAKE_SOURCE_DIR})
-efflow_add_test(resume_test resume_test.cc)
-add_dependencies(resume_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
-                 encoder_state_mlp)
+efflow_add_test(train_cli_test train_cli_test.cc)
+add_dependencies(train_cli_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
+                 encoder_state_mlp lift push_t field_unet1d)
 target_link_libraries(train_data_source_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_data_source_test lift field_unet1d encoder_state_mlp objective_fabo
                  sampler_euler)

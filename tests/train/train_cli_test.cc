@@ -1,12 +1,16 @@
-// Exact resume: a real `efflow train` process is killed with SIGKILL at a random moment, then
+// `efflow train` and `efflow eval` run as real processes.
+// Exact resume: a training process is killed with SIGKILL at a random moment, then
 // `efflow train --resume RUN_DIR` finishes it; the final checkpoint must equal, bit for bit, that
-// of an uninterrupted run of the same config. And a changed config is refused, naming the key.
+// of an uninterrupted run of the same config. A changed config is refused, naming the key.
+// Bad input (a dataset without a configured key, a checkpoint from another config, a run
+// directory that cannot be written): one line naming the path, exit code 2, nothing left behind.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 #include <filesystem>
@@ -135,6 +139,81 @@ TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   EXPECT_NE(text.str().find("train.steps: differs from the config given"), std::string::npos)
       << text.str();
   fs::remove_all(run);
+}
+
+std::string slurp(const fs::path& path) {
+  std::stringstream text;
+  text << std::ifstream(path).rdbuf();
+  return text.str();
+}
+
+// The log of a refused command: exactly one line, "efflow: error: ..." containing each of
+// `names`.
+void expect_one_line_error(const fs::path& log, const std::vector<std::string>& names) {
+  const std::string text = slurp(log);
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+  EXPECT_EQ(text.rfind("efflow: error: ", 0), 0u) << text;
+  for (const std::string& name : names) EXPECT_NE(text.find(name), std::string::npos) << text;
+}
+
+TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {
+  const fs::path data = scratch("lift.hdf5"), run = scratch("missing_key_run");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("collect.log"))),
+            0);
+  // push_t's observation keys, read from a lift file: the first one is not there.
+  const fs::path log = scratch("missing_key.log");
+  EXPECT_EQ(
+      wait_for(spawn(
+          {"train", std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+           "task=push_t_d1", "data.path=" + data.string(), "train.steps=2", "--out", run.string()},
+          log)),
+      2);
+  expect_one_line_error(log, {data.string(), "data/demo_0", "obs/robot0_pusher_pos"});
+  EXPECT_FALSE(fs::exists(run));
+  fs::remove(data);
+}
+
+TEST(TrainErrors, CheckpointFromAnotherConfigIsRefusedWithoutWritingEval) {
+  const fs::path run = scratch("ours"), other = scratch("other");
+  std::vector<std::string> ours = train_args(run), theirs = train_args(other);
+  ours[2] = theirs[2] = "train.steps=2";
+  theirs.insert(theirs.begin() + 3, "policy.velocity_field.hidden_dims=[32]");
+  ASSERT_EQ(wait_for(spawn(ours, scratch("ours.log"))), 0);
+  ASSERT_EQ(wait_for(spawn(theirs, scratch("other.log"))), 0);
+  fs::copy_file(other / "checkpoints" / "final.h5", run / "checkpoints" / "final.h5",
+                fs::copy_options::overwrite_existing);
+  const fs::path log = scratch("foreign.log");
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
+  expect_one_line_error(log, {(run / "checkpoints" / "final.h5").string(), "another config"});
+  EXPECT_FALSE(fs::exists(run / "eval.json"));
+  fs::remove_all(run);
+  fs::remove_all(other);
+}
+
+TEST(TrainErrors, UnwritableRunDirectoryIsRefusedBeforeAnythingIsWritten) {
+  // A run directory below a regular file cannot be created, even by root.
+  const fs::path file = scratch("a_file");
+  std::ofstream(file) << "not a directory\n";
+  std::vector<fs::path> refused = {file / "run"};
+  // Without write permission on the parent (root writes anyway, so only as another user).
+  const fs::path locked = scratch("locked");
+  fs::create_directories(locked);
+  fs::permissions(locked, fs::perms::owner_read | fs::perms::owner_exec);
+  if (::geteuid() != 0) refused.push_back(locked / "run");
+  for (const fs::path& run : refused) {
+    std::vector<std::string> args = train_args(run);
+    args[2] = "train.steps=2";
+    const fs::path log = scratch("unwritable.log");
+    EXPECT_EQ(wait_for(spawn(args, log)), 2) << run;
+    expect_one_line_error(log, {run.string(), "cannot create the run directory"});
+    EXPECT_FALSE(fs::exists(run)) << run;
+  }
+  EXPECT_TRUE(fs::is_empty(locked));
+  fs::permissions(locked, fs::perms::owner_all);
+  fs::remove_all(locked);
+  fs::remove(file);
 }
 
 }  // namespace
