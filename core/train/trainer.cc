@@ -27,21 +27,27 @@ namespace fs = std::filesystem;
 
 ConfigSchema train_schema() {
   ConfigSchema s("training loop");
-  s.field({"steps", ParamType::kInt, int64_t{2000}, "optimiser steps"});
-  s.field({"batch_size", ParamType::kInt, int64_t{80}, "samples per step"});
-  s.field({"lr", ParamType::kDouble, 1e-4, "peak learning rate (AdamW)"});
+  s.field({"steps", ParamType::kInt, int64_t{2000}, "optimiser steps", ParamDomain::at_least(1)});
+  s.field(
+      {"batch_size", ParamType::kInt, int64_t{80}, "samples per step", ParamDomain::at_least(1)});
+  s.field(
+      {"lr", ParamType::kDouble, 1e-4, "peak learning rate (AdamW)", ParamDomain::at_least(0.0)});
   s.field({"beta1", ParamType::kDouble, 0.95, "AdamW beta1"});
   s.field({"beta2", ParamType::kDouble, 0.999, "AdamW beta2"});
   s.field({"weight_decay", ParamType::kDouble, 1e-6, "AdamW decoupled weight decay"});
-  s.field({"warmup_steps", ParamType::kInt, int64_t{500}, "linear warm-up before the cosine"});
+  s.field({"warmup_steps", ParamType::kInt, int64_t{500}, "linear warm-up before the cosine",
+           ParamDomain::at_least(0)});
   s.field({"ema", ParamType::kBool, true, "keep an EMA of the weights (evaluation uses it)"});
   s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power"});
   s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap"});
   s.field({"grad_clip_norm", ParamType::kDouble, 0.0, "global-norm clipping; 0 = off (reference)"});
   s.field({"seed", ParamType::kInt, int64_t{0}, "seed of the run (weights, data, noise)"});
-  s.field({"log_every", ParamType::kInt, int64_t{100}, "steps between metrics.jsonl lines"});
-  s.field({"checkpoint_every", ParamType::kInt, int64_t{0}, "steps between checkpoints; 0 = end"});
-  s.field({"threads", ParamType::kInt, int64_t{0}, "threads (0: --threads / all cores)"});
+  s.field({"log_every", ParamType::kInt, int64_t{100}, "steps between metrics.jsonl lines",
+           ParamDomain::at_least(1)});
+  s.field({"checkpoint_every", ParamType::kInt, int64_t{0}, "steps between checkpoints; 0 = end",
+           ParamDomain::at_least(0)});
+  s.field({"threads", ParamType::kInt, int64_t{0}, "threads (0: --threads / all cores)",
+           ParamDomain::at_least(0)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("train", train_schema);
@@ -285,7 +291,18 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     outcome.last_success_rate = score;
     outcome.best_success_rate = best_score;
   };
+  auto stop_requested = [&] { return options.stop && options.stop->load(); };
   for (int64_t step = state.step + 1; step <= steps; ++step) {
+    if (stop_requested()) {
+      state.step = step - 1;
+      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(),
+                      optimizer, rng, state);
+      outcome.steps = state.step;
+      outcome.seconds = progress.elapsed_s();
+      outcome.interrupted = true;
+      progress.finish("stopped at step " + std::to_string(state.step) + " (latest.h5; --resume)");
+      return outcome;
+    }
     std::vector<int64_t> index(batch);
     for (int64_t& i : index) i = rng.uniform_int(0, rows);
     const TrainingRows batch_rows = data.rows(index);

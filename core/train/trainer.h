@@ -7,6 +7,7 @@
 // (groups model, ema, optimizer; attribute step) and checkpoints/final.h5 at the end.
 #pragma once
 
+#include <atomic>
 #include <string>
 
 #include "efflow/config/config.h"
@@ -22,6 +23,9 @@ struct TrainOutcome {
   double final_loss = 0;  // mean over the last logging window
   // Simulated tasks: success rate at the first evaluated NFE, last and best evaluation.
   double last_success_rate = -1, best_success_rate = -1;
+  // Stopped by TrainOptions::stop before the last step: checkpoints/latest.h5 holds the step
+  // reached (steps), and --resume continues exactly; there is no final.h5.
+  bool interrupted = false;
 };
 
 struct TrainOptions {
@@ -29,6 +33,10 @@ struct TrainOptions {
   // the final weights are bit-identical to an uninterrupted run's. Refused, naming the key,
   // when `config` differs from the run's config.yaml.
   bool resume = false;
+  // Checked before every step (and after each evaluation): once true, the trainer writes
+  // checkpoints/latest.h5 at the step reached and returns with interrupted set (a signal
+  // handler sets it: Ctrl-C, or Slurm's SIGTERM before the time limit).
+  const std::atomic<bool>* stop = nullptr;
 };
 
 // Trains the experiment into `run_dir` (created; must not exist or be empty unless resuming).

@@ -1,7 +1,8 @@
 // Every config shipped in configs/ loads (its defaults resolve), dumps to YAML that loads back
 // to the same config, and validates: against the experiment schema the core units register
 // (files under configs/experiments/ in full, the others as fragments) and, for plugin blocks,
-// against the plugins found in this build.
+// against the plugins found in this build. Sweep files (configs/sweeps/) are sweeps: each
+// expands and every one of its jobs validates.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -11,6 +12,7 @@
 #include "efflow/config/schema.h"
 #include "efflow/registry/registry.h"
 #include "efflow/train/experiment.h"
+#include "efflow/train/sweep.h"
 
 namespace efflow {
 namespace {
@@ -65,6 +67,10 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
   ASSERT_FALSE(files.empty());
   for (const fs::path& file : files) {
     SCOPED_TRACE(file.string());
+    if (file.parent_path().filename() == "sweeps") {
+      if (plugins) EXPECT_FALSE(load_sweep(file.string(), registry).jobs.empty());
+      continue;
+    }
     Config config = Config::load(file.string());
     Config again = Config::parse(config.to_yaml(), "dump of " + file.string());
     EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();

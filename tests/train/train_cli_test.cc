@@ -21,13 +21,16 @@
 
 #include "efflow/nn/serialize.h"
 #include "efflow/tensor/tensor.h"
+#include "efflow_process.h"
 
 namespace efflow {
 namespace {
 
 namespace fs = std::filesystem;
+using test_process::slurp;
+using test_process::spawn;
+using test_process::wait_for;
 
-const std::string kEfflow = std::string(EFFLOW_BUILD_DIR) + "/apps/efflow";
 const std::string kConfig = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_fabo.yaml";
 const std::vector<std::string> kOverrides = {"train.steps=400", "train.checkpoint_every=25",
                                              "train.log_every=25", "train.batch_size=64"};
@@ -37,29 +40,6 @@ fs::path scratch(const std::string& name) {
       fs::temp_directory_path() / ("efflow_resume_test_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(dir);
   return dir;
-}
-
-// Starts efflow with `args` (stdout/stderr to `log`); returns its pid.
-pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    dup2(fd, 1);
-    dup2(fd, 2);
-    setenv("EFFLOW_NUM_THREADS", "1", 1);
-    std::vector<char*> argv = {const_cast<char*>(kEfflow.c_str())};
-    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(kEfflow.c_str(), argv.data());
-    _exit(127);
-  }
-  return pid;
-}
-
-int wait_for(pid_t pid) {
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
 }
 
 std::vector<std::string> train_args(const fs::path& out) {
@@ -139,12 +119,6 @@ TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   EXPECT_NE(text.str().find("train.steps: differs from the config given"), std::string::npos)
       << text.str();
   fs::remove_all(run);
-}
-
-std::string slurp(const fs::path& path) {
-  std::stringstream text;
-  text << std::ifstream(path).rdbuf();
-  return text.str();
 }
 
 // The log of a refused command: exactly one line, "efflow: error: ..." containing each of

@@ -1,0 +1,211 @@
+// Sweeps: a sweep file expands into the grid's jobs (exclude, include, validation naming the job
+// and key); a sweep directory taken up again refuses a changed grid and adds new jobs; the local
+// backend runs every job in worker processes, skips finished ones on a rerun, resumes jobs
+// stopped by Ctrl-C, and keeps failed ones failed until --retry-failed.
+#include "efflow/train/sweep.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "efflow/tensor/error.h"
+#include "efflow_process.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+using test_process::slurp;
+using test_process::spawn;
+using test_process::wait_for;
+
+const std::string kToyCfm = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_cfm.yaml";
+
+class SweepTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("efflow_sweep_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // A sweep file in the test's folder: `body` follows the experiment line.
+  std::string sweep_file(const std::string& name, const std::string& body) {
+    const fs::path path = dir_ / (name + ".yaml");
+    std::ofstream(path) << "experiment: " << kToyCfm << "\n" << body;
+    return path.string();
+  }
+  std::string refusal(const std::string& file) {
+    try {
+      load_sweep(file, Registry::global());
+    } catch (const UserError& e) {
+      return e.what();
+    }
+    return "";
+  }
+  fs::path dir_;
+};
+
+std::vector<std::string> names(const SweepSpec& spec) {
+  std::vector<std::string> out;
+  for (const SweepJob& job : spec.jobs) out.push_back(job.name);
+  return out;
+}
+
+TEST_F(SweepTest, GridExpandsInOrderWithExcludeAndInclude) {
+  const SweepSpec spec = load_sweep(
+      sweep_file("grid",
+                 "overrides: {train: {steps: 20}}\n"
+                 "grid:\n"
+                 "  policy: {objective: {type: [cfm, fabo]}}\n"
+                 "  train: {seed: [0, 1, 2]}\n"
+                 "exclude: [{policy: {objective: {type: fabo}}, train: {seed: 2}}]\n"
+                 "include: [{policy: {objective: {type: meanflow}}, train: {seed: 7}}]\n"),
+      Registry::global());
+  EXPECT_EQ(names(spec), (std::vector<std::string>{
+                             "000_objective=cfm_seed=0", "001_objective=cfm_seed=1",
+                             "002_objective=cfm_seed=2", "003_objective=fabo_seed=0",
+                             "004_objective=fabo_seed=1", "005_objective=meanflow_seed=7"}));
+  EXPECT_EQ(
+      spec.jobs[4].overrides,
+      (std::vector<std::string>{"train.steps=20", "policy.objective.type=fabo", "train.seed=1"}));
+  EXPECT_EQ(spec.experiment, kToyCfm);
+  // Different jobs resolve to different configs; the hash is of the resolved config.
+  EXPECT_NE(spec.jobs[0].config_hash, spec.jobs[1].config_hash);
+  EXPECT_EQ(
+      spec.jobs[0].config_hash,
+      load_sweep(sweep_file("again",
+                            "overrides: {train: {steps: 20}}\n"
+                            "grid: {policy: {objective: {type: [cfm]}}, train: {seed: [0]}}\n"),
+                 Registry::global())
+          .jobs[0]
+          .config_hash);
+}
+
+TEST_F(SweepTest, BadSweepFilesNameTheJobOrTheKey) {
+  // A value the experiment refuses: the job and the key are named, before anything is run.
+  std::string what = refusal(sweep_file("bad_value", "grid: {train: {steps: [10, -1]}}\n"));
+  EXPECT_NE(what.find("job 001_steps=-1"), std::string::npos) << what;
+  EXPECT_NE(what.find("train.steps"), std::string::npos) << what;
+  what = refusal(sweep_file("bad_plugin", "grid: {policy: {objective: {type: [cfm, nosuch]}}}\n"));
+  EXPECT_NE(what.find("job 001_objective=nosuch"), std::string::npos) << what;
+  what = refusal(sweep_file("unknown_key", "grids: {train: {seed: [0]}}\n"));
+  EXPECT_NE(what.find("grids"), std::string::npos) << what;
+  what = refusal(sweep_file("not_a_list", "grid: {train: {seed: 3}}\n"));
+  EXPECT_NE(what.find("train.seed"), std::string::npos) << what;
+  what = refusal(sweep_file("exclude_key",
+                            "grid: {train: {seed: [0]}}\n"
+                            "exclude: [{train: {steps: 5}}]\n"));
+  EXPECT_NE(what.find("train.steps"), std::string::npos) << what;
+  what = refusal(sweep_file("empty", "overrides: {train: {steps: 5}}\n"));
+  EXPECT_NE(what.find("no jobs"), std::string::npos) << what;
+  std::ofstream(dir_ / "missing.yaml") << "experiment: nowhere.yaml\ngrid: {train: {seed: [0]}}\n";
+  what = refusal((dir_ / "missing.yaml").string());
+  EXPECT_NE(what.find("nowhere.yaml"), std::string::npos) << what;
+}
+
+TEST_F(SweepTest, ASweepDirectoryRefusesAChangedGridAndAddsNewJobs) {
+  const std::string out = (dir_ / "sweep").string();
+  const Registry& registry = Registry::global();
+  const std::string two = "grid: {train: {seed: [0, 1]}}\n";
+  prepare_sweep_dir(load_sweep(sweep_file("two", two), registry), out);
+  std::vector<std::string> added;
+  const SweepSpec same =
+      prepare_sweep_dir(load_sweep(sweep_file("two", two), registry), out, &added);
+  EXPECT_TRUE(added.empty());
+  EXPECT_EQ(same.jobs.size(), 2u);
+  const SweepSpec more = prepare_sweep_dir(
+      load_sweep(sweep_file("three", "grid: {train: {seed: [0, 1, 5]}}\n"), registry), out, &added);
+  EXPECT_EQ(added, (std::vector<std::string>{"002_seed=5"}));
+  EXPECT_EQ(names(read_sweep_dir(out)), names(more));
+  try {
+    prepare_sweep_dir(load_sweep(sweep_file("fewer", "grid: {train: {seed: [0, 5]}}\n"), registry),
+                      out);
+    ADD_FAILURE() << "a grid without a job of the sweep directory was accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("001_seed=1"), std::string::npos) << e.what();
+  }
+  try {
+    prepare_sweep_dir(
+        load_sweep(sweep_file("changed", "overrides: {train: {steps: 9}}\n" + two), registry), out);
+    ADD_FAILURE() << "jobs resolving to other configs were accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("no longer in the sweep"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
+  const std::string file = sweep_file("local",
+                                      "overrides: {train: {steps: 1500, log_every: 50, "
+                                      "checkpoint_every: 100}, eval: {samples: 200}}\n"
+                                      "grid: {train: {seed: [0, 1]}}\n");
+  const std::string out = (dir_ / "sweep").string();
+  // Ctrl-C while the first job trains: it checkpoints, the sweep stops with 130, resumable.
+  const pid_t pid = spawn({"sweep", file, "--jobs", "1", "--out", out}, dir_ / "first.log");
+  const fs::path first_run = fs::path(out) / "runs" / "000_seed=0" / "checkpoints" / "latest.h5";
+  for (int i = 0; i < 600 && !fs::exists(first_run); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(fs::exists(first_run)) << slurp(dir_ / "first.log");
+  ::kill(pid, SIGINT);
+  EXPECT_EQ(wait_for(pid), 130) << slurp(dir_ / "first.log");
+  const SweepSpec spec = read_sweep_dir(out);
+  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kPending);
+  EXPECT_EQ(job_state(out, spec.jobs[1]), JobState::kPending);
+  EXPECT_NE(slurp(fs::path(out) / "logs" / "000_seed=0.log").find("stopped at step"),
+            std::string::npos);
+
+  // Taken up again: both jobs finish, the first one from its checkpoint.
+  EXPECT_EQ(wait_for(spawn({"sweep", out, "--jobs", "2"}, dir_ / "second.log")), 0)
+      << slurp(dir_ / "second.log");
+  for (const SweepJob& job : spec.jobs) {
+    EXPECT_EQ(job_state(out, job), JobState::kDone) << job.name;
+    EXPECT_TRUE(fs::exists(fs::path(job_run_dir(out, job)) / "eval.json")) << job.name;
+  }
+  // A third run has nothing to do and touches no finished job.
+  const auto stamp = fs::last_write_time(fs::path(out) / "jobs" / "000_seed=0.done");
+  EXPECT_EQ(wait_for(spawn({"sweep", file, "--out", out}, dir_ / "third.log")), 0);
+  EXPECT_NE(slurp(dir_ / "third.log").find("2 done, 0 to run"), std::string::npos)
+      << slurp(dir_ / "third.log");
+  EXPECT_EQ(fs::last_write_time(fs::path(out) / "jobs" / "000_seed=0.done"), stamp);
+  // status lists every job.
+  EXPECT_EQ(wait_for(spawn({"sweep", "status", out}, dir_ / "status.log")), 0);
+  EXPECT_NE(slurp(dir_ / "status.log").find("2 jobs: 2 done"), std::string::npos)
+      << slurp(dir_ / "status.log");
+}
+
+TEST_F(SweepTest, AFailedJobStaysFailedUntilRetried) {
+  // lr 1e30 diverges at once: a run-time failure that validation cannot see.
+  const std::string file = sweep_file("failing",
+                                      "overrides: {train: {steps: 30}, eval: {samples: 200}}\n"
+                                      "grid: {train: {lr: [1.0e-3, 1.0e30]}}\n");
+  const std::string out = (dir_ / "sweep").string();
+  EXPECT_EQ(wait_for(spawn({"sweep", file, "--jobs", "2", "--out", out}, dir_ / "run.log")), 1);
+  const SweepSpec spec = read_sweep_dir(out);
+  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kDone);
+  ASSERT_EQ(job_state(out, spec.jobs[1]), JobState::kFailed);
+  EXPECT_NE(job_last_log_line(out, spec.jobs[1]).find("diverged"), std::string::npos)
+      << job_last_log_line(out, spec.jobs[1]);
+  EXPECT_EQ(wait_for(spawn({"sweep", "status", out}, dir_ / "status.log")), 0);
+  EXPECT_NE(
+      slurp(dir_ / "status.log").find("failed   001_lr=1.0e30  | efflow: error: training diverged"),
+      std::string::npos)
+      << slurp(dir_ / "status.log");
+  // A plain rerun leaves it failed; --retry-failed runs it again (and it fails again).
+  EXPECT_EQ(wait_for(spawn({"sweep", out}, dir_ / "rerun.log")), 1);
+  EXPECT_NE(slurp(dir_ / "rerun.log").find("0 to run"), std::string::npos);
+  EXPECT_EQ(wait_for(spawn({"sweep", out, "--retry-failed"}, dir_ / "retry.log")), 1);
+  EXPECT_NE(slurp(dir_ / "retry.log").find("1 failed jobs will run again"), std::string::npos)
+      << slurp(dir_ / "retry.log");
+  EXPECT_NE(slurp(dir_ / "retry.log").find("1 to run"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace efflow
