@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian package efflow needs to build, test and benchmark.
+# Installs every Debian package efflow needs to build, test and benchmark (slurm-wlm and munge:
+# the one-node cluster of scripts/local-slurm.sh that the Slurm sweep tests run on).
 # One list, used by README.md and .ci/run alike. Pass --with-peers to also install
 # python3-torch and python3-h5py (only for benchmarks and regenerating test fixtures).
 set -euo pipefail
@@ -9,6 +10,7 @@ build_packages=(
   libeigen3-dev libopencv-dev libbullet-dev libbullet-extras-dev libceres-dev
   libyaml-cpp-dev libhdf5-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  slurm-wlm slurm-client munge
 )
 peer_packages=(python3-torch python3-h5py python3-numpy)
 

@@ -1,15 +1,21 @@
 // Sweeps: a sweep file expands into the grid's jobs (exclude, include, validation naming the job
 // and key); a sweep directory taken up again refuses a changed grid and adds new jobs; the local
 // backend runs every job in worker processes, skips finished ones on a rerun, resumes jobs
-// stopped by Ctrl-C, and keeps failed ones failed until --retry-failed.
+// stopped by Ctrl-C, and keeps failed ones failed until --retry-failed. The Slurm backend is run
+// on a real cluster (scripts/local-slurm.sh up; skipped without one unless EFFLOW_REQUIRE_SLURM
+// is set, as in CI): every job of a sweep runs as an array task, and a task stopped by SIGTERM
+// checkpoints, requeues itself and finishes.
 #include "efflow/train/sweep.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <thread>
 
 #include "efflow/tensor/error.h"
@@ -33,8 +39,18 @@ class SweepTest : public ::testing::Test {
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
+    slurm_tools_ = std::system("command -v scancel >/dev/null 2>&1") == 0;
   }
-  void TearDown() override { fs::remove_all(dir_); }
+  void TearDown() override {
+    // Array tasks of a failed Slurm test must not outlive it.
+    if (slurm_tools_) {
+      for (const char* name : {"efflow-slurm_small", "efflow-slurm_requeue"}) {
+        if (std::system(("scancel --name=" + std::string(name) + " 2>/dev/null").c_str())) {
+        }
+      }
+    }
+    fs::remove_all(dir_);
+  }
 
   // A sweep file in the test's folder: `body` follows the experiment line.
   std::string sweep_file(const std::string& name, const std::string& body) {
@@ -51,6 +67,7 @@ class SweepTest : public ::testing::Test {
     return "";
   }
   fs::path dir_;
+  bool slurm_tools_ = false;
 };
 
 std::vector<std::string> names(const SweepSpec& spec) {
@@ -205,6 +222,101 @@ TEST_F(SweepTest, AFailedJobStaysFailedUntilRetried) {
   EXPECT_NE(slurp(dir_ / "retry.log").find("1 failed jobs will run again"), std::string::npos)
       << slurp(dir_ / "retry.log");
   EXPECT_NE(slurp(dir_ / "retry.log").find("1 to run"), std::string::npos);
+}
+
+bool slurm_up() {
+  return std::system("sinfo -h -o %T 2>/dev/null | grep -qE 'idle|mixed|alloc'") == 0;
+}
+
+#define EFFLOW_REQUIRE_SLURM()                                                       \
+  do {                                                                               \
+    if (!slurm_up()) {                                                               \
+      if (std::getenv("EFFLOW_REQUIRE_SLURM")) FAIL() << "no Slurm cluster answers"; \
+      GTEST_SKIP() << "no Slurm cluster is up (bash scripts/local-slurm.sh up)";     \
+    }                                                                                \
+  } while (0)
+
+// Waits up to `seconds` for `done()`.
+bool wait_until(const std::function<bool()>& done, int seconds) {
+  for (int i = 0; i < seconds * 4; ++i) {
+    if (done()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  }
+  return done();
+}
+
+bool all_done(const std::string& out) {
+  const SweepSpec spec = read_sweep_dir(out);
+  return std::all_of(spec.jobs.begin(), spec.jobs.end(),
+                     [&](const SweepJob& j) { return job_state(out, j) == JobState::kDone; });
+}
+
+// The array's job id from efflow sweep's "submitted Slurm job array N: ...".
+std::string array_id(const std::string& log) {
+  const std::string text = slurp(log), prefix = "submitted Slurm job array ";
+  const size_t at = text.find(prefix);
+  if (at == std::string::npos) return "";
+  return text.substr(at + prefix.size(), text.find(':', at) - at - prefix.size());
+}
+
+TEST_F(SweepTest, SlurmBackendRunsEveryJobAsAnArrayTask) {
+  EFFLOW_REQUIRE_SLURM();
+  const std::string file =
+      sweep_file("slurm_small",
+                 "overrides: {train: {steps: 100}, eval: {samples: 200}}\n"
+                 "grid: {policy: {objective: {type: [cfm, fabo]}}, train: {seed: [0, 1]}}\n"
+                 "resources: {threads: 1, memory_mb: 1000, time_min: 5}\n");
+  const std::string out = (dir_ / "sweep").string();
+  const fs::path log = dir_ / "submit.log";
+  ASSERT_EQ(wait_for(spawn({"sweep", file, "--backend", "slurm", "--out", out}, log)), 0)
+      << slurp(log);
+  const std::string id = array_id(log);
+  ASSERT_FALSE(id.empty()) << slurp(log);
+  EXPECT_TRUE(wait_until([&] { return all_done(out); }, 300)) << slurp(log);
+  for (const SweepJob& job : read_sweep_dir(out).jobs) {
+    EXPECT_TRUE(fs::exists(fs::path(job_run_dir(out, job)) / "eval.json")) << job.name;
+    EXPECT_TRUE(fs::exists(fs::path(out) / "logs" /
+                           ("slurm_" + id + "_" + std::to_string(job.index) + ".log")))
+        << job.name;
+  }
+  // Nothing is left to submit.
+  EXPECT_EQ(wait_for(spawn({"sweep", out, "--backend", "slurm"}, dir_ / "again.log")), 0);
+  EXPECT_NE(slurp(dir_ / "again.log").find("no pending jobs"), std::string::npos);
+}
+
+TEST_F(SweepTest, SlurmTaskStoppedBySigtermCheckpointsRequeuesAndFinishes) {
+  EFFLOW_REQUIRE_SLURM();
+  const std::string file =
+      sweep_file("slurm_requeue",
+                 "overrides: {train: {steps: 12000, checkpoint_every: 200}, eval: {samples: 200}}\n"
+                 "grid: {train: {seed: [0]}}\n"
+                 "resources: {threads: 1, memory_mb: 1000, time_min: 10}\n");
+  const std::string out = (dir_ / "sweep").string();
+  const fs::path log = dir_ / "submit.log";
+  ASSERT_EQ(wait_for(spawn({"sweep", file, "--backend", "slurm", "--out", out}, log)), 0)
+      << slurp(log);
+  const std::string task = array_id(log) + "_0";
+  const SweepJob job = read_sweep_dir(out).jobs[0];
+  const fs::path latest = fs::path(job_run_dir(out, job)) / "checkpoints" / "latest.h5";
+  ASSERT_TRUE(wait_until([&] { return fs::exists(latest); }, 120));
+  // What Slurm sends before the time limit (sbatch --signal=B:TERM@120), sent now.
+  ASSERT_EQ(std::system(("scancel --signal=TERM --batch " + task).c_str()), 0);
+  const fs::path job_log = job_log_path(out, job);
+  ASSERT_TRUE(wait_until(
+      [&] { return slurp(job_log).find("scontrol requeue " + task) != std::string::npos; }, 60))
+      << slurp(job_log);
+  // Slurm holds a requeued job for a while before it is eligible again; skip the wait.
+  wait_until(
+      [&] {
+        return std::system(
+                   ("scontrol update JobId=" + task + " StartTime=now >/dev/null 2>&1").c_str()) ==
+               0;
+      },
+      30);
+  EXPECT_TRUE(wait_until([&] { return all_done(out); }, 240)) << slurp(job_log);
+  const std::string text = slurp(job_log);
+  EXPECT_NE(text.find("stopped at step"), std::string::npos) << text;
+  EXPECT_NE(text.find("12000 steps"), std::string::npos) << text;
 }
 
 }  // namespace
