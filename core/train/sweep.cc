@@ -170,6 +170,7 @@ nlohmann::json manifest_json(const SweepSpec& spec) {
     jobs.push_back({{"index", j.index},
                     {"name", j.name},
                     {"overrides", j.overrides},
+                    {"labels", j.labels},
                     {"config_hash", j.config_hash}});
   }
   const SweepResources& r = spec.resources;
@@ -276,6 +277,7 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
     SweepJob job;
     job.index = static_cast<int>(i);
     job.name = job_name(job.index, labelled[i]);
+    job.labels = labelled[i];
     for (const auto& [key, value] : fixed) job.overrides.push_back(key + "=" + value);
     for (const auto& [key, value] : labelled[i]) job.overrides.push_back(key + "=" + value);
     try {
@@ -311,6 +313,7 @@ SweepSpec read_sweep_dir(const std::string& dir) {
       s.index = job.at("index").get<int>();
       s.name = job.at("name").get<std::string>();
       s.overrides = job.at("overrides").get<std::vector<std::string>>();
+      s.labels = job.at("labels").get<std::vector<std::pair<std::string, std::string>>>();
       s.config_hash = job.at("config_hash").get<std::string>();
       spec.jobs.push_back(std::move(s));
     }

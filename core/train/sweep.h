@@ -37,6 +37,8 @@ struct SweepJob {
   int index = 0;
   std::string name;                    // "003_policy=noacc_seed=0": the run's folder name
   std::vector<std::string> overrides;  // applied to the experiment, in this order
+  // The job's own values (grid or include), key -> override text: what reports group by.
+  std::vector<std::pair<std::string, std::string>> labels;
   std::string config_hash;             // of the resolved config (hex)
 };
 

@@ -259,6 +259,10 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   if (!metrics) throw UserError(metrics_path.string() + ": cannot open for writing");
 
   const int64_t rows = data.size();
+  // Passes over the training rows (windows): reports count learning speed in epochs.
+  auto epoch_of = [&](int64_t step) {
+    return static_cast<double>(step) * static_cast<double>(batch) / static_cast<double>(rows);
+  };
   ProgressBar progress("train " + experiment.objective_name, steps, log_every, stderr, state.step);
   double& window_loss = state.window_loss;
   int64_t& window = state.window;
@@ -275,6 +279,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     // eval_s lets tables separate training time from evaluation time (elapsed_s has both).
     nlohmann::json line = {{"step", step},
+                           {"epoch", epoch_of(step)},
                            {"eval", nlohmann::json::parse(rollout_summary_text(results))},
                            {"eval_s", seconds}};
     metrics << line.dump() << "\n" << std::flush;
@@ -328,6 +333,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     progress.update(step, status + last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
+                             {"epoch", epoch_of(step)},
                              {"loss", window_loss / window},
                              {"lr", optimizer.lr()},
                              {"it_per_s", progress.rate_per_s(step)},

@@ -16,3 +16,4 @@ add_dependencies(train_data_source_test lift field_unet1d encoder_state_mlp obje
 efflow_add_test(sweep_test sweep_test.cc)
 add_dependencies(sweep_test efflow objective_cfm objective_fabo objective_meanflow sampler_euler
                  sampler_meanflow task_toy_mixture field_mlp encoder_state_mlp)
+efflow_add_test(report_test report_test.cc)

@@ -1,0 +1,558 @@
+#include "efflow/train/report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "efflow/tensor/error.h"
+#include "efflow/train/plot.h"
+#include "efflow/train/sweep.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr const char* kSeedKey = "train.seed";
+
+struct EvalPoint {
+  int64_t step = 0;
+  double epoch = 0, success = 0, ms = 0;
+};
+
+// One finished run, as its files tell it.
+struct RunData {
+  const SweepJob* job = nullptr;
+  std::string seed;
+  bool toy = false;
+  // Simulated: evaluations per label ("nfe1", "ddim_nfe10"), in step order.
+  std::map<std::string, std::vector<EvalPoint>> evals;
+  std::vector<std::string> labels;  // the policy's own sampler first, each by NFE
+  double train_s = 0, eval_s = 0;
+  int64_t steps = 0;
+  // Toy.
+  std::vector<int> nfe;
+  std::vector<double> sw;
+  double velocity_change = 0;
+};
+
+// Cells: the runs of one setting over its seeds.
+struct Cell {
+  std::string name;        // "policy=noacc, task=lift_d1"
+  std::string short_name;  // "noacc, lift_d1": legends
+  std::vector<std::pair<std::string, std::string>> labels;
+  int jobs = 0;
+  std::vector<RunData> runs;  // finished ones
+  bool complete() const { return static_cast<int>(runs.size()) == jobs; }
+};
+
+struct Stat {
+  double mean = 0, std = std::nan("");
+  int n = 0;
+};
+
+Stat stat_of(const std::vector<double>& v) {
+  Stat s;
+  s.n = static_cast<int>(v.size());
+  if (v.empty()) return {std::nan(""), std::nan(""), 0};
+  for (double x : v) s.mean += x;
+  s.mean /= s.n;
+  if (s.n > 1) {
+    double ss = 0;
+    for (double x : v) ss += (x - s.mean) * (x - s.mean);
+    s.std = std::sqrt(ss / (s.n - 1));
+  }
+  return s;
+}
+
+std::string fmt(double v, const char* format = "%.2f") {
+  if (std::isnan(v)) return "n/a";
+  char b[32];
+  std::snprintf(b, sizeof b, format, v);
+  return b;
+}
+
+std::string fmt(const Stat& s, const char* format = "%.2f") {
+  if (s.n == 0) return "n/a";
+  return s.n > 1 ? fmt(s.mean, format) + " ± " + fmt(s.std, format) : fmt(s.mean, format);
+}
+
+// "nfe5" -> 5, "ddim_nfe10" -> 10.
+int label_nfe(const std::string& label) { return std::stoi(label.substr(label.rfind("nfe") + 3)); }
+// "nfe5" -> "", "ddim_nfe10" -> "ddim".
+std::string label_sampler(const std::string& label) {
+  const size_t at = label.rfind("_nfe");
+  return at == std::string::npos ? "" : label.substr(0, at);
+}
+std::string label_text(const std::string& label) {
+  const std::string sampler = label_sampler(label);
+  return (sampler.empty() ? "" : sampler + " ") + "NFE " + std::to_string(label_nfe(label));
+}
+
+RunData read_run(const std::string& run_dir) {
+  RunData r;
+  const fs::path eval_json = fs::path(run_dir) / "eval.json";
+  std::ifstream metrics(fs::path(run_dir) / "metrics.jsonl");
+  // elapsed_s restarts in a resumed process: add up the segments. An evaluation at step s runs
+  // after the log line of step s, so it is inside the elapsed_s of later lines only.
+  double previous = 0, included = 0, pending = 0;
+  for (std::string line; std::getline(metrics, line);) {
+    if (line.empty()) continue;
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (j.contains("eval")) {
+      const double seconds = j.value("eval_s", 0.0);
+      pending += seconds;
+      r.eval_s += seconds;
+      for (const auto& [key, value] : j["eval"].items()) {
+        if (key.rfind("success_", 0) != 0) continue;
+        const std::string label = key.substr(8);
+        EvalPoint p;
+        p.step = j["step"].get<int64_t>();
+        p.epoch = j.value("epoch", 0.0);
+        p.success = value.get<double>();
+        p.ms = j["eval"].value("decision_ms_" + label, 0.0);
+        r.evals[label].push_back(p);
+      }
+    } else if (j.contains("loss")) {
+      const double elapsed = j.value("elapsed_s", 0.0);
+      if (elapsed < previous) {
+        r.train_s += previous - included;
+        previous = included = pending = 0;
+      }
+      included += pending;
+      pending = 0;
+      previous = elapsed;
+      r.steps = j["step"].get<int64_t>();
+    }
+  }
+  r.train_s += previous - included;
+  for (const auto& [label, points] : r.evals) r.labels.push_back(label);
+  std::sort(r.labels.begin(), r.labels.end(), [](const std::string& a, const std::string& b) {
+    return std::make_pair(!label_sampler(a).empty(), label_nfe(a)) <
+           std::make_pair(!label_sampler(b).empty(), label_nfe(b));
+  });
+  if (fs::exists(eval_json)) {
+    std::ifstream f(eval_json);
+    const nlohmann::json j = nlohmann::json::parse(f);
+    if (j.contains("sliced_wasserstein")) {
+      r.toy = true;
+      r.nfe = j["nfe"].get<std::vector<int>>();
+      r.sw = j["sliced_wasserstein"].get<std::vector<double>>();
+      r.velocity_change = j.value("velocity_change", 0.0);
+    }
+  }
+  return r;
+}
+
+// Per run and label: max over evaluations, mean of the last 3, median ms, epochs to 50% of
+// the run's maximum (nan when the maximum is 0).
+struct RunScores {
+  double max = 0, last3 = 0, ms = 0, epochs_to_half = std::nan("");
+};
+
+RunScores scores(const std::vector<EvalPoint>& points) {
+  RunScores s;
+  if (points.empty()) return {std::nan(""), std::nan(""), std::nan(""), std::nan("")};
+  std::vector<double> ms;
+  for (const EvalPoint& p : points) {
+    s.max = std::max(s.max, p.success);
+    ms.push_back(p.ms);
+  }
+  const size_t from = points.size() > 3 ? points.size() - 3 : 0;
+  for (size_t i = from; i < points.size(); ++i) s.last3 += points[i].success;
+  s.last3 /= static_cast<double>(points.size() - from);
+  std::sort(ms.begin(), ms.end());
+  s.ms = ms[ms.size() / 2];
+  if (s.max > 0) {
+    for (const EvalPoint& p : points) {
+      if (p.success >= 0.5 * s.max) {
+        s.epochs_to_half = p.epoch;
+        break;
+      }
+    }
+  }
+  return s;
+}
+
+std::string cell_value(const Cell& c, const std::string& key) {
+  for (const auto& [k, v] : c.labels) {
+    if (k == key) return v;
+  }
+  return "";
+}
+
+std::vector<Cell> collect_cells(const std::string& dir, const SweepSpec& spec) {
+  std::vector<Cell> cells;
+  for (const SweepJob& job : spec.jobs) {
+    std::vector<std::pair<std::string, std::string>> labels;
+    std::string seed;
+    for (const auto& [k, v] : job.labels) {
+      if (k == kSeedKey) {
+        seed = v;
+      } else {
+        labels.emplace_back(k, v);
+      }
+    }
+    auto it =
+        std::find_if(cells.begin(), cells.end(), [&](const Cell& c) { return c.labels == labels; });
+    if (it == cells.end()) {
+      Cell c;
+      c.labels = labels;
+      for (const auto& [k, v] : labels) {
+        c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
+        c.short_name += (c.short_name.empty() ? "" : ", ") + v;
+      }
+      if (c.name.empty()) c.name = c.short_name = "all";
+      cells.push_back(std::move(c));
+      it = cells.end() - 1;
+    }
+    ++it->jobs;
+    if (job_state(dir, job) == JobState::kDone) {
+      RunData run = read_run(job_run_dir(dir, job));
+      run.job = &job;
+      run.seed = seed;
+      it->runs.push_back(std::move(run));
+    }
+  }
+  return cells;
+}
+
+std::string seeds_text(const Cell& c) {
+  return std::to_string(c.runs.size()) + "/" + std::to_string(c.jobs) +
+         (c.complete() ? "" : " (incomplete)");
+}
+
+// The labels every run of the cell has, in the runs' order.
+std::vector<std::string> cell_labels(const Cell& c) {
+  if (c.runs.empty()) return {};
+  std::vector<std::string> labels = c.runs.front().labels;
+  for (const RunData& r : c.runs) {
+    labels.erase(std::remove_if(labels.begin(), labels.end(),
+                                [&](const std::string& l) { return !r.evals.count(l); }),
+                 labels.end());
+  }
+  return labels;
+}
+
+struct CellLabelStats {
+  Stat max, last3, ms, epochs;
+};
+
+CellLabelStats cell_stats(const Cell& c, const std::string& label) {
+  std::vector<double> max, last3, ms, epochs;
+  for (const RunData& r : c.runs) {
+    const RunScores s = scores(r.evals.at(label));
+    max.push_back(s.max);
+    last3.push_back(s.last3);
+    ms.push_back(s.ms);
+    if (!std::isnan(s.epochs_to_half)) epochs.push_back(s.epochs_to_half);
+  }
+  return {stat_of(max), stat_of(last3), stat_of(ms), stat_of(epochs)};
+}
+
+std::string slug(const std::string& text) {
+  std::string s;
+  for (char c : text) s += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+  return s;
+}
+
+void write_file(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) throw UserError(path.string() + ": cannot write");
+    f << text;
+  }
+  fs::rename(tmp, path);
+}
+
+}  // namespace
+
+ReportSummary write_sweep_report(const std::string& dir, const std::string& out_dir) {
+  const SweepSpec spec = read_sweep_dir(dir);
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw UserError(out_dir + ": cannot create the report folder: " + ec.message());
+  const std::vector<Cell> cells = collect_cells(dir, spec);
+  ReportSummary summary;
+  summary.cells = static_cast<int>(cells.size());
+
+  int counts[4] = {0, 0, 0, 0};
+  for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(dir, job))];
+  std::ostringstream md, csv, tex;
+  char when[32];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  md << "# Sweep report: " << spec.name << "\n\n"
+     << "Sweep directory `" << dir << "` (`efflow report " << dir << "`, " << when << "). "
+     << spec.jobs.size() << " jobs: " << counts[2] << " done, " << counts[3] << " failed, "
+     << counts[1] << " running, " << counts[0] << " pending. Each cell is mean ± sample std over "
+     << "its finished seeds (`" << kSeedKey << "`); seeds = finished/jobs.\n";
+  for (const Cell& c : cells) {
+    if (!c.complete()) ++summary.incomplete_cells;
+  }
+  if (summary.incomplete_cells > 0) {
+    md << "\n**Incomplete:** " << summary.incomplete_cells
+       << " cells have unfinished or failed jobs; their figures cover only the finished seeds:\n";
+    for (const Cell& c : cells) {
+      if (!c.complete()) md << "- " << c.name << ": " << seeds_text(c) << "\n";
+    }
+    for (const SweepJob& job : spec.jobs) {
+      if (job_state(dir, job) == JobState::kFailed) {
+        md << "- failed " << job.name << ": " << job_last_log_line(dir, job) << "\n";
+      }
+    }
+  }
+  csv << "job,cell,seed,label,max_success,last3_success,decision_ms,epochs_to_half_max,"
+         "sliced_wasserstein,train_s\n";
+
+  // Simulated tasks.
+  const bool any_sim = std::any_of(cells.begin(), cells.end(), [](const Cell& c) {
+    return std::any_of(c.runs.begin(), c.runs.end(), [](const RunData& r) { return !r.toy; });
+  });
+  if (any_sim) {
+    md << "\n## Success in simulation\n\n"
+       << "max = the paper's number (best in-training evaluation); last 3 = mean of the last "
+          "three evaluations; ms = median milliseconds of one policy decision (all candidates); "
+          "epochs = training epochs until the success first reached half of the run's "
+          "maximum.\n\n"
+       << "| cell | sampler, NFE | success (max) | success (last 3) | ms per decision | epochs "
+          "to 50% of max | seeds |\n|---|---|---|---|---|---|---|\n";
+    for (const Cell& c : cells) {
+      for (const std::string& label : cell_labels(c)) {
+        const CellLabelStats s = cell_stats(c, label);
+        md << "| " << c.name << " | " << label_text(label) << " | " << fmt(s.max) << " | "
+           << fmt(s.last3) << " | " << fmt(s.ms, "%.1f") << " | " << fmt(s.epochs, "%.1f") << " | "
+           << seeds_text(c) << " |\n";
+      }
+    }
+    md << "\n| cell | training s | steps/s | evaluation s | seeds |\n|---|---|---|---|---|\n";
+    for (const Cell& c : cells) {
+      if (c.runs.empty() || c.runs.front().toy) continue;
+      std::vector<double> train, rate, evals;
+      for (const RunData& r : c.runs) {
+        train.push_back(r.train_s);
+        rate.push_back(r.train_s > 0 ? static_cast<double>(r.steps) / r.train_s : 0);
+        evals.push_back(r.eval_s);
+      }
+      md << "| " << c.name << " | " << fmt(stat_of(train), "%.0f") << " | "
+         << fmt(stat_of(rate), "%.2f") << " | " << fmt(stat_of(evals), "%.0f") << " | "
+         << seeds_text(c) << " |\n";
+    }
+
+    // The paper's table: method x task at each method's first NFE (its own sampler).
+    std::vector<std::string> tasks, methods;
+    for (const Cell& c : cells) {
+      const std::string t = cell_value(c, "task"), p = cell_value(c, "policy");
+      if (!t.empty() && std::find(tasks.begin(), tasks.end(), t) == tasks.end()) tasks.push_back(t);
+      if (!p.empty() && std::find(methods.begin(), methods.end(), p) == methods.end()) {
+        methods.push_back(p);
+      }
+    }
+    if (!tasks.empty() && !methods.empty()) {
+      for (const bool paper : {true, false}) {
+        md << "\n### Method x task, success "
+           << (paper ? "max over evaluations (the paper's)" : "mean of the last 3 evaluations")
+           << ", each method at its first NFE\n\n| method |";
+        for (const std::string& t : tasks) md << " " << t << " |";
+        md << " mean |\n|---|";
+        for (size_t i = 0; i <= tasks.size(); ++i) md << "---|";
+        md << "\n";
+        if (paper) {
+          tex << "% efflow report " << dir << ": success (max over evaluations), mean ± std over "
+              << "seeds\n\\begin{tabular}{l" << std::string(tasks.size() + 1, 'c') << "}\n"
+              << "\\hline\nMethod";
+          for (const std::string& t : tasks) tex << " & " << t;
+          tex << " & Mean \\\\\n\\hline\n";
+        }
+        for (const std::string& m : methods) {
+          md << "| " << m;
+          if (paper) tex << m;
+          std::vector<double> means;
+          for (const std::string& t : tasks) {
+            auto it = std::find_if(cells.begin(), cells.end(), [&](const Cell& c) {
+              return cell_value(c, "task") == t && cell_value(c, "policy") == m;
+            });
+            std::string text = "–";
+            if (it != cells.end() && !cell_labels(*it).empty()) {
+              const std::string label = cell_labels(*it).front();
+              const Stat s = paper ? cell_stats(*it, label).max : cell_stats(*it, label).last3;
+              text = fmt(s) + (it->complete() ? "" : " *");
+              means.push_back(s.mean);
+            }
+            md << " | " << text;
+            if (paper) tex << " & " << text;
+          }
+          const Stat mean = stat_of(means);
+          md << " | " << (means.size() == tasks.size() ? fmt(mean.mean) : "–") << " |\n";
+          if (paper) {
+            tex << " & " << (means.size() == tasks.size() ? fmt(mean.mean) : "–") << " \\\\\n";
+          }
+        }
+        if (paper) tex << "\\hline\n\\end{tabular}\n";
+      }
+      md << "\n(* incomplete cell.)\n";
+    }
+
+    // Figures: one set per task when there are tasks, else one.
+    std::vector<std::string> groups = tasks.empty() ? std::vector<std::string>{""} : tasks;
+    for (const std::string& task : groups) {
+      const std::string suffix = task.empty() ? "" : "_" + slug(task);
+      const std::string where = task.empty() ? "" : " (" + task + ")";
+      Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
+      Figure curves("Learning curves" + where + ", first NFE", "training step", "success");
+      Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
+      nfe.log_x().y_range(0, 1);
+      curves.y_range(0, 1);
+      speed.log_x().y_range(0, 1);
+      for (const Cell& c : cells) {
+        if (!task.empty() && cell_value(c, "task") != task) continue;
+        const std::vector<std::string> labels = cell_labels(c);
+        if (labels.empty()) continue;
+        std::string name = c.short_name;
+        if (!task.empty()) {
+          name.clear();
+          for (const auto& [k, v] : c.labels) {
+            if (k != "task") name += (name.empty() ? "" : ", ") + v;
+          }
+        }
+        std::map<std::string, PlotSeries> by_sampler;
+        PlotSeries points{name, {}, {}, {}, {}, false, {}};
+        for (const std::string& label : labels) {
+          const CellLabelStats s = cell_stats(c, label);
+          PlotSeries& line = by_sampler[label_sampler(label)];
+          line.name =
+              name + (label_sampler(label).empty() ? "" : " (" + label_sampler(label) + ")");
+          line.x.push_back(label_nfe(label));
+          line.y.push_back(s.last3.mean);
+          points.x.push_back(s.ms.mean);
+          points.y.push_back(s.last3.mean);
+          points.point_labels.push_back(label_text(label));
+        }
+        for (auto& [sampler, line] : by_sampler) nfe.add(line);
+        speed.add(points);
+        // Mean and std over seeds at each evaluation step of the first label.
+        const std::string first = labels.front();
+        PlotSeries curve{name, {}, {}, {}, {}, true, {}};
+        const std::vector<EvalPoint>& steps = c.runs.front().evals.at(first);
+        for (size_t i = 0; i < steps.size(); ++i) {
+          std::vector<double> v;
+          for (const RunData& r : c.runs) {
+            const auto& p = r.evals.at(first);
+            if (i < p.size()) v.push_back(p[i].success);
+          }
+          const Stat s = stat_of(v);
+          const double spread = std::isnan(s.std) ? 0 : s.std;
+          curve.x.push_back(static_cast<double>(steps[i].step));
+          curve.y.push_back(s.mean);
+          curve.low.push_back(std::max(0.0, s.mean - spread));
+          curve.high.push_back(std::min(1.0, s.mean + spread));
+        }
+        curves.add(curve);
+      }
+      for (auto& [figure, file] : {std::pair<Figure*, std::string>{&nfe, "success_vs_nfe"},
+                                   {&curves, "learning_curves"},
+                                   {&speed, "success_vs_ms"}}) {
+        const std::string path = (fs::path(out_dir) / (file + suffix + ".png")).string();
+        figure->write(path);
+        summary.figures.push_back(path);
+        md << "\n![" << file << where << "](" << file << suffix << ".png)\n";
+      }
+    }
+  }
+
+  // Toy tasks.
+  const bool any_toy = std::any_of(cells.begin(), cells.end(), [](const Cell& c) {
+    return !c.runs.empty() && c.runs.front().toy;
+  });
+  if (any_toy) {
+    std::vector<int> nfes;
+    for (const Cell& c : cells) {
+      for (const RunData& r : c.runs) {
+        for (int n : r.nfe) {
+          if (std::find(nfes.begin(), nfes.end(), n) == nfes.end()) nfes.push_back(n);
+        }
+      }
+    }
+    std::sort(nfes.begin(), nfes.end());
+    md << "\n## Toy tasks: sliced Wasserstein to the ground truth (lower is better)\n\n| cell |";
+    for (int n : nfes) md << " NFE " << n << " |";
+    md << " velocity change | seeds |\n|---|";
+    for (size_t i = 0; i < nfes.size() + 2; ++i) md << "---|";
+    md << "\n";
+    Figure sw("Sliced Wasserstein vs NFE", "NFE", "sliced Wasserstein");
+    sw.log_x();
+    std::vector<std::string> bar_names;
+    std::vector<double> bar_values, bar_errors;
+    for (const Cell& c : cells) {
+      if (c.runs.empty() || !c.runs.front().toy) continue;
+      md << "| " << c.name;
+      PlotSeries line{c.short_name, {}, {}, {}, {}, true, {}};
+      for (int n : nfes) {
+        std::vector<double> v;
+        for (const RunData& r : c.runs) {
+          for (size_t i = 0; i < r.nfe.size(); ++i) {
+            if (r.nfe[i] == n) v.push_back(r.sw[i]);
+          }
+        }
+        const Stat s = stat_of(v);
+        md << " | " << fmt(s, "%.3f");
+        if (s.n > 0) {
+          const double spread = std::isnan(s.std) ? 0 : s.std;
+          line.x.push_back(n);
+          line.y.push_back(s.mean);
+          line.low.push_back(s.mean - spread);
+          line.high.push_back(s.mean + spread);
+        }
+      }
+      std::vector<double> vc;
+      for (const RunData& r : c.runs) vc.push_back(r.velocity_change);
+      const Stat v = stat_of(vc);
+      md << " | " << fmt(v, "%.3f") << " | " << seeds_text(c) << " |\n";
+      sw.add(line);
+      bar_names.push_back(c.short_name);
+      bar_values.push_back(v.mean);
+      bar_errors.push_back(std::isnan(v.std) ? 0 : v.std);
+    }
+    Figure velocity("Velocity change along the sampling path", "", "mean |v_{i+1} - v_i|");
+    velocity.bars(bar_names, bar_values, bar_errors);
+    for (auto& [figure, file] : {std::pair<Figure*, std::string>{&sw, "toy_sw_vs_nfe"},
+                                 {&velocity, "toy_velocity_change"}}) {
+      const std::string path = (fs::path(out_dir) / (file + ".png")).string();
+      figure->write(path);
+      summary.figures.push_back(path);
+      md << "\n![" << file << "](" << file << ".png)\n";
+    }
+  }
+
+  // One CSV row per run and label (simulated) or NFE (toy).
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      const std::string head = r.job->name + ",\"" + c.name + "\"," + r.seed + ",";
+      for (const std::string& label : r.labels) {
+        const RunScores s = scores(r.evals.at(label));
+        csv << head << label << "," << fmt(s.max, "%.4f") << "," << fmt(s.last3, "%.4f") << ","
+            << fmt(s.ms, "%.3f") << "," << fmt(s.epochs_to_half, "%.2f") << ",,"
+            << fmt(r.train_s, "%.1f") << "\n";
+      }
+      for (size_t i = 0; i < r.nfe.size(); ++i) {
+        csv << head << "nfe" << r.nfe[i] << ",,,,," << fmt(r.sw[i], "%.5f") << ","
+            << fmt(r.train_s, "%.1f") << "\n";
+      }
+    }
+  }
+  write_file(fs::path(out_dir) / "results.csv", csv.str());
+  if (!tex.str().empty()) write_file(fs::path(out_dir) / "tables.tex", tex.str());
+  summary.markdown = (fs::path(out_dir) / "report.md").string();
+  write_file(summary.markdown, md.str());
+  return summary;
+}
+
+}  // namespace efflow

@@ -1,0 +1,120 @@
+// efflow report on a sweep directory whose runs' metrics are written here by hand, so that every
+// figure of the report can be checked against hand arithmetic: max over evaluations, mean of
+// the last 3, epochs to half the maximum, mean +- std over seeds, an incomplete cell marked as
+// such, the method x task table, the CSV rows and the PNG figures.
+#include "efflow/train/report.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "efflow/tensor/error.h"
+#include "efflow/train/sweep.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string slurp(const fs::path& path) {
+  std::stringstream s;
+  s << std::ifstream(path).rdbuf();
+  return s.str();
+}
+
+class ReportTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("efflow_report_test_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    std::ofstream(dir_ / "sweep_file.yaml") << "# stands in for the sweep file\n";
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // A finished run: success_nfe1 (and ddim_nfe10 = half of it) at steps 100, 200, ...,
+  // epoch = step / 10, 2 ms per decision.
+  void finish(const std::string& sweep, const SweepJob& job, const std::vector<double>& success) {
+    const fs::path run = job_run_dir(sweep, job);
+    fs::create_directories(run);
+    std::ofstream m(run / "metrics.jsonl");
+    for (size_t i = 0; i < success.size(); ++i) {
+      const int step = 100 * static_cast<int>(i + 1);
+      m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0
+        << ",\"loss\":0.1,\"elapsed_s\":" << 10 * (i + 1) << "}\n";
+      m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0
+        << ",\"eval\":{\"success_nfe1\":" << success[i]
+        << ",\"decision_ms_nfe1\":2.0,\"success_ddim_nfe10\":" << success[i] / 2
+        << ",\"decision_ms_ddim_nfe10\":20.0},\"eval_s\":1.0}\n";
+    }
+    std::ofstream(fs::path(sweep) / "jobs" / (job.name + ".done")) << "{}\n";
+  }
+  fs::path dir_;
+};
+
+TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
+  SweepSpec spec;
+  spec.file = (dir_ / "sweep_file.yaml").string();
+  spec.name = "hand";
+  spec.experiment = "unused.yaml";
+  int index = 0;
+  for (const char* policy : {"a", "b"}) {
+    for (const char* seed : {"0", "1"}) {
+      SweepJob job;
+      job.index = index++;
+      job.name = "00" + std::to_string(job.index) + "_" + policy + "_" + seed;
+      job.labels = {{"policy", policy}, {"task", "x"}, {"train.seed", seed}};
+      spec.jobs.push_back(job);
+    }
+  }
+  const std::string sweep = (dir_ / "sweep").string();
+  spec = prepare_sweep_dir(spec, sweep);
+  finish(sweep, spec.jobs[0], {0.2, 0.5, 0.6, 0.4, 0.5});  // max 0.6, last 3 0.5, half at 200
+  finish(sweep, spec.jobs[1], {0.0, 0.2, 0.4, 0.8, 0.6});  // max 0.8, last 3 0.6, half at 300
+  finish(sweep, spec.jobs[2], {0.0, 0.0, 0.0});            // b, seed 0; seed 1 never ran
+
+  const ReportSummary s = write_sweep_report(sweep, (dir_ / "report").string());
+  EXPECT_EQ(s.cells, 2);
+  EXPECT_EQ(s.incomplete_cells, 1);
+  const std::string md = slurp(s.markdown);
+  // a: max 0.7 +- 0.141, last 3 0.55 +- 0.071, epochs to half 25 +- 7.07; DDIM halves it.
+  EXPECT_NE(md.find("| policy=a, task=x | NFE 1 | 0.70 ± 0.14 | 0.55 ± 0.07 | 2.0 ± 0.0 | 25.0 ± 7.1 "
+                    "| 2/2 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| policy=a, task=x | ddim NFE 10 | 0.35 ± 0.07 | "), std::string::npos) << md;
+  // b: one seed of two, all zero: no epochs to half, marked incomplete.
+  EXPECT_NE(md.find("| policy=b, task=x | NFE 1 | 0.00 | 0.00 | 2.0 | n/a | 1/2 (incomplete) |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("- policy=b, task=x: 1/2 (incomplete)"), std::string::npos) << md;
+  // The method x task table, max over evaluations, with the incomplete cell starred.
+  EXPECT_NE(md.find("| a | 0.70 ± 0.14 | 0.70 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| b | 0.00 * | 0.00 |"), std::string::npos) << md;
+  EXPECT_NE(slurp(dir_ / "report" / "tables.tex").find("a & 0.70 ± 0.14 & 0.70"),
+            std::string::npos);
+  const std::string csv = slurp(dir_ / "report" / "results.csv");
+  EXPECT_NE(csv.find("000_a_0,\"policy=a, task=x\",0,nfe1,0.6000,0.5000,2.000,20.00"),
+            std::string::npos)
+      << csv;
+  ASSERT_EQ(s.figures.size(), 3u);
+  for (const std::string& f : s.figures) {
+    EXPECT_GT(fs::file_size(f), 1000u) << f;
+    EXPECT_NE(md.find(fs::path(f).filename().string()), std::string::npos) << f;
+  }
+}
+
+TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
+  try {
+    write_sweep_report((dir_ / "nothing").string(), (dir_ / "out").string());
+    ADD_FAILURE() << "accepted";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("nothing"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace efflow
