@@ -6,6 +6,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 
 namespace efflow::app {
 
@@ -18,6 +19,11 @@ const std::vector<CommandSetup>& command_setups();
 
 void set_exit_code(int code);
 int exit_code();
+
+// From now on SIGINT (Ctrl-C) and SIGTERM (kill; Slurm before a time limit) set the returned
+// flag instead of killing the process: long work checks it, checkpoints and returns. No
+// SA_RESTART, so that a blocking waitpid wakes up to look at it.
+const std::atomic<bool>* catch_stop_signals();
 
 }  // namespace efflow::app
 

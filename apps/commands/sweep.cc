@@ -6,7 +6,6 @@
 #include "efflow/train/sweep.h"
 
 #include <fcntl.h>
-#include <signal.h>
 #include <unistd.h>
 
 #include <array>
@@ -23,20 +22,6 @@ namespace efflow::app {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::atomic<bool> g_stop{false};
-
-void on_stop_signal(int) { g_stop = true; }
-
-// SIGINT (Ctrl-C) and SIGTERM (kill, Slurm's warning before the time limit) ask the work to stop
-// at the next step with a checkpoint. No SA_RESTART, so that waitpid wakes up.
-void catch_stop_signals() {
-  struct sigaction action = {};
-  action.sa_handler = on_stop_signal;
-  sigemptyset(&action.sa_mask);
-  sigaction(SIGINT, &action, nullptr);
-  sigaction(SIGTERM, &action, nullptr);
-}
 
 std::string self_executable() {
   std::error_code ec;
@@ -136,7 +121,7 @@ void run_sweep(const SweepArgs& args) {
         job_id.c_str(), array.indices.size(), array.script.c_str(), dir.c_str());
     return;
   }
-  catch_stop_signals();
+  const std::atomic<bool>* stop = catch_stop_signals();
   LocalSweepOptions options;
   options.jobs = args.jobs;
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -144,9 +129,9 @@ void run_sweep(const SweepArgs& args) {
   if (spec.resources.threads > 0)
     options.threads = std::min(options.threads, spec.resources.threads);
   options.efflow = self_executable();
-  const int left = run_sweep_local(dir, options, &g_stop);
+  const int left = run_sweep_local(dir, options, stop);
   print_status(dir, read_sweep_dir(dir));
-  if (g_stop) {
+  if (*stop) {
     std::fprintf(stderr, "sweep: stopped; run the same command to resume\n");
     set_exit_code(130);
   } else if (left > 0) {
@@ -170,8 +155,7 @@ void run_job(const SweepArgs& args) {
     ::dup2(fd, 2);
     ::close(fd);
   }
-  catch_stop_signals();
-  const int code = run_sweep_job(args.dir, args.index, Registry::global(), &g_stop);
+  const int code = run_sweep_job(args.dir, args.index, Registry::global(), catch_stop_signals());
   if (code == kJobInterrupted && args.requeue) {
     const char* job = std::getenv("SLURM_ARRAY_JOB_ID");
     const char* task = std::getenv("SLURM_ARRAY_TASK_ID");

@@ -1,6 +1,8 @@
 // `efflow train CONFIG [key=value ...] [--out DIR] [--resume RUN_DIR]`: resolves and validates
 // the config, trains, and prints the run directory (last line of stdout, so scripts can capture
-// it). `efflow train --resume RUN_DIR` alone continues a run from its own config.yaml.
+// it). `efflow train --resume RUN_DIR` alone continues a run from its own config.yaml. Ctrl-C or
+// SIGTERM stops it at the next step with checkpoints/latest.h5 written (exit code 130).
+#include <cstdio>
 #include <iostream>
 
 #include "command.h"
@@ -31,9 +33,16 @@ void run_train(const TrainArgs& args) {
   validate_experiment(config, registry);
   TrainOptions options;
   options.resume = !args.resume.empty();
+  options.stop = catch_stop_signals();
   const std::string run_dir =
       options.resume ? args.resume : (args.out.empty() ? default_run_dir(config) : args.out);
   const TrainOutcome outcome = train_experiment(config, registry, run_dir, options);
+  if (outcome.interrupted) {
+    std::fprintf(stderr, "train: stopped at step %lld; continue with: efflow train --resume %s\n",
+                 static_cast<long long>(outcome.steps), outcome.run_dir.c_str());
+    set_exit_code(130);
+    return;
+  }
   std::cout << outcome.run_dir << std::endl;
 }
 

@@ -115,7 +115,8 @@ RunData read_run(const std::string& run_dir) {
         const std::string label = key.substr(8);
         EvalPoint p;
         p.step = j["step"].get<int64_t>();
-        p.epoch = j.value("epoch", 0.0);
+        // Runs from before metrics carried epochs have none: their epochs read n/a.
+        p.epoch = j.value("epoch", std::nan(""));
         p.success = value.get<double>();
         p.ms = j["eval"].value("decision_ms_" + label, 0.0);
         r.evals[label].push_back(p);
@@ -170,7 +171,7 @@ RunScores scores(const std::vector<EvalPoint>& points) {
   s.last3 /= static_cast<double>(points.size() - from);
   std::sort(ms.begin(), ms.end());
   s.ms = ms[ms.size() / 2];
-  if (s.max > 0) {
+  if (s.max > 0 && !std::isnan(points.front().epoch)) {
     for (const EvalPoint& p : points) {
       if (p.success >= 0.5 * s.max) {
         s.epochs_to_half = p.epoch;

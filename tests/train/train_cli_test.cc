@@ -106,6 +106,29 @@ TEST(Resume, SigkillAtARandomStepThenResumeGivesBitIdenticalWeights) {
   fs::remove_all(killed);
 }
 
+TEST(Resume, CtrlCStopsWithACheckpointAndTheResumeIsBitIdentical) {
+  const fs::path reference = scratch("ctrl_c_reference"), stopped = scratch("ctrl_c");
+  ASSERT_EQ(wait_for(spawn(train_args(reference), scratch("ctrl_c_reference.log"))), 0);
+  const fs::path log = scratch("ctrl_c.log");
+  const pid_t pid = spawn(train_args(stopped), log);
+  const auto start = std::chrono::steady_clock::now();
+  while (!fs::exists(stopped / "checkpoints/latest.h5") &&
+         std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ::kill(pid, SIGINT);
+  const int status = wait_for(pid);
+  if (status == 0) GTEST_SKIP() << "the run finished before the signal";
+  ASSERT_EQ(status, 130) << slurp(log);
+  EXPECT_NE(slurp(log).find("continue with: efflow train --resume"), std::string::npos)
+      << slurp(log);
+  EXPECT_FALSE(fs::exists(stopped / "checkpoints/final.h5"));
+  ASSERT_EQ(wait_for(spawn({"train", "--resume", stopped.string()}, scratch("ctrl_c2.log"))), 0);
+  expect_identical(reference / "checkpoints/final.h5", stopped / "checkpoints/final.h5");
+  fs::remove_all(reference);
+  fs::remove_all(stopped);
+}
+
 TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   const fs::path run = scratch("changed");
   std::vector<std::string> args = train_args(run);
