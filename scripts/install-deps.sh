@@ -8,7 +8,7 @@ set -euo pipefail
 build_packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libopencv-dev libbullet-dev libbullet-extras-dev libceres-dev
-  libyaml-cpp-dev libhdf5-dev libcli11-dev nlohmann-json3-dev
+  libyaml-cpp-dev libhdf5-dev libcli11-dev nlohmann-json3-dev libplplot-dev plplot-driver-cairo
   libgtest-dev libgmock-dev libbenchmark-dev
   slurm-wlm slurm-client munge
 )

@@ -68,7 +68,9 @@ std::string job_name(int index, const std::vector<std::pair<std::string, std::st
   for (const auto& [key, value] : labels) {
     name += "_" + short_key(key) + "=";
     for (char c : value)
-      name += (std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-') ? c : '-';
+      name += (std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')
+                  ? c
+                  : '-';
   }
   return name.size() > 96 ? name.substr(0, 96) : name;
 }
