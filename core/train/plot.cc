@@ -91,7 +91,7 @@ void Figure::write(const std::string& path, int width, int height) const {
   // The legend sits right of the axes.
   plvpor(0.09, series_.empty() ? 0.96 : 0.70, 0.13, 0.90);
   const double wx_lo = x_lo - x_pad, wx_hi = x_hi + x_pad;
-  plwind(wx_lo, wx_hi, y_lo - (fixed_y_ ? 0 : y_pad), y_hi + y_pad);
+  plwind(wx_lo, wx_hi, y_lo - y_pad, y_hi + y_pad);
   // The grid in light grey first, then the frame: b/c frame, n numbers, s/t ticks, g grid,
   // l log scale, f plain numbers on it, v upright y numbers.
   plcol0(kGridColour);
@@ -117,10 +117,6 @@ void Figure::write(const std::string& path, int width, int height) const {
       plschr(0, 1.0);
     }
   }
-  std::vector<const char*> names;
-  std::vector<PLINT> opts, colours, styles, symbol_numbers;
-  std::vector<PLFLT> widths, symbol_scales;
-  std::vector<const char*> symbols;
   for (size_t k = 0; k < series_.size(); ++k) {
     const PlotSeries& s = series_[k];
     std::vector<PLFLT> x, y, lo, hi;
@@ -145,30 +141,16 @@ void Figure::write(const std::string& path, int width, int height) const {
     if (s.line && x.size() > 1) plline(static_cast<PLINT>(x.size()), x.data(), y.data());
     plpoin(static_cast<PLINT>(x.size()), x.data(), y.data(), 17);
     plwidth(1);
+    // Point labels on the side of the point that faces the middle, so that none is clipped.
+    const double middle = 0.5 * (wx_lo + wx_hi);
+    plschr(0, 0.6);
     for (size_t i = 0; i < s.point_labels.size() && i < x.size(); ++i) {
-      plschr(0, 0.6);
-      plptex(x[i], y[i], 1, 0, -0.1, s.point_labels[i].c_str());
-      plschr(0, 1.0);
+      plptex(x[i], y[i], 1, 0, x[i] > middle ? 1.1 : -0.1, s.point_labels[i].c_str());
     }
-    names.push_back(s.name.c_str());
-    opts.push_back(s.line ? (PL_LEGEND_LINE | PL_LEGEND_SYMBOL) : PL_LEGEND_SYMBOL);
-    colours.push_back(colour);
-    styles.push_back(1);
-    widths.push_back(2);
-    symbol_scales.push_back(1);
-    symbol_numbers.push_back(1);
-    symbols.push_back("#(728)");
-  }
-  if (!names.empty()) {
-    PLFLT legend_w = 0, legend_h = 0;
-    const PLINT n = static_cast<PLINT>(names.size());
-    std::vector<PLINT> text_colours(names.size(), 1);
-    plschr(0, 0.7);
-    pllegend(&legend_w, &legend_h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
-             PL_POSITION_RIGHT | PL_POSITION_OUTSIDE | PL_POSITION_TOP, 0.02, 0.0, 0.05, 0, 1, 1, 0,
-             0, n, opts.data(), 1.0, 1.0, 1.6, 0.0, text_colours.data(), names.data(), nullptr,
-             nullptr, nullptr, nullptr, colours.data(), styles.data(), widths.data(),
-             colours.data(), symbol_scales.data(), symbol_numbers.data(), symbols.data());
+    plschr(0, 1.0);
+    // The legend: the series' names in their colours, right of the axes, top down.
+    plschr(0, 0.75);
+    plmtex("rv", 1.5, 1.0 - 0.055 * static_cast<double>(k), 0.0, ("- " + s.name).c_str());
     plschr(0, 1.0);
   }
   plend();
