@@ -279,9 +279,14 @@ TEST_F(SweepTest, SlurmBackendRunsEveryJobAsAnArrayTask) {
                            ("slurm_" + id + "_" + std::to_string(job.index) + ".log")))
         << job.name;
   }
-  // Nothing is left to submit.
+  // Nothing is left to submit, and the report covers all four jobs.
   EXPECT_EQ(wait_for(spawn({"sweep", out, "--backend", "slurm"}, dir_ / "again.log")), 0);
   EXPECT_NE(slurp(dir_ / "again.log").find("no pending jobs"), std::string::npos);
+  ASSERT_EQ(wait_for(spawn({"report", out}, dir_ / "report.log")), 0) << slurp(dir_ / "report.log");
+  const std::string report = slurp(fs::path(out) / "report" / "report.md");
+  EXPECT_NE(report.find("4 jobs: 4 done"), std::string::npos) << report;
+  EXPECT_NE(report.find("| policy.objective.type=fabo |"), std::string::npos) << report;
+  EXPECT_TRUE(fs::exists(fs::path(out) / "report" / "toy_sw_vs_nfe.png"));
 }
 
 TEST_F(SweepTest, SlurmTaskStoppedBySigtermCheckpointsRequeuesAndFinishes) {
