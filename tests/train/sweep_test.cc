@@ -39,14 +39,12 @@ class SweepTest : public ::testing::Test {
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
-    slurm_tools_ = std::system("command -v scancel >/dev/null 2>&1") == 0;
   }
   void TearDown() override {
-    // Array tasks of a failed Slurm test must not outlive it.
-    if (slurm_tools_) {
-      for (const char* name : {"efflow-slurm_small", "efflow-slurm_requeue"}) {
-        if (std::system(("scancel --name=" + std::string(name) + " 2>/dev/null").c_str())) {
-        }
+    // Array tasks of a failed Slurm test must not outlive it; only this test's own (tests run
+    // side by side, and each array is named after its sweep file).
+    for (const std::string& name : slurm_arrays_) {
+      if (std::system(("scancel --name=efflow-" + name + " 2>/dev/null").c_str())) {
       }
     }
     fs::remove_all(dir_);
@@ -58,6 +56,11 @@ class SweepTest : public ::testing::Test {
     std::ofstream(path) << "experiment: " << kToyCfm << "\n" << body;
     return path.string();
   }
+  // A sweep file whose Slurm array TearDown cancels if the test fails.
+  std::string slurm_sweep_file(const std::string& name, const std::string& body) {
+    slurm_arrays_.push_back(name);
+    return sweep_file(name, body);
+  }
   std::string refusal(const std::string& file) {
     try {
       load_sweep(file, Registry::global());
@@ -67,7 +70,7 @@ class SweepTest : public ::testing::Test {
     return "";
   }
   fs::path dir_;
-  bool slurm_tools_ = false;
+  std::vector<std::string> slurm_arrays_;  // sweep names submitted to Slurm
 };
 
 std::vector<std::string> names(const SweepSpec& spec) {
@@ -262,10 +265,10 @@ std::string array_id(const std::string& log) {
 TEST_F(SweepTest, SlurmBackendRunsEveryJobAsAnArrayTask) {
   EFFLOW_REQUIRE_SLURM();
   const std::string file =
-      sweep_file("slurm_small",
-                 "overrides: {train: {steps: 100}, eval: {samples: 200}}\n"
-                 "grid: {policy: {objective: {type: [cfm, fabo]}}, train: {seed: [0, 1]}}\n"
-                 "resources: {threads: 1, memory_mb: 1000, time_min: 5}\n");
+      slurm_sweep_file("slurm_small",
+                       "overrides: {train: {steps: 100}, eval: {samples: 200}}\n"
+                       "grid: {policy: {objective: {type: [cfm, fabo]}}, train: {seed: [0, 1]}}\n"
+                       "resources: {threads: 1, memory_mb: 1000, time_min: 5}\n");
   const std::string out = (dir_ / "sweep").string();
   const fs::path log = dir_ / "submit.log";
   ASSERT_EQ(wait_for(spawn({"sweep", file, "--backend", "slurm", "--out", out}, log)), 0)
@@ -291,11 +294,11 @@ TEST_F(SweepTest, SlurmBackendRunsEveryJobAsAnArrayTask) {
 
 TEST_F(SweepTest, SlurmTaskStoppedBySigtermCheckpointsRequeuesAndFinishes) {
   EFFLOW_REQUIRE_SLURM();
-  const std::string file =
-      sweep_file("slurm_requeue",
-                 "overrides: {train: {steps: 12000, checkpoint_every: 200}, eval: {samples: 200}}\n"
-                 "grid: {train: {seed: [0]}}\n"
-                 "resources: {threads: 1, memory_mb: 1000, time_min: 10}\n");
+  const std::string file = slurm_sweep_file(
+      "slurm_requeue",
+      "overrides: {train: {steps: 12000, checkpoint_every: 200}, eval: {samples: 200}}\n"
+      "grid: {train: {seed: [0]}}\n"
+      "resources: {threads: 1, memory_mb: 1000, time_min: 10}\n");
   const std::string out = (dir_ / "sweep").string();
   const fs::path log = dir_ / "submit.log";
   ASSERT_EQ(wait_for(spawn({"sweep", file, "--backend", "slurm", "--out", out}, log)), 0)
@@ -310,14 +313,12 @@ TEST_F(SweepTest, SlurmTaskStoppedBySigtermCheckpointsRequeuesAndFinishes) {
   ASSERT_TRUE(wait_until(
       [&] { return slurp(job_log).find("scontrol requeue " + task) != std::string::npos; }, 60))
       << slurp(job_log);
-  // Slurm holds a requeued job for a while before it is eligible again; skip the wait.
-  wait_until(
-      [&] {
-        return std::system(
-                   ("scontrol update JobId=" + task + " StartTime=now >/dev/null 2>&1").c_str()) ==
-               0;
-      },
-      30);
+  // Slurm holds a requeued job for a while before it is eligible again (BeginTime); once it
+  // is pending, skip the wait.
+  const std::string pending = "squeue -h -t PENDING -j " + task + " 2>/dev/null | grep -q .";
+  wait_until([&] { return std::system(pending.c_str()) == 0; }, 60);
+  if (std::system(("scontrol update JobId=" + task + " StartTime=now >/dev/null 2>&1").c_str())) {
+  }
   EXPECT_TRUE(wait_until([&] { return all_done(out); }, 240)) << slurp(job_log);
   const std::string text = slurp(job_log);
   EXPECT_NE(text.find("stopped at step"), std::string::npos) << text;
