@@ -3,9 +3,10 @@
 # build efflow, collect 112 scripted demonstrations of stack D1 (101 in mask/train), train
 # EfficientFlow (C8-equivariant state policy, FABO, Euler) from low-dim state, evaluate 50
 # episodes at NFE 1 (and 3) with seeds disjoint from the demonstrations', and print the success
-# rates and the path of a video. About 20 minutes on 2 idle cores after the build. At this
-# budget expect a low 1-step success (benchmarks/results/policy.md, run c: 0.08 at NFE 1 and
-# 0.34 at NFE 3 after 6000 steps).
+# rates and the path of a video. Measured: 17 min 39 s on 2 idle cores after the build
+# (2026-12-16), success 0.02 at NFE 1 and 0.16 at NFE 3 over the 50 episodes: at this budget the
+# paper's FABO weight holds the small equivariant network on a plateau (benchmarks/results/
+# policy.md).
 #   MAIN_JOB_STEPS=N   training steps (default 6000)
 set -euo pipefail
 cd "$(dirname "$0")/.."
