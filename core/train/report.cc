@@ -405,6 +405,12 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
     // Figures: one set per task when there are tasks, else one.
     std::vector<std::string> groups = tasks.empty() ? std::vector<std::string>{""} : tasks;
     for (const std::string& task : groups) {
+      // No figures for a task none of whose runs has finished (the tables say so already).
+      if (std::none_of(cells.begin(), cells.end(), [&](const Cell& c) {
+            return (task.empty() || cell_value(c, "task") == task) && !c.runs.empty();
+          })) {
+        continue;
+      }
       const std::string suffix = task.empty() ? "" : "_" + slug(task);
       const std::string where = task.empty() ? "" : " (" + task + ")";
       Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
