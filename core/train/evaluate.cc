@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -13,6 +12,7 @@
 #include "efflow/policy/metrics.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/tensor/ops.h"
+#include "efflow/train/atomic_file.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
 
@@ -198,14 +198,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  const fs::path out = fs::path(run_dir) / "eval.json";
-  const fs::path tmp = fs::path(run_dir) / ".eval.json.tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw UserError(out.string() + ": cannot write");
-    f << toy_eval_json(result) << "\n";
-  }
-  fs::rename(tmp, out);
+  write_file_atomically((fs::path(run_dir) / "eval.json").string(), toy_eval_json(result) + "\n");
   return result;
 }
 
@@ -407,14 +400,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   j["results"] = per_nfe;
   if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
   const std::string text = j.dump(2);
-  const fs::path out = fs::path(run_dir) / "eval.json";
-  const fs::path tmp = fs::path(run_dir) / ".eval.json.tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw UserError(out.string() + ": cannot write");
-    f << text << "\n";
-  }
-  fs::rename(tmp, out);
+  write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");
   return text;
 }
 

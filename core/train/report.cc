@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "efflow/tensor/error.h"
+#include "efflow/train/atomic_file.h"
 #include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 
@@ -262,16 +263,6 @@ std::string slug(const std::string& text) {
   std::string s;
   for (char c : text) s += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
   return s;
-}
-
-void write_file(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw UserError(path.string() + ": cannot write");
-    f << text;
-  }
-  fs::rename(tmp, path);
 }
 
 }  // namespace
@@ -555,10 +546,11 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
       }
     }
   }
-  write_file(fs::path(out_dir) / "results.csv", csv.str());
-  if (!tex.str().empty()) write_file(fs::path(out_dir) / "tables.tex", tex.str());
+  write_file_atomically((fs::path(out_dir) / "results.csv").string(), csv.str());
+  if (!tex.str().empty())
+    write_file_atomically((fs::path(out_dir) / "tables.tex").string(), tex.str());
   summary.markdown = (fs::path(out_dir) / "report.md").string();
-  write_file(summary.markdown, md.str());
+  write_file_atomically(summary.markdown, md.str());
   return summary;
 }
 

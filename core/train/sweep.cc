@@ -20,6 +20,7 @@
 #include <sstream>
 #include <thread>
 
+#include "efflow/train/atomic_file.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
@@ -153,17 +154,6 @@ SweepResources read_resources(const ConfigNode& node) {
 fs::path manifest_path(const std::string& dir) { return fs::path(dir) / "sweep.json"; }
 fs::path marker(const std::string& dir, const SweepJob& job, const char* ext) {
   return fs::path(dir) / "jobs" / (job.name + ext);
-}
-
-void write_atomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw UserError(path.string() + ": cannot write");
-    f << text;
-    if (!f.flush()) throw UserError(path.string() + ": cannot write");
-  }
-  fs::rename(tmp, path);
 }
 
 nlohmann::json manifest_json(const SweepSpec& spec) {
@@ -363,8 +353,8 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
   std::ifstream source(spec.file);
   std::stringstream text;
   text << source.rdbuf();
-  write_atomically(fs::path(dir) / "sweep.yaml", text.str());
-  write_atomically(manifest_path(dir), manifest_json(result).dump(2) + "\n");
+  write_file_atomically(fs::path(dir) / "sweep.yaml", text.str());
+  write_file_atomically(manifest_path(dir), manifest_json(result).dump(2) + "\n");
   return result;
 }
 
@@ -465,13 +455,13 @@ int run_sweep_job(const std::string& dir, int index, const Registry& registry,
       }
       const double seconds =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-      write_atomically(
+      write_file_atomically(
           marker(dir, job, ".done"),
           nlohmann::json({{"seconds", seconds}, {"steps", outcome.steps}}).dump() + "\n");
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "efflow: error: %s\n", e.what());
-    write_atomically(marker(dir, job, ".failed"), std::string(e.what()) + "\n");
+    write_file_atomically(marker(dir, job, ".failed"), std::string(e.what()) + "\n");
     code = kJobFailed;
   }
   ::close(lock);
@@ -548,8 +538,8 @@ int run_sweep_local(const std::string& dir, const LocalSweepOptions& options,
       std::fprintf(stderr, "skipped %s: running in another process\n", job.name.c_str());
     } else {
       if (!WIFEXITED(status)) {
-        write_atomically(marker(dir, job, ".failed"),
-                         "killed by signal " + std::to_string(WTERMSIG(status)) + "\n");
+        write_file_atomically(marker(dir, job, ".failed"),
+                              "killed by signal " + std::to_string(WTERMSIG(status)) + "\n");
       }
       std::fprintf(stderr, "failed %s: %s (log: %s)\n", job.name.c_str(),
                    job_last_log_line(dir, job).c_str(), job_log_path(dir, job).c_str());
@@ -589,7 +579,7 @@ SlurmArray write_slurm_array(const std::string& dir, const std::string& efflow) 
   std::error_code ec;
   fs::create_directories(fs::path(dir) / "slurm", ec);
   array.script = (fs::path(abs_dir) / "slurm" / "array.sh").string();
-  write_atomically(array.script, s.str());
+  write_file_atomically(array.script, s.str());
   fs::permissions(array.script, fs::perms::owner_exec, fs::perm_options::add);
   return array;
 }
