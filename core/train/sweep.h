@@ -39,7 +39,7 @@ struct SweepJob {
   std::vector<std::string> overrides;  // applied to the experiment, in this order
   // The job's own values (grid or include), key -> override text: what reports group by.
   std::vector<std::pair<std::string, std::string>> labels;
-  std::string config_hash;             // of the resolved config (hex)
+  std::string config_hash;  // of the resolved config (hex)
 };
 
 struct SweepSpec {

@@ -81,9 +81,10 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   EXPECT_EQ(s.incomplete_cells, 1);
   const std::string md = slurp(s.markdown);
   // a: max 0.7 +- 0.141, last 3 0.55 +- 0.071, epochs to half 25 +- 7.07; DDIM halves it.
-  EXPECT_NE(md.find("| policy=a, task=x | NFE 1 | 0.70 ± 0.14 | 0.55 ± 0.07 | 2.0 ± 0.0 | 25.0 ± 7.1 "
-                    "| 2/2 |"),
-            std::string::npos)
+  EXPECT_NE(
+      md.find("| policy=a, task=x | NFE 1 | 0.70 ± 0.14 | 0.55 ± 0.07 | 2.0 ± 0.0 | 25.0 ± 7.1 "
+              "| 2/2 |"),
+      std::string::npos)
       << md;
   EXPECT_NE(md.find("| policy=a, task=x | ddim NFE 10 | 0.35 ± 0.07 | "), std::string::npos) << md;
   // b: one seed of two, all zero: no epochs to half, marked incomplete.
