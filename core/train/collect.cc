@@ -11,8 +11,8 @@
 
 namespace efflow {
 
-using data::Demo;
 using data::Array;
+using data::Demo;
 using data::RobomimicReader;
 
 Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed, bool with_images,
