@@ -14,7 +14,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
-#include <thread>
 
 #include "command.h"
 
@@ -45,13 +44,18 @@ struct SweepArgs {
 };
 
 void print_status(const std::string& dir, const SweepSpec& spec) {
+  std::vector<JobState> states;
   int counts[4] = {0, 0, 0, 0};
-  for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(dir, job))];
+  for (const SweepJob& job : spec.jobs) {
+    states.push_back(job_state(dir, job));
+    ++counts[static_cast<int>(states.back())];
+  }
   std::printf("sweep %s (%s): %zu jobs: %d done, %d running, %d failed, %d pending\n",
               spec.name.c_str(), dir.c_str(), spec.jobs.size(), counts[2], counts[1], counts[3],
               counts[0]);
-  for (const SweepJob& job : spec.jobs) {
-    const JobState state = job_state(dir, job);
+  for (size_t i = 0; i < spec.jobs.size(); ++i) {
+    const SweepJob& job = spec.jobs[i];
+    const JobState state = states[i];
     std::printf("  %-8s %s", job_state_name(state), job.name.c_str());
     if (state == JobState::kFailed || state == JobState::kRunning) {
       std::printf("  | %s", job_last_log_line(dir, job).c_str());
@@ -124,10 +128,6 @@ void run_sweep(const SweepArgs& args) {
   const std::atomic<bool>* stop = catch_stop_signals();
   LocalSweepOptions options;
   options.jobs = args.jobs;
-  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  options.threads = std::max(1, cores / args.jobs);
-  if (spec.resources.threads > 0)
-    options.threads = std::min(options.threads, spec.resources.threads);
   options.efflow = self_executable();
   const int left = run_sweep_local(dir, options, stop);
   print_status(dir, read_sweep_dir(dir));
@@ -142,11 +142,8 @@ void run_sweep(const SweepArgs& args) {
 void run_job(const SweepArgs& args) {
   if (args.log) {
     // The job's own log, appended to by every attempt (local workers and array tasks alike).
-    const SweepSpec spec = read_sweep_dir(args.dir);
-    if (args.index < 0 || args.index >= static_cast<int>(spec.jobs.size())) {
-      throw UserError("--index: expected 0.." + std::to_string(spec.jobs.size() - 1));
-    }
-    const std::string log = job_log_path(args.dir, spec.jobs[args.index]);
+    const std::string log =
+        job_log_path(args.dir, sweep_job_at(read_sweep_dir(args.dir), args.index));
     const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     if (fd < 0) throw UserError(log + ": cannot open the job's log");
     std::fflush(stdout);

@@ -265,6 +265,275 @@ std::string slug(const std::string& text) {
   return s;
 }
 
+// The standard deviation as a band's half width (0 for a single seed).
+double spread(const Stat& s) { return std::isnan(s.std) ? 0 : s.std; }
+
+bool has_sim_runs(const Cell& c) {
+  return std::any_of(c.runs.begin(), c.runs.end(), [](const RunData& r) { return !r.toy; });
+}
+bool has_toy_runs(const Cell& c) { return !c.runs.empty() && c.runs.front().toy; }
+
+// The files of one report while they are written.
+struct ReportWriter {
+  std::string dir, out_dir;
+  std::ostringstream md, tex, csv;
+  ReportSummary summary;
+
+  void figure(const Figure& f, const std::string& file, const std::string& title) {
+    const std::string path = (fs::path(out_dir) / (file + ".png")).string();
+    f.write(path);
+    summary.figures.push_back(path);
+    md << "\n![" << title << "](" << file << ".png)\n";
+  }
+};
+
+void write_header(ReportWriter& w, const SweepSpec& spec, const std::vector<Cell>& cells) {
+  int counts[4] = {0, 0, 0, 0};
+  for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(w.dir, job))];
+  char when[32];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  w.md << "# Sweep report: " << spec.name << "\n\n"
+       << "Sweep directory `" << w.dir << "` (`efflow report " << w.dir << "`, " << when << "). "
+       << spec.jobs.size() << " jobs: " << counts[2] << " done, " << counts[3] << " failed, "
+       << counts[1] << " running, " << counts[0] << " pending. Each cell is mean ± sample std "
+       << "over its finished seeds (`" << kSeedKey << "`); seeds = finished/jobs.\n";
+  for (const Cell& c : cells) {
+    if (!c.complete()) ++w.summary.incomplete_cells;
+  }
+  if (w.summary.incomplete_cells == 0) return;
+  w.md << "\n**Incomplete:** " << w.summary.incomplete_cells
+       << " cells have unfinished or failed jobs; their figures cover only the finished seeds:\n";
+  for (const Cell& c : cells) {
+    if (!c.complete()) w.md << "- " << c.name << ": " << seeds_text(c) << "\n";
+  }
+  for (const SweepJob& job : spec.jobs) {
+    if (job_state(w.dir, job) == JobState::kFailed) {
+      w.md << "- failed " << job.name << ": " << job_last_log_line(w.dir, job) << "\n";
+    }
+  }
+}
+
+void write_sim_tables(ReportWriter& w, const std::vector<Cell>& cells) {
+  w.md << "\n## Success in simulation\n\n"
+       << "max = the paper's number (best in-training evaluation); last 3 = mean of the last "
+          "three evaluations; ms = median milliseconds of one policy decision (all candidates); "
+          "epochs = training epochs until the success first reached half of the run's "
+          "maximum.\n\n"
+       << "| cell | sampler, NFE | success (max) | success (last 3) | ms per decision | epochs "
+          "to 50% of max | seeds |\n|---|---|---|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    for (const std::string& label : cell_labels(c)) {
+      const CellLabelStats s = cell_stats(c, label);
+      w.md << "| " << c.name << " | " << label_text(label) << " | " << fmt(s.max) << " | "
+           << fmt(s.last3) << " | " << fmt(s.ms, "%.1f") << " | " << fmt(s.epochs, "%.1f") << " | "
+           << seeds_text(c) << " |\n";
+    }
+  }
+  w.md << "\n| cell | training s | steps/s | evaluation s | seeds |\n|---|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    if (c.runs.empty() || c.runs.front().toy) continue;
+    std::vector<double> train, rate, evals;
+    for (const RunData& r : c.runs) {
+      train.push_back(r.train_s);
+      rate.push_back(r.train_s > 0 ? static_cast<double>(r.steps) / r.train_s : 0);
+      evals.push_back(r.eval_s);
+    }
+    w.md << "| " << c.name << " | " << fmt(stat_of(train), "%.0f") << " | "
+         << fmt(stat_of(rate), "%.2f") << " | " << fmt(stat_of(evals), "%.0f") << " | "
+         << seeds_text(c) << " |\n";
+  }
+}
+
+// The paper's table: method x task at each method's first NFE (its own sampler), as max over
+// evaluations (also as LaTeX) and as mean of the last 3.
+void write_method_task_tables(ReportWriter& w, const std::vector<Cell>& cells,
+                              const std::vector<std::string>& tasks,
+                              const std::vector<std::string>& methods) {
+  for (const bool paper : {true, false}) {
+    w.md << "\n### Method x task, success "
+         << (paper ? "max over evaluations (the paper's)" : "mean of the last 3 evaluations")
+         << ", each method at its first NFE\n\n| method |";
+    for (const std::string& t : tasks) w.md << " " << t << " |";
+    w.md << " mean |\n|---|";
+    for (size_t i = 0; i <= tasks.size(); ++i) w.md << "---|";
+    w.md << "\n";
+    if (paper) {
+      w.tex << "% efflow report " << w.dir << ": success (max over evaluations), mean ± std over "
+            << "seeds\n\\begin{tabular}{l" << std::string(tasks.size() + 1, 'c') << "}\n"
+            << "\\hline\nMethod";
+      for (const std::string& t : tasks) w.tex << " & " << t;
+      w.tex << " & Mean \\\\\n\\hline\n";
+    }
+    for (const std::string& m : methods) {
+      w.md << "| " << m;
+      if (paper) w.tex << m;
+      std::vector<double> means;
+      for (const std::string& t : tasks) {
+        auto it = std::find_if(cells.begin(), cells.end(), [&](const Cell& c) {
+          return cell_value(c, "task") == t && cell_value(c, "policy") == m;
+        });
+        std::string text = "–";
+        const std::vector<std::string> labels =
+            it == cells.end() ? std::vector<std::string>{} : cell_labels(*it);
+        if (!labels.empty()) {
+          const CellLabelStats stats = cell_stats(*it, labels.front());
+          const Stat& s = paper ? stats.max : stats.last3;
+          text = fmt(s) + (it->complete() ? "" : " *");
+          means.push_back(s.mean);
+        }
+        w.md << " | " << text;
+        if (paper) w.tex << " & " << text;
+      }
+      const std::string mean = means.size() == tasks.size() ? fmt(stat_of(means).mean) : "–";
+      w.md << " | " << mean << " |\n";
+      if (paper) w.tex << " & " << mean << " \\\\\n";
+    }
+    if (paper) w.tex << "\\hline\n\\end{tabular}\n";
+  }
+  w.md << "\n(* incomplete cell.)\n";
+}
+
+// Success vs NFE, learning curves (mean ± std over seeds at each evaluation of the first NFE)
+// and success vs ms per decision, for the cells of `task` ("" = all cells).
+void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const std::string& task) {
+  // No figures for a task none of whose runs has finished (the tables say so already).
+  if (std::none_of(cells.begin(), cells.end(), [&](const Cell& c) {
+        return (task.empty() || cell_value(c, "task") == task) && !c.runs.empty();
+      })) {
+    return;
+  }
+  const std::string suffix = task.empty() ? "" : "_" + slug(task);
+  const std::string where = task.empty() ? "" : " (" + task + ")";
+  Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
+  Figure curves("Learning curves" + where + ", first NFE", "training step", "success");
+  Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
+  nfe.log_x().y_range(0, 1);
+  curves.y_range(0, 1);
+  speed.log_x().y_range(0, 1);
+  for (const Cell& c : cells) {
+    if (!task.empty() && cell_value(c, "task") != task) continue;
+    const std::vector<std::string> labels = cell_labels(c);
+    if (labels.empty()) continue;
+    std::string name = c.short_name;
+    if (!task.empty()) {
+      name.clear();
+      for (const auto& [k, v] : c.labels) {
+        if (k != "task") name += (name.empty() ? "" : ", ") + v;
+      }
+    }
+    std::map<std::string, PlotSeries> by_sampler;
+    PlotSeries points{name, {}, {}, {}, {}, false, {}};
+    for (const std::string& label : labels) {
+      const CellLabelStats s = cell_stats(c, label);
+      const std::string sampler = label_sampler(label);
+      PlotSeries& line = by_sampler[sampler];
+      line.name = name + (sampler.empty() ? "" : " (" + sampler + ")");
+      line.x.push_back(label_nfe(label));
+      line.y.push_back(s.last3.mean);
+      points.x.push_back(s.ms.mean);
+      points.y.push_back(s.last3.mean);
+      points.point_labels.push_back(label_text(label));
+    }
+    for (auto& [sampler, line] : by_sampler) nfe.add(line);
+    speed.add(points);
+    const std::string& first = labels.front();
+    PlotSeries curve{name, {}, {}, {}, {}, true, {}};
+    const std::vector<EvalPoint>& steps = c.runs.front().evals.at(first);
+    for (size_t i = 0; i < steps.size(); ++i) {
+      std::vector<double> v;
+      for (const RunData& r : c.runs) {
+        const auto& p = r.evals.at(first);
+        if (i < p.size()) v.push_back(p[i].success);
+      }
+      const Stat s = stat_of(v);
+      curve.x.push_back(static_cast<double>(steps[i].step));
+      curve.y.push_back(s.mean);
+      curve.low.push_back(std::max(0.0, s.mean - spread(s)));
+      curve.high.push_back(std::min(1.0, s.mean + spread(s)));
+    }
+    curves.add(curve);
+  }
+  w.figure(nfe, "success_vs_nfe" + suffix, "success_vs_nfe" + where);
+  w.figure(curves, "learning_curves" + suffix, "learning_curves" + where);
+  w.figure(speed, "success_vs_ms" + suffix, "success_vs_ms" + where);
+}
+
+void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
+  std::vector<int> nfes;
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      for (int n : r.nfe) {
+        if (std::find(nfes.begin(), nfes.end(), n) == nfes.end()) nfes.push_back(n);
+      }
+    }
+  }
+  std::sort(nfes.begin(), nfes.end());
+  w.md << "\n## Toy tasks: sliced Wasserstein to the ground truth (lower is better)\n\n| cell |";
+  for (int n : nfes) w.md << " NFE " << n << " |";
+  w.md << " velocity change | seeds |\n|---|";
+  for (size_t i = 0; i < nfes.size() + 2; ++i) w.md << "---|";
+  w.md << "\n";
+  Figure sw("Sliced Wasserstein vs NFE", "NFE", "sliced Wasserstein");
+  sw.log_x();
+  std::vector<std::string> bar_names;
+  std::vector<double> bar_values, bar_errors;
+  for (const Cell& c : cells) {
+    if (!has_toy_runs(c)) continue;
+    w.md << "| " << c.name;
+    PlotSeries line{c.short_name, {}, {}, {}, {}, true, {}};
+    for (int n : nfes) {
+      std::vector<double> v;
+      for (const RunData& r : c.runs) {
+        for (size_t i = 0; i < r.nfe.size(); ++i) {
+          if (r.nfe[i] == n) v.push_back(r.sw[i]);
+        }
+      }
+      const Stat s = stat_of(v);
+      w.md << " | " << fmt(s, "%.3f");
+      if (s.n > 0) {
+        line.x.push_back(n);
+        line.y.push_back(s.mean);
+        line.low.push_back(s.mean - spread(s));
+        line.high.push_back(s.mean + spread(s));
+      }
+    }
+    std::vector<double> vc;
+    for (const RunData& r : c.runs) vc.push_back(r.velocity_change);
+    const Stat v = stat_of(vc);
+    w.md << " | " << fmt(v, "%.3f") << " | " << seeds_text(c) << " |\n";
+    sw.add(line);
+    bar_names.push_back(c.short_name);
+    bar_values.push_back(v.mean);
+    bar_errors.push_back(spread(v));
+  }
+  Figure velocity("Velocity change along the sampling path", "", "mean |v_{i+1} - v_i|");
+  velocity.bars(bar_names, bar_values, bar_errors);
+  w.figure(sw, "toy_sw_vs_nfe", "toy_sw_vs_nfe");
+  w.figure(velocity, "toy_velocity_change", "toy_velocity_change");
+}
+
+// One CSV row per run and label (simulated) or NFE (toy).
+void write_csv(ReportWriter& w, const std::vector<Cell>& cells) {
+  w.csv << "job,cell,seed,label,max_success,last3_success,decision_ms,epochs_to_half_max,"
+           "sliced_wasserstein,train_s\n";
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      const std::string head = r.job->name + ",\"" + c.name + "\"," + r.seed + ",";
+      for (const std::string& label : r.labels) {
+        const RunScores s = scores(r.evals.at(label));
+        w.csv << head << label << "," << fmt(s.max, "%.4f") << "," << fmt(s.last3, "%.4f") << ","
+              << fmt(s.ms, "%.3f") << "," << fmt(s.epochs_to_half, "%.2f") << ",,"
+              << fmt(r.train_s, "%.1f") << "\n";
+      }
+      for (size_t i = 0; i < r.nfe.size(); ++i) {
+        w.csv << head << "nfe" << r.nfe[i] << ",,,,," << fmt(r.sw[i], "%.5f") << ","
+              << fmt(r.train_s, "%.1f") << "\n";
+      }
+    }
+  }
+}
+
 }  // namespace
 
 ReportSummary write_sweep_report(const std::string& dir, const std::string& out_dir) {
@@ -273,73 +542,14 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
   fs::create_directories(out_dir, ec);
   if (ec) throw UserError(out_dir + ": cannot create the report folder: " + ec.message());
   const std::vector<Cell> cells = collect_cells(dir, spec);
-  ReportSummary summary;
-  summary.cells = static_cast<int>(cells.size());
+  ReportWriter w;
+  w.dir = dir;
+  w.out_dir = out_dir;
+  w.summary.cells = static_cast<int>(cells.size());
+  write_header(w, spec, cells);
 
-  int counts[4] = {0, 0, 0, 0};
-  for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(dir, job))];
-  std::ostringstream md, csv, tex;
-  char when[32];
-  const std::time_t now = std::time(nullptr);
-  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
-  md << "# Sweep report: " << spec.name << "\n\n"
-     << "Sweep directory `" << dir << "` (`efflow report " << dir << "`, " << when << "). "
-     << spec.jobs.size() << " jobs: " << counts[2] << " done, " << counts[3] << " failed, "
-     << counts[1] << " running, " << counts[0] << " pending. Each cell is mean ± sample std over "
-     << "its finished seeds (`" << kSeedKey << "`); seeds = finished/jobs.\n";
-  for (const Cell& c : cells) {
-    if (!c.complete()) ++summary.incomplete_cells;
-  }
-  if (summary.incomplete_cells > 0) {
-    md << "\n**Incomplete:** " << summary.incomplete_cells
-       << " cells have unfinished or failed jobs; their figures cover only the finished seeds:\n";
-    for (const Cell& c : cells) {
-      if (!c.complete()) md << "- " << c.name << ": " << seeds_text(c) << "\n";
-    }
-    for (const SweepJob& job : spec.jobs) {
-      if (job_state(dir, job) == JobState::kFailed) {
-        md << "- failed " << job.name << ": " << job_last_log_line(dir, job) << "\n";
-      }
-    }
-  }
-  csv << "job,cell,seed,label,max_success,last3_success,decision_ms,epochs_to_half_max,"
-         "sliced_wasserstein,train_s\n";
-
-  // Simulated tasks.
-  const bool any_sim = std::any_of(cells.begin(), cells.end(), [](const Cell& c) {
-    return std::any_of(c.runs.begin(), c.runs.end(), [](const RunData& r) { return !r.toy; });
-  });
-  if (any_sim) {
-    md << "\n## Success in simulation\n\n"
-       << "max = the paper's number (best in-training evaluation); last 3 = mean of the last "
-          "three evaluations; ms = median milliseconds of one policy decision (all candidates); "
-          "epochs = training epochs until the success first reached half of the run's "
-          "maximum.\n\n"
-       << "| cell | sampler, NFE | success (max) | success (last 3) | ms per decision | epochs "
-          "to 50% of max | seeds |\n|---|---|---|---|---|---|---|\n";
-    for (const Cell& c : cells) {
-      for (const std::string& label : cell_labels(c)) {
-        const CellLabelStats s = cell_stats(c, label);
-        md << "| " << c.name << " | " << label_text(label) << " | " << fmt(s.max) << " | "
-           << fmt(s.last3) << " | " << fmt(s.ms, "%.1f") << " | " << fmt(s.epochs, "%.1f") << " | "
-           << seeds_text(c) << " |\n";
-      }
-    }
-    md << "\n| cell | training s | steps/s | evaluation s | seeds |\n|---|---|---|---|---|\n";
-    for (const Cell& c : cells) {
-      if (c.runs.empty() || c.runs.front().toy) continue;
-      std::vector<double> train, rate, evals;
-      for (const RunData& r : c.runs) {
-        train.push_back(r.train_s);
-        rate.push_back(r.train_s > 0 ? static_cast<double>(r.steps) / r.train_s : 0);
-        evals.push_back(r.eval_s);
-      }
-      md << "| " << c.name << " | " << fmt(stat_of(train), "%.0f") << " | "
-         << fmt(stat_of(rate), "%.2f") << " | " << fmt(stat_of(evals), "%.0f") << " | "
-         << seeds_text(c) << " |\n";
-    }
-
-    // The paper's table: method x task at each method's first NFE (its own sampler).
+  if (std::any_of(cells.begin(), cells.end(), has_sim_runs)) {
+    write_sim_tables(w, cells);
     std::vector<std::string> tasks, methods;
     for (const Cell& c : cells) {
       const std::string t = cell_value(c, "task"), p = cell_value(c, "policy");
@@ -348,210 +558,22 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
         methods.push_back(p);
       }
     }
-    if (!tasks.empty() && !methods.empty()) {
-      for (const bool paper : {true, false}) {
-        md << "\n### Method x task, success "
-           << (paper ? "max over evaluations (the paper's)" : "mean of the last 3 evaluations")
-           << ", each method at its first NFE\n\n| method |";
-        for (const std::string& t : tasks) md << " " << t << " |";
-        md << " mean |\n|---|";
-        for (size_t i = 0; i <= tasks.size(); ++i) md << "---|";
-        md << "\n";
-        if (paper) {
-          tex << "% efflow report " << dir << ": success (max over evaluations), mean ± std over "
-              << "seeds\n\\begin{tabular}{l" << std::string(tasks.size() + 1, 'c') << "}\n"
-              << "\\hline\nMethod";
-          for (const std::string& t : tasks) tex << " & " << t;
-          tex << " & Mean \\\\\n\\hline\n";
-        }
-        for (const std::string& m : methods) {
-          md << "| " << m;
-          if (paper) tex << m;
-          std::vector<double> means;
-          for (const std::string& t : tasks) {
-            auto it = std::find_if(cells.begin(), cells.end(), [&](const Cell& c) {
-              return cell_value(c, "task") == t && cell_value(c, "policy") == m;
-            });
-            std::string text = "–";
-            if (it != cells.end() && !cell_labels(*it).empty()) {
-              const std::string label = cell_labels(*it).front();
-              const Stat s = paper ? cell_stats(*it, label).max : cell_stats(*it, label).last3;
-              text = fmt(s) + (it->complete() ? "" : " *");
-              means.push_back(s.mean);
-            }
-            md << " | " << text;
-            if (paper) tex << " & " << text;
-          }
-          const Stat mean = stat_of(means);
-          md << " | " << (means.size() == tasks.size() ? fmt(mean.mean) : "–") << " |\n";
-          if (paper) {
-            tex << " & " << (means.size() == tasks.size() ? fmt(mean.mean) : "–") << " \\\\\n";
-          }
-        }
-        if (paper) tex << "\\hline\n\\end{tabular}\n";
-      }
-      md << "\n(* incomplete cell.)\n";
-    }
-
+    if (!tasks.empty() && !methods.empty()) write_method_task_tables(w, cells, tasks, methods);
     // Figures: one set per task when there are tasks, else one.
-    std::vector<std::string> groups = tasks.empty() ? std::vector<std::string>{""} : tasks;
-    for (const std::string& task : groups) {
-      // No figures for a task none of whose runs has finished (the tables say so already).
-      if (std::none_of(cells.begin(), cells.end(), [&](const Cell& c) {
-            return (task.empty() || cell_value(c, "task") == task) && !c.runs.empty();
-          })) {
-        continue;
-      }
-      const std::string suffix = task.empty() ? "" : "_" + slug(task);
-      const std::string where = task.empty() ? "" : " (" + task + ")";
-      Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
-      Figure curves("Learning curves" + where + ", first NFE", "training step", "success");
-      Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
-      nfe.log_x().y_range(0, 1);
-      curves.y_range(0, 1);
-      speed.log_x().y_range(0, 1);
-      for (const Cell& c : cells) {
-        if (!task.empty() && cell_value(c, "task") != task) continue;
-        const std::vector<std::string> labels = cell_labels(c);
-        if (labels.empty()) continue;
-        std::string name = c.short_name;
-        if (!task.empty()) {
-          name.clear();
-          for (const auto& [k, v] : c.labels) {
-            if (k != "task") name += (name.empty() ? "" : ", ") + v;
-          }
-        }
-        std::map<std::string, PlotSeries> by_sampler;
-        PlotSeries points{name, {}, {}, {}, {}, false, {}};
-        for (const std::string& label : labels) {
-          const CellLabelStats s = cell_stats(c, label);
-          PlotSeries& line = by_sampler[label_sampler(label)];
-          line.name =
-              name + (label_sampler(label).empty() ? "" : " (" + label_sampler(label) + ")");
-          line.x.push_back(label_nfe(label));
-          line.y.push_back(s.last3.mean);
-          points.x.push_back(s.ms.mean);
-          points.y.push_back(s.last3.mean);
-          points.point_labels.push_back(label_text(label));
-        }
-        for (auto& [sampler, line] : by_sampler) nfe.add(line);
-        speed.add(points);
-        // Mean and std over seeds at each evaluation step of the first label.
-        const std::string first = labels.front();
-        PlotSeries curve{name, {}, {}, {}, {}, true, {}};
-        const std::vector<EvalPoint>& steps = c.runs.front().evals.at(first);
-        for (size_t i = 0; i < steps.size(); ++i) {
-          std::vector<double> v;
-          for (const RunData& r : c.runs) {
-            const auto& p = r.evals.at(first);
-            if (i < p.size()) v.push_back(p[i].success);
-          }
-          const Stat s = stat_of(v);
-          const double spread = std::isnan(s.std) ? 0 : s.std;
-          curve.x.push_back(static_cast<double>(steps[i].step));
-          curve.y.push_back(s.mean);
-          curve.low.push_back(std::max(0.0, s.mean - spread));
-          curve.high.push_back(std::min(1.0, s.mean + spread));
-        }
-        curves.add(curve);
-      }
-      for (auto& [figure, file] : {std::pair<Figure*, std::string>{&nfe, "success_vs_nfe"},
-                                   {&curves, "learning_curves"},
-                                   {&speed, "success_vs_ms"}}) {
-        const std::string path = (fs::path(out_dir) / (file + suffix + ".png")).string();
-        figure->write(path);
-        summary.figures.push_back(path);
-        md << "\n![" << file << where << "](" << file << suffix << ".png)\n";
-      }
+    for (const std::string& task : tasks.empty() ? std::vector<std::string>{""} : tasks) {
+      write_sim_figures(w, cells, task);
     }
   }
+  if (std::any_of(cells.begin(), cells.end(), has_toy_runs)) write_toy_section(w, cells);
 
-  // Toy tasks.
-  const bool any_toy = std::any_of(cells.begin(), cells.end(), [](const Cell& c) {
-    return !c.runs.empty() && c.runs.front().toy;
-  });
-  if (any_toy) {
-    std::vector<int> nfes;
-    for (const Cell& c : cells) {
-      for (const RunData& r : c.runs) {
-        for (int n : r.nfe) {
-          if (std::find(nfes.begin(), nfes.end(), n) == nfes.end()) nfes.push_back(n);
-        }
-      }
-    }
-    std::sort(nfes.begin(), nfes.end());
-    md << "\n## Toy tasks: sliced Wasserstein to the ground truth (lower is better)\n\n| cell |";
-    for (int n : nfes) md << " NFE " << n << " |";
-    md << " velocity change | seeds |\n|---|";
-    for (size_t i = 0; i < nfes.size() + 2; ++i) md << "---|";
-    md << "\n";
-    Figure sw("Sliced Wasserstein vs NFE", "NFE", "sliced Wasserstein");
-    sw.log_x();
-    std::vector<std::string> bar_names;
-    std::vector<double> bar_values, bar_errors;
-    for (const Cell& c : cells) {
-      if (c.runs.empty() || !c.runs.front().toy) continue;
-      md << "| " << c.name;
-      PlotSeries line{c.short_name, {}, {}, {}, {}, true, {}};
-      for (int n : nfes) {
-        std::vector<double> v;
-        for (const RunData& r : c.runs) {
-          for (size_t i = 0; i < r.nfe.size(); ++i) {
-            if (r.nfe[i] == n) v.push_back(r.sw[i]);
-          }
-        }
-        const Stat s = stat_of(v);
-        md << " | " << fmt(s, "%.3f");
-        if (s.n > 0) {
-          const double spread = std::isnan(s.std) ? 0 : s.std;
-          line.x.push_back(n);
-          line.y.push_back(s.mean);
-          line.low.push_back(s.mean - spread);
-          line.high.push_back(s.mean + spread);
-        }
-      }
-      std::vector<double> vc;
-      for (const RunData& r : c.runs) vc.push_back(r.velocity_change);
-      const Stat v = stat_of(vc);
-      md << " | " << fmt(v, "%.3f") << " | " << seeds_text(c) << " |\n";
-      sw.add(line);
-      bar_names.push_back(c.short_name);
-      bar_values.push_back(v.mean);
-      bar_errors.push_back(std::isnan(v.std) ? 0 : v.std);
-    }
-    Figure velocity("Velocity change along the sampling path", "", "mean |v_{i+1} - v_i|");
-    velocity.bars(bar_names, bar_values, bar_errors);
-    for (auto& [figure, file] : {std::pair<Figure*, std::string>{&sw, "toy_sw_vs_nfe"},
-                                 {&velocity, "toy_velocity_change"}}) {
-      const std::string path = (fs::path(out_dir) / (file + ".png")).string();
-      figure->write(path);
-      summary.figures.push_back(path);
-      md << "\n![" << file << "](" << file << ".png)\n";
-    }
+  write_csv(w, cells);
+  write_file_atomically((fs::path(out_dir) / "results.csv").string(), w.csv.str());
+  if (!w.tex.str().empty()) {
+    write_file_atomically((fs::path(out_dir) / "tables.tex").string(), w.tex.str());
   }
-
-  // One CSV row per run and label (simulated) or NFE (toy).
-  for (const Cell& c : cells) {
-    for (const RunData& r : c.runs) {
-      const std::string head = r.job->name + ",\"" + c.name + "\"," + r.seed + ",";
-      for (const std::string& label : r.labels) {
-        const RunScores s = scores(r.evals.at(label));
-        csv << head << label << "," << fmt(s.max, "%.4f") << "," << fmt(s.last3, "%.4f") << ","
-            << fmt(s.ms, "%.3f") << "," << fmt(s.epochs_to_half, "%.2f") << ",,"
-            << fmt(r.train_s, "%.1f") << "\n";
-      }
-      for (size_t i = 0; i < r.nfe.size(); ++i) {
-        csv << head << "nfe" << r.nfe[i] << ",,,,," << fmt(r.sw[i], "%.5f") << ","
-            << fmt(r.train_s, "%.1f") << "\n";
-      }
-    }
-  }
-  write_file_atomically((fs::path(out_dir) / "results.csv").string(), csv.str());
-  if (!tex.str().empty())
-    write_file_atomically((fs::path(out_dir) / "tables.tex").string(), tex.str());
-  summary.markdown = (fs::path(out_dir) / "report.md").string();
-  write_file_atomically(summary.markdown, md.str());
-  return summary;
+  w.summary.markdown = (fs::path(out_dir) / "report.md").string();
+  write_file_atomically(w.summary.markdown, w.md.str());
+  return w.summary;
 }
 
 }  // namespace efflow

@@ -177,6 +177,16 @@ nlohmann::json manifest_json(const SweepSpec& spec) {
           {"jobs", jobs}};
 }
 
+// The job's config as training sees it (validated), and the hash of its resolved YAML: what the
+// manifest records and what a job checks again before it runs.
+Config resolved_job_config(const std::string& experiment, const SweepJob& job,
+                           const Registry& registry, std::string* hash) {
+  Config config = Config::load(experiment, job.overrides);
+  validate_experiment(config, registry);
+  *hash = hex_hash(config.to_yaml());
+  return config;
+}
+
 // Whether another process holds the job's lock (flock: released when that process dies).
 bool lock_held(const fs::path& lock) {
   const int fd = ::open(lock.c_str(), O_RDONLY);
@@ -264,7 +274,6 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
   }
   if (labelled.empty()) root.fail("the sweep has no jobs (give a grid or include)");
 
-  const Registry& reg = registry;
   for (size_t i = 0; i < labelled.size(); ++i) {
     SweepJob job;
     job.index = static_cast<int>(i);
@@ -273,9 +282,7 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
     for (const auto& [key, value] : fixed) job.overrides.push_back(key + "=" + value);
     for (const auto& [key, value] : labelled[i]) job.overrides.push_back(key + "=" + value);
     try {
-      const Config config = Config::load(spec.experiment, job.overrides);
-      validate_experiment(config, reg);
-      job.config_hash = hex_hash(config.to_yaml());
+      resolved_job_config(spec.experiment, job, registry, &job.config_hash);
     } catch (const UserError& e) {
       throw UserError(spec.file + ": job " + job.name + ": " + e.what());
     }
@@ -340,7 +347,7 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
       if (matched[i]) continue;
       SweepJob job = spec.jobs[i];
       job.index = static_cast<int>(result.jobs.size());
-      job.name = job_name(job.index, {}) + job.name.substr(3);
+      job.name = job_name(job.index, job.labels);
       if (added) added->push_back(job.name);
       result.jobs.push_back(std::move(job));
     }
@@ -413,14 +420,18 @@ int reset_failed_jobs(const std::string& dir, const SweepSpec& spec) {
   return n;
 }
 
-int run_sweep_job(const std::string& dir, int index, const Registry& registry,
-                  const std::atomic<bool>* stop) {
-  const SweepSpec spec = read_sweep_dir(dir);
+const SweepJob& sweep_job_at(const SweepSpec& spec, int index) {
   if (index < 0 || index >= static_cast<int>(spec.jobs.size())) {
     throw UserError("--index: expected 0.." + std::to_string(spec.jobs.size() - 1) + ", got " +
                     std::to_string(index));
   }
-  const SweepJob& job = spec.jobs[index];
+  return spec.jobs[index];
+}
+
+int run_sweep_job(const std::string& dir, int index, const Registry& registry,
+                  const std::atomic<bool>* stop) {
+  const SweepSpec spec = read_sweep_dir(dir);
+  const SweepJob& job = sweep_job_at(spec, index);
   if (fs::exists(marker(dir, job, ".done"))) return kJobDone;
   const fs::path lock_path = marker(dir, job, ".lock");
   const int lock = ::open(lock_path.c_str(), O_RDWR | O_CREAT, 0644);
@@ -433,9 +444,9 @@ int run_sweep_job(const std::string& dir, int index, const Registry& registry,
   fs::remove(marker(dir, job, ".failed"));
   int code = kJobDone;
   try {
-    const Config config = Config::load(spec.experiment, job.overrides);
-    validate_experiment(config, registry);
-    if (hex_hash(config.to_yaml()) != job.config_hash) {
+    std::string hash;
+    const Config config = resolved_job_config(spec.experiment, job, registry, &hash);
+    if (hash != job.config_hash) {
       throw UserError("job " + job.name + " now resolves to another config than when the sweep " +
                       "was made (" + spec.experiment + " or a file it uses changed)");
     }
@@ -481,7 +492,11 @@ int run_sweep_local(const std::string& dir, const LocalSweepOptions& options,
   const int total = static_cast<int>(spec.jobs.size());
   const int workers = std::max(1, options.jobs);
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int threads = options.threads > 0 ? options.threads : std::max(1, cores / workers);
+  int threads = options.threads;
+  if (threads < 1) {
+    threads = std::max(1, cores / workers);
+    if (spec.resources.threads > 0) threads = std::min(threads, spec.resources.threads);
+  }
   std::fprintf(stderr, "sweep %s: %d jobs, %d done, %zu to run on %d workers x %d threads\n",
                spec.name.c_str(), total, done, queue.size(), workers, threads);
   std::map<pid_t, std::pair<const SweepJob*, std::chrono::steady_clock::time_point>> running;

@@ -73,6 +73,9 @@ EFFLOW_EXPORT std::string job_last_log_line(const std::string& dir, const SweepJ
 // Forgets the failure of every failed job, so that they run again.
 EFFLOW_EXPORT int reset_failed_jobs(const std::string& dir, const SweepSpec& spec);
 
+// spec.jobs[index]; UserError "--index: expected 0..N-1" otherwise.
+EFFLOW_EXPORT const SweepJob& sweep_job_at(const SweepSpec& spec, int index);
+
 // Exit codes of run_sweep_job.
 constexpr int kJobDone = 0, kJobFailed = 1, kJobInterrupted = 3, kJobBusy = 4;
 // Runs (or resumes, through the trainer's exact resume) job `index`, then the toy evaluation
@@ -84,7 +87,7 @@ EFFLOW_EXPORT int run_sweep_job(const std::string& dir, int index, const Registr
 
 struct LocalSweepOptions {
   int jobs = 1;        // worker processes
-  int threads = 0;     // per job; 0: max(1, cores / jobs)
+  int threads = 0;     // per job; 0: max(1, cores / jobs), at most resources.threads
   std::string efflow;  // the efflow binary the workers run
 };
 // Runs every pending job of the sweep directory on `jobs` worker processes (efflow sweep
