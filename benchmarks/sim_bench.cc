@@ -100,22 +100,21 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
       std::atomic<long> steps{0};
       std::mutex failed_mutex;
       std::vector<int> failed;  // reset seeds of failed episodes, to look at them
-      std::vector<std::shared_ptr<Task>> worker_tasks(std::max(1, workers));
       const auto start = std::chrono::steady_clock::now();
-      parallel_episodes(episodes, workers, [&](int worker, int64_t k) {
-        std::shared_ptr<Task>& task = worker_tasks[worker];
-        if (!task) task = make_task(name);
-        bool success = false;
-        const data::Demo demo = record_expert_episode(
-            *task, variant, /*seed=*/static_cast<uint64_t>(k), false, &success);
-        if (success) {
-          ++ok;
-          steps += demo.size();
-        } else {
-          std::lock_guard<std::mutex> lock(failed_mutex);
-          failed.push_back(static_cast<int>(k));
-        }
-      });
+      parallel_episodes(
+          episodes, workers, [&] { return make_task(name); },
+          [&](Task& task, int64_t k) {
+            bool success = false;
+            const data::Demo demo = record_expert_episode(
+                task, variant, /*seed=*/static_cast<uint64_t>(k), false, &success);
+            if (success) {
+              ++ok;
+              steps += demo.size();
+            } else {
+              std::lock_guard<std::mutex> lock(failed_mutex);
+              failed.push_back(static_cast<int>(k));
+            }
+          });
       const double s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       std::sort(failed.begin(), failed.end());

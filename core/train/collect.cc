@@ -50,7 +50,6 @@ CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_ta
   const int workers = std::max(1, options.workers);
   const int max_attempts =
       options.max_attempts > 0 ? options.max_attempts : 3 * options.episodes + 20;
-  std::vector<std::shared_ptr<Task>> tasks(workers);  // one per worker, made on first use
   // Attempts finish out of order; they are handed on in index order, so the file does not
   // depend on the number of workers. Attempts past the last one needed are skipped.
   std::mutex mutex;
@@ -58,13 +57,12 @@ CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_ta
   int next_to_emit = 0;
   std::atomic<bool> enough{false};
   CollectStats stats;
-  parallel_episodes(max_attempts, workers, [&](int worker, int64_t index) {
+  parallel_episodes(max_attempts, workers, make_task, [&](Task& task, int64_t index) {
     if (enough) return;
-    if (!tasks[worker]) tasks[worker] = make_task();
     const int k = static_cast<int>(index);
     bool ok = false;
-    Demo demo = record_expert_episode(*tasks[worker], options.variant,
-                                      options.seed * 1000003ull + k, options.with_images, &ok);
+    Demo demo = record_expert_episode(task, options.variant, options.seed * 1000003ull + k,
+                                      options.with_images, &ok);
     std::lock_guard<std::mutex> lock(mutex);
     finished.emplace(k, std::make_pair(ok, ok ? std::move(demo) : Demo{}));
     for (auto it = finished.find(next_to_emit); it != finished.end() && !enough;

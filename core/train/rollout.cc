@@ -51,15 +51,20 @@ std::string rollout_label(const RolloutResult& result) {
 }
 
 void parallel_episodes(int64_t count, int workers,
-                       const std::function<void(int worker, int64_t index)>& work) {
+                       const std::function<std::shared_ptr<Task>()>& make_task,
+                       const std::function<void(Task& task, int64_t index)>& work) {
   workers = static_cast<int>(std::clamp<int64_t>(workers, 1, std::max<int64_t>(count, 1)));
   std::atomic<int64_t> next{0};
   std::atomic<bool> failed{false};
   std::exception_ptr error;
   std::mutex error_mutex;
-  auto loop = [&](int w) {
+  auto loop = [&] {
     try {
-      for (int64_t i = next++; i < count && !failed; i = next++) work(w, i);
+      std::shared_ptr<Task> task;  // this worker's, made at its first episode
+      for (int64_t i = next++; i < count && !failed; i = next++) {
+        if (!task) task = make_task();
+        work(*task, i);
+      }
     } catch (...) {
       std::lock_guard<std::mutex> lock(error_mutex);
       if (!error) error = std::current_exception();
@@ -67,10 +72,10 @@ void parallel_episodes(int64_t count, int workers,
     }
   };
   if (workers == 1) {
-    loop(0);
+    loop();
   } else {
     std::vector<std::thread> threads;
-    for (int w = 0; w < workers; ++w) threads.emplace_back(loop, w);
+    for (int w = 0; w < workers; ++w) threads.emplace_back(loop);
     for (std::thread& t : threads) t.join();
   }
   if (error) std::rethrow_exception(error);
@@ -95,7 +100,6 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     }
     ~ThreadShare() { set_num_threads(saved); }
   } share(workers);
-  std::vector<std::shared_ptr<Task>> tasks(workers);
   std::vector<RolloutResult> results;
   const int64_t to = policy.shapes().obs_horizon;
   for (int nfe : options.nfe) {
@@ -103,9 +107,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     result.nfe = nfe;
     result.episodes.resize(options.episodes);
     std::vector<std::vector<double>> decision_ms(options.episodes);
-    parallel_episodes(options.episodes, workers, [&](int w, int64_t k) {
-      if (!tasks[w]) tasks[w] = make_task();
-      Task& task = *tasks[w];
+    parallel_episodes(options.episodes, workers, make_task, [&](Task& task, int64_t k) {
       const uint64_t seed = kEvalSeedBase + options.seed * 100003ull + static_cast<uint64_t>(k);
       CandidateSelectionOptions selection = options.selection;
       selection.nfe = nfe;

@@ -67,9 +67,12 @@ EFFLOW_EXPORT TensorDict observation_history(const std::deque<ObservationDict>& 
                                              const std::vector<ObservationFeature>& features,
                                              int64_t to);
 
-// Runs `count` jobs on `workers` threads (job index -> work(worker, index)); the first exception
-// is rethrown after all threads stop. The one pool for episode workers.
+// Runs `count` episodes on `workers` threads: work(task, index), where each worker drives its own
+// Task from `make_task` (made at its first episode; a Bullet world is not shared between
+// threads, and work resets it per episode). The first exception is rethrown after all threads
+// stop. The one pool for episode workers (evaluation, collection, benchmarks).
 EFFLOW_EXPORT void parallel_episodes(int64_t count, int workers,
-                                     const std::function<void(int worker, int64_t index)>& work);
+                                     const std::function<std::shared_ptr<Task>()>& make_task,
+                                     const std::function<void(Task& task, int64_t index)>& work);
 
 }  // namespace efflow
