@@ -10,6 +10,7 @@
 #include "efflow/equi/field_type.h"
 #include "efflow/nn/conditional_unet1d.h"
 #include "efflow/policy/encoder.h"
+#include "efflow/policy/objective.h"
 #include "efflow/policy/velocity_field.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/toy_task.h"
@@ -242,6 +243,94 @@ TEST(FieldsEncoders, GradientsReachEveryParameter) {
       }
     }
   }
+}
+
+// Directional derivative of `loss` along a random direction d over every parameter: the
+// analytic gradient's <g, d> against the 4-point central difference of loss(theta + s d). One
+// direction covers all parameters at once (a wrong gradient anywhere moves <g, d> with
+// probability 1), where an entry-by-entry gradcheck of a whole UNet would take minutes.
+double directional_gradient_error(const std::function<Tensor()>& loss,
+                                  const std::vector<Tensor>& parameters, uint64_t seed) {
+  for (Tensor p : parameters) p.zero_grad();
+  loss().backward();
+  Rng rng(seed);
+  std::vector<std::vector<double>> direction;
+  double analytic = 0;
+  for (const Tensor& p : parameters) {
+    std::vector<double> d(p.numel());
+    const std::vector<double> g = p.grad().to_vector();
+    for (size_t i = 0; i < d.size(); ++i) {
+      d[i] = rng.normal();
+      analytic += g[i] * d[i];
+    }
+    direction.push_back(std::move(d));
+  }
+  auto loss_at = [&](double s) {
+    std::vector<std::vector<double>> saved;
+    for (size_t k = 0; k < parameters.size(); ++k) {
+      Tensor p = parameters[k];
+      saved.push_back(p.to_vector());
+      double* v = p.data<double>();
+      for (int64_t i = 0; i < p.numel(); ++i) v[i] += s * direction[k][i];
+    }
+    NoGradGuard no_grad;
+    const double value = loss().item();
+    for (size_t k = 0; k < parameters.size(); ++k) {
+      Tensor p = parameters[k];
+      std::copy(saved[k].begin(), saved[k].end(), p.data<double>());
+    }
+    return value;
+  };
+  const double h = 1e-5;
+  const double numeric =
+      (-loss_at(2 * h) + 8 * loss_at(h) - 8 * loss_at(-h) + loss_at(-2 * h)) / (12 * h);
+  for (Tensor p : parameters) p.zero_grad();
+  return std::abs(analytic - numeric) / std::max({std::abs(analytic), std::abs(numeric), 1e-3});
+}
+
+// The two-pass objectives (FABO evaluates the field at t and at r = t + dt, consistency FM
+// likewise, both calls attached) through each real encoder + field pair, in float64: a layer
+// that kept state between the two calls of one step (a cached activation or expanded weight
+// from the wrong call) would pass the linear-field gradchecks of objectives_test and fail here.
+TEST(FieldsEncoders, TwoPassObjectivesHaveExactGradientsThroughEveryPair) {
+  const PolicyShapes shapes = test_shapes();
+  Rng data_rng(9);
+  TensorDict obs = test_observations(shapes, data_rng);
+  for (auto& [key, value] : obs) value = value.to(DType::kFloat64);
+  const Tensor x1 =
+      Tensor::randn({kBatch, shapes.horizon, shapes.action_dim}, data_rng, DType::kFloat64);
+  for (const char* objective_name : {"fabo", "consistency_fm", "cfm"}) {
+    const auto objective = Registry::global().create<Objective>(objective_name, Given{},
+                                                                std::string("test.objective"));
+    for (const auto& [encoder_name, field_name] : kPairs) {
+      SCOPED_TRACE(std::string(objective_name) + ": " + encoder_name + " + " + field_name);
+      Pair pair = make_pair(encoder_name, field_name, shapes, 3);
+      pair.encoder->to(DType::kFloat64);
+      pair.field->to(DType::kFloat64);
+      std::vector<Tensor> parameters = pair.encoder->parameters();
+      for (const Tensor& p : pair.field->parameters()) parameters.push_back(p);
+      const auto loss = [&] {
+        Rng rng(21);  // the same x0 and t at every evaluation
+        return objective->loss(*pair.field, x1, pair.encoder->forward(obs), rng).total;
+      };
+      for (uint64_t direction : {1, 2, 3})
+        EXPECT_LT(directional_gradient_error(loss, parameters, direction), 1e-6) << direction;
+    }
+  }
+  // The check can fail: consistency FM with v_r detached follows a gradient that is not the
+  // gradient of its loss.
+  const auto detached = Registry::global().create<Objective>(
+      "consistency_fm", Given{{"detach_r", true}}, std::string("test.objective"));
+  Pair pair = make_pair("state_equi", "equi_unet1d", shapes, 3);
+  pair.encoder->to(DType::kFloat64);
+  pair.field->to(DType::kFloat64);
+  std::vector<Tensor> parameters = pair.encoder->parameters();
+  for (const Tensor& p : pair.field->parameters()) parameters.push_back(p);
+  const auto loss = [&] {
+    Rng rng(21);
+    return detached->loss(*pair.field, x1, pair.encoder->forward(obs), rng).total;
+  };
+  EXPECT_GT(directional_gradient_error(loss, parameters, 1), 1e-3);
 }
 
 TEST(FieldsEncoders, EquivariantPairIsEquivariantOverC8) {
