@@ -34,8 +34,7 @@ void run_train(const TrainArgs& args) {
   TrainOptions options;
   options.resume = !args.resume.empty();
   options.stop = catch_stop_signals();
-  const std::string run_dir =
-      options.resume ? args.resume : (args.out.empty() ? default_run_dir(config) : args.out);
+  const std::string run_dir = options.resume ? args.resume : args.out;  // empty: the default
   const TrainOutcome outcome = train_experiment(config, registry, run_dir, options);
   if (outcome.interrupted) {
     std::fprintf(stderr, "train: stopped at step %lld; continue with: efflow train --resume %s\n",

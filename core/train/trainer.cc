@@ -59,14 +59,61 @@ std::string timestamp() {
   return buf;
 }
 
-void prepare_run_dir(const std::string& run_dir) {
-  std::error_code ec;
-  if (fs::exists(run_dir) && !fs::is_empty(run_dir)) {
-    throw UserError(run_dir + ": run directory exists and is not empty (choose another --out)");
+// A fresh run's directory, taken for this run and given up again if the run fails before
+// it wrote a checkpoint: a run stopped by bad input (a throwing plugin, a NaN loss at step 2)
+// leaves nothing behind to be mistaken for a result. What it created is removed (the
+// directory itself when this run made it, else only the files in it); once a checkpoint
+// exists, the directory holds work and stays.
+class RunDirectoryClaim {
+ public:
+  // `run_dir` empty: a new runs/<name>/<timestamp> directory.
+  RunDirectoryClaim(const Config& config, const std::string& run_dir) {
+    std::error_code ec;
+    if (run_dir.empty()) {
+      dir_ = default_run_dir(config);
+      made_dir_ = true;
+    } else {
+      dir_ = run_dir;
+      if (fs::exists(dir_) && !fs::is_empty(dir_)) {
+        throw UserError(dir_ + ": run directory exists and is not empty (choose another --out)");
+      }
+      made_dir_ = !fs::exists(dir_);
+    }
+    fs::create_directories(fs::path(dir_) / "checkpoints", ec);
+    if (ec) {
+      release();
+      throw UserError(dir_ + ": cannot create the run directory: " + ec.message());
+    }
+    uncaught_at_start_ = std::uncaught_exceptions();
   }
-  fs::create_directories(fs::path(run_dir) / "checkpoints", ec);
-  if (ec) throw UserError(run_dir + ": cannot create the run directory: " + ec.message());
-}
+  ~RunDirectoryClaim() {
+    if (std::uncaught_exceptions() > uncaught_at_start_ && !has_checkpoint(dir_)) release();
+  }
+  RunDirectoryClaim(const RunDirectoryClaim&) = delete;
+  RunDirectoryClaim& operator=(const RunDirectoryClaim&) = delete;
+
+  const std::string& dir() const { return dir_; }
+  static bool has_checkpoint(const std::string& dir) {
+    std::error_code ec;
+    return fs::exists(run_checkpoint_path(dir, "latest"), ec) ||
+           fs::exists(run_checkpoint_path(dir, "best"), ec);
+  }
+
+ private:
+  void release() noexcept {
+    std::error_code ec;
+    if (made_dir_) {
+      fs::remove_all(dir_, ec);
+      return;
+    }
+    for (const char* created : {"config.yaml", "metrics.jsonl", "checkpoints"})
+      fs::remove_all(fs::path(dir_) / created, ec);
+  }
+
+  std::string dir_;
+  bool made_dir_ = false;
+  int uncaught_at_start_ = 0;
+};
 
 // Everything the loop's future depends on, so that a run resumed from it continues exactly as
 // the uninterrupted run would have: weights, EMA with its update count, optimiser moments,
@@ -181,7 +228,7 @@ std::string run_checkpoint_path(const std::string& run_dir, const std::string& t
 }
 
 TrainOutcome train_experiment(const Config& config, const Registry& registry,
-                              const std::string& run_dir, const TrainOptions& options) {
+                              const std::string& run_dir_given, const TrainOptions& options) {
   const Params train = experiment_schema().sections().at("train").params(
       config.find("train") ? *config.find("train") : ConfigNode());
   const int64_t steps = train.get_int("steps"), batch = train.get_int("batch_size");
@@ -191,6 +238,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   if (steps < 1) config.at("train.steps").fail("expected >= 1");
   if (batch < 1) config.at("train.batch_size").fail("expected >= 1");
   if (train.get_int("threads") > 0) set_num_threads(static_cast<int>(train.get_int("threads")));
+  (void)num_threads();  // a bad EFFLOW_NUM_THREADS fails here, before a run directory exists
 
   // Everything that can fail on bad input happens before the run directory exists.
   Experiment experiment = build_experiment(config, registry, seed);
@@ -231,6 +279,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const std::vector<Tensor> parameters = policy.network().parameters();
 
   LoopState state;
+  std::optional<RunDirectoryClaim> claim;
+  if (!options.resume) claim.emplace(config, run_dir_given);
+  const std::string run_dir = claim ? claim->dir() : run_dir_given;
   const fs::path metrics_path = fs::path(run_dir) / "metrics.jsonl";
   if (options.resume) {
     const std::string saved_path = run_config_path(run_dir);
@@ -251,7 +302,6 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     // Without a checkpoint the run starts over: same seed, same result.
     truncate_metrics(metrics_path, state.step);
   } else {
-    prepare_run_dir(run_dir);
     config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this "
                                            "file to repeat it"});
   }
@@ -323,8 +373,16 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
 
     const double value = loss.total.item();
     if (!std::isfinite(value)) {
+      const std::string latest = run_checkpoint_path(run_dir, "latest");
+      const std::string kept =
+          RunDirectoryClaim::has_checkpoint(run_dir)
+              ? "the last checkpoint before it is " +
+                    (fs::exists(latest) ? latest : run_checkpoint_path(run_dir, "best"))
+              : "no checkpoint was written" +
+                    std::string(claim ? ", so the run directory was removed" : "");
       throw UserError("training diverged at step " + std::to_string(step) + " (loss " +
-                      std::to_string(value) + "); lower train.lr or enable train.grad_clip_norm");
+                      std::to_string(value) + "); " + kept +
+                      "; lower train.lr or enable train.grad_clip_norm");
     }
     window_loss += value;
     ++window;

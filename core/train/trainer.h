@@ -39,8 +39,10 @@ struct TrainOptions {
   const std::atomic<bool>* stop = nullptr;
 };
 
-// Trains the experiment into `run_dir` (created; must not exist or be empty unless resuming).
-// The config must have passed validate_experiment().
+// Trains the experiment into `run_dir` (created; must not exist or be empty unless resuming;
+// empty: a new default_run_dir, claimed once the experiment has been built). A fresh run that
+// fails before its first checkpoint removes what it created. TrainOutcome::run_dir names the
+// directory. The config must have passed validate_experiment().
 EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry& registry,
                                             const std::string& run_dir,
                                             const TrainOptions& options = {});

@@ -3,7 +3,8 @@
 // `efflow train --resume RUN_DIR` finishes it; the final checkpoint must equal, bit for bit, that
 // of an uninterrupted run of the same config. A changed config is refused, naming the key.
 // Bad input (a dataset without a configured key, a checkpoint from another config, a run
-// directory that cannot be written): one line naming the path, exit code 2, nothing left behind.
+// directory that cannot be written, a diverging run): one line naming the path, exit code 2,
+// nothing left behind but a checkpoint that holds work.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -211,6 +212,44 @@ TEST(TrainErrors, UnwritableRunDirectoryIsRefusedBeforeAnythingIsWritten) {
   fs::permissions(locked, fs::perms::owner_all);
   fs::remove_all(locked);
   fs::remove(file);
+}
+
+// A run that fails before its first checkpoint leaves no run directory, neither the default
+// runs/<name>/<timestamp> nor an --out one; a run that diverges after a checkpoint keeps it and
+// says where it is. lr 1e30 makes the toy loss non-finite within a few steps.
+TEST(TrainErrors, FailedRunsLeaveNoRunDirectoryAndDivergedOnesSayWhereTheirCheckpointIs) {
+  const std::string config = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_cfm.yaml";
+  const std::vector<std::string> diverging = {"train", config, "train.lr=1e30", "train.steps=50"};
+  const fs::path cwd = scratch("default_dir_cwd");
+  fs::create_directories(cwd);
+  const fs::path log = scratch("diverged.log");
+  EXPECT_EQ(wait_for(spawn(diverging, log, cwd)), 2);
+  expect_one_line_error(log, {"training diverged", "no checkpoint was written"});
+  const fs::path runs = cwd / "runs";
+  if (fs::exists(runs)) {
+    for (const auto& name : fs::directory_iterator(runs))
+      EXPECT_TRUE(fs::is_empty(name.path())) << name.path() << " holds a run directory";
+  }
+
+  const fs::path out = scratch("diverged_out");
+  std::vector<std::string> args = diverging;
+  args.insert(args.end(), {"--out", out.string()});
+  EXPECT_EQ(wait_for(spawn(args, log)), 2);
+  EXPECT_FALSE(fs::exists(out));
+
+  // An existing empty --out folder stays, empty.
+  fs::create_directories(out);
+  EXPECT_EQ(wait_for(spawn(args, log)), 2);
+  EXPECT_TRUE(fs::is_empty(out));
+  fs::remove_all(out);
+
+  args.insert(args.begin() + 2, "train.checkpoint_every=1");
+  EXPECT_EQ(wait_for(spawn(args, log)), 2);
+  const std::string latest = (out / "checkpoints" / "latest.h5").string();
+  expect_one_line_error(log, {"training diverged", "the last checkpoint before it is " + latest});
+  EXPECT_TRUE(fs::exists(latest));
+  fs::remove_all(out);
+  fs::remove_all(cwd);
 }
 
 }  // namespace
