@@ -118,7 +118,7 @@ int run(int argc, char** argv) {
   nlohmann::json out = {{"run_dir", run_dir}};
   if (equivariance) {
     Experiment e = build_experiment(config, registry, 0);
-    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), e.policy->network());
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
     const Policy& policy = *e.policy;
     const std::vector<ObservationFeature> features = e.data->observation_features();
     const std::shared_ptr<Task> task = make_sim_task(config, registry);
@@ -154,7 +154,7 @@ int run(int argc, char** argv) {
     // How far the policy's samples are from the demonstrations' actions on training windows:
     // mean |error| of position (m), rotation rows and gripper over the executed steps [1, 9).
     Experiment e = build_experiment(config, registry, 0);
-    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), e.policy->network());
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
     Rng rng(3);
     std::vector<int64_t> index;
     for (int i = 0; i < 64; ++i) index.push_back(rng.uniform_int(0, e.data->size()));

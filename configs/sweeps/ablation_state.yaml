@@ -11,8 +11,9 @@ overrides:
   data: {demos: 100}
   train: {steps: 1500, checkpoint_every: 250}
   eval: {every: 500, episodes: 10, workers: 1}
+# Seed first (the slowest key): a sweep stopped part way holds whole seeds of every cell.
 grid:
+  train: {seed: [0, 1, 2]}
   task: [lift_d1, stack_d1, push_t_d1]
   policy: [efficientflow, noacc, nonequi, equicfm, equimf, equidiff, dp_c]
-  train: {seed: [0, 1, 2]}
 resources: {threads: 1, memory_mb: 4000, time_min: 60}

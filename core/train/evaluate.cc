@@ -144,7 +144,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
                     "' is evaluated by rollouts (efflow eval RUN_DIR --episodes N)");
   }
-  load_policy_weights(checkpoint, e.policy->network(), options.use_ema);
+  load_policy_weights(checkpoint, config, e.policy->network(), options.use_ema);
   const Policy& policy = *e.policy;
   const ToyTask& task = *e.toy_task;
 
@@ -314,7 +314,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
                     ": a toy run is evaluated by its distribution metrics (efflow eval "
                     "RUN_DIR --nfe ...), not rollouts");
   }
-  load_policy_weights(checkpoint, e.policy->network());
+  load_policy_weights(checkpoint, config, e.policy->network());
   SimEvaluation evaluation = sim_evaluation(config, e);
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
   std::optional<Policy> swapped;

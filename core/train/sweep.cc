@@ -76,14 +76,6 @@ std::string job_name(int index, const std::vector<std::pair<std::string, std::st
   return name.size() > 96 ? name.substr(0, 96) : name;
 }
 
-std::string hex_hash(const std::string& text) {
-  uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
-  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
-  char out[17];
-  std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(h));
-  return out;
-}
-
 // Sweep files nest keys as config files do ({train: {seed: [0, 1]}} is the key train.seed):
 // the leaves of `node` (the first non-map values) with their dotted paths, in file order.
 void flatten(const ConfigNode& node, const std::string& prefix,
@@ -183,7 +175,7 @@ Config resolved_job_config(const std::string& experiment, const SweepJob& job,
                            const Registry& registry, std::string* hash) {
   Config config = Config::load(experiment, job.overrides);
   validate_experiment(config, registry);
-  *hash = hex_hash(config.to_yaml());
+  *hash = config_hash(config);
   return config;
 }
 

@@ -125,9 +125,11 @@ struct LoopState {
   double best_score = -1;
 };
 
-void save_checkpoint(const std::string& path, const PolicyNetwork& model, const nn::EmaModel* ema,
-                     const nn::AdamW& optimizer, const Rng& rng, const LoopState& state) {
+void save_checkpoint(const std::string& path, const std::string& hash, const PolicyNetwork& model,
+                     const nn::EmaModel* ema, const nn::AdamW& optimizer, const Rng& rng,
+                     const LoopState& state) {
   nn::Archive archive;
+  archive.set_attribute("config_hash", hash);
   nn::write_module(archive, "model", model);
   if (ema) nn::write_ema(archive, "ema", *ema);
   nn::write_optimizer(archive, "optimizer", optimizer);
@@ -211,11 +213,37 @@ std::string default_run_dir(const Config& config) {
   }
 }
 
-void load_policy_weights(const std::string& checkpoint, PolicyNetwork& network, bool use_ema) {
+std::string config_hash(const Config& config) {
+  const std::string text = config.to_yaml();
+  uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
+  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
+  char out[17];
+  std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(h));
+  return out;
+}
+
+void load_policy_weights(const std::string& checkpoint, const Config& config,
+                         PolicyNetwork& network, bool use_ema) {
   const nn::Archive archive = nn::Archive::load(checkpoint);
+  // Checkpoints written before the hash was stored have none; they are checked by shape only.
+  if (archive.has_attribute("config_hash") &&
+      archive.string_attribute("config_hash") != config_hash(config)) {
+    throw UserError(checkpoint +
+                    ": trained with another config than the run's config.yaml (was it edited "
+                    "after training?); evaluate with the config the run was trained with");
+  }
   // A run trained with train.ema=false has no "ema" group.
   const bool ema = use_ema && archive.contains("ema/buffers/normalizers.action.scale");
-  nn::read_module(archive, ema ? "ema" : "model", network);
+  const std::string group = ema ? "ema" : "model";
+  nn::read_module(archive, group, network);
+  for (const auto& [name, p] : network.named_parameters()) {
+    for (double v : p.to_vector()) {
+      if (!std::isfinite(v)) {
+        throw UserError(checkpoint + ": " + group + "/params/" + name +
+                        " holds a non-finite value (the run diverged?)");
+      }
+    }
+  }
   network.eval();
 }
 
@@ -278,6 +306,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const double clip = train.get_double("grad_clip_norm");
   const std::vector<Tensor> parameters = policy.network().parameters();
 
+  const std::string hash = config_hash(config);
   LoopState state;
   std::optional<RunDirectoryClaim> claim;
   if (!options.resume) claim.emplace(config, run_dir_given);
@@ -340,8 +369,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     if (score > best_score) {
       best_score = score;
       state.step = step;
-      save_checkpoint(run_checkpoint_path(run_dir, "best"), policy.network(), ema.get(), optimizer,
-                      rng, state);
+      save_checkpoint(run_checkpoint_path(run_dir, "best"), hash, policy.network(), ema.get(),
+                      optimizer, rng, state);
     }
     outcome.last_success_rate = score;
     outcome.best_success_rate = best_score;
@@ -350,7 +379,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   for (int64_t step = state.step + 1; step <= steps; ++step) {
     if (stop_requested()) {
       state.step = step - 1;
-      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(),
+      save_checkpoint(run_checkpoint_path(run_dir, "latest"), hash, policy.network(), ema.get(),
                       optimizer, rng, state);
       outcome.steps = state.step;
       outcome.seconds = progress.elapsed_s();
@@ -407,16 +436,16 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     }
     if (checkpoint_every > 0 && step % checkpoint_every == 0 && step != steps) {
       state.step = step;
-      save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(),
+      save_checkpoint(run_checkpoint_path(run_dir, "latest"), hash, policy.network(), ema.get(),
                       optimizer, rng, state);
     }
   }
   if (evaluation && state.step < steps) evaluate_now(steps);
   state.step = steps;
-  save_checkpoint(run_checkpoint_path(run_dir, "latest"), policy.network(), ema.get(), optimizer,
-                  rng, state);
-  save_checkpoint(run_checkpoint_path(run_dir, "final"), policy.network(), ema.get(), optimizer,
-                  rng, state);
+  save_checkpoint(run_checkpoint_path(run_dir, "latest"), hash, policy.network(), ema.get(),
+                  optimizer, rng, state);
+  save_checkpoint(run_checkpoint_path(run_dir, "final"), hash, policy.network(), ema.get(),
+                  optimizer, rng, state);
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
   char status[96];

@@ -51,11 +51,16 @@ EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry
 // started in the same second by several processes never share one.
 EFFLOW_EXPORT std::string default_run_dir(const Config& config);
 
+// The hash of a resolved config (FNV-1a of its YAML): checkpoints carry their run's, sweep
+// manifests their jobs'.
+EFFLOW_EXPORT std::string config_hash(const Config& config);
+
 // Loads a checkpoint's weights into `network` for evaluation: the EMA copy when `use_ema` and
 // the checkpoint has one, the trained weights otherwise; then eval mode. UserError naming the
-// file for a missing file or a checkpoint of another network.
-EFFLOW_EXPORT void load_policy_weights(const std::string& checkpoint, PolicyNetwork& network,
-                                       bool use_ema = true);
+// file for a missing file, a checkpoint of another network, one trained with a config other
+// than `config` (the run's config.yaml edited after training), or non-finite weights.
+EFFLOW_EXPORT void load_policy_weights(const std::string& checkpoint, const Config& config,
+                                       PolicyNetwork& network, bool use_ema = true);
 
 // Paths inside a run directory.
 EFFLOW_EXPORT std::string run_config_path(const std::string& run_dir);

@@ -16,6 +16,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -212,6 +213,43 @@ TEST(TrainErrors, UnwritableRunDirectoryIsRefusedBeforeAnythingIsWritten) {
   fs::permissions(locked, fs::perms::owner_all);
   fs::remove_all(locked);
   fs::remove(file);
+}
+
+// `efflow eval` refuses a run whose config.yaml was edited after training (here the objective:
+// the weights are the same shape, so only the stored config hash can tell) and a checkpoint
+// holding a non-finite weight, naming the file (and the tensor); no eval.json is written.
+TEST(TrainErrors, EditedConfigAndNonFiniteWeightsAreRefusedByEval) {
+  const fs::path run = scratch("edited");
+  std::vector<std::string> args = train_args(run);
+  args[2] = "train.steps=2";
+  ASSERT_EQ(wait_for(spawn(args, scratch("edited_train.log"))), 0);
+  const fs::path log = scratch("edited_eval.log");
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 0) << slurp(log);
+  fs::remove(run / "eval.json");
+
+  const fs::path config = run / "config.yaml";
+  const std::string original = slurp(config);
+  std::string edited = original;
+  const size_t at = edited.find("type: fabo");
+  ASSERT_NE(at, std::string::npos) << original;
+  edited.replace(at, 10, "type: cfm");
+  std::ofstream(config) << edited;
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
+  expect_one_line_error(log, {(run / "checkpoints" / "final.h5").string(), "another config"});
+  EXPECT_FALSE(fs::exists(run / "eval.json"));
+  std::ofstream(config) << original;
+
+  const std::string final_h5 = (run / "checkpoints" / "final.h5").string();
+  nn::Archive archive = nn::Archive::load(final_h5);
+  const std::string name = archive.names_in("ema/params").front();
+  Tensor poisoned = archive.get("ema/params/" + name).clone();
+  poisoned.data<float>()[0] = std::numeric_limits<float>::quiet_NaN();
+  archive.put("ema/params/" + name, poisoned);
+  archive.save(final_h5);
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
+  expect_one_line_error(log, {final_h5, name, "non-finite"});
+  EXPECT_FALSE(fs::exists(run / "eval.json"));
+  fs::remove_all(run);
 }
 
 // A run that fails before its first checkpoint leaves no run directory, neither the default
