@@ -394,6 +394,52 @@ void write_method_task_tables(ReportWriter& w, const std::vector<Cell>& cells,
   w.md << "\n(* incomplete cell.)\n";
 }
 
+// The paper's speed claim (1-NFE EfficientFlow 56.1x faster than 100-step EquiDiff at similar
+// success), per task: every method evaluated at Euler NFE 1 against every method evaluated
+// with the full DDPM chain (NFE 100), as the ratio of their median ms per decision, with both
+// success rates. "matched" holds when the 1-NFE success (max over evaluations, mean over
+// seeds) is at least the DDPM one minus kMatchedMargin.
+constexpr double kMatchedMargin = 0.1;
+
+void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
+                           const std::vector<std::string>& tasks) {
+  const std::string one = "nfe1", chain = "nfe100";
+  auto with_label = [&](const std::string& task, const std::string& label) {
+    std::vector<const Cell*> out;
+    for (const Cell& c : cells) {
+      const std::vector<std::string> labels = cell_labels(c);
+      if (cell_value(c, "task") == task &&
+          std::find(labels.begin(), labels.end(), label) != labels.end())
+        out.push_back(&c);
+    }
+    return out;
+  };
+  std::ostringstream rows;
+  for (const std::string& task : tasks) {
+    for (const Cell* fast : with_label(task, one)) {
+      const CellLabelStats f = cell_stats(*fast, one);
+      for (const Cell* slow : with_label(task, chain)) {
+        const CellLabelStats d = cell_stats(*slow, chain);
+        const bool matched = f.max.mean >= d.max.mean - kMatchedMargin;
+        const bool incomplete = !fast->complete() || !slow->complete();
+        rows << "| " << task << " | " << cell_value(*fast, "policy") << " | " << fmt(f.max) << " | "
+             << fmt(f.ms, "%.1f") << " | " << cell_value(*slow, "policy") << " | " << fmt(d.max)
+             << " | " << fmt(d.ms, "%.1f") << " | " << fmt(d.ms.mean / f.ms.mean, "%.1f") << "x | "
+             << (matched ? "yes" : "no") << (incomplete ? " *" : "") << " |\n";
+      }
+    }
+  }
+  if (rows.str().empty()) return;
+  w.md << "\n### 1-NFE against the full DDPM chain\n\n"
+       << "speed-up = median ms per decision of the DDPM-100 policy / that of the NFE-1 policy "
+          "(both with all candidates, measured in the same sweep); matched = the NFE-1 success "
+          "(max) is at least the DDPM-100 success minus "
+       << fmt(kMatchedMargin) << ".\n\n"
+       << "| task | NFE 1 method | success (max) | ms | DDPM 100 method | success (max) | ms | "
+          "speed-up | matched |\n|---|---|---|---|---|---|---|---|---|\n"
+       << rows.str();
+}
+
 // Success vs NFE, learning curves (mean ± std over seeds at each evaluation of the first NFE)
 // and success vs ms per decision, for the cells of `task` ("" = all cells).
 void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const std::string& task) {
@@ -558,7 +604,10 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
         methods.push_back(p);
       }
     }
-    if (!tasks.empty() && !methods.empty()) write_method_task_tables(w, cells, tasks, methods);
+    if (!tasks.empty() && !methods.empty()) {
+      write_method_task_tables(w, cells, tasks, methods);
+      write_speedup_section(w, cells, tasks);
+    }
     // Figures: one set per task when there are tasks, else one.
     for (const std::string& task : tasks.empty() ? std::vector<std::string>{""} : tasks) {
       write_sim_figures(w, cells, task);

@@ -52,6 +52,20 @@ class ReportTest : public ::testing::Test {
     }
     std::ofstream(fs::path(sweep) / "jobs" / (job.name + ".done")) << "{}\n";
   }
+  // A finished run evaluated at one label ("nfe1", "nfe100") with `ms` per decision.
+  void finish_at(const std::string& sweep, const SweepJob& job, const std::string& label, double ms,
+                 const std::vector<double>& success) {
+    const fs::path run = job_run_dir(sweep, job);
+    fs::create_directories(run);
+    std::ofstream m(run / "metrics.jsonl");
+    for (size_t i = 0; i < success.size(); ++i) {
+      const int step = 100 * static_cast<int>(i + 1);
+      m << "{\"step\":" << step << ",\"loss\":0.1,\"elapsed_s\":" << 10 * (i + 1) << "}\n"
+        << "{\"step\":" << step << ",\"eval\":{\"success_" << label << "\":" << success[i]
+        << ",\"decision_ms_" << label << "\":" << ms << "}}\n";
+    }
+    std::ofstream(fs::path(sweep) / "jobs" / (job.name + ".done")) << "{}\n";
+  }
   fs::path dir_;
 };
 
@@ -106,6 +120,34 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
     EXPECT_GT(fs::file_size(f), 1000u) << f;
     EXPECT_NE(md.find(fs::path(f).filename().string()), std::string::npos) << f;
   }
+}
+
+// The 1-NFE against DDPM-100 table: ratio of ms per decision, both success rates, matched
+// when the 1-NFE success is within 0.1 below the DDPM one.
+TEST_F(ReportTest, OneNfeSpeedUpAgainstTheDdpmChain) {
+  SweepSpec spec;
+  spec.file = (dir_ / "sweep_file.yaml").string();
+  spec.name = "speed";
+  spec.experiment = "unused.yaml";
+  for (const char* policy : {"flow", "slowflow", "diffusion"}) {
+    SweepJob job;
+    job.index = static_cast<int>(spec.jobs.size());
+    job.name = "00" + std::to_string(job.index) + "_" + policy;
+    job.labels = {{"policy", policy}, {"task", "x"}};
+    spec.jobs.push_back(job);
+  }
+  const std::string sweep = (dir_ / "sweep").string();
+  spec = prepare_sweep_dir(spec, sweep);
+  finish_at(sweep, spec.jobs[0], "nfe1", 2.0, {0.3, 0.6});
+  finish_at(sweep, spec.jobs[1], "nfe1", 4.0, {0.1, 0.4});
+  finish_at(sweep, spec.jobs[2], "nfe100", 100.0, {0.5, 0.65});
+  const std::string md = slurp(write_sweep_report(sweep, (dir_ / "report").string()).markdown);
+  EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | diffusion | 0.65 | 100.0 | 50.0x | yes |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| x | slowflow | 0.40 | 4.0 | diffusion | 0.65 | 100.0 | 25.0x | no |"),
+            std::string::npos)
+      << md;
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
