@@ -7,8 +7,36 @@
 
 #include <CLI/CLI.hpp>
 #include <atomic>
+#include <cstdint>
+#include <string>
+#include <vector>
 
 namespace efflow::app {
+
+// Upper bounds of the count options, shared so that every command accepts the same values:
+// generous for any real run, small enough that the work they size (and its memory) can be done.
+inline constexpr int64_t kMaxNfe = 10000;
+inline constexpr int64_t kMaxEpisodes = 100000;
+inline constexpr int64_t kMaxSamples = 1000000;  // toy evaluation samples per NFE
+inline constexpr int64_t kMaxProjections = 100000;
+inline constexpr int64_t kMaxWorkers = 1024;  // threads or processes
+inline constexpr int64_t kMaxSeed = INT64_MAX;
+
+// Integer options, all parsed here so that each gets the same checks: a plain decimal integer
+// (no "1e11", no "0x10") in [min, max], else one line "--episodes: expected an integer in
+// [1, 100000], got '0'" and exit code 2. CLI11 would accept what its own conversion takes.
+CLI::Option* add_int_option(CLI::App* cmd, const std::string& name, int& value,
+                            const std::string& doc, int64_t min, int64_t max);
+CLI::Option* add_int_option(CLI::App* cmd, const std::string& name, int64_t& value,
+                            const std::string& doc, int64_t min, int64_t max);
+// A comma-separated list ("--nfe 1,2,5", or the option repeated): every element as above and
+// none empty ("1," and "1,,2" are refused; CLI11's own splitting drops empty elements).
+CLI::Option* add_int_list_option(CLI::App* cmd, const std::string& name, std::vector<int>& values,
+                                 const std::string& doc, int64_t min, int64_t max);
+// The value of `text` if it is a decimal integer in [min, max]; otherwise throws
+// CLI::ValidationError naming `option` (main() prints it as one line, exit code 2).
+int64_t parse_int_option(const std::string& option, const std::string& text, int64_t min,
+                         int64_t max);
 
 using CommandSetup = void (*)(CLI::App& parent);
 

@@ -38,9 +38,6 @@ bool is_toy_run(const std::string& run_dir) {
 }
 
 void run_eval(const EvalArgs& args) {
-  for (int n : args.nfe) {
-    if (n < 1) throw UserError("--nfe: expected positive integers, got " + std::to_string(n));
-  }
   if (!is_toy_run(args.run_dir)) {
     SimEvalOverrides o;
     o.checkpoint = args.checkpoint;
@@ -78,16 +75,20 @@ void setup_eval(CLI::App& parent) {
   auto args = std::make_shared<EvalArgs>();
   CLI::App* cmd = parent.add_subcommand("eval", "Evaluate a trained run; writes RUN_DIR/eval.json");
   cmd->add_option("run_dir", args->run_dir, "Run directory printed by efflow train")->required();
-  cmd->add_option("--nfe", args->nfe, "Numbers of function evaluations")->delimiter(',');
-  cmd->add_option("--samples", args->samples, "Toy: samples per NFE (>= 4000 for the report)");
-  cmd->add_option("--projections", args->projections, "Toy: sliced Wasserstein directions");
+  add_int_list_option(cmd, "--nfe", args->nfe, "Numbers of function evaluations", 1, kMaxNfe);
+  add_int_option(cmd, "--samples", args->samples, "Toy: samples per NFE (>= 4000 for the report)",
+                 1, kMaxSamples);
+  add_int_option(cmd, "--projections", args->projections, "Toy: sliced Wasserstein directions", 1,
+                 kMaxProjections);
   cmd->add_flag("--raw-weights", args->raw_weights, "Toy: use the trained weights, not the EMA");
   cmd->add_option("--sampler", args->sampler,
                   "Simulated: sample with this sampler type (e.g. ddim) instead of the run's");
   cmd->add_option("--checkpoint", args->checkpoint, "Simulated: best, final or latest");
-  cmd->add_option("--episodes", args->episodes, "Simulated: episodes per NFE");
-  cmd->add_option("--seed", args->seed, "Simulated: evaluation seed (episode seeds follow it)");
-  cmd->add_option("--workers", args->workers, "Simulated: episode worker threads");
+  add_int_option(cmd, "--episodes", args->episodes, "Simulated: episodes per NFE", 1, kMaxEpisodes);
+  add_int_option(cmd, "--seed", args->seed, "Simulated: evaluation seed (episode seeds follow it)",
+                 0, kMaxSeed);
+  add_int_option(cmd, "--workers", args->workers, "Simulated: episode worker threads", 1,
+                 kMaxWorkers);
   cmd->add_option("--video", args->video_dir, "Simulated: MP4s of the first episodes here");
   cmd->callback([args] { run_eval(*args); });
 }

@@ -35,6 +35,18 @@ void print_table(const std::vector<std::vector<std::string>>& rows) {
 
 void list_plugins(const PluginsOptions& options) {
   const Registry& registry = Registry::global();
+  // An unknown kind would print "no nope plugins found", which reads like a search-path
+  // problem; it is a typo, so say so.
+  const std::vector<std::string> kinds = Registry::known_kinds();
+  if (!options.kind.empty() && std::find(kinds.begin(), kinds.end(), options.kind) == kinds.end()) {
+    std::string message = "--kind: unknown plugin kind '" + options.kind + "'";
+    if (std::string near = nearest_name(options.kind, kinds); !near.empty()) {
+      message += " (did you mean " + near + "?)";
+    }
+    message += "; known kinds:";
+    for (size_t i = 0; i < kinds.size(); ++i) message += (i ? ", " : " ") + kinds[i];
+    throw UserError(message);
+  }
   std::vector<std::vector<std::string>> rows = {{"KIND", "NAME", "VERSION", "LIBRARY"}};
   for (const PluginComponent& c : registry.components()) {
     if (!options.kind.empty() && c.kind != options.kind) continue;

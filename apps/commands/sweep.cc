@@ -68,7 +68,6 @@ void run_sweep(const SweepArgs& args) {
   if (args.backend != "local" && args.backend != "slurm") {
     throw UserError("--backend: expected local or slurm, got '" + args.backend + "'");
   }
-  if (args.jobs < 1) throw UserError("--jobs: expected >= 1, got " + std::to_string(args.jobs));
   const Registry& registry = Registry::global();
   std::string dir;
   SweepSpec spec;
@@ -172,7 +171,8 @@ void setup_sweep(CLI::App& parent) {
       "sweep", "Run a sweep file's grid of jobs locally or on Slurm (resumable)");
   cmd->add_option("sweep", args->target, "Sweep file (YAML), or a sweep directory to take up");
   cmd->add_option("--backend", args->backend, "local (worker processes) or slurm (a job array)");
-  cmd->add_option("--jobs", args->jobs, "Local: worker processes (threads per job: cores / N)");
+  add_int_option(cmd, "--jobs", args->jobs, "Local: worker processes (threads per job: cores / N)",
+                 1, kMaxWorkers);
   cmd->add_option("--out", args->out, "Sweep directory (default runs/sweeps/<name>)");
   cmd->add_flag("--dry-run", args->dry_run, "List the jobs (each validated); write nothing");
   cmd->add_flag("--retry-failed", args->retry_failed, "Run failed jobs again");
@@ -190,7 +190,7 @@ void setup_sweep(CLI::App& parent) {
 
   CLI::App* job = cmd->add_subcommand("run-job", "Run one job of a sweep directory");
   job->add_option("dir", args->dir, "Sweep directory")->required();
-  job->add_option("--index", args->index, "Job index (sweep.json)")->required();
+  add_int_option(job, "--index", args->index, "Job index (sweep.json)", 0, INT32_MAX)->required();
   job->add_flag("--log", args->log, "Append output to the job's log (logs/<name>.log)");
   job->add_flag("--requeue", args->requeue,
                 "In a Slurm array task: requeue the task when stopped by a signal");

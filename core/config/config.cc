@@ -27,7 +27,15 @@ namespace efflow {
 
 namespace {
 
-enum class PlainKind { kNull, kBool, kInt, kDouble, kString, kIntOutOfRange };
+enum class PlainKind {
+  kNull,
+  kBool,
+  kInt,
+  kDouble,
+  kString,
+  kIntOutOfRange,
+  kDoubleOutOfRange,  // beyond the largest double, or so small it would read as 0
+};
 
 struct PlainScalar {
   PlainKind kind = PlainKind::kString;
@@ -74,9 +82,11 @@ PlainScalar resolve_plain(const std::string& text) {
           negative ? static_cast<int64_t>(0 - magnitude) : static_cast<int64_t>(magnitude);
     }
   } else if (std::regex_match(text, number_double)) {
-    out.kind = PlainKind::kDouble;
     size_t start = text[0] == '+' ? 1 : 0;
-    std::from_chars(text.data() + start, text.data() + text.size(), out.double_value);
+    // from_chars leaves the value untouched on overflow and underflow: reading that as 0 would
+    // turn `lr: 1e999` into a learning rate of 0 without a word.
+    auto result = std::from_chars(text.data() + start, text.data() + text.size(), out.double_value);
+    out.kind = result.ec == std::errc() ? PlainKind::kDouble : PlainKind::kDoubleOutOfRange;
   } else if (std::regex_match(text, infinity)) {
     out.kind = PlainKind::kDouble;
     out.double_value = text[0] == '-' ? -HUGE_VAL : HUGE_VAL;
@@ -236,10 +246,8 @@ std::vector<std::string> ConfigNode::keys() const { return keys_; }
 const ConfigNode* ConfigNode::find(const std::string& key) const {
   if (is_null()) return nullptr;
   if (!is_map()) fail("expected a map, got " + describe());
-  for (size_t i = 0; i < keys_.size(); ++i) {
-    if (keys_[i] == key) return &children_[i];
-  }
-  return nullptr;
+  auto it = index_.find(key);
+  return it == index_.end() ? nullptr : &children_[it->second];
 }
 
 ConfigNode* ConfigNode::mutable_find(const std::string& key) {
@@ -339,23 +347,45 @@ ConfigNode& ConfigNode::set(const std::string& key, ConfigNode value) {
   EFFLOW_CHECK(is_map()) << "set('" << key << "') on a " << kind_name(kind_) << " at '" << path_
                          << "'";
   value.assign_path(join_key_path(path_, key));
-  for (size_t i = 0; i < keys_.size(); ++i) {
-    if (keys_[i] == key) return children_[i] = std::move(value);
+  if (auto it = index_.find(key); it != index_.end()) {
+    return children_[it->second] = std::move(value);
   }
+  return append(key, std::move(value));
+}
+
+ConfigNode& ConfigNode::append(const std::string& key, ConfigNode value) {
+  index_.emplace(key, keys_.size());
   keys_.push_back(key);
   children_.push_back(std::move(value));
   return children_.back();
 }
 
+void ConfigNode::reindex() {
+  index_.clear();
+  for (size_t i = 0; i < keys_.size(); ++i) index_.emplace(keys_[i], i);
+}
+
 bool ConfigNode::erase(const std::string& key) {
+  auto it = index_.find(key);
+  if (it == index_.end()) return false;
+  const auto at = static_cast<std::ptrdiff_t>(it->second);
+  keys_.erase(keys_.begin() + at);
+  children_.erase(children_.begin() + at);
+  reindex();
+  return true;
+}
+
+void ConfigNode::keep_only(const std::string& key) {
+  std::vector<std::string> keys;
+  std::vector<ConfigNode> children;
   for (size_t i = 0; i < keys_.size(); ++i) {
-    if (keys_[i] == key) {
-      keys_.erase(keys_.begin() + static_cast<std::ptrdiff_t>(i));
-      children_.erase(children_.begin() + static_cast<std::ptrdiff_t>(i));
-      return true;
-    }
+    if (keys_[i] != key) continue;
+    keys.push_back(std::move(keys_[i]));
+    children.push_back(std::move(children_[i]));
   }
-  return false;
+  keys_ = std::move(keys);
+  children_ = std::move(children);
+  reindex();
 }
 
 void ConfigNode::push_back(ConfigNode value) {
@@ -427,23 +457,25 @@ class ConfigBuilder {
           if (!item.first.IsScalar()) node.fail("map keys must be plain names");
           const std::string key = item.first.Scalar();
           const std::string child_path = join_key_path(path, key);
-          for (size_t i = 0; i < node.keys_.size(); ++i) {
-            if (node.keys_[i] == key) {
-              ConfigNode probe = node;
-              probe.path_ = child_path;
-              probe.line_ = line_of(item.first);
-              probe.fail("duplicate key (first at line " + std::to_string(node.children_[i].line_) +
-                         ")");
-            }
+          // The map's key index finds a repeat in O(1), so a file with a million keys is read
+          // (and refused by validation) in seconds, not in the hour a pairwise check takes.
+          if (auto seen = node.index_.find(key); seen != node.index_.end()) {
+            ConfigNode probe;
+            probe.origin_ = origin_;
+            probe.path_ = child_path;
+            probe.line_ = with_lines_ ? line_of(item.first) : 0;
+            probe.fail("duplicate key (first at line " +
+                       std::to_string(node.children_[seen->second].line_) + ")");
           }
           if (key.empty() || key.find('.') != std::string::npos) {
-            ConfigNode probe = node;
-            probe.line_ = line_of(item.first);
+            ConfigNode probe;
+            probe.origin_ = origin_;
+            probe.path_ = path;
+            probe.line_ = with_lines_ ? line_of(item.first) : 0;
             probe.fail("key '" + key + "': keys must be non-empty and contain no '.' (dots " +
                        "separate the parts of a key path)");
           }
-          node.keys_.push_back(key);
-          node.children_.push_back(convert(item.second, child_path));
+          node.append(key, convert(item.second, child_path));
         }
         break;
     }
@@ -492,7 +524,13 @@ class ConfigBuilder {
         node.kind_ = ConfigNode::Kind::kString;
         break;
       case PlainKind::kIntOutOfRange:
-        node.fail("integer " + text + " is out of range (64-bit)");
+        node.fail("integer " + text +
+                  " is out of range (a 64-bit int holds -9223372036854775808 to "
+                  "9223372036854775807)");
+      case PlainKind::kDoubleOutOfRange:
+        node.fail("number " + text +
+                  " is out of range for a double (magnitudes from about 2.2e-308 to 1.8e308, "
+                  "or 0)");
     }
     if (tag.rfind(core, 0) == 0) {
       const std::string wanted = tag.substr(core.size());
@@ -515,10 +553,30 @@ class ConfigBuilder {
 
 namespace {
 
-ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool with_lines) {
-  YAML::Node yaml;
+// The 1-based line of the `---` that starts the document whose content is at 0-based line
+// `content_line`, or of that content when no marker starts it (it follows a `...`).
+int document_marker_line(const std::string& text, int content_line) {
+  std::vector<std::string> lines;
+  std::stringstream stream(text);
+  for (std::string line; std::getline(stream, line);) lines.push_back(line);
+  const int last = static_cast<int>(lines.size()) - 1;
+  for (int i = std::min(content_line, last); i >= 0; --i) {
+    const std::string& line = lines[static_cast<size_t>(i)];
+    if (line.rfind("...", 0) == 0) break;  // the end of the previous document: no marker
+    if (line.rfind("---", 0) == 0 &&
+        (line.size() == 3 || std::isspace(static_cast<unsigned char>(line[3]))))
+      return i + 1;
+  }
+  return content_line + 1;
+}
+
+// `root_path` is the key path the text is the value of ("" for a file; "train.lr" for the
+// override train.lr=...), so that messages about its scalars name the key.
+ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool with_lines,
+                      const std::string& root_path = "") {
+  std::vector<YAML::Node> documents;
   try {
-    yaml = YAML::Load(text);
+    documents = YAML::LoadAll(text);
   } catch (const YAML::Exception& error) {
     std::string where = origin;
     if (error.mark.line >= 0) {
@@ -527,7 +585,16 @@ ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool w
     }
     throw UserError(where + ": invalid YAML: " + error.msg);
   }
-  return ConfigBuilder(origin, with_lines).convert(yaml, "");
+  // yaml-cpp's Load() reads the first document and drops the rest without a word, so a config
+  // pasted after a `---` would silently not count.
+  if (documents.size() > 1) {
+    const int line = document_marker_line(text, std::max(0, documents[1].Mark().line));
+    throw UserError(origin + (with_lines ? ":" + std::to_string(line) : std::string()) +
+                    ": a second YAML document starts here; a config is one document (remove "
+                    "the '---' and merge the keys, or put the rest in its own file)");
+  }
+  if (documents.empty()) documents.emplace_back();
+  return ConfigBuilder(origin, with_lines).convert(documents[0], root_path);
 }
 
 ConfigNode parse_document(const std::string& text, const std::string& origin) {
@@ -876,7 +943,8 @@ void Config::apply_override(const std::string& assignment) {
                       dotted.substr(0, dotted.find('[')) + "=[...])");
     }
   }
-  ConfigNode value = parse_yaml(assignment.substr(equals + 1), origin, /*with_lines=*/false);
+  ConfigNode value =
+      parse_yaml(assignment.substr(equals + 1), origin, /*with_lines=*/false, dotted);
 
   ConfigNode* node = &root_;
   for (size_t i = 0; i + 1 < parts.size(); ++i) {
@@ -895,9 +963,7 @@ void Config::apply_override(const std::string& assignment) {
   const std::string& last = parts.back();
   ConfigNode* existing = node->mutable_find(last);
   if (last == "type" && existing != nullptr && !existing->same_value(value)) {
-    for (const std::string& key : node->keys()) {
-      if (key != "type") node->erase(key);
-    }
+    node->keep_only("type");
     existing = node->mutable_find(last);
   }
   if (existing != nullptr && existing->is_map() && value.is_map()) {

@@ -22,6 +22,7 @@
 
 #include <cstdint>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include "efflow/nn/params.h"
@@ -110,9 +111,15 @@ class EFFLOW_EXPORT ConfigNode {
   bool same_value(const ConfigNode& other) const;
 
  private:
+  friend class Config;
   friend class ConfigBuilder;
   friend void merge_config(ConfigNode& base, const ConfigNode& over);
   void assign_path(const std::string& path);
+  // Adds a key the map does not have yet (callers check), keeping index_ in step.
+  ConfigNode& append(const std::string& key, ConfigNode value);
+  void reindex();
+  // Drops every key but `key` in one pass (erase() per key would be quadratic).
+  void keep_only(const std::string& key);
 
   Kind kind_ = Kind::kNull;
   std::string text_;
@@ -121,6 +128,9 @@ class EFFLOW_EXPORT ConfigNode {
   double double_ = 0.0;
   std::vector<std::string> keys_;  // maps: keys_[i] names children_[i]
   std::vector<ConfigNode> children_;
+  // Maps: key -> position in keys_, so that lookups, merges and the duplicate check stay
+  // linear in the number of keys (configs come from users, and some are machine-made).
+  std::unordered_map<std::string, size_t> index_;
   std::string path_;
   std::string origin_;
   int line_ = 0;

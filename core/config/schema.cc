@@ -3,8 +3,53 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 
 namespace efflow {
+
+namespace {
+
+// YAML reads .inf and .nan as doubles, but no parameter means anything by them: a learning rate
+// of .inf trains to NaN, and NaN passes no bound check yet compares false everywhere after.
+void require_finite(const ConfigNode& value, ParamType type) {
+  auto check = [](const ConfigNode& number) {
+    if (!std::isfinite(number.as_double())) {
+      number.fail("expected a finite number, got " + number.text());
+    }
+  };
+  if (type == ParamType::kDouble) check(value);
+  if (type == ParamType::kDoubleList) {
+    for (size_t i = 0; i < value.size(); ++i) check(value[i]);
+  }
+}
+
+}  // namespace
+
+std::string path_component_problem(const ParamValue& value) {
+  const auto* text = std::get_if<std::string>(&value);
+  if (text == nullptr) return "";  // the type check names a wrong type
+  const std::string& name = *text;
+  // Control characters are shown escaped, so that the message stays one line.
+  std::string shown;
+  for (char c : name) {
+    if (std::iscntrl(static_cast<unsigned char>(c))) {
+      char escaped[8];
+      std::snprintf(escaped, sizeof escaped, "\\x%02x", static_cast<unsigned char>(c));
+      shown += escaped;
+    } else {
+      shown += c;
+    }
+  }
+  const std::string expected =
+      "expected a plain name for a folder (no '/', '\\' or '..', at most 255 bytes), got '" +
+      shown + "'";
+  if (name.empty() || name == "." || name == ".." || name.size() > 255) return expected;
+  for (char c : name) {
+    if (c == '/' || c == '\\' || std::iscntrl(static_cast<unsigned char>(c))) return expected;
+  }
+  return "";
+}
 
 Params section_params(const ConfigNode& section, const std::vector<ParamSpec>& specs,
                       const std::vector<std::string>& other_keys) {
@@ -22,6 +67,7 @@ Params section_params(const ConfigNode& section, const std::vector<ParamSpec>& s
   for (const ParamSpec& spec : specs) {
     if (const ConfigNode* value = section.find(spec.name)) {
       ParamValue typed = value->as_param(spec.type);
+      require_finite(*value, spec.type);
       if (auto bad = check_param_domain(spec, typed)) {
         // A list element is named by its own node: "policy.x.hidden_dims[1]" at its line.
         (bad->element >= 0 ? (*value)[static_cast<size_t>(bad->element)] : *value)
@@ -177,12 +223,27 @@ void ConfigSchema::claim(const std::string& key) {
   order_.push_back(key);
 }
 
-ConfigSchema& ConfigSchema::field(ParamSpec spec) {
+ConfigSchema& ConfigSchema::field(ParamSpec spec, FieldCheck check) {
   const std::string problem = param_spec_problem(spec);
   EFFLOW_CHECK(problem.empty()) << "config field '" << spec.name << "' " << problem;
+  if (check) {
+    const std::string bad_default = check(spec.default_value);
+    EFFLOW_CHECK(bad_default.empty())
+        << "config field '" << spec.name << "' default fails its check: " << bad_default;
+  }
   claim(spec.name);
+  if (check) checks_[spec.name] = std::move(check);
   fields_.push_back(std::move(spec));
   return *this;
+}
+
+void ConfigSchema::run_checks(const ConfigNode& node, const Params& params) const {
+  for (const auto& [key, check] : checks_) {
+    const ConfigNode* value = node.find(key);
+    if (value == nullptr) continue;  // defaults were checked when the field was declared
+    const std::string problem = check(params.values().at(key));
+    if (!problem.empty()) value->fail(problem);
+  }
 }
 
 ConfigSchema& ConfigSchema::section(const std::string& key, ConfigSchema schema) {
@@ -227,7 +288,10 @@ bool ConfigSchema::empty() const { return order_.empty(); }
 std::vector<std::string> ConfigSchema::keys() const { return order_; }
 
 void ConfigSchema::merge(const ConfigSchema& other) {
-  for (const ParamSpec& spec : other.fields_) field(spec);
+  for (const ParamSpec& spec : other.fields_) {
+    auto check = other.checks_.find(spec.name);
+    field(spec, check == other.checks_.end() ? FieldCheck() : check->second);
+  }
   for (const auto& [key, schema] : other.sections_) section(key, schema);
   for (const auto& [key, slot] : other.plugins_) plugin(key, slot.kind, slot.required, slot.doc);
   for (const auto& [key, doc] : other.free_form_) free_form(key, doc);
@@ -237,7 +301,7 @@ void ConfigSchema::validate(const ConfigNode& node, const Registry* registry, bo
   if (!node.is_null() && !node.is_map())
     node.fail("expected a map of keys, got " + node.describe());
   const std::vector<std::string> not_fields = non_field_keys();
-  section_params(node, fields_, not_fields);  // unknown keys and field types
+  run_checks(node, section_params(node, fields_, not_fields));  // unknown keys, types, checks
 
   for (const auto& [key, schema] : sections_) {
     const ConfigNode* child = node.find(key);
@@ -268,7 +332,9 @@ void ConfigSchema::validate(const ConfigNode& node, const Registry* registry, bo
 
 Params ConfigSchema::params(const ConfigNode& node) const {
   const std::vector<std::string> not_fields = non_field_keys();
-  return section_params(node, fields_, not_fields);
+  Params params = section_params(node, fields_, not_fields);
+  run_checks(node, params);
+  return params;
 }
 
 ConfigSchema& experiment_schema() {

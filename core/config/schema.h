@@ -9,8 +9,10 @@
 // Depends on: config/config.h, registry/registry.h.
 #pragma once
 
+#include <functional>
 #include <map>
 #include <memory>
+#include <new>
 #include <string>
 #include <utility>
 #include <vector>
@@ -54,12 +56,17 @@ EFFLOW_EXPORT PluginChoice resolve_plugin(const Registry& registry, const std::s
 // Runs f() and returns what it returns; a UserError it throws goes through rethrow_in_block.
 //   e.policy = with_block_context(config.at("policy"), [&] { return std::make_unique<Policy>(
 //       std::move(components), shapes, rng); });
+// An allocation that fails while a block is being built is almost always a size the block
+// asked for (hidden_dims: [100000000000]), so it is reported there as bad input too.
 template <class F>
 decltype(auto) with_block_context(const ConfigNode& block, F&& f) {
   try {
     return std::forward<F>(f)();
   } catch (const UserError& error) {
     rethrow_in_block(block, error);
+  } catch (const std::bad_alloc&) {
+    rethrow_in_block(block, UserError("out of memory while building it: a size in it (widths, "
+                                      "counts, batch size) is too large for this machine"));
   }
 }
 
@@ -73,13 +80,24 @@ std::shared_ptr<Interface> create_plugin(const Registry& registry, const ConfigN
       block, [&] { return registry.instantiate(*choice.component, choice.params, ""); }));
 }
 
+// A condition on a field's value beyond its type and ParamDomain: "" when the value is
+// accepted, otherwise what was expected, which validation reports at the key's file and line.
+using FieldCheck = std::function<std::string(const ParamValue& value)>;
+
+// FieldCheck for a string that becomes one file or folder name inside a directory efflow
+// writes (the run name of runs/<name>/<timestamp>): not empty, not '.' or '..', no '/' or '\',
+// no control characters and at most 255 bytes, so it cannot lead out of that directory.
+EFFLOW_EXPORT std::string path_component_problem(const ParamValue& value);
+
 // The shape of one config map: typed fields with defaults, nested sections, plugin blocks and
-// free-form entries. validate() rejects every key the schema does not name.
+// free-form entries. validate() rejects every key the schema does not name, and double fields
+// (and double list elements) that are not finite (.inf, .nan).
 class EFFLOW_EXPORT ConfigSchema {
  public:
   explicit ConfigSchema(std::string doc = "") : doc_(std::move(doc)) {}
 
-  ConfigSchema& field(ParamSpec spec);
+  // `check`, when given, runs on the value after its type and domain were accepted.
+  ConfigSchema& field(ParamSpec spec, FieldCheck check = {});
   ConfigSchema& section(const std::string& key, ConfigSchema schema);
   // A `{type: NAME, ...}` block for a plugin of `kind`; `required` blocks must be present.
   ConfigSchema& plugin(const std::string& key, const std::string& kind, bool required,
@@ -114,10 +132,12 @@ class EFFLOW_EXPORT ConfigSchema {
   };
   void claim(const std::string& key);
   std::vector<std::string> non_field_keys() const;  // sections, plugin blocks, free-form keys
+  void run_checks(const ConfigNode& node, const Params& params) const;
 
   std::string doc_;
   std::vector<std::string> order_;
   std::vector<ParamSpec> fields_;
+  std::map<std::string, FieldCheck> checks_;  // field name -> its check, for fields with one
   std::map<std::string, ConfigSchema> sections_;
   std::map<std::string, PluginSlot> plugins_;
   std::map<std::string, std::string> free_form_;

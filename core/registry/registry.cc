@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -61,7 +62,57 @@ std::string library_error(const std::string& path, const std::string& what) {
   return "plugin library " + path + ": " + what;
 }
 
+std::mutex& kinds_mutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+std::set<std::string>& added_kinds() {
+  static std::set<std::string> kinds;
+  return kinds;
+}
+
+std::string joined(const std::vector<std::string>& items) {
+  std::string out;
+  for (const std::string& item : items) out += (out.empty() ? "" : ", ") + item;
+  return out;
+}
+
+// What an exception in plugin code says, whatever it is.
+std::string current_exception_text() {
+  try {
+    throw;
+  } catch (const std::exception& error) {
+    return error.what();
+  } catch (...) {
+    return "an exception that is not a std::exception";
+  }
+}
+
 }  // namespace
+
+std::vector<std::string> Registry::known_kinds() {
+  // The kKind of each interface (policy/ and sim/ headers), spelled out because registry/ sits
+  // beside sim/ and may not include it.
+  std::set<std::string> kinds = {"encoder", "objective", "sampler",
+                                 "task",    "toy_task",  "velocity_field"};
+  {
+    std::lock_guard<std::mutex> lock(kinds_mutex());
+    kinds.insert(added_kinds().begin(), added_kinds().end());
+  }
+  if (const char* env = std::getenv("EFFLOW_PLUGIN_KINDS")) {
+    std::stringstream stream(env);
+    for (std::string kind; std::getline(stream, kind, ':');) {
+      if (!kind.empty()) kinds.insert(kind);
+    }
+  }
+  return {kinds.begin(), kinds.end()};
+}
+
+void Registry::add_kind(const std::string& kind) {
+  EFFLOW_CHECK(!kind.empty()) << "Registry::add_kind with an empty kind";
+  std::lock_guard<std::mutex> lock(kinds_mutex());
+  added_kinds().insert(kind);
+}
 
 std::vector<std::string> Registry::search_path() {
   std::vector<std::string> dirs = {tree_plugin_dir()};
@@ -121,7 +172,19 @@ void Registry::load_library(const std::string& given_path) {
            "' (not an efflow plugin, or built without EFFLOW_PLUGIN_LIBRARY)");
   }
   auto entry_point = reinterpret_cast<EfflowPluginEntryPoint>(symbol);
-  const EfflowPluginDescriptor* descriptor = entry_point();
+  const EfflowPluginDescriptor* descriptor = nullptr;
+  std::optional<std::string> thrown;
+  try {
+    // The entry point builds the plugin's entries (its parameter lists, its factories): plugin
+    // code that may throw, and what it throws is the plugin's failure, not efflow's.
+    descriptor = entry_point();
+  } catch (...) {
+    // Refused after the handler: the exception object may need the library's code to die.
+    thrown = current_exception_text();
+  }
+  if (thrown) {
+    refuse(std::string("its entry point ") + EFFLOW_PLUGIN_ENTRY_SYMBOL + " threw: " + *thrown);
+  }
   if (descriptor == nullptr) refuse("entry point returned no descriptor");
   // Version and size first: nothing else in the descriptor can be trusted before they match.
   if (descriptor->abi_version != EFFLOW_PLUGIN_ABI_VERSION) {
@@ -150,12 +213,19 @@ void Registry::load_library(const std::string& given_path) {
       descriptor->library_version ? descriptor->library_version : "";
 
   // Check every entry before registering any, so a refused library leaves no trace.
+  const std::vector<std::string> kinds = known_kinds();
   std::map<std::pair<std::string, std::string>, PluginComponent> added;
   for (size_t i = 0; i < descriptor->entry_count; ++i) {
     const EfflowPluginEntry& entry = descriptor->entries[i];
     const std::string id = entry.kind + "/" + entry.name;
     if (entry.kind.empty() || entry.name.empty())
       refuse("entry " + std::to_string(i) + " has an empty kind or name");
+    if (!std::binary_search(kinds.begin(), kinds.end(), entry.kind)) {
+      const std::string near = nearest_name(entry.kind, kinds);
+      refuse(id + ": unknown plugin kind '" + entry.kind + "'" +
+             (near.empty() ? "" : " (did you mean " + near + "?)") +
+             "; known kinds: " + joined(kinds));
+    }
     if (!entry.create) refuse(id + " has no factory");
     std::set<std::string> param_names;
     for (const ParamSpec& spec : entry.params) {
@@ -227,15 +297,19 @@ const PluginComponent& Registry::find(const std::string& kind, const std::string
 
 std::shared_ptr<void> Registry::instantiate(const PluginComponent& component, const Params& params,
                                             const std::string& context) const {
+  const std::string prefix = context.empty() ? "" : context + ": ";
+  const std::string plugin = "plugin " + component.kind + "/" + component.name + " (library " +
+                             component.library_path + ")";
   std::shared_ptr<void> object;
   try {
     object = component.entry->create(params);
   } catch (const UserError& error) {
     if (context.empty()) throw;
-    throw UserError(context + ": " + error.what());
+    throw UserError(prefix + error.what());
+  } catch (...) {
+    throw UserError(prefix + plugin + " failed to construct: " + current_exception_text());
   }
-  EFFLOW_CHECK(object != nullptr) << "factory of " << component.kind << "/" << component.name
-                                  << " in " << component.library_path << " returned null";
+  if (object == nullptr) throw UserError(prefix + plugin + ": its factory returned null");
   return object;
 }
 

@@ -43,10 +43,17 @@ class EFFLOW_EXPORT Registry {
 
   // Folders searched by load_search_path(), in order.
   static std::vector<std::string> search_path();
+  // The kinds a library may register, sorted: those of efflow's interfaces (encoder, objective,
+  // sampler, task, toy_task, velocity_field), those added with add_kind, and those named in
+  // EFFLOW_PLUGIN_KINDS (colon-separated). Any other kind is refused at load, since a component
+  // of a kind nothing asks for (a typo such as "objectve") could never be used.
+  static std::vector<std::string> known_kinds();
+  // For a program (or test) that defines an interface of its own; call before loading.
+  static void add_kind(const std::string& kind);
   // Loads every efflow_plugin_*.so in the search path (missing folders are skipped).
   void load_search_path();
-  // Loads one library; UserError naming the file on dlopen failure, ABI mismatch or a
-  // duplicate (kind, name).
+  // Loads one library; UserError naming the file on dlopen failure, ABI mismatch, an entry
+  // point that throws, an unknown kind or a duplicate (kind, name).
   void load_library(const std::string& path);
 
   std::vector<PluginComponent> components() const;  // sorted by kind, then name
@@ -71,7 +78,9 @@ class EFFLOW_EXPORT Registry {
     return std::static_pointer_cast<Interface>(instantiate(c, params, context));
   }
 
-  // Runs the component's factory; a UserError it throws gets `context` as a prefix.
+  // Runs the component's factory; a UserError it throws gets `context` as a prefix. Any other
+  // exception (a bug or an allocation failure in the plugin) and a null result become a
+  // UserError naming the component and its library, as the plugin is outside efflow.
   std::shared_ptr<void> instantiate(const PluginComponent& component, const Params& params,
                                     const std::string& context) const;
 

@@ -10,4 +10,8 @@ efflow_add_test(cli_test cli_test.cc)
 target_compile_definitions(cli_test PRIVATE
   EFFLOW_EXE="$<TARGET_FILE:efflow>"
   EFFLOW_FIXTURE_PLUGIN_DIR="${CMAKE_BINARY_DIR}/tests/plugin_fixtures")
-add_dependencies(cli_test efflow efflow_plugin_fixtures objective_fabo)
+# objective_fabo for `plugins describe`; the toy_cfm experiment's plugins for a one-step train.
+add_dependencies(cli_test efflow efflow_plugin_fixtures objective_fabo task_toy_mixture
+                 encoder_state_mlp field_mlp)
+# Out-of-range numbers, several YAML documents, huge maps, path-like names.
+efflow_add_test(hostile_input_test hostile_input_test.cc)

@@ -8,6 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace {
 
@@ -47,12 +50,15 @@ class CliTest : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(dir_); }
 
-  // Runs `efflow ARGS` with the fixture plugins on EFFLOW_PLUGIN_PATH, from the source tree.
-  CommandResult efflow(const std::string& args) {
-    std::string command = "cd " EFFLOW_SOURCE_DIR
-                          " && EFFLOW_PLUGIN_PATH=" EFFLOW_FIXTURE_PLUGIN_DIR "/good " EFFLOW_EXE
-                          " " +
-                          args + " >" + (dir_ / "out").string() + " 2>" + (dir_ / "err").string();
+  // Runs `efflow ARGS` with the fixture plugins of `fixtures` (a folder of
+  // tests/plugin_fixtures) on EFFLOW_PLUGIN_PATH, from the source tree.
+  CommandResult efflow(const std::string& args, const std::string& fixtures = "good") {
+    // test_widget is the fixtures' own kind, which efflow accepts only when told to.
+    std::string command =
+        "cd " EFFLOW_SOURCE_DIR
+        " && EFFLOW_PLUGIN_KINDS=test_widget EFFLOW_PLUGIN_PATH=" EFFLOW_FIXTURE_PLUGIN_DIR "/" +
+        fixtures + " " EFFLOW_EXE " " + args + " >" + (dir_ / "out").string() + " 2>" +
+        (dir_ / "err").string();
     int status = std::system(command.c_str());
     CommandResult run;
     run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -155,6 +161,100 @@ TEST_F(CliTest, ConfigErrorsAreOneLineWithExitCode2) {
       << run.err;
   EXPECT_NE(run.err.find("did you mean base/train?"), std::string::npos) << run.err;
   EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+}
+
+TEST_F(CliTest, AnUnknownSubcommandIsNamedWithTheValidOnes) {
+  CommandResult run = efflow("frobnicate");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_EQ(run.err.rfind("efflow: error: unknown subcommand 'frobnicate'; expected one of: ", 0),
+            0u)
+      << run.err;
+  for (const std::string name : {"train", "eval", "plugins", "config", "sweep", "report"}) {
+    EXPECT_NE(run.err.find(name), std::string::npos) << name << ": " << run.err;
+  }
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+  run = efflow("--threads 1 evl x");  // an option and its value before the typo
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("unknown subcommand 'evl' (did you mean eval?)"), std::string::npos)
+      << run.err;
+  run = efflow("");  // nothing at all still says a subcommand is required
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("A subcommand is required"), std::string::npos) << run.err;
+}
+
+TEST_F(CliTest, PluginsRefusesAnUnknownKindListingTheKnownOnes) {
+  CommandResult run = efflow("plugins --kind nope");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_EQ(run.err,
+            "efflow: error: --kind: unknown plugin kind 'nope'; known kinds: encoder, objective, "
+            "sampler, task, test_widget, toy_task, velocity_field\n");
+  run = efflow("plugins --kind objectve");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("'objectve' (did you mean objective?)"), std::string::npos) << run.err;
+  EXPECT_EQ(efflow("plugins --kind objective").exit_code, 0);
+}
+
+TEST_F(CliTest, CountOptionsAreCheckedAlikeNamingTheOption) {
+  // Checked while the command line is parsed, before the run directory is even looked at.
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"eval RUN --nfe 1,",
+       "--nfe: expected comma-separated integers in [1, 10000] (e.g. 1,2,5), "
+       "got '1,' (an empty element)"},
+      {"eval RUN --nfe 1,,2", "--nfe: expected comma-separated integers in [1, 10000]"},
+      {"eval RUN --nfe 0", "--nfe: expected an integer in [1, 10000], got '0'"},
+      {"eval RUN --nfe 2,20000", "--nfe: expected an integer in [1, 10000], got '20000'"},
+      {"eval RUN --nfe x", "--nfe: expected an integer in [1, 10000], got 'x'"},
+      {"eval RUN --episodes 0", "--episodes: expected an integer in [1, 100000], got '0'"},
+      {"eval RUN --episodes -5", "--episodes: expected an integer in [1, 100000], got '-5'"},
+      {"eval RUN --samples 0", "--samples: expected an integer in [1, 1000000], got '0'"},
+      {"eval RUN --samples -5", "--samples: expected an integer in [1, 1000000], got '-5'"},
+      {"eval RUN --samples 1e11", "--samples: expected an integer in [1, 1000000], got '1e11'"},
+      {"eval RUN --samples 100000000000",
+       "--samples: expected an integer in [1, 1000000], got '100000000000'"},
+      {"eval RUN --projections 0", "--projections: expected an integer in [1, 100000], got '0'"},
+      {"eval RUN --workers -1", "--workers: expected an integer in [1, 1024], got '-1'"},
+      {"eval RUN --seed -1", "--seed: expected an integer >= 0, got '-1'"},
+      {"--threads -3 plugins", "--threads: expected an integer in [0, 1024], got '-3'"},
+      {"--threads 100000 plugins", "--threads: expected an integer in [0, 1024], got '100000'"},
+      {"sweep x.yaml --jobs 0", "--jobs: expected an integer in [1, 1024], got '0'"},
+      {"sweep run-job DIR --index -1", "--index: expected an integer in [0, 2147483647], got '-1'"},
+  };
+  for (const auto& [args, expected] : cases) {
+    CommandResult run = efflow(args);
+    EXPECT_EQ(run.exit_code, 2) << args << ": " << run.err;
+    EXPECT_EQ(run.err.rfind("efflow: error: " + expected, 0), 0u) << args << ": " << run.err;
+    EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << args << ": " << run.err;
+  }
+}
+
+TEST_F(CliTest, OutOfRangeNumbersAndSecondDocumentsAreRefusedWithExitCode2) {
+  CommandResult run = efflow("config configs/base/default.yaml train.lr=1.0e999");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_EQ(run.err.rfind("efflow: error: command line override 'train.lr=1.0e999': train.lr: "
+                          "number 1.0e999 is out of range for a double",
+                          0),
+            0u)
+      << run.err;
+  std::ofstream(dir_ / "two.yaml") << "defaults: [base/default]\n---\ntrain: {steps: 5}\n";
+  run = efflow("config " + (dir_ / "two.yaml").string());
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("two.yaml:2: a second YAML document starts here"), std::string::npos)
+      << run.err;
+}
+
+TEST_F(CliTest, APluginWhoseFactoryThrowsIsBadInputNamingItsLibrary) {
+  const std::string library =
+      fs::canonical(EFFLOW_FIXTURE_PLUGIN_DIR "/hostile/efflow_plugin_hostile_widgets.so").string();
+  CommandResult run = efflow(
+      "train configs/experiments/toy_cfm.yaml 'policy.objective={type: "
+      "throwing}' train.steps=1 --out " +
+          (dir_ / "run").string(),
+      "hostile");
+  EXPECT_EQ(run.exit_code, 2) << run.err;
+  EXPECT_EQ(run.err,
+            "efflow: error: command line override 'policy.objective={type: throwing}': "
+            "policy.objective: plugin objective/throwing (library " +
+                library + ") failed to construct: boom\n");
 }
 
 }  // namespace

@@ -23,6 +23,7 @@ std::string user_error(Body body) {
 
 const Registry& widgets() {
   static Registry* registry = [] {
+    Registry::add_kind(TestWidget::kKind);  // the fixtures' own kind
     auto* r = new Registry();
     r->load_library(EFFLOW_FIXTURE_PLUGIN_DIR "/good/efflow_plugin_test_widgets.so");
     return r;

@@ -41,8 +41,9 @@ endif()
 # No LD_LIBRARY_PATH: the installed efflow finds its libefflow_core by its RPATH, as README's
 # walkthrough relies on. A config path from the caller's environment would hide which configs/
 # folder was used.
+# test_widget (the scaler's kind) is a kind of the tests' own, so efflow is told to accept it.
 set(efflow_env ${CMAKE_COMMAND} -E env --unset=EFFLOW_CONFIG_PATH --unset=LD_LIBRARY_PATH
-    EFFLOW_PLUGIN_PATH=${WORK_DIR}/build)
+    EFFLOW_PLUGIN_PATH=${WORK_DIR}/build EFFLOW_PLUGIN_KINDS=test_widget)
 run(${efflow_env} ${prefix}/bin/efflow plugins --kind test_widget)
 if(NOT out MATCHES "test_widget +scaler +0\\.3\\.0 +[^\n]*efflow_plugin_oot_widgets\\.so")
   message(FATAL_ERROR "`efflow plugins` does not list the out-of-tree plugin:\n${out}")

@@ -4,6 +4,8 @@
 #include <dlfcn.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +22,11 @@ std::string fixture(const std::string& folder, const std::string& name) {
   return std::string(EFFLOW_FIXTURE_PLUGIN_DIR) + "/" + folder + "/efflow_plugin_" + name + ".so";
 }
 const std::string kWidgets = fixture("good", "test_widgets");
+const std::string kHostile = fixture("hostile", "hostile_widgets");
+
+// The fixture libraries register test_widget, a kind of these tests' own (the loader refuses
+// kinds no interface defines).
+[[maybe_unused]] const bool kTestWidgetKnown = (Registry::add_kind(TestWidget::kKind), true);
 
 // The message of the UserError `body` throws (fails the test when it throws nothing).
 template <class Body>
@@ -262,6 +269,70 @@ TEST(NearestNameTest, SuggestsOnlyCloseNames) {
   EXPECT_EQ(nearest_name("consistencyfm", names), "consistency_fm");
   EXPECT_EQ(nearest_name("unet", names), "");
   EXPECT_EQ(nearest_name("x", {}), "");
+}
+
+TEST(RegistryTest, RefusesAnUnknownKindNamingTheLibrary) {
+  Registry registry;
+  const std::string path = fs::canonical(fixture("bogus_kind", "bogus_kind_widgets")).string();
+  const std::string message = user_error([&] { registry.load_library(path); });
+  EXPECT_EQ(message, "plugin library " + path +
+                         ": bogus_kind/thing: unknown plugin kind 'bogus_kind'; known kinds: "
+                         "encoder, objective, sampler, task, test_widget, toy_task, "
+                         "velocity_field");
+  EXPECT_TRUE(registry.components().empty());  // its well-formed widget is not kept either
+}
+
+TEST(RegistryTest, PluginKindsFromTheEnvironmentAreAccepted) {
+  ::setenv("EFFLOW_PLUGIN_KINDS", "something_else:bogus_kind", 1);
+  Registry registry;
+  registry.load_library(fixture("bogus_kind", "bogus_kind_widgets"));
+  ::unsetenv("EFFLOW_PLUGIN_KINDS");
+  EXPECT_TRUE(registry.has("bogus_kind", "thing"));
+  EXPECT_TRUE(registry.has("test_widget", "fine"));
+}
+
+TEST(RegistryTest, RefusesAnEntryPointThatThrowsNamingTheLibrary) {
+  Registry registry;
+  const std::string path =
+      fs::canonical(fixture("throwing_descriptor", "throwing_descriptor")).string();
+  const std::string message = user_error([&] { registry.load_library(path); });
+  EXPECT_EQ(message, "plugin library " + path +
+                         ": its entry point efflow_plugin_descriptor threw: descriptor exploded "
+                         "while declaring parameters");
+  EXPECT_TRUE(registry.components().empty());
+}
+
+TEST(RegistryTest, FactoryFailuresAreUserErrorsNamingThePluginAndLibrary) {
+  Registry registry;
+  registry.load_library(kHostile);
+  const std::string library = fs::canonical(kHostile).string();
+  auto failure = [&](const std::string& name) {
+    return user_error([&] { registry.create<TestWidget>(name, Params(), "policy.widget"); });
+  };
+  EXPECT_EQ(failure("thrower"), "policy.widget: plugin test_widget/thrower (library " + library +
+                                    ") failed to construct: boom");
+  EXPECT_EQ(failure("hog"), "policy.widget: plugin test_widget/hog (library " + library +
+                                ") failed to construct: std::bad_alloc");
+  EXPECT_EQ(failure("alien"), "policy.widget: plugin test_widget/alien (library " + library +
+                                  ") failed to construct: an exception that is not a "
+                                  "std::exception");
+  EXPECT_EQ(failure("nothing"), "policy.widget: plugin test_widget/nothing (library " + library +
+                                    "): its factory returned null");
+  // Without a context the message still names the plugin.
+  EXPECT_EQ(user_error([&] {
+              registry.instantiate(registry.find("test_widget", "thrower", ""), Params(), "");
+            }),
+            "plugin test_widget/thrower (library " + library + ") failed to construct: boom");
+}
+
+TEST(RegistryTest, DeclaredUpperBoundsRefuseHugeIntsBeforeTheFactoryRuns) {
+  Registry registry;
+  registry.load_library(kHostile);
+  const std::string message = user_error([&] {
+    registry.create<TestWidget>("sized", {{"width", int64_t{INT64_MAX}}}, "policy.widget");
+  });
+  EXPECT_EQ(message, "policy.widget.width: expected an int in [1, 65536], got 9223372036854775807");
+  EXPECT_NE(registry.create<TestWidget>("sized", {{"width", int64_t{65536}}}, ""), nullptr);
 }
 
 }  // namespace

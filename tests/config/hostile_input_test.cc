@@ -1,0 +1,267 @@
+// Hostile input to the config layer: numbers beyond what their type holds, non-finite doubles,
+// several YAML documents in one file, huge maps, sizes without bounds, names that would lead out
+// of the runs/ folder. Each is refused with one line naming the file:line (or the override) and
+// the key.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <new>
+#include <string>
+
+#include "efflow/config/config.h"
+#include "efflow/config/schema.h"
+
+namespace efflow {
+namespace {
+
+namespace fs = std::filesystem;
+
+template <class Body>
+std::string user_error(Body body) {
+  try {
+    body();
+  } catch (const UserError& error) {
+    return error.what();
+  }
+  ADD_FAILURE() << "expected a UserError";
+  return "";
+}
+
+const std::string kDoubleRange =
+    " is out of range for a double (magnitudes from about 2.2e-308 to 1.8e308, or 0)";
+const std::string kIntRange =
+    " is out of range (a 64-bit int holds -9223372036854775808 to 9223372036854775807)";
+
+TEST(NumberRangeTest, FileNumbersBeyondTheirTypeAreRefusedAtTheirKey) {
+  // 1e999 used to read as 0 (std::from_chars leaves its output alone on overflow).
+  EXPECT_EQ(user_error([] { Config::parse("train:\n  lr: 1.0e999\n", "exp.yaml"); }),
+            "exp.yaml:2: train.lr: number 1.0e999" + kDoubleRange);
+  EXPECT_EQ(user_error([] { Config::parse("x: -1e999\n", "exp.yaml"); }),
+            "exp.yaml:1: x: number -1e999" + kDoubleRange);
+  // So small it would be 0: a value the user did not write.
+  EXPECT_EQ(user_error([] { Config::parse("x: 1e-400\n", "exp.yaml"); }),
+            "exp.yaml:1: x: number 1e-400" + kDoubleRange);
+  EXPECT_EQ(user_error([] { Config::parse("a: 1\nsteps: 99999999999999999999\n", "exp.yaml"); }),
+            "exp.yaml:2: steps: integer 99999999999999999999" + kIntRange);
+  EXPECT_EQ(user_error([] { Config::parse("x: -9223372036854775809\n", "exp.yaml"); }),
+            "exp.yaml:1: x: integer -9223372036854775809" + kIntRange);
+  EXPECT_EQ(user_error([] { Config::parse("x: 0x1FFFFFFFFFFFFFFFF\n", "exp.yaml"); }),
+            "exp.yaml:1: x: integer 0x1FFFFFFFFFFFFFFFF" + kIntRange);
+  EXPECT_EQ(user_error([] { Config::parse("eval:\n  nfe: [1,\n    1e999]\n", "exp.yaml"); }),
+            "exp.yaml:3: eval.nfe[1]: number 1e999" + kDoubleRange);
+  EXPECT_EQ(user_error([] { Config::parse("x: !!float 1e999\n", "exp.yaml"); }),
+            "exp.yaml:1: x: number 1e999" + kDoubleRange);
+}
+
+TEST(NumberRangeTest, TheEdgesOfEachTypeAreAccepted) {
+  Config c = Config::parse(
+      "max: 9223372036854775807\nmin: -9223372036854775808\nbig: 1.7e308\ntiny: 1e-310\n"
+      "zero: 0.0e-999\nquoted: \"1e999\"\n",
+      "edges.yaml");
+  EXPECT_EQ(c.at("max").as_int(), INT64_MAX);
+  EXPECT_EQ(c.at("min").as_int(), INT64_MIN);
+  EXPECT_DOUBLE_EQ(c.at("big").as_double(), 1.7e308);
+  EXPECT_DOUBLE_EQ(c.at("tiny").as_double(), 1e-310);  // subnormal, but not 0
+  EXPECT_EQ(c.at("zero").as_double(), 0.0);            // written as 0: no surprise
+  EXPECT_EQ(c.at("quoted").as_string(), "1e999");
+  // A string that reads like an out-of-range number stays quoted in the dump.
+  EXPECT_NE(c.to_yaml().find("quoted: \"1e999\""), std::string::npos) << c.to_yaml();
+  EXPECT_EQ(Config::parse(c.to_yaml(), "again.yaml").at("quoted").as_string(), "1e999");
+}
+
+TEST(NumberRangeTest, OverrideNumbersBeyondTheirTypeNameTheOverrideAndKey) {
+  Config c = Config::parse("train:\n  lr: 0.1\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { c.apply_override("train.lr=1.0e999"); }),
+            "command line override 'train.lr=1.0e999': train.lr: number 1.0e999" + kDoubleRange);
+  EXPECT_EQ(user_error([&] { c.apply_override("train.steps=99999999999999999999"); }),
+            "command line override 'train.steps=99999999999999999999': train.steps: integer "
+            "99999999999999999999" +
+                kIntRange);
+  EXPECT_EQ(user_error([&] { c.apply_override("eval.nfe=[1,1e999]"); }),
+            "command line override 'eval.nfe=[1,1e999]': eval.nfe[1]: number 1e999" + kDoubleRange);
+  EXPECT_EQ(user_error([&] { c.apply_override("policy={objective: {delta_t: 1e-999}}"); }),
+            "command line override 'policy={objective: {delta_t: 1e-999}}': "
+            "policy.objective.delta_t: number 1e-999" +
+                kDoubleRange);
+  EXPECT_DOUBLE_EQ(c.at("train.lr").as_double(), 0.1);  // a refused override changes nothing
+}
+
+TEST(NumberRangeTest, ValidationRefusesNonFiniteDoubles) {
+  const std::vector<ParamSpec> specs = {
+      {"lr", ParamType::kDouble, 1e-3, "learning rate"},
+      {"weights", ParamType::kDoubleList, std::vector<double>{1.0}, "weights"},
+      {"steps", ParamType::kInt, int64_t{1}, "steps"}};
+  auto refused = [&](const std::string& yaml) {
+    Config c = Config::parse(yaml, "exp.yaml");
+    return user_error([&] { section_params(c.at("train"), specs); });
+  };
+  EXPECT_EQ(refused("train:\n  lr: .inf\n"),
+            "exp.yaml:2: train.lr: expected a finite number, got .inf");
+  EXPECT_EQ(refused("train:\n  lr: -.Inf\n"),
+            "exp.yaml:2: train.lr: expected a finite number, got -.Inf");
+  EXPECT_EQ(refused("train:\n  lr: .nan\n"),
+            "exp.yaml:2: train.lr: expected a finite number, got .nan");
+  EXPECT_EQ(refused("train:\n  weights: [1.0, .nan]\n"),
+            "exp.yaml:2: train.weights[1]: expected a finite number, got .nan");
+  Config fine = Config::parse("train:\n  lr: 1.0e300\n  weights: [1, 2.5]\n", "exp.yaml");
+  EXPECT_DOUBLE_EQ(section_params(fine.at("train"), specs).get_double("lr"), 1.0e300);
+}
+
+TEST(NumberRangeTest, DeclaredUpperBoundsRefuseHugeCounts) {
+  // What core/train's schema declares for sizes and counts (ParamDomain's max).
+  ConfigSchema train;
+  train.field(
+      {"steps", ParamType::kInt, int64_t{2000}, "optimiser steps", ParamDomain::between(1, 1e9)});
+  Config c = Config::parse("steps: 9223372036854775807\n", "exp.yaml");
+  EXPECT_EQ(user_error([&] { train.validate(c.root(), nullptr); }),
+            "exp.yaml:1: steps: expected an int in [1, 1000000000], got 9223372036854775807");
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(YamlDocumentsTest, ASecondDocumentIsRefusedNamingItsLine) {
+  const std::string message =
+      ": a second YAML document starts here; a config is one document (remove the '---' and "
+      "merge the keys, or put the rest in its own file)";
+  EXPECT_EQ(user_error([] { Config::parse("a: 1\n---\nb: 2\n", "multi.yaml"); }),
+            "multi.yaml:2" + message);
+  EXPECT_EQ(user_error([] { Config::parse("---\na: 1\n# two\n--- # more\nb: 2\n", "m.yaml"); }),
+            "m.yaml:4" + message);
+  // Even an empty one: it says the writer expected something after it to count.
+  EXPECT_EQ(user_error([] { Config::parse("a: 1\n---\n", "m.yaml"); }), "m.yaml:2" + message);
+  EXPECT_EQ(user_error([] { Config::parse("a: 1\n...\nb: 2\n", "m.yaml"); }), "m.yaml:3" + message);
+  EXPECT_EQ(user_error([] { Config::parse("---\na: 1\n...\nb: 2\n", "m.yaml"); }),
+            "m.yaml:4" + message);
+  Config c;
+  EXPECT_EQ(user_error([&] { c.apply_override("a=1\n---\n2"); }),
+            "command line override 'a=1\n---\n2'" + message);
+  // One document, with its optional markers, is fine.
+  EXPECT_EQ(Config::parse("---\na: 1\n...\n", "one.yaml").at("a").as_int(), 1);
+  EXPECT_TRUE(Config::parse("", "empty.yaml").root().is_map());
+}
+
+TEST(YamlDocumentsTest, LoadRefusesAFileWithSeveralDocuments) {
+  const fs::path dir = fs::temp_directory_path() / ("efflow_multi_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "base.yaml") << "train: {steps: 1}\n---\ntrain: {steps: 2}\n";
+  std::ofstream(dir / "exp.yaml") << "defaults: [base]\n";
+  const std::string message =
+      user_error([&] { Config::load((dir / "exp.yaml").string(), {}, {}); });
+  EXPECT_NE(message.find("base.yaml:2: a second YAML document starts here"), std::string::npos)
+      << message;
+  fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+std::string many_keys(int n, const std::string& indent = "") {
+  std::string text;
+  text.reserve(static_cast<size_t>(n) * 16);
+  for (int i = 0; i < n; ++i)
+    text += indent + "k" + std::to_string(i) + ": " + std::to_string(i) + "\n";
+  return text;
+}
+
+// The pairwise duplicate check made 200k keys take minutes (a million: most of an hour); every
+// step a huge map goes through (reading, the duplicate check, composition, overrides,
+// validation) is linear now. Each test reads its 200k keys once, about a second here (most of it
+// yaml-cpp); the bound leaves room for a loaded 2-core machine, where quadratic work would still
+// take minutes.
+constexpr double kManyKeysSeconds = 10.0;
+constexpr int kManyKeys = 200000;
+
+TEST(ManyKeysTest, ADuplicateAmongAHugeMapIsFoundQuickly) {
+  const std::string text = many_keys(kManyKeys) + "k12345: again\n";
+  const auto start = std::chrono::steady_clock::now();
+  const std::string message = user_error([&] { Config::parse(text, "big.yaml"); });
+  EXPECT_LT(seconds_since(start), kManyKeysSeconds);
+  EXPECT_EQ(message, "big.yaml:200001: k12345: duplicate key (first at line 12346)");
+}
+
+TEST(ManyKeysTest, AHugeMapIsComposedOverriddenAndRefusedByValidationQuickly) {
+  const fs::path dir = fs::temp_directory_path() / ("efflow_big_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "base.yaml") << "train:\n" << many_keys(kManyKeys / 4, "  ");
+  std::ofstream(dir / "exp.yaml") << "defaults: [base]\ntrain:\n" << many_keys(kManyKeys, "  ");
+  const auto start = std::chrono::steady_clock::now();
+  Config c = Config::load((dir / "exp.yaml").string(), {"train.k5=five"});
+  ASSERT_EQ(c.at("train").size(), static_cast<size_t>(kManyKeys));
+  EXPECT_EQ(c.at("train.k5").as_string(), "five");
+  EXPECT_EQ(c.at("train.k199999").as_int(), 199999);
+
+  ConfigSchema top;
+  top.section("train", ConfigSchema().field({"steps", ParamType::kInt, int64_t{1}, "steps"}));
+  const std::string message = user_error([&] { top.validate(c.root(), nullptr); });
+  EXPECT_NE(message.find("train.k0: unknown key"), std::string::npos) << message;
+
+  c.mutable_root().mutable_find("train")->set("type", ConfigNode::from_string("a"));
+  c.apply_override("train.type=b");  // another type drops the other keys, in one pass
+  EXPECT_EQ(c.at("train").size(), 1u);
+  EXPECT_LT(seconds_since(start), kManyKeysSeconds);
+  fs::remove_all(dir);
+}
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(PathComponentTest, NamesThatLeaveTheirFolderAreRefused) {
+  for (const std::string& bad :
+       std::vector<std::string>{"../../x", "/abs/path", "a/b", "..", ".", "", "a\\b", "tab\tname",
+                                std::string(256, 'n')}) {
+    EXPECT_NE(path_component_problem(bad), "") << "'" << bad << "'";
+  }
+  EXPECT_EQ(path_component_problem(std::string("../../x")),
+            "expected a plain name for a folder (no '/', '\\' or '..', at most 255 bytes), got "
+            "'../../x'");
+  for (const std::string& good :
+       std::vector<std::string>{"toy_cfm", "run-1.2", "a..b", "...", std::string(255, 'n')}) {
+    EXPECT_EQ(path_component_problem(good), "") << "'" << good << "'";
+  }
+  // One line, whatever the name holds.
+  EXPECT_EQ(path_component_problem(std::string("two\nlines")),
+            "expected a plain name for a folder (no '/', '\\' or '..', at most 255 bytes), got "
+            "'two\\x0alines'");
+  EXPECT_EQ(path_component_problem(int64_t{3}), "");  // a wrong type is the type check's to name
+}
+
+TEST(PathComponentTest, AFieldCheckRunsAtValidationNamingTheKey) {
+  ConfigSchema top;
+  top.field({"name", ParamType::kString, std::string("run"), "run name"}, path_component_problem);
+  top.validate(Config::parse("name: toy_cfm\n", "exp.yaml").root(), nullptr);
+  top.validate(Config::parse("{}\n", "exp.yaml").root(), nullptr);  // the default is fine
+  EXPECT_EQ(user_error([&] {
+              top.validate(Config::parse("# the run\nname: ../../x\n", "exp.yaml").root(), nullptr);
+            }),
+            "exp.yaml:2: name: expected a plain name for a folder (no '/', '\\' or '..', at "
+            "most 255 bytes), got '../../x'");
+  EXPECT_EQ(user_error([&] { top.params(Config::parse("name: /tmp/x\n", "e.yaml").root()); }),
+            "e.yaml:1: name: expected a plain name for a folder (no '/', '\\' or '..', at most "
+            "255 bytes), got '/tmp/x'");
+  // Merged into another schema (as experiment sections are), the check goes along.
+  ConfigSchema merged;
+  merged.merge(top);
+  Config c = Config::parse("name: a\n", "exp.yaml");
+  c.apply_override("name=../up");
+  EXPECT_EQ(user_error([&] { merged.validate(c.root(), nullptr); }),
+            "command line override 'name=../up': name: expected a plain name for a folder (no "
+            "'/', '\\' or '..', at most 255 bytes), got '../up'");
+}
+
+TEST(BlockContextTest, RunningOutOfMemoryWhileBuildingABlockIsReportedAtTheBlock) {
+  Config c = Config::parse("a: 1\npolicy:\n  field: {type: mlp}\n", "exp.yaml");
+  const std::string message = user_error(
+      [&] { with_block_context(c.at("policy"), []() -> int { throw std::bad_alloc(); }); });
+  EXPECT_EQ(message,
+            "exp.yaml:3: policy: out of memory while building it: a size in it (widths, counts, "
+            "batch size) is too large for this machine");
+}
+
+}  // namespace
+}  // namespace efflow
