@@ -2,6 +2,8 @@
 // robomimic's HDF5 layout.
 //   efflow collect --task stack --variant D1 --episodes 100 --out data/stack_d1.hdf5
 //                  [--images] [--seed S] [--workers N]
+// --out is replaced only by a complete file; Ctrl-C or SIGTERM stops collecting, leaves --out
+// as it was and exits with code 130.
 #include "efflow/train/collect.h"
 
 #include <algorithm>
@@ -34,7 +36,23 @@ std::shared_ptr<Task> make_task(const std::string& name) {
 }
 
 void run_collect(const CollectArgs& args) {
-  // Check the task and variant before creating the output file.
+  // Every option is checked before anything is written, and the demos go to a temporary file
+  // that replaces --out only when complete (RobomimicWriter): a bad option, an error or Ctrl-C
+  // leaves an existing --out as it was.
+  CollectOptions options;
+  options.variant = args.variant;
+  options.episodes = args.episodes;
+  options.seed = args.seed;
+  options.with_images = args.images;
+  options.workers = args.workers;
+  check_collect_options(options);
+  const std::filesystem::path out(args.out);
+  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path()))
+    throw UserError("--out '" + args.out + "': folder '" + out.parent_path().string() +
+                    "' does not exist");
+  if (std::filesystem::is_directory(out))
+    throw UserError("--out '" + args.out + "' is a folder; expected an .hdf5 file");
+  // The task and variant.
   std::shared_ptr<Task> probe = make_task(args.task);
   probe->reset(args.seed, args.variant, 0.0);
   nlohmann::json kwargs = nlohmann::json::parse(probe->env_kwargs_json());
@@ -44,18 +62,11 @@ void run_collect(const CollectArgs& args) {
   kwargs["images"] = args.images;
   const nlohmann::json env_args = {
       {"env_name", args.task}, {"env_type", "efflow_bullet"}, {"env_kwargs", kwargs}};
-  const std::filesystem::path out(args.out);
-  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path()))
-    throw UserError("--out '" + args.out + "': folder '" + out.parent_path().string() +
-                    "' does not exist");
+  // SIGINT and SIGTERM stop collecting (the writer then deletes its temporary file) instead
+  // of killing the process with the file half written.
+  options.stop = catch_stop_signals();
   data::RobomimicWriter writer(args.out, env_args.dump());
 
-  CollectOptions options;
-  options.variant = args.variant;
-  options.episodes = args.episodes;
-  options.seed = args.seed;
-  options.with_images = args.images;
-  options.workers = args.workers;
   const auto start = std::chrono::steady_clock::now();
   int64_t samples = 0;
   // A bar on a terminal, a plain line per tenth of the episodes in a log.
@@ -71,7 +82,13 @@ void run_collect(const CollectArgs& args) {
                       progress.update(kept, "kept, tried " + std::to_string(attempted));
                     });
   progress.finish(std::to_string(stats.kept) + " kept of " + std::to_string(stats.attempted) +
-                  " tried");
+                  " tried" + (stats.stopped ? ", stopped by a signal" : ""));
+  if (stats.stopped) {
+    std::cerr << "efflow collect: stopped after " << stats.kept << " of " << args.episodes
+              << " demos; '" << args.out << "' was not written\n";
+    set_exit_code(130);
+    return;  // ~RobomimicWriter deletes the temporary file
+  }
   writer.finish();
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

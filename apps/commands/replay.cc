@@ -1,9 +1,13 @@
 // `efflow replay FILE [--demo N] [--video out.mp4]`: re-runs demos of a dataset from their
 // initial state and actions and reports whether each succeeds again (exit code 0 if all do,
 // 1 if not). Physics is deterministic, so every stored demo must.
+#include <unistd.h>
+
 #include <algorithm>
+#include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "command.h"
 #include "efflow/data/robomimic.h"
@@ -17,10 +21,33 @@ namespace {
 
 struct ReplayArgs {
   std::string file;
-  int demo = -1;
+  std::optional<int> demo;  // all demos when absent
   std::string video;
   int video_size = 256;
 };
+
+// Checks --video before anything runs: OpenCV finds a missing folder or an unknown extension
+// only when the first frame comes, and prints GStreamer warnings before efflow's message.
+void check_video_path(const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path video(path);
+  if (video.has_parent_path() && !fs::is_directory(video.parent_path()))
+    throw UserError("--video '" + path + "': folder '" + video.parent_path().string() +
+                    "' does not exist");
+  if (fs::is_directory(video))
+    throw UserError("--video '" + path + "' is a folder; expected an .mp4 file");
+  if (video.extension() != ".mp4")
+    throw UserError("--video '" + path + "': expected a file name ending in .mp4");
+}
+
+// Where the video is written until it is complete: beside it, with the same extension
+// (OpenCV picks the container by it), hidden and named as temporary.
+std::string temp_video_path(const std::string& path) {
+  const std::filesystem::path video(path);
+  return (video.parent_path() / ("." + video.stem().string() + ".tmp-" +
+                                 std::to_string(::getpid()) + video.extension().string()))
+      .string();
+}
 
 Image camera_strip(const Task& task, int size) {
   std::vector<Image> views;
@@ -29,6 +56,13 @@ Image camera_strip(const Task& task, int size) {
 }
 
 void run_replay(const ReplayArgs& args) {
+  if (args.demo && *args.demo < 0)
+    throw UserError("--demo " + std::to_string(*args.demo) +
+                    ": demo numbers start at 0 (leave --demo out to replay all demos)");
+  if (args.video_size < 1)
+    throw UserError("--video-size must be at least 1 (got " + std::to_string(args.video_size) +
+                    ")");
+  if (!args.video.empty()) check_video_path(args.video);
   data::RobomimicReader reader(args.file);
   nlohmann::json env_args;
   try {
@@ -42,14 +76,24 @@ void run_replay(const ReplayArgs& args) {
   std::shared_ptr<Task> task = Registry::global().create<Task>(
       task_name, std::map<std::string, ParamValue>{}, args.file + ": env_args.env_name");
   std::vector<std::string> demos = reader.demo_names();
-  if (args.demo >= 0) {
-    const std::string name = "demo_" + std::to_string(args.demo);
+  if (args.demo) {
+    const std::string name = "demo_" + std::to_string(*args.demo);
     if (std::find(demos.begin(), demos.end(), name) == demos.end())
       throw UserError("'" + args.file + "' has no group 'data/" + name + "' (" +
                       std::to_string(demos.size()) + " demos)");
     demos = {name};
   }
   std::unique_ptr<sim::VideoWriter> video;
+  const std::string video_temp = args.video.empty() ? "" : temp_video_path(args.video);
+  // A replay that fails part way (a bad demo further on) leaves no half video behind.
+  struct RemoveUnlessKept {
+    const std::string& path;
+    bool keep = false;
+    ~RemoveUnlessKept() {
+      std::error_code ignored;
+      if (!keep && !path.empty()) std::filesystem::remove(path, ignored);
+    }
+  } temp_guard{video_temp};
   int failures = 0;
   for (const std::string& demo : demos) {
     std::function<void(const Task&)> on_step;
@@ -57,7 +101,7 @@ void run_replay(const ReplayArgs& args) {
       on_step = [&](const Task& t) {
         const Image frame = camera_strip(t, args.video_size);
         if (!video)
-          video = std::make_unique<sim::VideoWriter>(args.video, frame.width, frame.height,
+          video = std::make_unique<sim::VideoWriter>(video_temp, frame.width, frame.height,
                                                      t.control_hz());
         video->write(frame);
       };
@@ -69,6 +113,12 @@ void run_replay(const ReplayArgs& args) {
   }
   if (video) {
     video->close();
+    std::error_code error;
+    std::filesystem::rename(video_temp, args.video, error);
+    if (error)
+      throw UserError("cannot move '" + video_temp + "' to --video '" + args.video +
+                      "': " + error.message());
+    temp_guard.keep = true;
     std::cout << "video: " << args.video << "\n";
   }
   std::cout << (demos.size() - failures) << "/" << demos.size() << " demos succeeded again\n";
@@ -79,8 +129,8 @@ void setup_replay(CLI::App& parent) {
   auto args = std::make_shared<ReplayArgs>();
   CLI::App* cmd = parent.add_subcommand("replay", "Replay dataset demos and check success");
   cmd->add_option("file", args->file, "robomimic .hdf5 dataset")->required();
-  cmd->add_option("--demo", args->demo, "Demo index (default: all demos)");
-  cmd->add_option("--video", args->video, "Write an MP4 of the cameras side by side");
+  cmd->add_option("--demo", args->demo, "Demo number, 0 or more (default: all demos)");
+  cmd->add_option("--video", args->video, "Write an MP4 (.mp4) of the cameras side by side");
   cmd->add_option("--video-size", args->video_size, "Pixels per camera view in the video");
   cmd->callback([args] { run_replay(*args); });
 }

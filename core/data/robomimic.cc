@@ -1,10 +1,13 @@
 #include "efflow/data/robomimic.h"
 
 #include <H5Cpp.h>
+#include <fcntl.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <numeric>
 
 #include "efflow/tensor/error.h"
@@ -118,34 +121,59 @@ void write_names(H5::Group& group, const std::string& name, const std::vector<st
 
 struct RobomimicWriter::Impl {
   std::string path;
+  std::string temp;  // written until finish(), then renamed to `path`
   std::string env_args;
   // Held by pointer: HDF5 1.10's C++ classes have deprecated implicit copy assignment.
   std::unique_ptr<H5::H5File> file;
   std::unique_ptr<H5::Group> data;
   std::vector<std::string> names;
+  bool finished = false;
+
+  // Closes and deletes the temporary file (a writer that did not finish).
+  void discard() noexcept {
+    try {
+      data.reset();
+      if (file && file->getId() > 0) file->close();
+    } catch (...) {
+    }
+    std::error_code ignored;
+    std::filesystem::remove(temp, ignored);
+  }
 };
 
 RobomimicWriter::RobomimicWriter(const std::string& path, const std::string& env_args_json)
     : impl_(std::make_unique<Impl>()) {
+  namespace fs = std::filesystem;
   quiet_hdf5();
   impl_->path = path;
   impl_->env_args = env_args_json;
+  const fs::path target(path);
+  const fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
+  if (!fs::is_directory(folder))
+    throw UserError("cannot create dataset file '" + path + "': folder '" + folder.string() +
+                    "' does not exist");
+  if (fs::is_directory(target))
+    throw UserError("cannot create dataset file '" + path + "': it is a folder");
+  // Visible and plainly temporary, so that one left by a killed process is easy to spot.
+  impl_->temp = path + ".tmp-" + std::to_string(::getpid());
   try {
-    impl_->file = std::make_unique<H5::H5File>(path, H5F_ACC_TRUNC);
+    impl_->file = std::make_unique<H5::H5File>(impl_->temp, H5F_ACC_TRUNC);
     impl_->data = std::make_unique<H5::Group>(impl_->file->createGroup("data"));
-  } catch (const H5::Exception& e) {
-    throw UserError("cannot create dataset file '" + path + "' (is the folder writable?)");
+  } catch (const H5::Exception&) {
+    impl_->discard();
+    throw UserError("cannot create '" + impl_->temp + "' for dataset file '" + path +
+                    "' (is the folder writable?)");
   }
 }
 
 RobomimicWriter::~RobomimicWriter() {
-  try {
-    if (impl_ && impl_->file && impl_->file->getId() > 0) impl_->file->close();
-  } catch (...) {
-  }
+  if (impl_ && !impl_->finished) impl_->discard();
 }
 
+const std::string& RobomimicWriter::temp_path() const { return impl_->temp; }
+
 void RobomimicWriter::add_demo(const Demo& demo) {
+  EFFLOW_CHECK(!impl_->finished) << "RobomimicWriter::add_demo after finish()";
   const std::string name = "demo_" + std::to_string(count_);
   try {
     H5::Group g = impl_->data->createGroup(name);
@@ -168,6 +196,7 @@ void RobomimicWriter::add_demo(const Demo& demo) {
 }
 
 void RobomimicWriter::finish(double valid_fraction) {
+  EFFLOW_CHECK(!impl_->finished) << "RobomimicWriter::finish twice";
   const int n = count_;
   int n_valid = static_cast<int>(std::lround(valid_fraction * n));
   if (n >= 2) n_valid = std::clamp(n_valid, 1, n - 1);
@@ -188,6 +217,19 @@ void RobomimicWriter::finish(double valid_fraction) {
   } catch (const H5::Exception& e) {
     throw UserError("finishing '" + impl_->path + "' failed: " + e.getDetailMsg());
   }
+  // The data on disk before the rename makes it visible, so that a crash right after it
+  // cannot leave an empty file under the final name.
+  const int fd = ::open(impl_->temp.c_str(), O_RDONLY);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+  std::error_code error;
+  std::filesystem::rename(impl_->temp, impl_->path, error);
+  if (error)
+    throw UserError("cannot move '" + impl_->temp + "' to '" + impl_->path +
+                    "': " + error.message());
+  impl_->finished = true;
 }
 
 // --- Reading -------------------------------------------------------------------------------
@@ -220,22 +262,102 @@ std::string join_some(const std::vector<std::string>& items, size_t limit = 16) 
   return out;
 }
 
-// The type of the object a link leads to; unknown for a missing or dangling link.
-H5O_type_t child_type(const H5::Group& group, const std::string& name) {
+// What a link of a group leads to. Hostile or damaged files hold links that lead nowhere (a
+// soft link to a removed object, an external link to a missing file); HDF5 only finds out when
+// the link is followed, so the reader looks before it opens anything and can say which link it
+// is instead of failing somewhere in HDF5.
+struct Target {
+  bool exists = false;                 // a link of that name is there
+  H5O_type_t type = H5O_TYPE_UNKNOWN;  // of the object it leads to, when that can be reached
+  std::string broken;                  // why it cannot be reached, e.g. "is a soft link to ..."
+};
+
+Target inspect(const H5::Group& group, const std::string& name) {
+  Target t;
+  const hid_t id = group.getId();
+  // The C API here: it reports with return codes, where the C++ API throws for "not there".
+  if (name.empty() || H5Lexists(id, name.c_str(), H5P_DEFAULT) <= 0) return t;
+  t.exists = true;
+  H5L_info_t info;
+  if (H5Lget_info(id, name.c_str(), &info, H5P_DEFAULT) < 0) {
+    t.broken = "is a link HDF5 cannot read";
+    return t;
+  }
+  if (info.type == H5L_TYPE_SOFT || info.type == H5L_TYPE_EXTERNAL) {
+    std::vector<char> value(info.u.val_size + 1, '\0');
+    if (H5Lget_val(id, name.c_str(), value.data(), value.size(), H5P_DEFAULT) < 0) {
+      t.broken = "is a link HDF5 cannot read";
+      return t;
+    }
+    // A soft link to nothing is "not there" to H5Oexists_by_name; an external link to a
+    // missing file is an error there: either way nothing can be opened.
+    if (H5Oexists_by_name(id, name.c_str(), H5P_DEFAULT) <= 0) {
+      if (info.type == H5L_TYPE_SOFT) {
+        t.broken = "is a soft link to '" + std::string(value.data()) + "', which does not exist";
+      } else {
+        unsigned flags = 0;
+        const char* file = nullptr;
+        const char* object = nullptr;
+        if (H5Lunpack_elink_val(value.data(), info.u.val_size, &flags, &file, &object) < 0)
+          t.broken = "is an external link HDF5 cannot read";
+        else
+          t.broken = "is an external link to '" + std::string(object) + "' in file '" +
+                     std::string(file) + "', which cannot be opened (a missing file or object)";
+      }
+      return t;
+    }
+  } else if (info.type != H5L_TYPE_HARD) {
+    t.broken = "is a user-defined link, which efflow does not follow";
+    return t;
+  }
   try {
-    if (!group.nameExists(name)) return H5O_TYPE_UNKNOWN;
-    return group.childObjType(name);
-  } catch (const H5::Exception&) {
-    return H5O_TYPE_UNKNOWN;
+    t.type = group.childObjType(name);
+  } catch (const H5::Exception& e) {
+    t.broken = "cannot be opened (HDF5: " + e.getDetailMsg() + ")";
+  }
+  return t;
+}
+
+const char* type_name(H5O_type_t type) {
+  switch (type) {
+    case H5O_TYPE_GROUP:
+      return "a group";
+    case H5O_TYPE_DATASET:
+      return "a dataset";
+    case H5O_TYPE_NAMED_DATATYPE:
+      return "a named datatype";
+    default:
+      return "an object of an unknown kind";
   }
 }
 
-// A group's members as `prefix`name, groups marked with a trailing '/', in name order.
+// Whether `name` in `group` is an object of type `want`: false when nothing of that name is
+// there (callers say what is missing and what is there instead); a UserError naming `where`
+// (its path from the root, e.g. "data/demo_0/actions") when the link leads nowhere, or when it
+// leads to something else and `other_type_is_error` (else false).
+bool is_object(const H5::Group& group, const std::string& name, H5O_type_t want,
+               const std::string& file, const std::string& where, bool other_type_is_error) {
+  const Target t = inspect(group, name);
+  if (!t.exists) return false;
+  if (!t.broken.empty()) throw UserError("'" + file + "': " + where + " " + t.broken);
+  if (t.type != want && !other_type_is_error) return false;
+  if (t.type != want)
+    throw UserError("'" + file + "': " + where + " is " + type_name(t.type) + ", expected " +
+                    type_name(want));
+  return true;
+}
+
+// A group's members as `prefix`name, groups marked with a trailing '/' and links that lead
+// nowhere with " (broken link)", in name order.
 std::vector<std::string> members(const H5::Group& group, const std::string& prefix) {
   std::vector<std::string> out;
   for (hsize_t i = 0; i < group.getNumObjs(); ++i) {
     const std::string name = group.getObjnameByIdx(i);
-    out.push_back(prefix + name + (child_type(group, name) == H5O_TYPE_GROUP ? "/" : ""));
+    const Target t = inspect(group, name);
+    out.push_back(prefix + name +
+                  (!t.broken.empty()          ? " (broken link)"
+                   : t.type == H5O_TYPE_GROUP ? "/"
+                                              : ""));
   }
   return out;
 }
@@ -289,36 +411,46 @@ struct RobomimicReader::Impl {
     throw UserError("'" + path + "': " + what);
   }
 
+  // is_object() for this file: `where` is the path of `name` from the root.
+  bool is_a(const H5::Group& group, const std::string& name, H5O_type_t want,
+            const std::string& where, bool other_type_is_error = true) const {
+    return is_object(group, name, want, path, where, other_type_is_error);
+  }
+
   H5::Group data() const { return file.openGroup("data"); }
 
   H5::Group demo_group(const std::string& demo) const {
     H5::Group d = data();
-    if (child_type(d, demo) != H5O_TYPE_GROUP)
+    if (!is_a(d, demo, H5O_TYPE_GROUP, "data/" + demo))
       fail("there is no group 'data/" + demo + "' (data has: " + join_some(demos) + ")");
     return d.openGroup(demo);
   }
 
   // Walks `dataset` ("actions", "obs/robot0_eef_pos") down from data/<demo>. Returns the
   // deepest group reached, whether the whole path is a dataset, and what that group holds, so
-  // that a missing key is reported with what is there instead.
+  // that a missing key is reported with what is there instead. A broken link on the way is a
+  // UserError; so is a group where a dataset belongs (or the other way round) when `strict`.
   struct Found {
     H5::Group group;
     std::string leaf;
     std::string prefix;  // the group's path below the demo, "" or "obs/"
     bool ok = false;
   };
-  Found find(const std::string& demo, const std::string& dataset) const {
+  Found find(const std::string& demo, const std::string& dataset, bool strict = true) const {
     const std::vector<std::string> parts = split_path(dataset);
     // A chain, not one reassigned Group: HDF5 1.10's classes deprecate copy assignment.
     std::vector<H5::Group> chain{demo_group(demo)};
     std::string prefix;
+    const std::string root = "data/" + demo + "/";
     for (size_t i = 0; i + 1 < parts.size(); ++i) {
-      if (child_type(chain.back(), parts[i]) != H5O_TYPE_GROUP) return {chain.back(), "", prefix};
+      if (!is_a(chain.back(), parts[i], H5O_TYPE_GROUP, root + prefix + parts[i], strict))
+        return {chain.back(), "", prefix};
       chain.push_back(chain.back().openGroup(parts[i]));
       prefix += parts[i] + "/";
     }
     if (parts.empty()) return {chain.back(), "", prefix};
-    const bool ok = child_type(chain.back(), parts.back()) == H5O_TYPE_DATASET;
+    const bool ok =
+        is_a(chain.back(), parts.back(), H5O_TYPE_DATASET, root + prefix + parts.back(), strict);
     return {chain.back(), parts.back(), prefix, ok};
   }
 
@@ -338,8 +470,36 @@ struct RobomimicReader::Impl {
     if ((cls != H5T_INTEGER && cls != H5T_FLOAT) || attr.getSpace().getSimpleExtentNpoints() != 1)
       fail("attribute '" + where + "' is not a single number");
     int64_t v = 0;
-    attr.read(H5::PredType::NATIVE_INT64, &v);
+    if (cls == H5T_FLOAT) {
+      // HDF5 turns NaN or 1e300 into some integer without a word: look at the float first.
+      double d = 0;
+      attr.read(H5::PredType::NATIVE_DOUBLE, &d);
+      if (!std::isfinite(d) || d != std::floor(d) || std::abs(d) > 1e15)
+        fail("attribute '" + where + "' is " + std::to_string(d) + ", not a whole number");
+      v = static_cast<int64_t>(d);
+    } else {
+      attr.read(H5::PredType::NATIVE_INT64, &v);
+    }
+    if (v < 0) fail("attribute '" + where + "' is " + std::to_string(v) + ", not a count");
     return v;
+  }
+
+  // Every number read is finite: a NaN or inf in actions or observations would train a
+  // network into NaNs or drive the simulator (and its IK) into nonsense far from where the
+  // value sits. The message names the row (the demo's step) and the column.
+  void check_finite(const std::string& where, const Array& array) const {
+    const auto bad = std::find_if(array.values.begin(), array.values.end(),
+                                  [](double v) { return !std::isfinite(v); });
+    if (bad == array.values.end()) return;
+    const int64_t index = bad - array.values.begin();
+    const int64_t row_size = std::max<int64_t>(1, array.row_size());
+    std::string at;  // nothing for a scalar
+    if (array.shape.size() == 1) at = " at step " + std::to_string(index);
+    if (array.shape.size() > 1)
+      at = " at step " + std::to_string(index / row_size) + " (value " +
+           std::to_string(index % row_size) + " of the row)";
+    const std::string value = std::isnan(*bad) ? "nan" : *bad > 0 ? "inf" : "-inf";
+    fail("dataset '" + where + "' holds a non-finite value (" + value + ")" + at);
   }
 
   // Turns HDF5's exceptions (which are not std::exceptions, so the CLI would report them as a
@@ -367,13 +527,15 @@ RobomimicReader::RobomimicReader(const std::string& path)
     const auto refuse = [&](const std::string& what) {
       throw UserError("'" + path + "' is not a robomimic dataset: " + what);
     };
-    if (child_type(impl_->file.openGroup("/"), "data") != H5O_TYPE_GROUP)
+    if (!impl_->is_a(impl_->file.openGroup("/"), "data", H5O_TYPE_GROUP, "data"))
       refuse("missing group 'data'");
     const H5::Group data = impl_->data();
     for (hsize_t i = 0; i < data.getNumObjs(); ++i) {
       const std::string name = data.getObjnameByIdx(i);
       if (demo_index(name) < 0) continue;  // e.g. a "mask" or "meta" group of another tool
-      if (child_type(data, name) != H5O_TYPE_GROUP) impl_->fail("data/" + name + " is not a group");
+      // Every demo is checked here, so that a broken one is named at once, not after the
+      // demos before it have been trained on or replayed.
+      impl_->is_a(data, name, H5O_TYPE_GROUP, "data/" + name);
       impl_->demos.push_back(name);
     }
     // HDF5 lists links by name (demo_0, demo_11, demo_2); demos go by their number. Equal
@@ -424,10 +586,10 @@ std::vector<std::string> RobomimicReader::demo_names() const { return impl_->dem
 std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
   return impl_->guard("dataset 'mask/" + name + "'", [&] {
     const H5::Group root = impl_->file.openGroup("/");
-    if (child_type(root, "mask") != H5O_TYPE_GROUP)
+    if (!impl_->is_a(root, "mask", H5O_TYPE_GROUP, "mask"))
       impl_->fail("no dataset 'mask/" + name + "' (the file has no group 'mask')");
     const H5::Group group = root.openGroup("mask");
-    if (child_type(group, name) != H5O_TYPE_DATASET)
+    if (!impl_->is_a(group, name, H5O_TYPE_DATASET, "mask/" + name))
       impl_->fail("no dataset 'mask/" + name + "' (mask has: " + join_some(members(group, "")) +
                   ")");
     H5::DataSet ds = group.openDataSet(name);
@@ -469,7 +631,7 @@ int64_t RobomimicReader::num_samples(const std::string& demo) const {
     if (g.attrExists("num_samples"))
       return impl_->int_attr(g, "num_samples", "data/" + demo + ".num_samples");
     // robomimic sets num_samples to the number of actions; count those when it is missing.
-    if (!has(demo, "actions"))
+    if (!impl_->find(demo, "actions").ok)
       impl_->fail("data/" + demo + " has no attribute 'num_samples' and no dataset 'actions'");
     const H5::DataSpace space = impl_->open(demo, "actions").getSpace();
     if (space.getSimpleExtentNdims() < 1)
@@ -482,8 +644,8 @@ int64_t RobomimicReader::num_samples(const std::string& demo) const {
 
 bool RobomimicReader::has(const std::string& demo, const std::string& dataset) const {
   return impl_->guard("data/" + demo + "/" + dataset, [&] {
-    if (child_type(impl_->data(), demo) != H5O_TYPE_GROUP) return false;
-    return impl_->find(demo, dataset).ok;
+    if (!impl_->is_a(impl_->data(), demo, H5O_TYPE_GROUP, "data/" + demo)) return false;
+    return impl_->find(demo, dataset, /*strict=*/false).ok;
   });
 }
 
@@ -526,6 +688,7 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
       out.values.resize(count);
       ds.read(out.values.data(), H5::PredType::NATIVE_DOUBLE);
     }
+    impl_->check_finite(where, out);
     return out;
   });
 }
@@ -533,14 +696,18 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
 std::vector<std::string> RobomimicReader::obs_keys(const std::string& demo) const {
   return impl_->guard("data/" + demo + "/obs", [&] {
     const H5::Group g = impl_->demo_group(demo);
-    if (child_type(g, "obs") != H5O_TYPE_GROUP)
+    if (!impl_->is_a(g, "obs", H5O_TYPE_GROUP, "data/" + demo + "/obs"))
       impl_->fail("data/" + demo + " has no group 'obs' (it has: " + join_some(members(g, "")) +
                   ")");
     const H5::Group obs = g.openGroup("obs");
     std::vector<std::string> keys;
     for (hsize_t i = 0; i < obs.getNumObjs(); ++i) {
       const std::string name = obs.getObjnameByIdx(i);
-      if (child_type(obs, name) == H5O_TYPE_DATASET) keys.push_back(name);
+      // Groups below obs/ are not observation keys; a broken link is an error (is_a).
+      const Target t = inspect(obs, name);
+      if (!t.broken.empty() || t.type != H5O_TYPE_GROUP)
+        if (impl_->is_a(obs, name, H5O_TYPE_DATASET, "data/" + demo + "/obs/" + name))
+          keys.push_back(name);
     }
     return keys;
   });

@@ -42,14 +42,20 @@ struct EFFLOW_EXPORT Array {
 
 class EFFLOW_EXPORT RobomimicWriter {
  public:
-  // Creates (truncates) `path`; UserError naming it when it cannot be created.
+  // Writes to temp_path() beside `path`, which finish() renames over `path`: until then a file
+  // already at `path` is untouched, and a writer destroyed before finish() (an error, Ctrl-C)
+  // removes its temporary file. Only a killed process leaves one, named as temporary.
+  // UserError naming `path` when its folder does not exist, it is a folder, or the temporary
+  // file cannot be created.
   RobomimicWriter(const std::string& path, const std::string& env_args_json);
   ~RobomimicWriter();
   void add_demo(const Demo& demo);  // written at once, named demo_<count>
   // Writes data attrs and mask/train, mask/valid (`valid_fraction` of the demos, at least
-  // one when there are two or more, chosen evenly) and closes the file.
+  // one when there are two or more, chosen evenly), closes the file and moves it to `path`.
   void finish(double valid_fraction = 0.1);
   int demo_count() const { return count_; }
+  // "<folder>/<name>.tmp-<pid>", where the demos go until finish().
+  const std::string& temp_path() const;
 
  private:
   struct Impl;
@@ -63,11 +69,14 @@ class EFFLOW_EXPORT RobomimicWriter {
 // dataset, mask or attribute is looked up when it is read. Numeric datasets of any integer or
 // float type (robomimic stores float64) come back as double, uint8 as bytes, h5py's bool
 // enums as 0/1; masks may be fixed-length ('S' arrays) or variable-length strings, ASCII or
-// UTF-8. Every failure is a one-line UserError naming the file, demo and key.
+// UTF-8. Numbers must be finite. Every failure is a one-line UserError naming the file and the
+// HDF5 object (demo and key): a link that leads nowhere (a dangling soft link, an external
+// link to a missing file), a group where a dataset belongs or the other way round, a NaN or
+// inf (with its step), and any error HDF5 itself reports while reading.
 class EFFLOW_EXPORT RobomimicReader {
  public:
   // Opens the file; UserError naming it when it cannot be opened or has no group 'data' with
-  // demos (or attribute env_args).
+  // demos (or attribute env_args), or when a demo_<i> of data/ is not a group that opens.
   explicit RobomimicReader(const std::string& path);
   ~RobomimicReader();
 
@@ -83,10 +92,13 @@ class EFFLOW_EXPORT RobomimicReader {
   // Attribute num_samples, or the number of rows of actions when the demo has no such attribute.
   int64_t num_samples(const std::string& demo) const;
   // A dataset under data/<demo>/, e.g. "actions", "states", "obs/robot0_eef_pos"; UserError
-  // "'<file>': data/<demo> has no dataset '<key>' (it has: ...)" when it is not there.
+  // "'<file>': data/<demo> has no dataset '<key>' (it has: ...)" when it is not there, and
+  // "'<file>': dataset 'data/<demo>/<key>' holds a non-finite value (nan) at step <t> ..." for
+  // a NaN or inf.
   Array read(const std::string& demo, const std::string& dataset) const;
-  std::vector<std::string> obs_keys(const std::string& demo) const;     // datasets under obs/
-  bool has(const std::string& demo, const std::string& dataset) const;  // a dataset there
+  std::vector<std::string> obs_keys(const std::string& demo) const;  // datasets under obs/
+  // Whether there is a dataset there (false for a group); UserError for a broken link.
+  bool has(const std::string& demo, const std::string& dataset) const;
 
  private:
   struct Impl;

@@ -1,6 +1,9 @@
 #include "efflow/data/sequence_dataset.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
 #include <utility>
 
 #include "efflow/tensor/error.h"
@@ -52,10 +55,24 @@ SequenceDataset::SequenceDataset(const RobomimicReader& file, std::vector<std::s
                         std::to_string(a.rows()) + " rows, the demo's other keys " +
                         std::to_string(length));
       length = a.rows();
-      if (c.bytes)
+      if (c.bytes) {
         c.raw.insert(c.raw.end(), a.bytes.begin(), a.bytes.end());
-      else
+      } else {
+        // The reader refuses NaN and inf; a finite double beyond float32's range would become
+        // inf here, unseen until the loss is NaN.
+        const auto big = std::find_if(a.values.begin(), a.values.end(), [](double v) {
+          return std::abs(v) > std::numeric_limits<float>::max();
+        });
+        if (big != a.values.end()) {
+          const int64_t i = big - a.values.begin(), row = std::max<int64_t>(1, c.row_size);
+          std::ostringstream value;
+          value << *big;
+          throw UserError("'" + file.path() + "': data/" + demos_[d] + "/" + c.key + " holds " +
+                          value.str() + " at step " + std::to_string(i / row) +
+                          ", beyond float32's range");
+        }
         c.values.insert(c.values.end(), a.values.begin(), a.values.end());
+      }
     }
     demo_offset_.push_back(rows);
     demo_length_.push_back(length);

@@ -131,99 +131,126 @@ struct LoadState {
   std::map<std::string, Tensor>* tensors;
   std::map<std::string, Archive::Attribute>* attributes;
   std::string file;
-  std::string error;
+  std::string error;  // the first problem, naming the HDF5 object; iteration stops there
 };
 
-void read_attributes(hid_t object, const std::string& group, LoadState& state);
-
+// Every HDF5 call of the reader is checked: a value that cannot be read is an error naming the
+// object, never skipped, so that a damaged file does not load as one with a tensor or
+// attribute missing (or, worse, one left at whatever the model had).
 herr_t visit_attribute(hid_t location, const char* name, const H5A_info_t*, void* data) {
   auto& state = *static_cast<std::pair<LoadState*, std::string>*>(data);
   LoadState& s = *state.first;
   const std::string key = state.second.empty() ? name : state.second + "/" + name;
+  const auto refuse = [&](const std::string& why) {
+    s.error = "cannot read attribute '" + key + "'" + why;
+    return -1;
+  };
   Handle attr(H5Aopen(location, name, H5P_DEFAULT), H5Aclose);
+  if (!attr.ok()) return refuse("");
   Handle space(H5Aget_space(attr.get()), H5Sclose);
-  if (!attr.ok() || H5Sget_simple_extent_npoints(space.get()) != 1) return 0;  // arrays: not read
   Handle type(H5Aget_type(attr.get()), H5Tclose);
+  if (!space.ok() || !type.ok()) return refuse("");
+  if (H5Sget_simple_extent_npoints(space.get()) != 1) return 0;  // arrays: not read
   switch (H5Tget_class(type.get())) {
     case H5T_INTEGER: {
       int64_t v = 0;
-      if (H5Aread(attr.get(), H5T_NATIVE_INT64, &v) >= 0) (*s.attributes)[key] = v;
+      if (H5Aread(attr.get(), H5T_NATIVE_INT64, &v) < 0) return refuse("");
+      (*s.attributes)[key] = v;
       break;
     }
     case H5T_FLOAT: {
       double v = 0;
-      if (H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &v) >= 0) (*s.attributes)[key] = v;
+      if (H5Aread(attr.get(), H5T_NATIVE_DOUBLE, &v) < 0) return refuse("");
+      (*s.attributes)[key] = v;
       break;
     }
     case H5T_STRING: {
-      if (H5Tis_variable_str(type.get()) > 0) {
+      const htri_t variable = H5Tis_variable_str(type.get());
+      if (variable < 0) return refuse("");
+      if (variable > 0) {
         Handle mem(H5Tcopy(H5T_C_S1), H5Tclose);
         H5Tset_size(mem.get(), H5T_VARIABLE);
         H5Tset_cset(mem.get(), H5Tget_cset(type.get()));
         char* text = nullptr;
-        if (H5Aread(attr.get(), mem.get(), &text) >= 0 && text != nullptr) {
-          (*s.attributes)[key] = std::string(text);
-          H5free_memory(text);
-        }
+        if (H5Aread(attr.get(), mem.get(), &text) < 0) return refuse("");
+        (*s.attributes)[key] = std::string(text ? text : "");
+        if (text) H5free_memory(text);
       } else {
         std::string text(H5Tget_size(type.get()), '\0');
-        if (H5Aread(attr.get(), type.get(), text.data()) >= 0)
-          (*s.attributes)[key] = std::string(text.c_str());
+        if (H5Aread(attr.get(), type.get(), text.data()) < 0) return refuse("");
+        (*s.attributes)[key] = std::string(text.c_str());
       }
       break;
     }
     default:
-      break;
+      break;  // references, compounds, ...: not efflow's; ignored like arrays
   }
   return 0;
 }
 
-void read_attributes(hid_t object, const std::string& group, LoadState& state) {
+bool read_attributes(hid_t object, const std::string& group, LoadState& state) {
   std::pair<LoadState*, std::string> data(&state, group);
   hsize_t index = 0;
-  H5Aiterate2(object, H5_INDEX_NAME, H5_ITER_INC, &index, visit_attribute, &data);
+  if (H5Aiterate2(object, H5_INDEX_NAME, H5_ITER_INC, &index, visit_attribute, &data) < 0) {
+    if (state.error.empty()) state.error = "cannot list the attributes of '/" + group + "'";
+    return false;
+  }
+  return true;
 }
+
+// The most values one tensor may hold (8 GiB as float32): far above any policy here, and a
+// damaged or hostile extent fails with the dataset's name instead of exhausting memory.
+constexpr hsize_t kMaxTensorValues = hsize_t{1} << 31;
 
 herr_t visit_link(hid_t root, const char* name, const H5L_info_t* info, void* data) {
   LoadState& s = *static_cast<LoadState*>(data);
+  // Soft and external links are not efflow's: the objects they lead to are not read, so a
+  // parameter behind one is reported missing by read_module.
   if (info->type != H5L_TYPE_HARD) return 0;
   const std::string path = name;
-  Handle object(H5Oopen(root, name, H5P_DEFAULT), H5Oclose);
-  if (!object.ok()) {
-    s.error = "cannot open '/" + path + "'";
+  const auto refuse = [&](const std::string& why) {
+    s.error = why;
     return -1;
-  }
+  };
+  Handle object(H5Oopen(root, name, H5P_DEFAULT), H5Oclose);
+  if (!object.ok()) return refuse("cannot open '/" + path + "'");
   const H5I_type_t kind = H5Iget_type(object.get());
-  if (kind == H5I_GROUP) {
-    read_attributes(object.get(), path, s);
-    return 0;
-  }
+  if (kind == H5I_GROUP) return read_attributes(object.get(), path, s) ? 0 : -1;
   if (kind != H5I_DATASET) return 0;
-  read_attributes(object.get(), path, s);
+  if (!read_attributes(object.get(), path, s)) return -1;
   Handle type(H5Dget_type(object.get()), H5Tclose);
+  if (!type.ok()) return refuse("cannot read the type of dataset '/" + path + "'");
   const H5T_class_t type_class = H5Tget_class(type.get());
   if (type_class != H5T_FLOAT && type_class != H5T_INTEGER) return 0;  // strings etc.: skipped
   const DType dtype =
       type_class == H5T_FLOAT && H5Tget_size(type.get()) == 4 ? DType::kFloat32 : DType::kFloat64;
   Handle space(H5Dget_space(object.get()), H5Sclose);
+  if (!space.ok()) return refuse("cannot read the shape of dataset '/" + path + "'");
+  if (H5Sget_simple_extent_type(space.get()) == H5S_NULL)
+    return refuse("dataset '/" + path + "' holds no values (an empty dataspace)");
   const int rank = H5Sget_simple_extent_ndims(space.get());
   if (rank < 0 || rank > kMaxDims) {
-    s.error = "dataset '/" + path + "' has " + std::to_string(rank) + " dimensions (at most " +
-              std::to_string(kMaxDims) + " supported)";
-    return -1;
+    return refuse("dataset '/" + path + "' has " + std::to_string(rank) + " dimensions (at most " +
+                  std::to_string(kMaxDims) + " supported)");
   }
   std::vector<hsize_t> dims(rank);
-  H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr);
+  if (H5Sget_simple_extent_dims(space.get(), dims.data(), nullptr) < 0)
+    return refuse("cannot read the shape of dataset '/" + path + "'");
+  hsize_t values = 1;
+  for (hsize_t d : dims) {
+    if (d != 0 && values > kMaxTensorValues / d)
+      return refuse("dataset '/" + path + "' is too large to be a tensor of this program");
+    values *= d;
+  }
+  if (values > kMaxTensorValues)
+    return refuse("dataset '/" + path + "' is too large to be a tensor of this program");
   Tensor tensor = Tensor::empty(Shape(dims.begin(), dims.end()), dtype);
   const herr_t status = dtype == DType::kFloat32
                             ? H5Dread(object.get(), H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT,
                                       tensor.data<float>())
                             : H5Dread(object.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
                                       H5P_DEFAULT, tensor.data<double>());
-  if (status < 0) {
-    s.error = "cannot read dataset '/" + path + "'";
-    return -1;
-  }
+  if (status < 0) return refuse("cannot read dataset '/" + path + "' (damaged data?)");
   (*s.tensors)[path] = tensor;
   return 0;
 }
@@ -358,7 +385,8 @@ Archive Archive::load(const std::string& file) {
   LoadState state{&archive, &archive.tensors_, &archive.attributes_, file, ""};
   {
     Handle root(H5Gopen2(h5.get(), "/", H5P_DEFAULT), H5Gclose);
-    read_attributes(root.get(), "", state);
+    if (!root.ok()) fail(file, "cannot open the root group '/'");
+    if (!read_attributes(root.get(), "", state)) fail(file, state.error);
   }
   if (H5Lvisit(h5.get(), H5_INDEX_NAME, H5_ITER_INC, visit_link, &state) < 0)
     fail(file, state.error.empty() ? "cannot read the file's contents" : state.error);

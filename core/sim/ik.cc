@@ -3,6 +3,7 @@
 #include <ceres/ceres.h>
 
 #include <algorithm>
+#include <mutex>
 
 namespace efflow::sim {
 
@@ -39,9 +40,25 @@ struct PoseResidual {
   }
 };
 
+// Ceres logs through glog, which writes to stderr until initialised: a solve that fails on a
+// NaN target prints "E... Terminating: Residual and Jacobian evaluation failed" and more,
+// though IkResult already says the solve failed. Initialised once, to no files and FATAL
+// only, unless the program has set glog up itself.
+void quiet_glog() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    if (google::IsGoogleLoggingInitialized()) return;
+    FLAGS_logtostderr = true;
+    FLAGS_minloglevel = google::GLOG_FATAL;
+    google::InitGoogleLogging("efflow");
+  });
+}
+
 }  // namespace
 
-PandaIk::PandaIk(const PandaModel& model, IkOptions options) : model_(model), options_(options) {}
+PandaIk::PandaIk(const PandaModel& model, IkOptions options) : model_(model), options_(options) {
+  quiet_glog();
+}
 
 IkResult PandaIk::solve(const Eigen::Isometry3d& target, const Vector7d& q_start) const {
   IkResult result;

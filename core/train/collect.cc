@@ -42,12 +42,28 @@ Demo record_expert_episode(Task& task, const std::string& variant, uint64_t seed
   return demo;
 }
 
+void check_collect_options(const CollectOptions& options) {
+  const auto in_range = [](const char* option, int value, int minimum, int maximum) {
+    if (value < minimum)
+      throw UserError(std::string(option) + " must be at least " + std::to_string(minimum) +
+                      " (got " + std::to_string(value) + ")");
+    if (value > maximum)
+      throw UserError(std::string(option) + " must be at most " + std::to_string(maximum) +
+                      " (got " + std::to_string(value) + ")");
+  };
+  // The upper bounds keep 3 * episodes + 20 attempts and the worker threads within reason
+  // (and an int); the same as the CLI's other count options.
+  in_range("--episodes", options.episodes, 1, 100000);
+  in_range("--workers", options.workers, 1, 1024);
+  in_range("max_attempts", options.max_attempts, 0, 1000000);
+}
+
 CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_task,
                            const CollectOptions& options,
                            const std::function<void(const Demo&)>& sink,
                            const std::function<void(int, int)>& progress) {
-  if (options.episodes < 1) throw UserError("--episodes must be at least 1");
-  const int workers = std::max(1, options.workers);
+  check_collect_options(options);
+  const int workers = options.workers;
   const int max_attempts =
       options.max_attempts > 0 ? options.max_attempts : 3 * options.episodes + 20;
   // Attempts finish out of order; they are handed on in index order, so the file does not
@@ -57,8 +73,9 @@ CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_ta
   int next_to_emit = 0;
   std::atomic<bool> enough{false};
   CollectStats stats;
+  const auto stopped = [&] { return options.stop && options.stop->load(); };
   parallel_episodes(max_attempts, workers, make_task, [&](Task& task, int64_t index) {
-    if (enough) return;
+    if (enough || stopped()) return;
     const int k = static_cast<int>(index);
     bool ok = false;
     Demo demo = record_expert_episode(task, options.variant, options.seed * 1000003ull + k,
@@ -78,6 +95,8 @@ CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_ta
       if (stats.kept == options.episodes) enough = true;
     }
   });
+  // A signal after the last wanted demo was kept stops nothing.
+  stats.stopped = stats.kept < options.episodes && stopped();
   return stats;
 }
 
@@ -90,14 +109,25 @@ ReplayResult replay_demo(Task& task, const RobomimicReader& file, const std::str
                     "non-zero number of rows");
   ReplayResult result;
   const int64_t state_size = states.row_size(), action_size = actions.row_size();
-  task.set_state(std::span<const double>(states.values.data(), state_size));
+  const auto in_file = [&](const std::string& key, const auto& body) {
+    try {
+      body();
+    } catch (const UserError& e) {
+      // The task knows what size it wants, the file where the rows came from.
+      throw UserError("'" + file.path() + "': data/" + demo + "/" + key + ": " + e.what());
+    }
+  };
+  in_file("states",
+          [&] { task.set_state(std::span<const double>(states.values.data(), state_size)); });
   if (on_step) on_step(task);
   for (int64_t t = 0; t < actions.rows(); ++t) {
     const std::vector<double> now = task.get_state();
     for (int64_t i = 0; i < state_size; ++i)
       result.max_state_error =
           std::max(result.max_state_error, std::abs(now[i] - states.values[t * state_size + i]));
-    task.step(std::span<const double>(actions.values.data() + t * action_size, action_size));
+    in_file("actions", [&] {
+      task.step(std::span<const double>(actions.values.data() + t * action_size, action_size));
+    });
     if (on_step) on_step(task);
     ++result.steps;
   }

@@ -5,6 +5,7 @@
 // on the same episode pool (parallel_episodes); data/ only reads and writes the files.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <string>
@@ -27,16 +28,25 @@ struct CollectOptions {
   bool with_images = false;
   int workers = 1;
   int max_attempts = 0;  // 0: 3 * episodes + 20
+  // When set (a signal, Ctrl-C), no further attempt starts; those under way finish.
+  const std::atomic<bool>* stop = nullptr;
 };
+
+// UserError naming the option ("--episodes must be at least 1 (got -5)") unless episodes is in
+// [1, 100000], workers in [1, 1024] and max_attempts in [0, 1000000]. Callers check before
+// they create anything.
+EFFLOW_EXPORT void check_collect_options(const CollectOptions& options);
 
 struct CollectStats {
   int kept = 0;
   int attempted = 0;
+  bool stopped = false;  // by options.stop, before `episodes` demos were kept
 };
 
-// Workers each own a task from `make_task`. `sink` receives kept demos in episode order and
-// `progress(kept, attempted)` is called after every attempt taken in that order; both are
-// called one at a time (from whichever worker finished the next attempt in order).
+// Checks `options` (check_collect_options), then: workers each own a task from `make_task`. `sink`
+// receives kept demos in episode order and `progress(kept, attempted)` is called after every
+// attempt taken in that order; both are called one at a time (from whichever worker finished the
+// next attempt in order).
 EFFLOW_EXPORT CollectStats collect_demos(const std::function<std::shared_ptr<Task>()>& make_task,
                                          const CollectOptions& options,
                                          const std::function<void(const data::Demo&)>& sink,
@@ -48,7 +58,9 @@ struct ReplayResult {
   double max_state_error = 0;  // largest |replayed - stored| over all states
 };
 
-// Restores states[0] of `demo`, applies its actions and checks success at the end.
+// Restores states[0] of `demo`, applies its actions and checks success at the end. A
+// UserError the task raises for the file's rows (a state or action of the wrong size) names
+// the file and demo.
 // `on_step` (optional) is called after reset and after each step (e.g. to record video).
 EFFLOW_EXPORT ReplayResult replay_demo(Task& task, const data::RobomimicReader& file,
                                        const std::string& demo,
