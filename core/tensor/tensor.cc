@@ -6,6 +6,7 @@
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <new>
 #include <sstream>
 
 #include "efflow/tensor/tensor_impl.h"
@@ -64,7 +65,9 @@ class BlockCache {
       }
     }
     void* p = std::aligned_alloc(64, bytes);
-    EFFLOW_CHECK(p != nullptr) << "out of memory allocating " << bytes << " bytes";
+    // std::bad_alloc, as from new: the config layer reports it at the block whose sizes asked
+    // for it (a width of 1e11 is bad input, not a bug).
+    if (p == nullptr) throw std::bad_alloc();
     return p;
   }
   void give(void* p, size_t bytes) {

@@ -25,42 +25,48 @@ ConfigSchema eval_schema() {
   const ToyEvalOptions d;
   ConfigSchema s("what `efflow eval` measures (command-line flags win)");
   s.field({"nfe", ParamType::kIntList, std::vector<int64_t>(d.nfe.begin(), d.nfe.end()),
-           "numbers of function evaluations"});
-  s.field(
-      {"samples", ParamType::kInt, d.samples, "samples per NFE, over the evaluation observations"});
-  s.field(
-      {"projections", ParamType::kInt, int64_t{d.projections}, "sliced Wasserstein directions"});
+           "numbers of function evaluations", ParamDomain::between(1, 10000)});
+  s.field({"samples", ParamType::kInt, d.samples,
+           "samples per NFE, over the evaluation observations", ParamDomain::between(1, 1000000)});
+  s.field({"projections", ParamType::kInt, int64_t{d.projections}, "sliced Wasserstein directions",
+           ParamDomain::between(1, 100000)});
   s.field({"velocity_nfe", ParamType::kInt, int64_t{d.velocity_nfe},
-           "sampling steps of the velocity-change and equivariance measurements"});
-  s.field(
-      {"conditions", ParamType::kInt, d.conditions, "evaluation observations (conditional tasks)"});
-  s.field({"heldout", ParamType::kInt, d.heldout, "held-out observations (tasks that have them)"});
+           "sampling steps of the velocity-change and equivariance measurements",
+           ParamDomain::between(1, 10000)});
+  s.field({"conditions", ParamType::kInt, d.conditions,
+           "evaluation observations (conditional tasks)", ParamDomain::between(1, 100000)});
+  s.field({"heldout", ParamType::kInt, d.heldout, "held-out observations (tasks that have them)",
+           ParamDomain::between(0, 100000)});
   s.field({"equivariance_group", ParamType::kInt, int64_t{d.equivariance_group},
-           "rotations by multiples of 2 pi / N in the equivariance measurement"});
+           "rotations by multiples of 2 pi / N in the equivariance measurement",
+           ParamDomain::between(1, 64)});
   s.field({"use_ema", ParamType::kBool, d.use_ema, "evaluate the EMA weights"});
-  s.field({"seed", ParamType::kInt, static_cast<int64_t>(d.seed), "seed of the evaluation noise"});
+  s.field({"seed", ParamType::kInt, static_cast<int64_t>(d.seed), "seed of the evaluation noise",
+           ParamDomain::at_least(0)});
   // Simulated tasks (rollouts).
   const RolloutOptions r;
   s.field({"every", ParamType::kInt, int64_t{0},
            "simulated tasks: training steps between rollout evaluations; 0 = only at the end",
-           ParamDomain::at_least(0)});
+           ParamDomain::between(0, 1e9)});
   s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE",
-           ParamDomain::at_least(1)});
+           ParamDomain::between(1, 100000)});
   s.field({"workers", ParamType::kInt, int64_t{1}, "simulated tasks: episode worker threads",
-           ParamDomain::at_least(1)});
+           ParamDomain::between(1, 1024)});
   s.field({"candidates", ParamType::kInt, r.selection.candidates,
            "simulated tasks: candidates per decision (one batched call)",
-           ParamDomain::at_least(1)});
+           ParamDomain::between(1, 1024)});
   s.field({"reset_every", ParamType::kInt, r.selection.reset_every,
            "simulated tasks: a random candidate on the first and every k-th decision",
-           ParamDomain::at_least(1)});
+           ParamDomain::between(1, 1000000)});
   s.field({"max_steps", ParamType::kInt, int64_t{0},
-           "simulated tasks: steps per episode; 0 = the task's horizon", ParamDomain::at_least(0)});
+           "simulated tasks: steps per episode; 0 = the task's horizon",
+           ParamDomain::between(0, 1000000)});
   s.plugin("extra_sampler", "sampler", false,
            "simulated tasks: a second sampler evaluated after the policy's own, at extra_nfe "
            "(e.g. {type: ddim} for a DDPM-trained policy)");
   s.field({"extra_nfe", ParamType::kIntList, std::vector<int64_t>{},
-           "simulated tasks: numbers of function evaluations of extra_sampler"});
+           "simulated tasks: numbers of function evaluations of extra_sampler",
+           ParamDomain::between(1, 10000)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("eval", eval_schema);

@@ -20,18 +20,24 @@ ConfigSchema data_schema() {
   const DemoDataOptions d;
   ConfigSchema s("demonstrations of a simulated task (robomimic-layout HDF5)");
   s.field({"path", ParamType::kString, std::string(), "dataset file (efflow collect writes one)"});
-  s.field({"demos", ParamType::kInt, d.demos, "train on the first N demos of mask/train; 0 = all"});
+  s.field({"demos", ParamType::kInt, d.demos, "train on the first N demos of mask/train; 0 = all",
+           ParamDomain::between(0, 10000000)});
   s.field({"obs_keys", ParamType::kStringList, std::vector<std::string>{},
            "low-dim observation keys (robomimic names; quaternions become rotation rows)"});
-  s.field({"obs_horizon", ParamType::kInt, d.obs_horizon, "observation history To"});
-  s.field({"horizon", ParamType::kInt, d.horizon, "predicted steps Tp"});
-  s.field({"action_steps", ParamType::kInt, d.action_steps, "executed steps Ta per decision"});
+  s.field({"obs_horizon", ParamType::kInt, d.obs_horizon, "observation history To",
+           ParamDomain::between(1, 1000)});
+  s.field(
+      {"horizon", ParamType::kInt, d.horizon, "predicted steps Tp", ParamDomain::between(1, 1000)});
+  s.field({"action_steps", ParamType::kInt, d.action_steps, "executed steps Ta per decision",
+           ParamDomain::between(1, 1000)});
   return s;
 }
 
 ConfigSchema top_schema() {
   ConfigSchema s;
-  s.field({"name", ParamType::kString, std::string("run"), "run name: runs/<name>/<timestamp>"});
+  // The name becomes a folder below runs/: one path component, never a way out of runs/.
+  s.field({"name", ParamType::kString, std::string("run"), "run name: runs/<name>/<timestamp>"},
+          path_component_problem);
   // The task block names a plugin of kind toy_task or task: checked by validate_experiment.
   s.free_form("task", "{type: <toy_task or task plugin>, [variant: D1], ...parameters}");
   s.section("data", data_schema());

@@ -25,29 +25,34 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Upper bounds of counts (steps and the like): far beyond any run, small enough that the
+// arithmetic on them cannot overflow.
+constexpr double kMaxCount = 1e9;
+
 ConfigSchema train_schema() {
   ConfigSchema s("training loop");
-  s.field({"steps", ParamType::kInt, int64_t{2000}, "optimiser steps", ParamDomain::at_least(1)});
-  s.field(
-      {"batch_size", ParamType::kInt, int64_t{80}, "samples per step", ParamDomain::at_least(1)});
+  s.field({"steps", ParamType::kInt, int64_t{2000}, "optimiser steps",
+           ParamDomain::between(1, kMaxCount)});
+  s.field({"batch_size", ParamType::kInt, int64_t{80}, "samples per step",
+           ParamDomain::between(1, 65536)});
   s.field(
       {"lr", ParamType::kDouble, 1e-4, "peak learning rate (AdamW)", ParamDomain::at_least(0.0)});
   s.field({"beta1", ParamType::kDouble, 0.95, "AdamW beta1"});
   s.field({"beta2", ParamType::kDouble, 0.999, "AdamW beta2"});
   s.field({"weight_decay", ParamType::kDouble, 1e-6, "AdamW decoupled weight decay"});
   s.field({"warmup_steps", ParamType::kInt, int64_t{500}, "linear warm-up before the cosine",
-           ParamDomain::at_least(0)});
+           ParamDomain::between(0, kMaxCount)});
   s.field({"ema", ParamType::kBool, true, "keep an EMA of the weights (evaluation uses it)"});
   s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power"});
   s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap"});
   s.field({"grad_clip_norm", ParamType::kDouble, 0.0, "global-norm clipping; 0 = off (reference)"});
   s.field({"seed", ParamType::kInt, int64_t{0}, "seed of the run (weights, data, noise)"});
   s.field({"log_every", ParamType::kInt, int64_t{100}, "steps between metrics.jsonl lines",
-           ParamDomain::at_least(1)});
+           ParamDomain::between(1, kMaxCount)});
   s.field({"checkpoint_every", ParamType::kInt, int64_t{0}, "steps between checkpoints; 0 = end",
-           ParamDomain::at_least(0)});
+           ParamDomain::between(0, kMaxCount)});
   s.field({"threads", ParamType::kInt, int64_t{0}, "threads (0: --threads / all cores)",
-           ParamDomain::at_least(0)});
+           ParamDomain::between(0, 1024)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("train", train_schema);

@@ -242,6 +242,28 @@ TEST_F(CliTest, OutOfRangeNumbersAndSecondDocumentsAreRefusedWithExitCode2) {
       << run.err;
 }
 
+// Counts and sizes have upper bounds (a run of INT64_MAX steps, a layer 1e11 wide), NFE lists
+// lower ones, and the run name cannot leave runs/: refused at validation, naming the key.
+TEST_F(CliTest, HugeCountsZeroNfeAndEscapingNamesAreRefusedAtTheirKey) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"train.steps=9223372036854775807", "train.steps: expected an int in [1, 1000000000]"},
+      {"train.batch_size=100000000000", "train.batch_size: expected an int in [1, 65536]"},
+      {"'policy.velocity_field.hidden_dims=[100000000000]'",
+       "policy.velocity_field.hidden_dims[0]: expected an int in [1, 65536]"},
+      {"'eval.nfe=[0]'", "eval.nfe[0]: expected an int in [1, 10000]"},
+      {"eval.samples=100000000000", "eval.samples: expected an int in [1, 1000000]"},
+      {"name=../../x", "name: expected a plain name for a folder"},
+      {"name=/tmp/x", "name: expected a plain name for a folder"},
+  };
+  for (const auto& [override_text, expected] : cases) {
+    const CommandResult run =
+        efflow("config configs/experiments/toy_cfm.yaml " + override_text + " --check");
+    EXPECT_EQ(run.exit_code, 2) << override_text << ": " << run.err;
+    EXPECT_NE(run.err.find(expected), std::string::npos) << run.err;
+    EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+  }
+}
+
 TEST_F(CliTest, APluginWhoseFactoryThrowsIsBadInputNamingItsLibrary) {
   const std::string library =
       fs::canonical(EFFLOW_FIXTURE_PLUGIN_DIR "/hostile/efflow_plugin_hostile_widgets.so").string();

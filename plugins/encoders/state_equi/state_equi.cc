@@ -133,13 +133,13 @@ std::vector<ParamSpec> state_equi_params() {
       {"group_order", ParamType::kInt, int64_t{8}, "N of the rotation group C_N (paper: 8)",
        ParamDomain::between(1, 64)},
       {"hidden_fields", ParamType::kInt, int64_t{32}, "regular fields of each hidden layer",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"out_fields", ParamType::kInt, int64_t{16},
        "regular fields of the condition (its dim is out_fields * group_order)",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"layers", ParamType::kInt, int64_t{2},
        "equivariant linear maps (ReLU between them); 1 = a single linear lift",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
   };
 }
 

@@ -103,9 +103,10 @@ std::vector<ParamSpec> state_mlp_params() {
       {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{},
        "hidden layer widths of the MLP ([] = no MLP: the flattened observations are the "
        "condition)",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"output_dim", ParamType::kInt, int64_t{64},
-       "condition size when hidden_dims is not empty (ignored otherwise)"},
+       "condition size when hidden_dims is not empty (ignored otherwise)",
+       ParamDomain::at_least(1).and_at_most(65536)},
   };
 }
 

@@ -100,10 +100,11 @@ class MlpField : public VelocityField {
 std::vector<ParamSpec> mlp_params() {
   return {
       {"hidden_dims", ParamType::kIntList, std::vector<int64_t>{256, 256, 256},
-       "widths of the hidden layers (Mish after each)", ParamDomain::at_least(1)},
+       "widths of the hidden layers (Mish after each)",
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"time_embed_dim", ParamType::kInt, int64_t{64},
        "even size d of the time embedding: sinusoid(d) -> Linear(d, 4d) -> Mish -> Linear(4d, d)",
-       ParamDomain::at_least(4)},
+       ParamDomain::at_least(4).and_at_most(65536)},
   };
 }
 

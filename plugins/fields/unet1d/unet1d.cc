@@ -81,13 +81,15 @@ class Unet1dField : public VelocityField {
 std::vector<ParamSpec> unet1d_params() {
   return {
       {"down_dims", ParamType::kIntList, std::vector<int64_t>{64, 128, 256},
-       "channels per UNet level (paper scale: [512, 1024, 2048])", ParamDomain::at_least(1)},
+       "channels per UNet level (paper scale: [512, 1024, 2048])",
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"kernel_size", ParamType::kInt, int64_t{5}, "odd temporal kernel size of the conv blocks",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"n_groups", ParamType::kInt, int64_t{8}, "GroupNorm groups (each of down_dims divisible)",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"diffusion_step_embed_dim", ParamType::kInt, int64_t{64},
-       "even size of the time embedding (paper scale: 128)", ParamDomain::at_least(4)},
+       "even size of the time embedding (paper scale: 128)",
+       ParamDomain::at_least(4).and_at_most(65536)},
       {"cond_predict_scale", ParamType::kBool, true,
        "FiLM with scale and bias (true) or bias only (false)"},
   };

@@ -86,7 +86,7 @@ std::vector<ParamSpec> consistency_params() {
       {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps",
        ParamDomain::at_least(0.0).and_below(1.0)},
       {"segments", ParamType::kInt, int64_t{2}, "number of time segments (boundaries linspace)",
-       ParamDomain::at_least(1)},
+       ParamDomain::at_least(1).and_at_most(65536)},
       {"boundary", ParamType::kDouble, 1.0,
        "r at or past this uses the path point at the segment end"},
       {"delta", ParamType::kDouble, 0.01, "r = min(t + delta, 1)",

@@ -49,14 +49,14 @@ class ToyMixture : public ToyTask {
 }  // namespace
 }  // namespace efflow
 
-EFFLOW_PLUGIN_LIBRARY("task_toy_mixture", "0.1.0",
-                      efflow::plugin_entry<efflow::ToyTask>(
-                          "toy_mixture", "Unconditional 2-D mixture of six separated modes",
-                          std::vector<efflow::ParamSpec>{
-                              {"horizon", efflow::ParamType::kInt, int64_t{1},
-                               "steps per action sequence", efflow::ParamDomain::at_least(1)},
-                              {"step", efflow::ParamType::kDouble, 0.1,
-                               "per-step drift along each mode's direction"},
-                              {"train_size", efflow::ParamType::kInt, int64_t{20000},
-                               "training samples", efflow::ParamDomain::at_least(1)}},
-                          [](const efflow::Params& p) { return new efflow::ToyMixture(p); }))
+EFFLOW_PLUGIN_LIBRARY(
+    "task_toy_mixture", "0.1.0",
+    efflow::plugin_entry<efflow::ToyTask>(
+        "toy_mixture", "Unconditional 2-D mixture of six separated modes",
+        std::vector<efflow::ParamSpec>{
+            {"horizon", efflow::ParamType::kInt, int64_t{1}, "steps per action sequence",
+             efflow::ParamDomain::at_least(1).and_at_most(10000000)},
+            {"step", efflow::ParamType::kDouble, 0.1, "per-step drift along each mode's direction"},
+            {"train_size", efflow::ParamType::kInt, int64_t{20000}, "training samples",
+             efflow::ParamDomain::at_least(1).and_at_most(10000000)}},
+        [](const efflow::Params& p) { return new efflow::ToyMixture(p); }))

@@ -152,14 +152,14 @@ EFFLOW_PLUGIN_LIBRARY(
         "toy_rotated_mixture", "2-D mixture sequences rotated by an observed angle",
         std::vector<efflow::ParamSpec>{
             {"horizon", efflow::ParamType::kInt, int64_t{4}, "steps per action sequence",
-             efflow::ParamDomain::at_least(1)},
+             efflow::ParamDomain::at_least(1).and_at_most(10000000)},
             {"step", efflow::ParamType::kDouble, 0.15, "per-step drift of each mode"},
             {"train_angles", efflow::ParamType::kInt, int64_t{4}, "distinct training angles",
-             efflow::ParamDomain::at_least(1)},
+             efflow::ParamDomain::at_least(1).and_at_most(10000000)},
             {"samples_per_angle", efflow::ParamType::kInt, int64_t{2000},
-             "training samples per angle", efflow::ParamDomain::at_least(1)},
+             "training samples per angle", efflow::ParamDomain::at_least(1).and_at_most(10000000)},
             {"angle_seed", efflow::ParamType::kInt, int64_t{17}, "seed of the training angles"},
             {"heldout_group_order", efflow::ParamType::kInt, int64_t{8},
              "held-out angles keep away from training angles + multiples of 2 pi / N",
-             efflow::ParamDomain::at_least(1)}},
+             efflow::ParamDomain::at_least(1).and_at_most(10000000)}},
         [](const efflow::Params& p) { return new efflow::ToyRotatedMixture(p); }))
