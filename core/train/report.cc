@@ -420,12 +420,15 @@ void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
       const CellLabelStats f = cell_stats(*fast, one);
       for (const Cell* slow : with_label(task, chain)) {
         const CellLabelStats d = cell_stats(*slow, chain);
-        const bool matched = f.max.mean >= d.max.mean - kMatchedMargin;
+        // Nothing to match when the DDPM policy never succeeded.
+        const char* matched = d.max.mean <= 0                             ? "n/a"
+                              : f.max.mean >= d.max.mean - kMatchedMargin ? "yes"
+                                                                          : "no";
         const bool incomplete = !fast->complete() || !slow->complete();
         rows << "| " << task << " | " << cell_value(*fast, "policy") << " | " << fmt(f.max) << " | "
              << fmt(f.ms, "%.1f") << " | " << cell_value(*slow, "policy") << " | " << fmt(d.max)
              << " | " << fmt(d.ms, "%.1f") << " | " << fmt(d.ms.mean / f.ms.mean, "%.1f") << "x | "
-             << (matched ? "yes" : "no") << (incomplete ? " *" : "") << " |\n";
+             << matched << (incomplete ? " *" : "") << " |\n";
       }
     }
   }
@@ -434,7 +437,7 @@ void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
        << "speed-up = median ms per decision of the DDPM-100 policy / that of the NFE-1 policy "
           "(both with all candidates, measured in the same sweep); matched = the NFE-1 success "
           "(max) is at least the DDPM-100 success minus "
-       << fmt(kMatchedMargin) << ".\n\n"
+       << fmt(kMatchedMargin) << " (n/a where the DDPM-100 policy never succeeded).\n\n"
        << "| task | NFE 1 method | success (max) | ms | DDPM 100 method | success (max) | ms | "
           "speed-up | matched |\n|---|---|---|---|---|---|---|---|---|\n"
        << rows.str();

@@ -129,7 +129,7 @@ TEST_F(ReportTest, OneNfeSpeedUpAgainstTheDdpmChain) {
   spec.file = (dir_ / "sweep_file.yaml").string();
   spec.name = "speed";
   spec.experiment = "unused.yaml";
-  for (const char* policy : {"flow", "slowflow", "diffusion"}) {
+  for (const char* policy : {"flow", "slowflow", "diffusion", "failed_diffusion"}) {
     SweepJob job;
     job.index = static_cast<int>(spec.jobs.size());
     job.name = "00" + std::to_string(job.index) + "_" + policy;
@@ -141,11 +141,15 @@ TEST_F(ReportTest, OneNfeSpeedUpAgainstTheDdpmChain) {
   finish_at(sweep, spec.jobs[0], "nfe1", 2.0, {0.3, 0.6});
   finish_at(sweep, spec.jobs[1], "nfe1", 4.0, {0.1, 0.4});
   finish_at(sweep, spec.jobs[2], "nfe100", 100.0, {0.5, 0.65});
+  finish_at(sweep, spec.jobs[3], "nfe100", 80.0, {0.0, 0.0});
   const std::string md = slurp(write_sweep_report(sweep, (dir_ / "report").string()).markdown);
   EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | diffusion | 0.65 | 100.0 | 50.0x | yes |"),
             std::string::npos)
       << md;
   EXPECT_NE(md.find("| x | slowflow | 0.40 | 4.0 | diffusion | 0.65 | 100.0 | 25.0x | no |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | failed_diffusion | 0.00 | 80.0 | 40.0x | n/a |"),
             std::string::npos)
       << md;
 }

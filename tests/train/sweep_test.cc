@@ -170,7 +170,9 @@ TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
   // Ctrl-C while the first job trains: it checkpoints, the sweep stops with 130, resumable.
   const pid_t pid = spawn({"sweep", file, "--jobs", "1", "--out", out}, dir_ / "first.log");
   const fs::path first_run = fs::path(out) / "runs" / "000_seed=0" / "checkpoints" / "latest.h5";
-  for (int i = 0; i < 600 && !fs::exists(first_run); ++i) {
+  // Up to 2 minutes: on a loaded machine (CI's other tests beside it) the first 100 steps can
+  // take far longer than their usual few seconds.
+  for (int i = 0; i < 2400 && !fs::exists(first_run); ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   ASSERT_TRUE(fs::exists(first_run)) << slurp(dir_ / "first.log");
