@@ -668,6 +668,11 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
         cls == H5T_ENUM && ds.getEnumType().getSuper().getClass() == H5T_INTEGER;
     if (cls != H5T_INTEGER && cls != H5T_FLOAT && !integer_enum)
       impl_->fail("dataset '" + where + "' holds " + class_name(cls) + ", not numbers");
+    // actions and states are (T, D) in robomimic; a (T, 7, 1) array would otherwise be read as
+    // rows of 7 and pass for what it is not.
+    if ((dataset == "actions" || dataset == "states") && out.shape.size() != 2)
+      impl_->fail("dataset '" + where + "' has " + std::to_string(out.shape.size()) +
+                  " dimensions, expected 2 (steps, values per step)");
     if (count == 0) return out;
     if (cls == H5T_INTEGER && ds.getIntType().getSize() == 1 &&
         ds.getIntType().getSign() == H5T_SGN_NONE) {

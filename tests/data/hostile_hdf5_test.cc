@@ -172,6 +172,34 @@ TEST_F(HostileHdf5Test, AGroupWhereADatasetBelongsIsNamed) {
             p() + "data/demo_0/actions is a group, expected a dataset");
 }
 
+// Actions of shape (T, 7, 1) hold the right numbers in the wrong layout: refused, not read as
+// rows of 7 (nor states of any rank but 2).
+TEST_F(HostileHdf5Test, ActionsOrStatesOfAnotherRankAreRefused) {
+  write_valid([](H5::H5File& file) {
+    file.unlink("data/demo_0/actions");
+    const hsize_t dims[3] = {4, 7, 1};
+    H5::Group g = file.openGroup("data/demo_0");
+    const std::vector<double> values(28, 0.5);
+    g.createDataSet("actions", H5::PredType::IEEE_F64LE, H5::DataSpace(3, dims))
+        .write(values.data(), H5::PredType::NATIVE_DOUBLE);
+    file.unlink("data/demo_1/states");
+    const hsize_t flat[1] = {4 * 33};
+    const std::vector<double> zeros(4 * 33, 0.0);
+    file.openGroup("data/demo_1")
+        .createDataSet("states", H5::PredType::IEEE_F64LE, H5::DataSpace(1, flat))
+        .write(zeros.data(), H5::PredType::NATIVE_DOUBLE);
+  });
+  const RobomimicReader reader(path_);
+  EXPECT_EQ(user_error([&] { reader.read("demo_0", "actions"); }),
+            p() +
+                "dataset 'data/demo_0/actions' has 3 dimensions, expected 2 (steps, values per "
+                "step)");
+  EXPECT_EQ(user_error([&] { reader.read("demo_1", "states"); }),
+            p() +
+                "dataset 'data/demo_1/states' has 1 dimensions, expected 2 (steps, values per "
+                "step)");
+}
+
 TEST_F(HostileHdf5Test, ADatasetWhereAGroupBelongsIsNamed) {
   {
     H5::H5File file(path_, H5F_ACC_TRUNC);
