@@ -4,6 +4,8 @@ project(efflow VERSION 0.1.0 LANGUAGES C CXX)
 
 option(EFFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(EFFLOW_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+# libFuzzer targets of tests/fuzz (clang only; scripts/fuzz.sh builds them in build-fuzz/).
+option(EFFLOW_FUZZ "Build the libFuzzer targets of tests/fuzz (clang)" OFF)
 # -march=native by default because efflow is built where it runs; set e.g. x86-64-v3 for a
 # binary that must run on other machines.
 set(EFFLOW_ARCH "native" CACHE STRING "Value passed to -march (native, x86-64-v3, ...)")
@@ -64,6 +66,10 @@ if(EFFLOW_BUILD_TESTS)
 endif()
 if(EFFLOW_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
+endif()
+# With the test suite on, tests/CMakeLists.txt adds tests/fuzz like every tests/ folder.
+if(EFFLOW_FUZZ AND NOT EFFLOW_BUILD_TESTS)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # --- install + package config so out-of-tree plugins can find_package(efflow) ---

@@ -1,0 +1,22 @@
+# libFuzzer targets for efflow's parsers of untrusted input (tests/fuzz/README.md). Added by
+# -DEFFLOW_FUZZ=ON with clang only; build libefflow_core instrumented too, e.g.
+#   CMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined"
+# (scripts/fuzz.sh configures build-fuzz/ that way).
+if(NOT EFFLOW_FUZZ)
+  return()
+endif()
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  message(WARNING "EFFLOW_FUZZ needs clang (libFuzzer); ${CMAKE_CXX_COMPILER_ID} found: "
+                  "no fuzz targets are added")
+  return()
+endif()
+
+set(EFFLOW_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
+add_custom_target(efflow_fuzz)
+foreach(name config override robomimic checkpoint)
+  add_executable(fuzz_${name} fuzz_${name}.cc)
+  target_link_libraries(fuzz_${name} PRIVATE efflow::core)
+  target_compile_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})
+  target_link_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})
+  add_dependencies(efflow_fuzz fuzz_${name})
+endforeach()
