@@ -5,7 +5,10 @@
 #include <algorithm>
 #include <charconv>
 #include <cstdint>
+#include <filesystem>
 #include <string>
+
+#include "efflow/tensor/error.h"
 
 namespace efflow::app {
 namespace {
@@ -120,6 +123,21 @@ const std::atomic<bool>* catch_stop_signals() {
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
   return &g_stop;
+}
+
+void check_output_file(const std::string& option, const std::string& path,
+                       const std::string& extension) {
+  namespace fs = std::filesystem;
+  const fs::path file(path);
+  if (file.has_parent_path() && !fs::is_directory(file.parent_path()))
+    throw UserError(option + " '" + path + "': folder '" + file.parent_path().string() +
+                            "' does not exist");
+  const std::string wanted =
+      extension.empty() ? "a file name" : "a file name ending in " + extension;
+  if (fs::is_directory(file))
+    throw UserError(option + " '" + path + "' is a folder; expected " + wanted);
+  if (!extension.empty() && file.extension() != extension)
+    throw UserError(option + " '" + path + "': expected " + wanted);
 }
 
 }  // namespace efflow::app

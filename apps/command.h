@@ -38,6 +38,12 @@ CLI::Option* add_int_list_option(CLI::App* cmd, const std::string& name, std::ve
 int64_t parse_int_option(const std::string& option, const std::string& text, int64_t min,
                          int64_t max);
 
+// Checks an output file option before any work starts (OpenCV and HDF5 find a missing folder
+// only when they write, after minutes of work and in messages of their own): its folder must
+// exist, it must not be a folder, and it must end in `extension` (".png"; "" = any).
+void check_output_file(const std::string& option, const std::string& path,
+                       const std::string& extension);
+
 using CommandSetup = void (*)(CLI::App& parent);
 
 struct CommandRegistrar {

@@ -46,12 +46,7 @@ void run_collect(const CollectArgs& args) {
   options.with_images = args.images;
   options.workers = args.workers;
   check_collect_options(options);
-  const std::filesystem::path out(args.out);
-  if (out.has_parent_path() && !std::filesystem::is_directory(out.parent_path()))
-    throw UserError("--out '" + args.out + "': folder '" + out.parent_path().string() +
-                    "' does not exist");
-  if (std::filesystem::is_directory(out))
-    throw UserError("--out '" + args.out + "' is a folder; expected an .hdf5 file");
+  check_output_file("--out", args.out, ".hdf5");
   // The task and variant.
   std::shared_ptr<Task> probe = make_task(args.task);
   probe->reset(args.seed, args.variant, 0.0);

@@ -21,22 +21,8 @@ struct RenderArgs {
   int steps = 0;
 };
 
-// Checks --out before the scene is built: OpenCV finds a missing folder or an unknown
-// extension only when it writes, and reports it in a message of its own.
-void check_out_path(const std::string& path) {
-  namespace fs = std::filesystem;
-  const fs::path out(path);
-  if (out.has_parent_path() && !fs::is_directory(out.parent_path()))
-    throw UserError("--out '" + path + "': folder '" + out.parent_path().string() +
-                    "' does not exist");
-  if (fs::is_directory(out))
-    throw UserError("--out '" + path + "' is a folder; expected a .png file");
-  if (out.extension() != ".png")
-    throw UserError("--out '" + path + "': expected a file name ending in .png");
-}
-
 void run_render(const RenderArgs& args) {
-  check_out_path(args.out);
+  check_output_file("--out", args.out, ".png");
   if (args.size < 1)
     throw UserError("--size must be at least 1 (got " + std::to_string(args.size) + ")");
   if (args.steps < 0)

@@ -26,20 +26,6 @@ struct ReplayArgs {
   int video_size = 256;
 };
 
-// Checks --video before anything runs: OpenCV finds a missing folder or an unknown extension
-// only when the first frame comes, and prints GStreamer warnings before efflow's message.
-void check_video_path(const std::string& path) {
-  namespace fs = std::filesystem;
-  const fs::path video(path);
-  if (video.has_parent_path() && !fs::is_directory(video.parent_path()))
-    throw UserError("--video '" + path + "': folder '" + video.parent_path().string() +
-                    "' does not exist");
-  if (fs::is_directory(video))
-    throw UserError("--video '" + path + "' is a folder; expected an .mp4 file");
-  if (video.extension() != ".mp4")
-    throw UserError("--video '" + path + "': expected a file name ending in .mp4");
-}
-
 // Where the video is written until it is complete: beside it, with the same extension
 // (OpenCV picks the container by it), hidden and named as temporary.
 std::string temp_video_path(const std::string& path) {
@@ -62,7 +48,7 @@ void run_replay(const ReplayArgs& args) {
   if (args.video_size < 1)
     throw UserError("--video-size must be at least 1 (got " + std::to_string(args.video_size) +
                     ")");
-  if (!args.video.empty()) check_video_path(args.video);
+  if (!args.video.empty()) check_output_file("--video", args.video, ".mp4");
   data::RobomimicReader reader(args.file);
   nlohmann::json env_args;
   try {

@@ -117,8 +117,9 @@ TEST_F(DataCliTest, ReplayAndRenderCheckTheirOptionsFirst) {
   // Before OpenCV (and GStreamer) get to print warnings of their own.
   expect_refused({"replay", file, "--video", missing + "/v.mp4"},
                  "--video '" + missing + "/v.mp4': folder '" + missing + "' does not exist");
-  expect_refused({"replay", file, "--video", dir_.string()},
-                 "--video '" + dir_.string() + "' is a folder; expected an .mp4 file");
+  expect_refused(
+      {"replay", file, "--video", dir_.string()},
+      "--video '" + dir_.string() + "' is a folder; expected a file name ending in .mp4");
   expect_refused({"render", "--task", "lift", "--out", missing + "/frame.png"},
                  "--out '" + missing + "/frame.png': folder '" + missing + "' does not exist");
   EXPECT_FALSE(fs::exists(missing));
@@ -141,8 +142,9 @@ TEST_F(DataCliTest, CollectWithABadOptionLeavesAnExistingFileAsItWas) {
                  "--episodes must be at least 1 (got -5)");
   expect_refused({"collect", "--task", "lift", "--workers", "0", "--out", out.string()},
                  "--workers must be at least 1 (got 0)");
-  expect_refused({"collect", "--task", "lift", "--out", (dir_ / "out").string()},
-                 "--out '" + (dir_ / "out").string() + "' is a folder; expected an .hdf5 file");
+  expect_refused(
+      {"collect", "--task", "lift", "--out", (dir_ / "out").string()},
+      "--out '" + (dir_ / "out").string() + "' is a folder; expected a file name ending in .hdf5");
   EXPECT_EQ(slurp(out), "demos collected last week");
   EXPECT_EQ(files_in(dir_ / "out"), std::vector<std::string>{"demos.hdf5"});
 }
