@@ -236,6 +236,41 @@ const ConfigNode& ConfigNode::operator[](size_t index) const {
   return children_[index];
 }
 
+namespace {
+
+// A key is printed back into config.yaml and named in messages: control bytes, whitespace and
+// bytes outside printable ASCII would not read back as the same key (found by fuzz_config), so
+// they are refused. "" when `key` is a usable key.
+std::string key_problem(const std::string& key) {
+  if (key.empty()) return "keys must be non-empty";
+  for (unsigned char c : key) {
+    if (c == '.') return "keys contain no '.' (dots separate the parts of a key path)";
+    if (c <= 0x20 || c >= 0x7f) {
+      char code[8];
+      std::snprintf(code, sizeof code, "0x%02x", c);
+      return std::string("keys are printable ASCII without spaces (found byte ") + code + ")";
+    }
+  }
+  return "";
+}
+
+// `key` for a one-line message: bytes outside printable ASCII as \xNN.
+std::string escaped_key(const std::string& key) {
+  std::string out;
+  for (unsigned char c : key) {
+    if (c < 0x20 || c >= 0x7f) {
+      char code[8];
+      std::snprintf(code, sizeof code, "\\x%02x", c);
+      out += code;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 const std::string& ConfigNode::key(size_t index) const {
   EFFLOW_CHECK(is_map() && index < keys_.size()) << "key " << index << " of a " << kind_name(kind_);
   return keys_[index];
@@ -467,13 +502,12 @@ class ConfigBuilder {
             probe.fail("duplicate key (first at line " +
                        std::to_string(node.children_[seen->second].line_) + ")");
           }
-          if (key.empty() || key.find('.') != std::string::npos) {
+          if (const std::string problem = key_problem(key); !problem.empty()) {
             ConfigNode probe;
             probe.origin_ = origin_;
             probe.path_ = path;
             probe.line_ = with_lines_ ? line_of(item.first) : 0;
-            probe.fail("key '" + key + "': keys must be non-empty and contain no '.' (dots " +
-                       "separate the parts of a key path)");
+            probe.fail("key '" + escaped_key(key) + "': " + problem);
           }
           node.append(key, convert(item.second, child_path));
         }
@@ -938,6 +972,8 @@ void Config::apply_override(const std::string& assignment) {
   if (dotted.back() == '.') parts.push_back("");
   for (const std::string& part : parts) {
     if (part.empty()) throw UserError(origin + ": empty part in key path '" + dotted + "'");
+    if (const std::string problem = key_problem(part); !problem.empty())
+      throw UserError(origin + ": key '" + escaped_key(part) + "': " + problem);
     if (part.find_first_of("[]") != std::string::npos) {
       throw UserError(origin + ": list items cannot be set one by one; set the whole list (" +
                       dotted.substr(0, dotted.find('[')) + "=[...])");

@@ -144,6 +144,32 @@ TEST(YamlDocumentsTest, ASecondDocumentIsRefusedNamingItsLine) {
   EXPECT_TRUE(Config::parse("", "empty.yaml").root().is_map());
 }
 
+// Keys are written back into config.yaml: control bytes, spaces and bytes beyond ASCII would
+// not read back as the same key (fuzz_config found a tab), so they are refused, escaped in the
+// message so that it stays one line; and the dump of what is accepted reloads the same.
+TEST(KeyCharactersTest, KeysThatWouldNotReadBackAreRefused) {
+  EXPECT_EQ(user_error([] { Config::parse("\"kernel_\\x01\\tze\": 3\n", "k.yaml"); }),
+            "k.yaml:1: key 'kernel_\\x01\\x09ze': keys are printable ASCII without spaces "
+            "(found byte 0x01)");
+  EXPECT_NE(user_error([] { Config::parse("\"a b\": 1\n", "k.yaml"); }).find("found byte 0x20"),
+            std::string::npos);
+  EXPECT_NE(user_error([] { Config::parse("caf\xc3\xa9: 1\n", "k.yaml"); }).find("0xc3"),
+            std::string::npos);
+  Config c;
+  // (A command line cannot hold a NUL byte; a tab or \x01 it can.)
+  const std::string message = user_error([&] {
+    c.apply_override(
+        "t\x01"
+        "al=1");
+  });
+  EXPECT_NE(message.find("key 't\\x01al': keys are printable ASCII without spaces (found byte "
+                         "0x01)"),
+            std::string::npos)
+      << message;
+  const Config ok = Config::parse("a_b-c: {d: 1}\n", "ok.yaml");
+  EXPECT_TRUE(Config::parse(ok.to_yaml(), "again.yaml").root().same_value(ok.root()));
+}
+
 TEST(YamlDocumentsTest, LoadRefusesAFileWithSeveralDocuments) {
   const fs::path dir = fs::temp_directory_path() / ("efflow_multi_" + std::to_string(::getpid()));
   fs::create_directories(dir);
