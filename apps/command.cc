@@ -131,7 +131,7 @@ void check_output_file(const std::string& option, const std::string& path,
   const fs::path file(path);
   if (file.has_parent_path() && !fs::is_directory(file.parent_path()))
     throw UserError(option + " '" + path + "': folder '" + file.parent_path().string() +
-                            "' does not exist");
+                    "' does not exist");
   const std::string wanted =
       extension.empty() ? "a file name" : "a file name ending in " + extension;
   if (fs::is_directory(file))
