@@ -21,6 +21,8 @@ inline constexpr int64_t kMaxSamples = 1000000;  // toy evaluation samples per N
 inline constexpr int64_t kMaxProjections = 100000;
 inline constexpr int64_t kMaxWorkers = 1024;  // threads or processes
 inline constexpr int64_t kMaxSeed = INT64_MAX;
+inline constexpr int64_t kMaxImageSize = 4096;  // pixels per side of a rendered camera view
+inline constexpr int64_t kMaxSteps = 1000000;   // simulation steps
 
 // Integer options, all parsed here so that each gets the same checks: a plain decimal integer
 // (no "1e11", no "0x10") in [min, max], else one line "--episodes: expected an integer in

@@ -103,11 +103,11 @@ void setup_collect(CLI::App& parent) {
       parent.add_subcommand("collect", "Collect scripted-expert demos (robomimic HDF5)");
   cmd->add_option("--task", args->task, "Task plugin name (lift, stack, ...)")->required();
   cmd->add_option("--variant", args->variant, "Task variant (D0, D1, D2)");
-  cmd->add_option("--episodes", args->episodes, "Successful episodes to keep");
+  add_int_option(cmd, "--episodes", args->episodes, "Successful episodes to keep", 1, kMaxEpisodes);
   cmd->add_option("--out", args->out, "Output .hdf5 file")->required();
   cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
   cmd->add_option("--seed", args->seed, "Collection seed");
-  cmd->add_option("--workers", args->workers, "Parallel episode workers");
+  add_int_option(cmd, "--workers", args->workers, "Parallel episode workers", 1, kMaxWorkers);
   cmd->callback([args] { run_collect(*args); });
 }
 

@@ -23,10 +23,6 @@ struct RenderArgs {
 
 void run_render(const RenderArgs& args) {
   check_output_file("--out", args.out, ".png");
-  if (args.size < 1)
-    throw UserError("--size must be at least 1 (got " + std::to_string(args.size) + ")");
-  if (args.steps < 0)
-    throw UserError("--expert-steps must be at least 0 (got " + std::to_string(args.steps) + ")");
   std::shared_ptr<Task> task =
       Registry::global().create<Task>(args.task, std::map<std::string, ParamValue>{}, "--task");
   task->reset(args.seed, args.variant, args.rotation);
@@ -52,9 +48,10 @@ void setup_render(CLI::App& parent) {
   cmd->add_option("--variant", args->variant, "Task variant");
   cmd->add_option("--seed", args->seed, "Episode seed");
   cmd->add_option("--out", args->out, "Output PNG")->required();
-  cmd->add_option("--size", args->size, "Pixels per camera view");
+  add_int_option(cmd, "--size", args->size, "Pixels per camera view", 1, kMaxImageSize);
   cmd->add_option("--rotation", args->rotation, "Scene rotation about the vertical (rad)");
-  cmd->add_option("--expert-steps", args->steps, "Run the scripted expert this many steps first");
+  add_int_option(cmd, "--expert-steps", args->steps,
+                 "Run the scripted expert this many steps first", 0, kMaxSteps);
   cmd->callback([args] { run_render(*args); });
 }
 

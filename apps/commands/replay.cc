@@ -45,9 +45,6 @@ void run_replay(const ReplayArgs& args) {
   if (args.demo && *args.demo < 0)
     throw UserError("--demo " + std::to_string(*args.demo) +
                     ": demo numbers start at 0 (leave --demo out to replay all demos)");
-  if (args.video_size < 1)
-    throw UserError("--video-size must be at least 1 (got " + std::to_string(args.video_size) +
-                    ")");
   if (!args.video.empty()) check_output_file("--video", args.video, ".mp4");
   data::RobomimicReader reader(args.file);
   nlohmann::json env_args;
@@ -117,7 +114,8 @@ void setup_replay(CLI::App& parent) {
   cmd->add_option("file", args->file, "robomimic .hdf5 dataset")->required();
   cmd->add_option("--demo", args->demo, "Demo number, 0 or more (default: all demos)");
   cmd->add_option("--video", args->video, "Write an MP4 (.mp4) of the cameras side by side");
-  cmd->add_option("--video-size", args->video_size, "Pixels per camera view in the video");
+  add_int_option(cmd, "--video-size", args->video_size, "Pixels per camera view in the video", 1,
+                 kMaxImageSize);
   cmd->callback([args] { run_replay(*args); });
 }
 

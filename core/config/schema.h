@@ -73,9 +73,12 @@ decltype(auto) with_block_context(const ConfigNode& block, F&& f) {
 // Creates the plugin a block names, e.g. create_plugin<Objective>(registry, config.at(
 // "policy.objective")). Errors from the plugin's factory are placed in the block
 // (with_block_context), e.g. "exp.yaml:4: policy.objective.delta_t: must be < eps".
+// `label`, when given, receives the component's PluginComponent::label() for later messages.
 template <class Interface>
-std::shared_ptr<Interface> create_plugin(const Registry& registry, const ConfigNode& block) {
+std::shared_ptr<Interface> create_plugin(const Registry& registry, const ConfigNode& block,
+                                         std::string* label = nullptr) {
   PluginChoice choice = resolve_plugin(registry, Interface::kKind, block);
+  if (label) *label = choice.component->label();
   return std::static_pointer_cast<Interface>(with_block_context(
       block, [&] { return registry.instantiate(*choice.component, choice.params, ""); }));
 }

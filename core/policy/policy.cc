@@ -11,6 +11,31 @@ class NormalizerSet : public nn::Module {
   std::string type_name() const override { return "NormalizerSet"; }
   void add(const std::string& key, std::shared_ptr<Normalizer> n) { register_module(key, n); }
 };
+
+// Runs a call into a component (policy.h: every call is guarded).
+template <class F>
+decltype(auto) guarded(const std::string& label, const char* kind, const char* call, F&& f) {
+  try {
+    return std::forward<F>(f)();
+  } catch (const UserError&) {
+    throw;
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (...) {
+    throw UserError((label.empty() ? std::string(kind) : label) + ": " + call +
+                    " failed: " + current_exception_text());
+  }
+}
+
+bool is_scalar(const Tensor& t) { return t.defined() && t.numel() == 1; }
+
+// A sampler's result must have the shape of its noise.
+void check_sample(const Tensor& x, const Tensor& x0, const std::string& label) {
+  if (x.defined() && x.shape() == x0.shape()) return;
+  throw UserError((label.empty() ? std::string("sampler") : label) + ": sample() returned " +
+                  (x.defined() ? "shape " + shape_string(x.shape()) : std::string("nothing")) +
+                  " for noise of shape " + shape_string(x0.shape()));
+}
 }  // namespace
 
 PolicyNetwork::PolicyNetwork(std::shared_ptr<Encoder> encoder, std::shared_ptr<VelocityField> field,
@@ -42,8 +67,10 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
       << "Policy: every component is required";
   shapes_.time_embedding_scale = components_.objective->time_embedding_scale();
   shapes_.second_time = components_.objective->uses_second_time();
-  components_.encoder->build(shapes_, rng);
-  components_.field->build(shapes_, components_.encoder->condition_spec(), rng);
+  const PolicyComponents& c = components_;
+  guarded(c.encoder_label, "encoder", "build()", [&] { c.encoder->build(shapes_, rng); });
+  guarded(c.field_label, "velocity_field", "build()",
+          [&] { c.field->build(shapes_, c.encoder->condition_spec(), rng); });
   if (shapes_.second_time && !components_.field->accepts_second_time()) {
     throw UserError(
         "policy: the objective needs a field with a second time input (r), and the "
@@ -89,13 +116,34 @@ TensorDict Policy::normalize_observations(const TensorDict& observations) const 
 
 Tensor Policy::condition(const TensorDict& observations) const {
   if (network_->encoder().condition_spec().dim == 0) return Tensor();
-  return network_->encoder().forward(normalize_observations(observations));
+  const TensorDict normalized = normalize_observations(observations);
+  return guarded(components_.encoder_label, "encoder", "forward()",
+                 [&] { return network_->encoder().forward(normalized); });
 }
 
 LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const {
   const Tensor condition = this->condition(observations);
   const Tensor x1 = network_->action_normalizer().normalize(actions);
-  return components_.objective->loss(network_->field(), x1, condition, rng);
+  const std::string& label = components_.objective_label;
+  LossTerms loss = guarded(label, "objective", "loss()", [&] {
+    return components_.objective->loss(network_->field(), x1, condition, rng);
+  });
+  const std::string who = label.empty() ? "objective" : label;
+  if (!is_scalar(loss.total)) {
+    throw UserError(who + ": loss() returned " +
+                    (loss.total.defined() ? "a total of shape " + shape_string(loss.total.shape())
+                                          : std::string("no total")) +
+                    "; expected a scalar");
+  }
+  for (const auto& [name, term] : loss.terms) {
+    if (!is_scalar(term)) {
+      throw UserError(
+          who + ": loss() returned term '" + name + "' " +
+          (term.defined() ? "of shape " + shape_string(term.shape()) : std::string("undefined")) +
+          "; expected a scalar");
+    }
+  }
+  return loss;
 }
 
 Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, int64_t candidates,
@@ -113,15 +161,19 @@ Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, in
   }
   const Tensor x0 = Tensor::randn({batch * candidates, shapes_.horizon, shapes_.action_dim}, rng,
                                   network_->action_normalizer().scale().dtype());
-  const Tensor x = components_.sampler->sample(network_->field(), condition, x0, nfe, rng, trace);
+  const Tensor x = guarded(components_.sampler_label, "sampler", "sample()", [&] {
+    return components_.sampler->sample(network_->field(), condition, x0, nfe, rng, trace);
+  });
+  check_sample(x, x0, components_.sampler_label);
   const Tensor actions = network_->action_normalizer().unnormalize(x);
   return reshape(actions, {batch, candidates, shapes_.horizon, shapes_.action_dim});
 }
 
-Policy Policy::with_sampler(std::shared_ptr<Sampler> sampler) const {
+Policy Policy::with_sampler(std::shared_ptr<Sampler> sampler, std::string label) const {
   EFFLOW_CHECK(sampler) << "Policy::with_sampler: no sampler";
   Policy copy(*this);
   copy.components_.sampler = std::move(sampler);
+  copy.components_.sampler_label = std::move(label);
   return copy;
 }
 
@@ -131,7 +183,10 @@ Tensor Policy::sample_from_noise(const TensorDict& observations, const Tensor& x
   EFFLOW_CHECK(x0.dim() == 3 && x0.size(1) == shapes_.horizon && x0.size(2) == shapes_.action_dim)
       << "Policy::sample_from_noise: noise " << shape_string(x0.shape());
   const Tensor condition = this->condition(observations);
-  const Tensor x = components_.sampler->sample(network_->field(), condition, x0, nfe, rng);
+  const Tensor x = guarded(components_.sampler_label, "sampler", "sample()", [&] {
+    return components_.sampler->sample(network_->field(), condition, x0, nfe, rng);
+  });
+  check_sample(x, x0, components_.sampler_label);
   return network_->action_normalizer().unnormalize(x);
 }
 

@@ -42,8 +42,17 @@ struct PolicyComponents {
   std::shared_ptr<VelocityField> field;
   std::shared_ptr<Objective> objective;
   std::shared_ptr<Sampler> sampler;
+  // Who each one is, for errors raised in its code ("plugin objective/fabo (library ...)",
+  // PluginComponent::label()); empty: its kind alone.
+  std::string encoder_label, field_label, objective_label, sampler_label;
 };
 
+// Every call into a component (build, forward, loss, sample) is guarded: the components are
+// plugins, outside efflow, so an exception other than UserError or std::bad_alloc that escapes
+// one (a bug, a failed check of efflow's own code it called wrongly) becomes a UserError naming
+// the component and the call, and loss() must return a defined one-element total and one-element
+// terms (a NaN total is the trainer's to report: training diverged). std::bad_alloc passes
+// unchanged: it is almost always a size from the config.
 class EFFLOW_EXPORT Policy {
  public:
   // Completes `shapes` with what the objective implies (time scale, second time), builds the
@@ -76,7 +85,7 @@ class EFFLOW_EXPORT Policy {
   const Sampler& sampler() const { return *components_.sampler; }
   // The same policy (network, normalisers and objective shared, not copied) sampled by
   // `sampler`: a DDPM-trained policy evaluated with DDIM, for instance.
-  Policy with_sampler(std::shared_ptr<Sampler> sampler) const;
+  Policy with_sampler(std::shared_ptr<Sampler> sampler, std::string label = "") const;
 
  private:
   TensorDict normalize_observations(const TensorDict& observations) const;

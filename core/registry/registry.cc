@@ -77,17 +77,6 @@ std::string joined(const std::vector<std::string>& items) {
   return out;
 }
 
-// What an exception in plugin code says, whatever it is.
-std::string current_exception_text() {
-  try {
-    throw;
-  } catch (const std::exception& error) {
-    return error.what();
-  } catch (...) {
-    return "an exception that is not a std::exception";
-  }
-}
-
 }  // namespace
 
 std::vector<std::string> Registry::known_kinds() {
@@ -298,8 +287,7 @@ const PluginComponent& Registry::find(const std::string& kind, const std::string
 std::shared_ptr<void> Registry::instantiate(const PluginComponent& component, const Params& params,
                                             const std::string& context) const {
   const std::string prefix = context.empty() ? "" : context + ": ";
-  const std::string plugin = "plugin " + component.kind + "/" + component.name + " (library " +
-                             component.library_path + ")";
+  const std::string plugin = component.label();
   std::shared_ptr<void> object;
   try {
     object = component.entry->create(params);

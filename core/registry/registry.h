@@ -29,6 +29,11 @@ struct PluginComponent {
   std::string library_name;
   std::string library_version;
   const EfflowPluginEntry* entry = nullptr;
+
+  // "plugin objective/fabo (library /.../efflow_plugin_objectives.so)", for messages.
+  std::string label() const {
+    return "plugin " + kind + "/" + name + " (library " + library_path + ")";
+  }
 };
 
 class EFFLOW_EXPORT Registry {

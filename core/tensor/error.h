@@ -24,6 +24,18 @@ class EFFLOW_EXPORT InternalError : public std::logic_error {
   explicit InternalError(const std::string& message) : std::logic_error(message) {}
 };
 
+// What the exception being handled says, whatever it is; call only inside a catch block. For
+// messages about code outside efflow (a plugin) that may throw anything.
+inline std::string current_exception_text() {
+  try {
+    throw;
+  } catch (const std::exception& error) {
+    return error.what();
+  } catch (...) {
+    return "an exception that is not a std::exception";
+  }
+}
+
 namespace detail {
 // Collects the streamed message and throws from its destructor-less finisher.
 class CheckFailure {

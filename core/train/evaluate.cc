@@ -236,7 +236,7 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   with_block_context(section ? *section : config.root(), [&] { sel.check(shapes.horizon); });
   const Registry* registry = &Registry::global();
   if (const ConfigNode* extra = section ? section->find("extra_sampler") : nullptr) {
-    e.extra_sampler = create_plugin<Sampler>(*registry, *extra);
+    e.extra_sampler = create_plugin<Sampler>(*registry, *extra, &e.extra_sampler_label);
     e.extra_sampler_type = extra->at("type").as_string();
     for (int64_t n : p.get_int_list("extra_nfe")) e.extra_nfe.push_back(static_cast<int>(n));
     if (e.extra_nfe.empty()) section->at("extra_nfe").fail("expected the NFEs of extra_sampler");
@@ -254,8 +254,8 @@ std::vector<RolloutResult> SimEvaluation::run(const Policy& policy) const {
   if (extra_sampler && !extra_nfe.empty()) {
     RolloutOptions extra = options;
     extra.nfe = extra_nfe;
-    for (RolloutResult& r :
-         run_rollouts(policy.with_sampler(extra_sampler), features, make_task, extra)) {
+    for (RolloutResult& r : run_rollouts(policy.with_sampler(extra_sampler, extra_sampler_label),
+                                         features, make_task, extra)) {
       r.sampler = extra_sampler_type;
       results.push_back(std::move(r));
     }
@@ -328,7 +328,9 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
     ConfigNode block = ConfigNode::map();
     block.set("type", ConfigNode::from_string(overrides.sampler));
     try {
-      swapped = e.policy->with_sampler(create_plugin<Sampler>(registry, block));
+      std::string label;
+      std::shared_ptr<Sampler> sampler = create_plugin<Sampler>(registry, block, &label);
+      swapped = e.policy->with_sampler(std::move(sampler), std::move(label));
     } catch (const UserError& error) {
       throw UserError(std::string("--sampler: ") + error.what());
     }

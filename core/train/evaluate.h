@@ -57,6 +57,7 @@ struct SimEvaluation {
   RolloutOptions options;
   std::shared_ptr<Sampler> extra_sampler;  // null: none
   std::string extra_sampler_type;
+  std::string extra_sampler_label;  // PluginComponent::label(), for its errors
   std::vector<int> extra_nfe;
   std::vector<ObservationFeature> features;
   std::function<std::shared_ptr<Task>()> make_task;

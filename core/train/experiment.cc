@@ -77,15 +77,15 @@ std::string sim_variant(const Config& config, const Task& task) {
 PolicyComponents policy_components(const Config& config, const Registry& registry) {
   const ConfigNode& policy = config.at("policy");
   PolicyComponents c;
-  c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"));
-  c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"));
-  c.objective = create_plugin<Objective>(registry, policy.at("objective"));
+  c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"), &c.encoder_label);
+  c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"), &c.field_label);
+  c.objective = create_plugin<Objective>(registry, policy.at("objective"), &c.objective_label);
   if (const ConfigNode* sampler = policy.find("sampler")) {
-    c.sampler = create_plugin<Sampler>(registry, *sampler);
+    c.sampler = create_plugin<Sampler>(registry, *sampler, &c.sampler_label);
   } else {
     ConfigNode block = ConfigNode::map();
     block.set("type", ConfigNode::from_string(c.objective->default_sampler()));
-    c.sampler = create_plugin<Sampler>(registry, block);
+    c.sampler = create_plugin<Sampler>(registry, block, &c.sampler_label);
   }
   return c;
 }

@@ -279,4 +279,30 @@ TEST_F(CliTest, APluginWhoseFactoryThrowsIsBadInputNamingItsLibrary) {
                 library + ") failed to construct: boom\n");
 }
 
+// A plugin objective whose loss() throws or returns something that is not a scalar total stops
+// training with one line naming the plugin and its library, exit 2, and leaves no run folder.
+TEST_F(CliTest, APluginWhoseLossBreaksItsContractIsBadInputNamingItsLibrary) {
+  const std::string library =
+      fs::canonical(EFFLOW_FIXTURE_PLUGIN_DIR "/hostile/efflow_plugin_hostile_widgets.so").string();
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"loss_throws", "loss() failed: loss exploded"},
+      {"loss_without_total", "loss() returned no total; expected a scalar"},
+      {"loss_vector_total", "loss() returned a total of shape [3]; expected a scalar"},
+  };
+  for (const auto& [name, expected] : cases) {
+    const fs::path out = dir_ / name;
+    const CommandResult run =
+        efflow("train configs/experiments/toy_cfm.yaml 'policy.objective={type: " + name +
+                   "}' train.steps=2 --out " + out.string(),
+               "hostile");
+    EXPECT_EQ(run.exit_code, 2) << name << ": " << run.err;
+    const std::string line =
+        "plugin objective/" + name + " (library " + library + "): " + expected + "\n";
+    ASSERT_GE(run.err.size(), line.size()) << run.err;
+    EXPECT_EQ(run.err.substr(run.err.size() - line.size()), line) << run.err;
+    EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+    EXPECT_FALSE(fs::exists(out)) << out;
+  }
+}
+
 }  // namespace

@@ -122,6 +122,14 @@ TEST_F(DataCliTest, ReplayAndRenderCheckTheirOptionsFirst) {
       "--video '" + dir_.string() + "' is a folder; expected a file name ending in .mp4");
   expect_refused({"render", "--task", "lift", "--out", missing + "/frame.png"},
                  "--out '" + missing + "/frame.png': folder '" + missing + "' does not exist");
+  // Sizes and counts are checked alike while the command line is parsed (apps/command.h).
+  expect_refused({"replay", file, "--video-size", "0"},
+                 "--video-size: expected an integer in [1, 4096], got '0' (see efflow --help)");
+  expect_refused({"render", "--task", "lift", "--size", "100000", "--out", missing + "/f.png"},
+                 "--size: expected an integer in [1, 4096], got '100000' (see efflow --help)");
+  expect_refused(
+      {"render", "--task", "lift", "--expert-steps", "-1", "--out", missing + "/f.png"},
+      "--expert-steps: expected an integer in [0, 1000000], got '-1' (see efflow --help)");
   EXPECT_FALSE(fs::exists(missing));
 }
 
@@ -139,9 +147,9 @@ TEST_F(DataCliTest, CollectWithABadOptionLeavesAnExistingFileAsItWas) {
   const fs::path out = dir_ / "out/demos.hdf5";
   { std::ofstream(out, std::ios::binary) << "demos collected last week"; }
   expect_refused({"collect", "--task", "lift", "--episodes", "-5", "--out", out.string()},
-                 "--episodes must be at least 1 (got -5)");
+                 "--episodes: expected an integer in [1, 100000], got '-5' (see efflow --help)");
   expect_refused({"collect", "--task", "lift", "--workers", "0", "--out", out.string()},
-                 "--workers must be at least 1 (got 0)");
+                 "--workers: expected an integer in [1, 1024], got '0' (see efflow --help)");
   expect_refused(
       {"collect", "--task", "lift", "--out", (dir_ / "out").string()},
       "--out '" + (dir_ / "out").string() + "' is a folder; expected a file name ending in .hdf5");

@@ -1,12 +1,13 @@
 // Libraries whose own code fails, for the loader's and the factory's error paths. Built three
 // ways: by default test_widget components whose factories throw (a std::exception, bad_alloc,
-// a foreign exception) or return null, one with a bounded size parameter and an objective
-// whose factory throws (for `efflow train`); with
+// a foreign exception) or return null, one with a bounded size parameter, an objective whose
+// factory throws and objectives whose loss() breaks its contract (for `efflow train`); with
 // BOGUS_KIND a component of a kind no interface defines; with THROWING_DESCRIPTOR an entry
 // point that throws while building its entries.
 #include <new>
 #include <stdexcept>
 
+#include "efflow/policy/objective.h"
 #include "efflow/registry/plugin_abi.h"
 #include "test_widget.h"
 
@@ -33,10 +34,21 @@ std::vector<efflow::ParamSpec> exploding_params() {
 }
 #else
 struct NotAStdException {};
-// Stands in for efflow::Objective: its factory throws before anything could use the object.
-struct ObjectiveKind {
-  static constexpr const char* kKind = "objective";
-  virtual ~ObjectiveKind() = default;
+
+// Objectives whose loss() breaks its contract, for the guard around every call into a policy
+// component (policy.h): it throws, returns no total, or returns a total that is not a scalar.
+enum class LossFault { kThrows, kNoTotal, kVectorTotal };
+template <LossFault kFault>
+struct BrokenObjective : efflow::Objective {
+  efflow::LossTerms loss(const efflow::VelocityField&, const efflow::Tensor& x1,
+                         const efflow::Tensor&, efflow::Rng&) const override {
+    if (kFault == LossFault::kThrows) throw std::runtime_error("loss exploded");
+    efflow::LossTerms terms;
+    if (kFault == LossFault::kVectorTotal) terms.total = efflow::Tensor::zeros({3});
+    (void)x1;
+    return terms;
+  }
+  std::string default_sampler() const override { return "euler"; }
 };
 #endif
 
@@ -71,10 +83,24 @@ EFFLOW_PLUGIN_LIBRARY(
                                      }),
     efflow::plugin_entry<TestWidget>("nothing", "its factory returns null", {},
                                      [](const Params&) -> TestWidget* { return nullptr; }),
-    efflow::plugin_entry<ObjectiveKind>("throwing", "an objective whose factory throws", {},
-                                        [](const Params&) -> ObjectiveKind* {
-                                          throw std::runtime_error("boom");
-                                        }),
+    efflow::plugin_entry<efflow::Objective>("throwing", "an objective whose factory throws", {},
+                                            [](const Params&) -> efflow::Objective* {
+                                              throw std::runtime_error("boom");
+                                            }),
+    efflow::plugin_entry<efflow::Objective>("loss_throws", "an objective whose loss() throws", {},
+                                            [](const Params&) {
+                                              return new BrokenObjective<LossFault::kThrows>();
+                                            }),
+    efflow::plugin_entry<efflow::Objective>("loss_without_total",
+                                            "an objective whose loss() returns no total", {},
+                                            [](const Params&) {
+                                              return new BrokenObjective<LossFault::kNoTotal>();
+                                            }),
+    efflow::plugin_entry<efflow::Objective>("loss_vector_total",
+                                            "an objective whose loss() total has 3 elements", {},
+                                            [](const Params&) {
+                                              return new BrokenObjective<LossFault::kVectorTotal>();
+                                            }),
     efflow::plugin_entry<TestWidget>("sized", "a size with an upper bound",
                                      {{"width", ParamType::kInt, int64_t{64}, "a layer width",
                                        efflow::ParamDomain::between(1, 65536)}},
