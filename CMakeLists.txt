@@ -6,6 +6,9 @@ option(EFFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(EFFLOW_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 # libFuzzer targets of tests/fuzz (clang only; scripts/fuzz.sh builds them in build-fuzz/).
 option(EFFLOW_FUZZ "Build the libFuzzer targets of tests/fuzz (clang)" OFF)
+# Sanitizers for every target, e.g. -DEFFLOW_SANITIZE=address,undefined: scripts/test-sanitize.sh
+# builds the suite so in build-sanitize/ and runs it. Any report stops the program (no recovery).
+set(EFFLOW_SANITIZE "" CACHE STRING "Sanitizers for every target (e.g. address,undefined)")
 # -march=native by default because efflow is built where it runs; set e.g. x86-64-v3 for a
 # binary that must run on other machines.
 set(EFFLOW_ARCH "native" CACHE STRING "Value passed to -march (native, x86-64-v3, ...)")
@@ -24,6 +27,11 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -march=${EFFLOW_ARCH})
 # GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen uses them.
 add_compile_options(-Wno-maybe-uninitialized)
+if(EFFLOW_SANITIZE)
+  add_compile_options(-fsanitize=${EFFLOW_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${EFFLOW_SANITIZE})
+endif()
 
 include(GNUInstallDirs)
 # The installed `efflow` finds libefflow_core beside it without LD_LIBRARY_PATH. After

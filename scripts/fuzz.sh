@@ -55,15 +55,19 @@ for t in "${targets[@]}"; do
   (cd "$work/$t" && nice "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" \
      -artifact_prefix="$artifacts" -print_final_stats=1 -rss_limit_mb=4096 -timeout=30 \
      ${FUZZ_ARGS:-} "$corpus") >"$log" 2>&1 || rc=$?
-  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
+  # Without -fork the final stats count the executions; with -fork=N the last "#N:" status
+  # line does (a grep that finds nothing must not end the script: set -e, pipefail).
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1 || true)
   if [[ -z $execs ]]; then
-    execs=$(grep -Eo '^#[0-9]+' "$log" | tail -1 | tr -d '#')
+    execs=$(grep -Eo '^#[0-9]+' "$log" | tail -1 | tr -d '#' || true)
   fi
   cov=$(grep -Eo 'cov: [0-9]+' "$log" | tail -1 | grep -Eo '[0-9]+' || true)
   ft=$(grep -Eo 'ft: [0-9]+' "$log" | tail -1 | grep -Eo '[0-9]+' || true)
+  # -fork=N with -ignore_crashes=1 keeps going past findings; its status lines count them.
+  crashes=$(grep -Eo 'oom/timeout/crash: [0-9/]+' "$log" | tail -1 | cut -d' ' -f2 || true)
   found=$(find "$artifacts" -type f | sort)
   if [[ -n $found ]]; then
-    result="FOUND: $(echo "$found" | tr '\n' ' ')(log: $log)"
+    result="FOUND $(echo "$found" | wc -l) artifacts${crashes:+ (oom/timeout/crash $crashes)}: $artifacts (log: $log)"
     status=1
   elif [[ $rc -ne 0 ]]; then
     result="exit $rc without an artifact (log: $log)"

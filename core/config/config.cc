@@ -2,6 +2,7 @@
 #include "efflow/config/config.h"
 
 #include <dlfcn.h>
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -250,6 +251,43 @@ std::string key_problem(const std::string& key) {
       std::snprintf(code, sizeof code, "0x%02x", c);
       return std::string("keys are printable ASCII without spaces (found byte ") + code + ")";
     }
+  }
+  return "";
+}
+
+// "" when `text` is well-formed UTF-8; else where it is not. YAML text is Unicode, and yaml-cpp
+// writes a string with malformed bytes back as other bytes, so such a value would not read back
+// the same from a run's config.yaml (found by fuzz_config).
+std::string utf8_problem(const std::string& text) {
+  const auto* s = reinterpret_cast<const unsigned char*>(text.data());
+  const size_t n = text.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned char c = s[i];
+    size_t length = 0;
+    uint32_t code = 0, least = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xe0) == 0xc0) {
+      length = 2, code = c & 0x1f, least = 0x80;
+    } else if ((c & 0xf0) == 0xe0) {
+      length = 3, code = c & 0x0f, least = 0x800;
+    } else if ((c & 0xf8) == 0xf0) {
+      length = 4, code = c & 0x07, least = 0x10000;
+    }
+    bool ok = length > 0 && i + length <= n;
+    for (size_t k = 1; ok && k < length; ++k) {
+      ok = (s[i + k] & 0xc0) == 0x80;
+      code = (code << 6) | (s[i + k] & 0x3f);
+    }
+    // Overlong forms, UTF-16 surrogates and code points past U+10FFFF are malformed too.
+    if (ok) ok = code >= least && code <= 0x10ffff && !(code >= 0xd800 && code <= 0xdfff);
+    if (!ok) {
+      char where[64];
+      std::snprintf(where, sizeof where, "byte 0x%02x at offset %zu", c, i);
+      return where;
+    }
+    i += length;
   }
   return "";
 }
@@ -524,6 +562,9 @@ class ConfigBuilder {
 
   void convert_scalar(const YAML::Node& yaml, ConfigNode& node) const {
     const std::string& text = yaml.Scalar();
+    if (const std::string problem = utf8_problem(text); !problem.empty()) {
+      node.fail("expected UTF-8 text, found a malformed sequence (" + problem + ")");
+    }
     const std::string& tag = yaml.Tag();
     const std::string core = "tag:yaml.org,2002:";
     if (tag == "!" || tag == core + "str") {  // quoted, or explicitly a string
@@ -604,31 +645,75 @@ int document_marker_line(const std::string& text, int content_line) {
   return content_line + 1;
 }
 
+// Notes where a second document starts and ignores every other event.
+class DocumentCounter : public YAML::EventHandler {
+ public:
+  int documents = 0;
+  YAML::Mark second;
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    if (documents++ == 1) second = mark;
+  }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
+// Whether a line in (0, last_line] (0-based) starts with a document marker `---` or `...`.
+bool has_document_marker(const std::string& text, int last_line) {
+  std::stringstream stream(text);
+  int index = 0;
+  for (std::string line; std::getline(stream, line) && index <= last_line; ++index) {
+    if (index > 0 && (line.rfind("---", 0) == 0 || line.rfind("...", 0) == 0)) return true;
+  }
+  return false;
+}
+
 // `root_path` is the key path the text is the value of ("" for a file; "train.lr" for the
 // override train.lr=...), so that messages about its scalars name the key.
 ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool with_lines,
                       const std::string& root_path = "") {
-  std::vector<YAML::Node> documents;
-  try {
-    documents = YAML::LoadAll(text);
-  } catch (const YAML::Exception& error) {
+  const auto invalid = [&](const YAML::Mark& mark, const std::string& what) {
     std::string where = origin;
-    if (error.mark.line >= 0) {
-      where +=
-          ":" + std::to_string(error.mark.line + 1) + ":" + std::to_string(error.mark.column + 1);
+    if (mark.line >= 0) {
+      where += ":" + std::to_string(mark.line + 1) + ":" + std::to_string(mark.column + 1);
     }
-    throw UserError(where + ": invalid YAML: " + error.msg);
+    return UserError(where + ": invalid YAML: " + what);
+  };
+  YAML::Node document;
+  DocumentCounter counter;
+  try {
+    document = YAML::Load(text);
+    // yaml-cpp's Load() reads the first document and drops the rest without a word, so a config
+    // pasted after a `---` would silently not count: the documents are counted, by a parser asked
+    // for two at most, since 0.7's LoadAll() loops forever on some malformed input (a lone ",",
+    // jbeder/yaml-cpp#1040; found by fuzz_config).
+    std::istringstream stream(text);
+    YAML::Parser parser(stream);
+    for (int i = 0; i < 2 && parser.HandleNextDocument(counter); ++i) {
+    }
+  } catch (const YAML::Exception& error) {
+    throw invalid(error.mark, error.msg);
   }
-  // yaml-cpp's Load() reads the first document and drops the rest without a word, so a config
-  // pasted after a `---` would silently not count.
-  if (documents.size() > 1) {
-    const int line = document_marker_line(text, std::max(0, documents[1].Mark().line));
+  if (counter.documents > 1) {
+    // The same malformed input makes the parser report a "document" where no marker is: content
+    // it could not place in the first one (",", "]").
+    if (!has_document_marker(text, std::max(0, counter.second.line))) {
+      throw invalid(counter.second, "content outside the document (a stray ',', ']' or '}'?)");
+    }
+    const int line = document_marker_line(text, std::max(0, counter.second.line));
     throw UserError(origin + (with_lines ? ":" + std::to_string(line) : std::string()) +
                     ": a second YAML document starts here; a config is one document (remove "
                     "the '---' and merge the keys, or put the rest in its own file)");
   }
-  if (documents.empty()) documents.emplace_back();
-  return ConfigBuilder(origin, with_lines).convert(documents[0], root_path);
+  return ConfigBuilder(origin, with_lines).convert(document, root_path);
 }
 
 ConfigNode parse_document(const std::string& text, const std::string& origin) {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 
 #include "efflow/tensor/error.h"
@@ -649,6 +650,14 @@ bool RobomimicReader::has(const std::string& demo, const std::string& dataset) c
   });
 }
 
+namespace {
+size_t physical_memory_bytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  return pages > 0 && page > 0 ? static_cast<size_t>(pages) * static_cast<size_t>(page)
+                               : std::numeric_limits<size_t>::max();
+}
+}  // namespace
+
 Array RobomimicReader::read(const std::string& demo, const std::string& dataset) const {
   const std::string where = "data/" + demo + "/" + dataset;
   return impl_->guard(where, [&] {
@@ -659,9 +668,10 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
     std::vector<hsize_t> dims(space.getSimpleExtentNdims());
     space.getSimpleExtentDims(dims.data());
     size_t count = 1;
+    bool overflow = false;
     for (hsize_t d : dims) {
       out.shape.push_back(static_cast<int64_t>(d));
-      count *= d;
+      overflow |= __builtin_mul_overflow(count, static_cast<size_t>(d), &count);
     }
     const H5T_class_t cls = ds.getTypeClass();
     const bool integer_enum =
@@ -674,8 +684,21 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
       impl_->fail("dataset '" + where + "' has " + std::to_string(out.shape.size()) +
                   " dimensions, expected 2 (steps, values per step)");
     if (count == 0) return out;
-    if (cls == H5T_INTEGER && ds.getIntType().getSize() == 1 &&
-        ds.getIntType().getSign() == H5T_SGN_NONE) {
+    const bool as_bytes = cls == H5T_INTEGER && ds.getIntType().getSize() == 1 &&
+                          ds.getIntType().getSign() == H5T_SGN_NONE;
+    // A damaged header can claim any shape (found by fuzz_robomimic): refuse what could never
+    // fit in memory instead of failing inside the allocator.
+    const size_t element = as_bytes ? 1 : sizeof(double);
+    size_t bytes = 0;
+    overflow |= __builtin_mul_overflow(count, element, &bytes);
+    const size_t memory = physical_memory_bytes();
+    if (overflow || bytes > memory) {
+      std::string shape;
+      for (int64_t d : out.shape) shape += (shape.empty() ? "" : ", ") + std::to_string(d);
+      impl_->fail("dataset '" + where + "' claims shape [" + shape + "], more than this " +
+                  "machine's " + std::to_string(memory >> 20) + " MiB of memory (a damaged file?)");
+    }
+    if (as_bytes) {
       // uint8 (images) stays bytes; int8 would lose its sign there, so it becomes values.
       out.bytes.resize(count);
       ds.read(out.bytes.data(), H5::PredType::NATIVE_UINT8);

@@ -244,6 +244,15 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
     section->at("extra_nfe").fail("given without eval.extra_sampler");
   }
   e.features = experiment.data->observation_features();
+  // Up to 64 windows spread evenly over the training rows (the same ones at every evaluation),
+  // at eval.velocity_nfe steps or along the first evaluated chain when it is longer (DDPM's
+  // sampler runs its whole chain of 100 and refuses other counts).
+  e.velocity_nfe = static_cast<int>(p.get_int("velocity_nfe"));
+  if (!e.options.nfe.empty()) e.velocity_nfe = std::max(e.velocity_nfe, e.options.nfe.front());
+  const int64_t rows = experiment.data->size(), windows = std::min<int64_t>(64, rows);
+  std::vector<int64_t> index(windows);
+  for (int64_t i = 0; i < windows; ++i) index[i] = i * rows / windows;
+  if (windows > 0) e.velocity_observations = experiment.data->rows(index).observations;
   const Config copy = config;
   e.make_task = [registry, copy] { return make_sim_task(copy, *registry); };
   return e;
@@ -261,6 +270,16 @@ std::vector<RolloutResult> SimEvaluation::run(const Policy& policy) const {
     }
   }
   return results;
+}
+
+double SimEvaluation::velocity_change(const Policy& policy) const {
+  if (velocity_nfe < 2 || velocity_observations.empty()) return std::nan("");
+  const int64_t windows = velocity_observations.begin()->second.size(0);
+  // Its own noise stream: measuring must not move the trainer's RNG (exact resume).
+  Rng rng(options.seed);
+  SampleTrace trace;
+  policy.sample(velocity_observations, windows, velocity_nfe, 1, rng, &trace);
+  return mean_velocity_change(trace);
 }
 
 std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
@@ -381,7 +400,8 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   };
   for (int nfe : evaluation.options.nfe) run_one(policy, nfe, overrides.sampler);
   if (evaluation.extra_sampler) {
-    const Policy extra = e.policy->with_sampler(evaluation.extra_sampler);
+    const Policy extra =
+        e.policy->with_sampler(evaluation.extra_sampler, evaluation.extra_sampler_label);
     for (int nfe : evaluation.extra_nfe) run_one(extra, nfe, evaluation.extra_sampler_type);
   }
   nlohmann::json j = {{"task", e.task_name},
@@ -406,6 +426,9 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
                        {"episodes", episodes}});
   }
   j["results"] = per_nfe;
+  const double velocity_change = evaluation.velocity_change(policy);
+  j["velocity_nfe"] = evaluation.velocity_nfe;
+  j["velocity_change"] = std::isfinite(velocity_change) ? nlohmann::json(velocity_change) : nullptr;
   if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
   const std::string text = j.dump(2);
   write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");

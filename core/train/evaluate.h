@@ -61,7 +61,15 @@ struct SimEvaluation {
   std::vector<int> extra_nfe;
   std::vector<ObservationFeature> features;
   std::function<std::shared_ptr<Task>()> make_task;
+  // The velocity change along the sampling path (policy/metrics.h) at `velocity_nfe` steps of
+  // the policy's own sampler (eval.velocity_nfe, or the first eval.nfe when larger), on fixed
+  // observation windows of the training data, from noise of the evaluation seed: how straight the
+  // learned paths are, beside the success rate.
+  TensorDict velocity_observations;  // [K, To, ...] raw
+  int velocity_nfe = 10;
   EFFLOW_EXPORT std::vector<RolloutResult> run(const Policy& policy) const;
+  // NaN when velocity_nfe < 2 (one step has no change to measure) or there are no windows.
+  EFFLOW_EXPORT double velocity_change(const Policy& policy) const;
 };
 EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
 // {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.

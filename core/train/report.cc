@@ -38,10 +38,12 @@ struct RunData {
   std::vector<std::string> labels;  // the policy's own sampler first, each by NFE
   double train_s = 0, eval_s = 0;
   int64_t steps = 0;
+  // Velocity change along the sampling path: toy eval.json, or the last evaluation of a
+  // simulated run that measured it (NaN: not measured, runs from before it was).
+  double velocity_change = std::nan("");
   // Toy.
   std::vector<int> nfe;
   std::vector<double> sw;
-  double velocity_change = 0;
 };
 
 // Cells: the runs of one setting over its seeds.
@@ -122,6 +124,7 @@ RunData read_run(const std::string& run_dir) {
         p.ms = j["eval"].value("decision_ms_" + label, 0.0);
         r.evals[label].push_back(p);
       }
+      if (j.contains("velocity_change")) r.velocity_change = j["velocity_change"].get<double>();
     } else if (j.contains("loss")) {
       const double elapsed = j.value("elapsed_s", 0.0);
       if (elapsed < previous) {
@@ -147,7 +150,8 @@ RunData read_run(const std::string& run_dir) {
       r.toy = true;
       r.nfe = j["nfe"].get<std::vector<int>>();
       r.sw = j["sliced_wasserstein"].get<std::vector<double>>();
-      r.velocity_change = j.value("velocity_change", 0.0);
+      if (j.contains("velocity_change") && j["velocity_change"].is_number())
+        r.velocity_change = j["velocity_change"].get<double>();
     }
   }
   return r;
@@ -457,6 +461,8 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
   Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
   Figure curves("Learning curves" + where + ", first NFE", "training step", "success");
   Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
+  std::vector<std::string> bar_names;
+  std::vector<double> bar_values, bar_errors;
   nfe.log_x().y_range(0, 1);
   curves.y_range(0, 1);
   speed.log_x().y_range(0, 1);
@@ -502,8 +508,24 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
       curve.high.push_back(std::min(1.0, s.mean + spread(s)));
     }
     curves.add(curve);
+    std::vector<double> vc;
+    for (const RunData& r : c.runs) {
+      if (std::isfinite(r.velocity_change)) vc.push_back(r.velocity_change);
+    }
+    if (!vc.empty()) {
+      const Stat v = stat_of(vc);
+      bar_names.push_back(name);
+      bar_values.push_back(v.mean);
+      bar_errors.push_back(spread(v));
+    }
   }
   w.figure(nfe, "success_vs_nfe" + suffix, "success_vs_nfe" + where);
+  if (!bar_names.empty()) {
+    // At the end of training, on the same training windows for every method (evaluate.h).
+    Figure velocity("Velocity change along the sampling path" + where, "", "mean |v_{i+1} - v_i|");
+    velocity.bars(bar_names, bar_values, bar_errors);
+    w.figure(velocity, "velocity_change" + suffix, "velocity_change" + where);
+  }
   w.figure(curves, "learning_curves" + suffix, "learning_curves" + where);
   w.figure(speed, "success_vs_ms" + suffix, "success_vs_ms" + where);
 }

@@ -359,6 +359,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   auto evaluate_now = [&](int64_t step) {
     const auto start = std::chrono::steady_clock::now();
     const std::vector<RolloutResult> results = evaluation->run(evaluated);
+    const double velocity_change = evaluation->velocity_change(evaluated);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     // eval_s lets tables separate training time from evaluation time (elapsed_s has both).
@@ -366,6 +367,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                            {"epoch", epoch_of(step)},
                            {"eval", nlohmann::json::parse(rollout_summary_text(results))},
                            {"eval_s", seconds}};
+    if (std::isfinite(velocity_change)) line["velocity_change"] = velocity_change;
     metrics << line.dump() << "\n" << std::flush;
     const double score = results.front().success_rate;
     char text[48];

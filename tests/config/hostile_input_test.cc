@@ -144,6 +144,35 @@ TEST(YamlDocumentsTest, ASecondDocumentIsRefusedNamingItsLine) {
   EXPECT_TRUE(Config::parse("", "empty.yaml").root().is_map());
 }
 
+// yaml-cpp 0.7 loops forever counting the documents of a lone "," (LoadAll), and reads it as an
+// empty document otherwise: it is malformed YAML, refused at once (found by fuzz_config).
+TEST(YamlDocumentsTest, StrayFlowCharactersAreInvalidYamlNotAnEndlessLoop) {
+  for (const char* text : {",", ",2", ",\x12@", "]"}) {
+    const std::string message = user_error([&] { Config::parse(text, "stray.yaml"); });
+    EXPECT_EQ(message.rfind("stray.yaml:1:", 0), 0u) << text << ": " << message;
+    EXPECT_NE(message.find("invalid YAML"), std::string::npos) << text << ": " << message;
+  }
+}
+
+// Strings are written back into config.yaml too; malformed UTF-8 would come back as other bytes
+// (found by fuzz_config), so it is refused at its key. Well-formed UTF-8 reads back the same.
+TEST(ValueCharactersTest, MalformedUtf8IsRefusedAndUnicodeRoundTrips) {
+  EXPECT_EQ(user_error([] { Config::parse("name: caf\xc3\n", "u.yaml"); }),
+            "u.yaml:1: name: expected UTF-8 text, found a malformed sequence (byte 0xc3 at "
+            "offset 3)");
+  EXPECT_NE(user_error([] { Config::parse("a: [x, \"\xff\"]\n", "u.yaml"); }).find("a[1]"),
+            std::string::npos);
+  // Overlong "/" and a UTF-16 surrogate are malformed as well.
+  EXPECT_NE(user_error([] { Config::parse("a: \xc0\xaf\n", "u.yaml"); }).find("0xc0"),
+            std::string::npos);
+  EXPECT_NE(user_error([] { Config::parse("a: \xed\xa0\x80\n", "u.yaml"); }).find("0xed"),
+            std::string::npos);
+  const Config ok =
+      Config::parse("name: \"caf\xc3\xa9 \xe2\x86\x92 \xf0\x9f\xa4\x96\"\n", "ok.yaml");
+  EXPECT_EQ(ok.at("name").as_string(), "caf\xc3\xa9 \xe2\x86\x92 \xf0\x9f\xa4\x96");
+  EXPECT_TRUE(Config::parse(ok.to_yaml(), "again.yaml").root().same_value(ok.root()));
+}
+
 // Keys are written back into config.yaml: control bytes, spaces and bytes beyond ASCII would
 // not read back as the same key (fuzz_config found a tab), so they are refused, escaped in the
 // message so that it stays one line; and the dump of what is accepted reloads the same.

@@ -200,6 +200,27 @@ TEST_F(HostileHdf5Test, ActionsOrStatesOfAnotherRankAreRefused) {
                 "step)");
 }
 
+// A header may claim a shape no memory holds: a chunked dataset that was never written costs
+// nothing on disk (found by fuzz_robomimic as a damaged header; std::length_error before).
+TEST_F(HostileHdf5Test, AShapeLargerThanMemoryIsRefusedBeforeAllocating) {
+  write_valid([](H5::H5File& file) {
+    file.unlink("data/demo_0/actions");
+    const hsize_t dims[2] = {hsize_t{1} << 40, 7}, chunk[2] = {1024, 7};
+    H5::DSetCreatPropList chunked;
+    chunked.setChunk(2, chunk);
+    file.openGroup("data/demo_0")
+        .createDataSet("actions", H5::PredType::IEEE_F64LE, H5::DataSpace(2, dims), chunked);
+  });
+  const RobomimicReader reader(path_);
+  const std::string error = user_error([&] { reader.read("demo_0", "actions"); });
+  EXPECT_EQ(error.rfind(p() + "dataset 'data/demo_0/actions' claims shape [1099511627776, 7], "
+                              "more than this machine's ",
+                        0),
+            0u)
+      << error;
+  EXPECT_NE(error.find("MiB of memory (a damaged file?)"), std::string::npos) << error;
+}
+
 TEST_F(HostileHdf5Test, ADatasetWhereAGroupBelongsIsNamed) {
   {
     H5::H5File file(path_, H5F_ACC_TRUNC);
