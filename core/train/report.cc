@@ -520,14 +520,14 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
     }
   }
   w.figure(nfe, "success_vs_nfe" + suffix, "success_vs_nfe" + where);
+  w.figure(curves, "learning_curves" + suffix, "learning_curves" + where);
+  w.figure(speed, "success_vs_ms" + suffix, "success_vs_ms" + where);
   if (!bar_names.empty()) {
     // At the end of training, on the same training windows for every method (evaluate.h).
     Figure velocity("Velocity change along the sampling path" + where, "", "mean |v_{i+1} - v_i|");
     velocity.bars(bar_names, bar_values, bar_errors);
     w.figure(velocity, "velocity_change" + suffix, "velocity_change" + where);
   }
-  w.figure(curves, "learning_curves" + suffix, "learning_curves" + where);
-  w.figure(speed, "success_vs_ms" + suffix, "success_vs_ms" + where);
 }
 
 void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {

@@ -323,6 +323,10 @@ TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts
     if (j.contains("eval")) {
       ++evaluations;
       EXPECT_TRUE(j["eval"].contains("success_nfe1")) << line;
+      // Along 10 Euler steps (eval.velocity_nfe) on fixed training windows: a path that is not
+      // straight yet, so a positive number.
+      ASSERT_TRUE(j.contains("velocity_change")) << line;
+      EXPECT_GT(j["velocity_change"].get<double>(), 0.0) << line;
     }
   }
   EXPECT_EQ(evaluations, 2);  // at step 2 and at the end
@@ -339,6 +343,8 @@ TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts
     for (const auto& e : r["episodes"]) EXPECT_GE(e["seed"].get<uint64_t>(), kEvalSeedBase);
   }
   EXPECT_TRUE(fs::exists(run / "eval.json"));
+  EXPECT_EQ(j["velocity_nfe"], 10);
+  EXPECT_GT(j["velocity_change"].get<double>(), 0.0);
   fs::remove_all(run);
 }
 
@@ -366,6 +372,8 @@ TEST_F(DemoDataSourceTest, DiffusionPolicyIsEvaluatedWithItsChainAndWithDdim) {
     EXPECT_TRUE(j["eval"].contains("success_nfe100")) << line;
     EXPECT_TRUE(j["eval"].contains("success_ddim_nfe10")) << line;
     EXPECT_GE(j["eval_s"].get<double>(), 0.0) << line;
+    // Measured along the whole chain: DDPM's sampler refuses any count but its 100 steps.
+    EXPECT_GT(j.value("velocity_change", 0.0), 0.0) << line;
   }
   EXPECT_EQ(evaluations, 1);
 
@@ -375,6 +383,7 @@ TEST_F(DemoDataSourceTest, DiffusionPolicyIsEvaluatedWithItsChainAndWithDdim) {
   EXPECT_EQ(both["results"][0]["nfe"], 100);
   EXPECT_EQ(both["results"][1]["sampler"], "ddim");
   EXPECT_EQ(both["results"][1]["label"], "ddim_nfe10");
+  EXPECT_EQ(both["velocity_nfe"], 100);
 
   SimEvalOverrides swapped;
   swapped.sampler = "ddim";

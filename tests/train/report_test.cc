@@ -36,8 +36,10 @@ class ReportTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   // A finished run: success_nfe1 (and ddim_nfe10 = half of it) at steps 100, 200, ...,
-  // epoch = step / 10, 2 ms per decision.
-  void finish(const std::string& sweep, const SweepJob& job, const std::vector<double>& success) {
+  // epoch = step / 10, 2 ms per decision, and a velocity change of `velocity` / (i + 1) at
+  // evaluation i when `velocity` > 0.
+  void finish(const std::string& sweep, const SweepJob& job, const std::vector<double>& success,
+              double velocity = 0) {
     const fs::path run = job_run_dir(sweep, job);
     fs::create_directories(run);
     std::ofstream m(run / "metrics.jsonl");
@@ -48,7 +50,9 @@ class ReportTest : public ::testing::Test {
       m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0
         << ",\"eval\":{\"success_nfe1\":" << success[i]
         << ",\"decision_ms_nfe1\":2.0,\"success_ddim_nfe10\":" << success[i] / 2
-        << ",\"decision_ms_ddim_nfe10\":20.0},\"eval_s\":1.0}\n";
+        << ",\"decision_ms_ddim_nfe10\":20.0},\"eval_s\":1.0";
+      if (velocity > 0) m << ",\"velocity_change\":" << velocity / static_cast<double>(i + 1);
+      m << "}\n";
     }
     std::ofstream(fs::path(sweep) / "jobs" / (job.name + ".done")) << "{}\n";
   }
@@ -86,9 +90,11 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   }
   const std::string sweep = (dir_ / "sweep").string();
   spec = prepare_sweep_dir(spec, sweep);
-  finish(sweep, spec.jobs[0], {0.2, 0.5, 0.6, 0.4, 0.5});  // max 0.6, last 3 0.5, half at 200
-  finish(sweep, spec.jobs[1], {0.0, 0.2, 0.4, 0.8, 0.6});  // max 0.8, last 3 0.6, half at 300
-  finish(sweep, spec.jobs[2], {0.0, 0.0, 0.0});            // b, seed 0; seed 1 never ran
+  // max 0.6, last 3 0.5, half at 200; max 0.8, last 3 0.6, half at 300. Velocity change at the
+  // last evaluation 0.2 and 0.4.
+  finish(sweep, spec.jobs[0], {0.2, 0.5, 0.6, 0.4, 0.5}, 1.0);
+  finish(sweep, spec.jobs[1], {0.0, 0.2, 0.4, 0.8, 0.6}, 2.0);
+  finish(sweep, spec.jobs[2], {0.0, 0.0, 0.0});  // b, seed 0; seed 1 never ran
 
   const ReportSummary s = write_sweep_report(sweep, (dir_ / "report").string());
   EXPECT_EQ(s.cells, 2);
@@ -115,7 +121,10 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   EXPECT_NE(csv.find("000_a_0,\"policy=a, task=x\",0,nfe1,0.6000,0.5000,2.000,20.00"),
             std::string::npos)
       << csv;
-  ASSERT_EQ(s.figures.size(), 3u);
+  // Success vs NFE, learning curves, success vs ms, and the velocity change of the cells that
+  // measured it (a: 0.3 ± 0.14; b's run has none, so it has no bar).
+  ASSERT_EQ(s.figures.size(), 4u);
+  EXPECT_EQ(fs::path(s.figures[3]).filename(), "velocity_change_x.png");
   for (const std::string& f : s.figures) {
     EXPECT_GT(fs::file_size(f), 1000u) << f;
     EXPECT_NE(md.find(fs::path(f).filename().string()), std::string::npos) << f;
