@@ -14,7 +14,7 @@ class NormalizerSet : public nn::Module {
 
 // Runs a call into a component (policy.h: every call is guarded).
 template <class F>
-decltype(auto) guarded(const std::string& label, const char* kind, const char* call, F&& f) {
+decltype(auto) guarded(const std::string& label, const char* call, F&& f) {
   try {
     return std::forward<F>(f)();
   } catch (const UserError&) {
@@ -22,8 +22,7 @@ decltype(auto) guarded(const std::string& label, const char* kind, const char* c
   } catch (const std::bad_alloc&) {
     throw;
   } catch (...) {
-    throw UserError((label.empty() ? std::string(kind) : label) + ": " + call +
-                    " failed: " + current_exception_text());
+    throw UserError(label + ": " + call + " failed: " + current_exception_text());
   }
 }
 
@@ -32,7 +31,7 @@ bool is_scalar(const Tensor& t) { return t.defined() && t.numel() == 1; }
 // A sampler's result must have the shape of its noise.
 void check_sample(const Tensor& x, const Tensor& x0, const std::string& label) {
   if (x.defined() && x.shape() == x0.shape()) return;
-  throw UserError((label.empty() ? std::string("sampler") : label) + ": sample() returned " +
+  throw UserError(label + ": sample() returned " +
                   (x.defined() ? "shape " + shape_string(x.shape()) : std::string("nothing")) +
                   " for noise of shape " + shape_string(x0.shape()));
 }
@@ -65,11 +64,18 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
   EFFLOW_CHECK(components_.encoder && components_.field && components_.objective &&
                components_.sampler)
       << "Policy: every component is required";
+  // Components built by hand (tests) have no plugin label: their kind names them.
+  for (auto [label, kind] : {std::pair{&components_.encoder_label, "encoder"},
+                             {&components_.field_label, "velocity_field"},
+                             {&components_.objective_label, "objective"},
+                             {&components_.sampler_label, "sampler"}}) {
+    if (label->empty()) *label = kind;
+  }
   shapes_.time_embedding_scale = components_.objective->time_embedding_scale();
   shapes_.second_time = components_.objective->uses_second_time();
   const PolicyComponents& c = components_;
-  guarded(c.encoder_label, "encoder", "build()", [&] { c.encoder->build(shapes_, rng); });
-  guarded(c.field_label, "velocity_field", "build()",
+  guarded(c.encoder_label, "build()", [&] { c.encoder->build(shapes_, rng); });
+  guarded(c.field_label, "build()",
           [&] { c.field->build(shapes_, c.encoder->condition_spec(), rng); });
   if (shapes_.second_time && !components_.field->accepts_second_time()) {
     throw UserError(
@@ -117,7 +123,7 @@ TensorDict Policy::normalize_observations(const TensorDict& observations) const 
 Tensor Policy::condition(const TensorDict& observations) const {
   if (network_->encoder().condition_spec().dim == 0) return Tensor();
   const TensorDict normalized = normalize_observations(observations);
-  return guarded(components_.encoder_label, "encoder", "forward()",
+  return guarded(components_.encoder_label, "forward()",
                  [&] { return network_->encoder().forward(normalized); });
 }
 
@@ -125,12 +131,11 @@ LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rn
   const Tensor condition = this->condition(observations);
   const Tensor x1 = network_->action_normalizer().normalize(actions);
   const std::string& label = components_.objective_label;
-  LossTerms loss = guarded(label, "objective", "loss()", [&] {
+  LossTerms loss = guarded(label, "loss()", [&] {
     return components_.objective->loss(network_->field(), x1, condition, rng);
   });
-  const std::string who = label.empty() ? "objective" : label;
   if (!is_scalar(loss.total)) {
-    throw UserError(who + ": loss() returned " +
+    throw UserError(label + ": loss() returned " +
                     (loss.total.defined() ? "a total of shape " + shape_string(loss.total.shape())
                                           : std::string("no total")) +
                     "; expected a scalar");
@@ -138,7 +143,7 @@ LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rn
   for (const auto& [name, term] : loss.terms) {
     if (!is_scalar(term)) {
       throw UserError(
-          who + ": loss() returned term '" + name + "' " +
+          label + ": loss() returned term '" + name + "' " +
           (term.defined() ? "of shape " + shape_string(term.shape()) : std::string("undefined")) +
           "; expected a scalar");
     }
@@ -161,7 +166,7 @@ Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, in
   }
   const Tensor x0 = Tensor::randn({batch * candidates, shapes_.horizon, shapes_.action_dim}, rng,
                                   network_->action_normalizer().scale().dtype());
-  const Tensor x = guarded(components_.sampler_label, "sampler", "sample()", [&] {
+  const Tensor x = guarded(components_.sampler_label, "sample()", [&] {
     return components_.sampler->sample(network_->field(), condition, x0, nfe, rng, trace);
   });
   check_sample(x, x0, components_.sampler_label);
@@ -173,7 +178,7 @@ Policy Policy::with_sampler(std::shared_ptr<Sampler> sampler, std::string label)
   EFFLOW_CHECK(sampler) << "Policy::with_sampler: no sampler";
   Policy copy(*this);
   copy.components_.sampler = std::move(sampler);
-  copy.components_.sampler_label = std::move(label);
+  copy.components_.sampler_label = label.empty() ? "sampler" : std::move(label);
   return copy;
 }
 
@@ -183,7 +188,7 @@ Tensor Policy::sample_from_noise(const TensorDict& observations, const Tensor& x
   EFFLOW_CHECK(x0.dim() == 3 && x0.size(1) == shapes_.horizon && x0.size(2) == shapes_.action_dim)
       << "Policy::sample_from_noise: noise " << shape_string(x0.shape());
   const Tensor condition = this->condition(observations);
-  const Tensor x = guarded(components_.sampler_label, "sampler", "sample()", [&] {
+  const Tensor x = guarded(components_.sampler_label, "sample()", [&] {
     return components_.sampler->sample(network_->field(), condition, x0, nfe, rng);
   });
   check_sample(x, x0, components_.sampler_label);
