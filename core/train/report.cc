@@ -38,8 +38,9 @@ struct RunData {
   std::vector<std::string> labels;  // the policy's own sampler first, each by NFE
   double train_s = 0, eval_s = 0;
   int64_t steps = 0;
-  // Velocity change along the sampling path: toy eval.json, or the last evaluation of a
-  // simulated run that measured it (NaN: not measured, runs from before it was).
+  // Velocity change along the sampling path: toy eval.json; for a simulated run the last
+  // evaluation that measured it, else the eval.json of an `efflow eval` of the run (runs
+  // trained before training measured it); NaN: not measured.
   double velocity_change = std::nan("");
   // Toy.
   std::vector<int> nfe;
@@ -150,9 +151,10 @@ RunData read_run(const std::string& run_dir) {
       r.toy = true;
       r.nfe = j["nfe"].get<std::vector<int>>();
       r.sw = j["sliced_wasserstein"].get<std::vector<double>>();
-      if (j.contains("velocity_change") && j["velocity_change"].is_number())
-        r.velocity_change = j["velocity_change"].get<double>();
     }
+    const bool measured_in_training = !r.toy && std::isfinite(r.velocity_change);
+    if (!measured_in_training && j.contains("velocity_change") && j["velocity_change"].is_number())
+      r.velocity_change = j["velocity_change"].get<double>();
   }
   return r;
 }
@@ -463,6 +465,7 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
   Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
   std::vector<std::string> bar_names;
   std::vector<double> bar_values, bar_errors;
+  std::string velocity_values;
   nfe.log_x().y_range(0, 1);
   curves.y_range(0, 1);
   speed.log_x().y_range(0, 1);
@@ -517,6 +520,9 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
       bar_names.push_back(name);
       bar_values.push_back(v.mean);
       bar_errors.push_back(spread(v));
+      velocity_values += (velocity_values.empty() ? "" : "; ") + name + " " + fmt(v, "%.3f") +
+                         " (" + std::to_string(vc.size()) + " of " + std::to_string(c.runs.size()) +
+                         " runs)";
     }
   }
   w.figure(nfe, "success_vs_nfe" + suffix, "success_vs_nfe" + where);
@@ -527,6 +533,8 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
     Figure velocity("Velocity change along the sampling path" + where, "", "mean |v_{i+1} - v_i|");
     velocity.bars(bar_names, bar_values, bar_errors);
     w.figure(velocity, "velocity_change" + suffix, "velocity_change" + where);
+    w.md << "\nVelocity change" << where
+         << ", mean ± std over the runs that measured it: " << velocity_values << ".\n";
   }
 }
 

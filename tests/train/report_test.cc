@@ -95,6 +95,12 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   finish(sweep, spec.jobs[0], {0.2, 0.5, 0.6, 0.4, 0.5}, 1.0);
   finish(sweep, spec.jobs[1], {0.0, 0.2, 0.4, 0.8, 0.6}, 2.0);
   finish(sweep, spec.jobs[2], {0.0, 0.0, 0.0});  // b, seed 0; seed 1 never ran
+  // An `efflow eval` afterwards: its velocity change stands in for b's run, which did not
+  // measure one in training, and not for a's, which did.
+  std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[0])) / "eval.json")
+      << R"({"velocity_change": 9.0})";
+  std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[2])) / "eval.json")
+      << R"({"velocity_change": 0.5})";
 
   const ReportSummary s = write_sweep_report(sweep, (dir_ / "report").string());
   EXPECT_EQ(s.cells, 2);
@@ -121,8 +127,9 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   EXPECT_NE(csv.find("000_a_0,\"policy=a, task=x\",0,nfe1,0.6000,0.5000,2.000,20.00"),
             std::string::npos)
       << csv;
-  // Success vs NFE, learning curves, success vs ms, and the velocity change of the cells that
-  // measured it (a: 0.3 ± 0.14; b's run has none, so it has no bar).
+  // Success vs NFE, learning curves, success vs ms, and the velocity change of the cells.
+  EXPECT_NE(md.find("a 0.300 ± 0.141 (2 of 2 runs); b 0.500 (1 of 1 runs)."), std::string::npos)
+      << md;
   ASSERT_EQ(s.figures.size(), 4u);
   EXPECT_EQ(fs::path(s.figures[3]).filename(), "velocity_change_x.png");
   for (const std::string& f : s.figures) {
