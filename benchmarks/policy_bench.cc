@@ -55,9 +55,7 @@ struct Cost {
 
 Cost measure_cost(const Config& config, int64_t batch, int repeats, int nfe, int64_t candidates) {
   Experiment e = build_experiment(config, Registry::global(), 0);
-  const TrainingRows all = e.data->all_rows();
-  e.policy->fit_normalizers(all.observations, all.actions, e.data->action_plan(),
-                            e.data->observation_plans());
+  fit_normalizers(e);
   nn::AdamW optimizer(e.policy->network().named_parameters(), nn::AdamWOptions{});
   Rng rng(1);
   Cost cost;

@@ -120,32 +120,79 @@ std::pair<int, int64_t> SequenceDataset::window(int64_t i) const {
   return windows_[i];
 }
 
+int64_t SequenceDataset::row_of(int64_t window_index, int64_t j) const {
+  const auto [demo, start] = window(window_index);
+  // Steps before the demo repeat its first step, steps after it its last.
+  const int64_t step = std::clamp<int64_t>(start + j, 0, demo_length_[demo] - 1);
+  return demo_offset_[demo] + step;
+}
+
 TensorDict SequenceDataset::batch(std::span<const int64_t> indices) const {
   const int64_t b = static_cast<int64_t>(indices.size()), h = options_.horizon;
   TensorDict out;
   for (const Column& c : columns_) {
+    if (c.bytes) continue;
     Shape shape{b, h};
     shape.insert(shape.end(), c.step_shape.begin(), c.step_shape.end());
     Tensor t = Tensor::empty(shape);
     float* dst = t.data<float>();
     for (int64_t k = 0; k < b; ++k) {
-      const auto [demo, start] = window(indices[k]);
       for (int64_t j = 0; j < h; ++j) {
-        // Steps before the demo repeat its first step, steps after it its last.
-        const int64_t step = std::clamp<int64_t>(start + j, 0, demo_length_[demo] - 1);
-        const int64_t row = demo_offset_[demo] + step;
-        float* to = dst + (k * h + j) * c.row_size;
-        if (c.bytes) {
-          const uint8_t* from = c.raw.data() + row * c.row_size;
-          for (int64_t e = 0; e < c.row_size; ++e) to[e] = from[e] * (1.0f / 255.0f);
-        } else {
-          std::copy_n(c.values.data() + row * c.row_size, c.row_size, to);
-        }
+        std::copy_n(c.values.data() + row_of(indices[k], j) * c.row_size, c.row_size,
+                    dst + (k * h + j) * c.row_size);
       }
     }
     out.emplace(c.key, std::move(t));
   }
   return out;
+}
+
+void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top, int64_t left,
+                     int64_t size, float* out) {
+  EFFLOW_CHECK(shape.size() == 3 && top >= 0 && left >= 0 && top + size <= shape[0] &&
+               left + size <= shape[1])
+      << "image_patch_chw: patch " << size << " at (" << top << ", " << left << ") of an image "
+      << shape_string(shape);
+  const int64_t width = shape[1], channels = shape[2];
+  for (int64_t ch = 0; ch < channels; ++ch) {
+    float* plane = out + ch * size * size;
+    for (int64_t y = 0; y < size; ++y) {
+      const uint8_t* from = hwc + ((top + y) * width + left) * channels + ch;
+      float* to = plane + y * size;
+      for (int64_t x = 0; x < size; ++x) to[x] = from[x * channels] * (1.0f / 255.0f);
+    }
+  }
+}
+
+Tensor SequenceDataset::image_batch(const std::string& key, std::span<const int64_t> indices,
+                                    int64_t steps, int64_t crop, Rng* rng) const {
+  const Column& c = column(key);
+  if (!c.bytes || c.step_shape.size() != 3) {
+    throw UserError("sequence dataset: '" + key + "' is not an image (rows of shape " +
+                    shape_string(c.step_shape) + ", expected [H, W, C] bytes)");
+  }
+  const int64_t height = c.step_shape[0], width = c.step_shape[1], channels = c.step_shape[2];
+  if (crop < 1 || crop > std::min(height, width)) {
+    throw UserError("'" + key + "': a crop of " + std::to_string(crop) + " pixels does not fit " +
+                    "its images of " + std::to_string(height) + "x" + std::to_string(width));
+  }
+  EFFLOW_CHECK(steps >= 1 && steps <= options_.horizon) << "image_batch: " << steps << " steps";
+  const int64_t b = static_cast<int64_t>(indices.size());
+  Tensor t = Tensor::empty({b, steps, channels, crop, crop});
+  float* dst = t.data<float>();
+  const int64_t patch = channels * crop * crop;
+  for (int64_t k = 0; k < b; ++k) {
+    for (int64_t j = 0; j < steps; ++j) {
+      int64_t top = (height - crop) / 2, left = (width - crop) / 2;
+      if (rng) {
+        top = rng->uniform_int(0, height - crop + 1);
+        left = rng->uniform_int(0, width - crop + 1);
+      }
+      image_patch_chw(c.raw.data() + row_of(indices[k], j) * c.row_size, c.step_shape, top, left,
+                      crop, dst + (k * steps + j) * patch);
+    }
+  }
+  return t;
 }
 
 }  // namespace efflow::data

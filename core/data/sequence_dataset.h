@@ -7,7 +7,7 @@
 // windows' predictions run past the end, repeating the final action).
 //
 // Depends on: robomimic.h, efflow/tensor (batches are float32 tensors; uint8 images are kept
-// as bytes and scaled to [0, 1] when a batch is made).
+// as bytes, and cropped and scaled to [0, 1] when a batch is made).
 #pragma once
 
 #include <cstdint>
@@ -37,6 +37,11 @@ struct SequenceOptions {
 // pad_after (none when that range is empty).
 EFFLOW_EXPORT std::vector<int64_t> window_starts(int64_t length, const SequenceOptions& options);
 
+// One image, rows [H, W, C] of bytes (`hwc` of shape {H, W, C}), cut to the size x size patch
+// whose top-left pixel is (top, left), as [C, size, size] floats in [0, 1] at `out`.
+EFFLOW_EXPORT void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top,
+                                   int64_t left, int64_t size, float* out);
+
 class EFFLOW_EXPORT SequenceDataset {
  public:
   // Loads `keys`, datasets under data/<demo>/ such as "actions" or "obs/robot0_eef_pos", of
@@ -60,8 +65,18 @@ class EFFLOW_EXPORT SequenceDataset {
   void convert_column(const std::string& key, const Shape& step_shape,
                       const std::function<void(std::span<const float>, float*)>& convert);
 
-  // Windows `indices` stacked: key -> [B, horizon, step shape...], float32.
+  // Windows `indices` of every float column stacked: key -> [B, horizon, step shape...],
+  // float32. Byte columns (images) come from image_batch(), which copies only what is used.
   TensorDict batch(std::span<const int64_t> indices) const;
+
+  // The byte column `key` (rows [H, W, C], an image) of windows `indices`: the first `steps`
+  // steps of each window, each cut to a `crop` x `crop` patch, channel first and scaled to
+  // [0, 1]: [B, steps, C, crop, crop]. The patch is centred, or, when `rng` is given, at an
+  // offset drawn for each window and step (Diffusion Policy's random crop). One pass over the
+  // bytes of the patches: the dataset stays uint8 in memory. UserError for a float key or a
+  // crop larger than the image.
+  Tensor image_batch(const std::string& key, std::span<const int64_t> indices, int64_t steps,
+                     int64_t crop, Rng* rng) const;
 
  private:
   struct Column {
@@ -73,6 +88,8 @@ class EFFLOW_EXPORT SequenceDataset {
     std::vector<uint8_t> raw;
   };
   const Column& column(const std::string& key) const;
+  // The row of the loaded columns that step j of window `window_index` reads.
+  int64_t row_of(int64_t window_index, int64_t j) const;
   Column& column(const std::string& key);
 
   SequenceOptions options_;

@@ -83,16 +83,18 @@ ResNet18Encoder::ResNet18Encoder(const ResNet18EncoderOptions& options, Rng& rng
     : options_(options) {
   const auto& o = options_;
   if (o.input_channels <= 0) throw UserError("ResNet18Encoder: input_channels must be positive");
-  if (o.norm == NormKind::kGroup && (o.channels_per_group <= 0 || 64 % o.channels_per_group != 0))
-    throw UserError("ResNet18Encoder: channels_per_group must divide 64, got " +
-                    std::to_string(o.channels_per_group));
+  const int64_t base = o.base_width;
+  if (base <= 0) throw UserError("ResNet18Encoder: base_width must be positive");
+  if (o.norm == NormKind::kGroup && (o.channels_per_group <= 0 || base % o.channels_per_group != 0))
+    throw UserError("ResNet18Encoder: channels_per_group must divide base_width " +
+                    std::to_string(base) + ", got " + std::to_string(o.channels_per_group));
   if (o.feature_dim < 0) throw UserError("ResNet18Encoder: feature_dim must be >= 0");
   conv1_ = register_module(
-      "conv1", std::make_shared<Conv2d>(o.input_channels, 64, std::array<int64_t, 2>{7, 7}, rng,
+      "conv1", std::make_shared<Conv2d>(o.input_channels, base, std::array<int64_t, 2>{7, 7}, rng,
                                         Conv2dOptions{.stride = {2, 2}, .padding = {3, 3}}, false));
-  if (o.norm != NormKind::kNone) norm1_ = register_module("bn1", make_norm(o, 64));
-  const int64_t widths[4] = {64, 128, 256, 512};
-  int64_t in = 64;
+  if (o.norm != NormKind::kNone) norm1_ = register_module("bn1", make_norm(o, base));
+  const int64_t widths[4] = {base, 2 * base, 4 * base, 8 * base};
+  int64_t in = base;
   for (int stage = 0; stage < 4; ++stage) {
     auto layer =
         register_module("layer" + std::to_string(stage + 1), std::make_shared<ModuleList>());
@@ -103,9 +105,9 @@ ResNet18Encoder::ResNet18Encoder(const ResNet18EncoderOptions& options, Rng& rng
       in = widths[stage];
     }
   }
-  spatial_softmax_ =
-      register_module("spatial_softmax",
-                      std::make_shared<SpatialSoftmax>(512, o.num_keypoints, rng, o.temperature));
+  spatial_softmax_ = register_module(
+      "spatial_softmax",
+      std::make_shared<SpatialSoftmax>(8 * base, o.num_keypoints, rng, o.temperature));
   if (o.feature_dim > 0)
     fc_ = register_module("fc", std::make_shared<Linear>(2 * o.num_keypoints, o.feature_dim, rng));
 }

@@ -1,7 +1,7 @@
 // ResNet18Encoder: an image encoder for the eye-in-hand camera in robomimic's style, a
 // ResNet-18 trunk (torchvision layout: conv1 7x7/2, max-pool 3/2, four stages of two basic
-// blocks, 64-128-256-512 channels, no average pool or fc) followed by a spatial-softmax head
-// (a 1x1 conv to K keypoint maps, softmax over positions, expected (x, y) in [-1, 1]) and a
+// blocks, 64-128-256-512 channels by default, no average pool or fc) followed by a spatial-softmax
+// head (a 1x1 conv to K keypoint maps, softmax over positions, expected (x, y) in [-1, 1]) and a
 // Linear to the feature size. As in Diffusion Policy, BatchNorm is replaced by GroupNorm with
 // channels/16 groups; the reference EquiDiff code uses no norm at all, which NormKind::kNone
 // gives. Parameter names follow torchvision ("layer2.0.downsample.0.weight").
@@ -34,6 +34,8 @@ class EFFLOW_EXPORT SpatialSoftmax : public UnaryModule {
 
 struct ResNet18EncoderOptions {
   int64_t input_channels = 3;
+  int64_t base_width =
+      64;  // channels of the stem and stage 1; stages 2-4 double it (64: torchvision)
   NormKind norm = NormKind::kGroup;
   int64_t channels_per_group = 16;  // GroupNorm groups = channels / channels_per_group
   int64_t num_keypoints = 32;

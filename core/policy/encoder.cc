@@ -4,6 +4,28 @@
 
 namespace efflow {
 
+std::vector<std::string> select_observation_keys(const PolicyShapes& shapes,
+                                                 const std::vector<std::string>& requested,
+                                                 bool images, const std::string& param) {
+  std::vector<std::string> available;
+  std::string names;
+  for (const auto& [key, spec] : shapes.observations) {
+    if (spec.is_image != images) continue;
+    available.push_back(key);
+    names += (names.empty() ? "" : ", ") + key;
+  }
+  if (requested.empty()) return available;
+  for (const std::string& key : requested) {
+    auto it = shapes.observations.find(key);
+    if (it == shapes.observations.end() || it->second.is_image != images) {
+      throw UserError(
+          param + ": '" + key + "' is not " + (images ? "an image" : "a low-dim") +
+          " observation of this task (available: " + (names.empty() ? "(none)" : names) + ")");
+    }
+  }
+  return requested;
+}
+
 Tensor gather_observation_steps(const TensorDict& observations,
                                 const std::vector<std::string>& keys,
                                 const std::vector<Shape>& key_shapes, int64_t obs_horizon,

@@ -19,6 +19,14 @@ class EFFLOW_EXPORT Encoder : public nn::Module {
   virtual Tensor forward(const TensorDict& observations) const = 0;
 };
 
+// The observation keys an encoder uses: `requested` in its order, or when it is empty every
+// image (`images`) or low-dim observation of `shapes`, sorted by name. UserError naming the
+// parameter for a key that is not one ("keys: 'x' is not a low-dim observation of this task
+// (available: ...)").
+EFFLOW_EXPORT std::vector<std::string> select_observation_keys(
+    const PolicyShapes& shapes, const std::vector<std::string>& requested, bool images,
+    const std::string& param);
+
 // The observations `keys` (each [B, To, key_shapes[i]...]) flattened per step and joined:
 // [B, To, sum of the keys' sizes]. UserError naming `encoder` and the key when one is missing
 // or has another shape.

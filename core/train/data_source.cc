@@ -1,5 +1,6 @@
 #include "efflow/train/data_source.h"
 
+#include <algorithm>
 #include <numeric>
 
 #include "efflow/data/sequence_dataset.h"
@@ -34,7 +35,9 @@ class ToyDataSource : public DataSource {
     return plans;
   }
   int64_t size() const override { return data_.actions.size(0); }
-  TrainingRows rows(std::span<const int64_t> indices) const override {
+
+ protected:
+  TrainingRows gather(std::span<const int64_t> indices, Rng*, bool) const override {
     const std::vector<int64_t> index(indices.begin(), indices.end());
     TrainingRows out;
     for (const auto& [key, x] : data_.observations)
@@ -95,6 +98,16 @@ class DemoDataSource : public DataSource {
     seq.max_demos = options.demos;
     std::vector<std::string> keys = {"actions"};
     for (const std::string& k : options.obs_keys) keys.push_back("obs/" + k);
+    const std::vector<std::string> cameras = task.cameras();
+    for (const std::string& camera : options.cameras) {
+      if (std::find(cameras.begin(), cameras.end(), camera) == cameras.end()) {
+        std::string all;
+        for (const std::string& c : cameras) all += (all.empty() ? "" : ", ") + c;
+        throw UserError("data.cameras: task '" + task.name() + "' has no camera '" + camera +
+                        "' (expected one of " + (all.empty() ? "none" : all) + ")");
+      }
+      keys.push_back("obs/" + camera + "_image");
+    }
     windows_ = std::make_unique<data::SequenceDataset>(file, keys, seq);
     if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {
       throw UserError("'" + options.path + "': data.demos is " + std::to_string(options.demos) +
@@ -134,6 +147,11 @@ class DemoDataSource : public DataSource {
       shapes_.observations[key] = ObservationSpec{f.feature_shape, f.layout, false};
       features_.push_back(std::move(f));
     }
+    for (const std::string& camera : options.cameras) {
+      ObservationFeature f = image_feature(camera + "_image", options.image_crop);
+      shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true};
+      features_.push_back(std::move(f));
+    }
   }
 
   std::string description() const override {
@@ -150,20 +168,49 @@ class DemoDataSource : public DataSource {
   int64_t size() const override { return windows_->size(); }
   std::vector<ObservationFeature> observation_features() const override { return features_; }
 
+ protected:
   // The columns were converted once at load (actions to the 10-D pose, quaternions to
   // rotation rows): a batch only gathers, and keeps the window's first To observation steps
-  // (Diffusion Policy's alignment).
-  TrainingRows rows(std::span<const int64_t> indices) const override {
+  // (Diffusion Policy's alignment). Images are cut from the bytes in the same pass.
+  TrainingRows gather(std::span<const int64_t> indices, Rng* augment, bool images) const override {
     TensorDict raw = windows_->batch(indices);
     TrainingRows out;
     out.actions = std::move(raw.at("actions"));
     for (const ObservationFeature& f : features_) {
-      out.observations[f.key] = slice(raw.at("obs/" + f.key), 1, 0, shapes_.obs_horizon);
+      const std::string key = "obs/" + f.key;
+      if (!f.image) {
+        out.observations[f.key] = slice(raw.at(key), 1, 0, shapes_.obs_horizon);
+      } else if (images) {
+        out.observations[f.key] =
+            windows_->image_batch(key, indices, shapes_.obs_horizon, f.feature_shape[1], augment);
+      }
     }
     return out;
   }
 
  private:
+  // A camera's feature: its images must be [H, W, 3] bytes with room for the crop.
+  ObservationFeature image_feature(const std::string& key, int64_t crop) const {
+    ObservationFeature f;
+    f.key = key;
+    f.symmetry = ObservationSymmetry::kNotEquivariant;
+    f.image = true;
+    f.raw_shape = windows_->step_shape("obs/" + key);
+    const Shape& s = f.raw_shape;
+    if (s.size() != 3 || s[2] != 3) {
+      throw UserError("'" + options_.path + "': data/" + windows_->demos()[0] + "/obs/" + key +
+                      " has rows of shape " + shape_string(s) + ", expected RGB images [H, W, 3]");
+    }
+    if (crop == 0) crop = std::min(s[0], s[1]);
+    if (crop > std::min(s[0], s[1])) {
+      throw UserError("data.image_crop: " + std::to_string(crop) + " pixels do not fit the " +
+                      std::to_string(s[0]) + "x" + std::to_string(s[1]) + " images of '" +
+                      options_.path + "' (obs/" + key + ")");
+    }
+    f.feature_shape = {3, crop, crop};
+    return f;
+  }
+
   DemoDataOptions options_;
   std::unique_ptr<data::SequenceDataset> windows_;
   PolicyShapes shapes_;
@@ -172,9 +219,9 @@ class DemoDataSource : public DataSource {
 
 }  // namespace
 
-TrainingRows DataSource::all_rows() const {
-  const std::vector<int64_t> rows_ = every_row(size());
-  return rows(rows_);
+TrainingRows DataSource::normalizer_rows() const {
+  const std::vector<int64_t> all = every_row(size());
+  return gather(all, nullptr, false);
 }
 
 std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& task, Rng& rng) {
@@ -230,6 +277,15 @@ ObservationFeature observation_feature(const std::string& key, ObservationSymmet
       break;
   }
   return f;
+}
+
+void convert_image_observation(const ObservationFeature& f, std::span<const uint8_t> raw,
+                               float* out) {
+  EFFLOW_CHECK(f.image && static_cast<int64_t>(raw.size()) == f.raw_size())
+      << "convert_image_observation: " << f.key << " has " << raw.size() << " bytes";
+  const int64_t crop = f.feature_shape[1];
+  data::image_patch_chw(raw.data(), f.raw_shape, (f.raw_shape[0] - crop) / 2,
+                        (f.raw_shape[1] - crop) / 2, crop, out);
 }
 
 void convert_observation(const ObservationFeature& f, std::span<const float> raw, float* out) {

@@ -22,15 +22,17 @@
 
 namespace efflow {
 
-// One low-dim observation as the policy sees it: the raw key of the task/dataset, its symmetry,
-// and the feature it becomes (quaternions become 6 rotation-row values).
+// One observation as the policy sees it: the raw key of the task/dataset, its symmetry, and
+// the feature it becomes (quaternions become 6 rotation-row values; a camera's [H, W, 3] bytes
+// become a [3, crop, crop] patch in [0, 1], centred at evaluation).
 struct ObservationFeature {
   std::string key;
   ObservationSymmetry symmetry = ObservationSymmetry::kInvariant;
   Shape raw_shape;      // per step, as stored
   Shape feature_shape;  // per step, as the policy sees it
-  PlanarLayout layout;  // of the flattened feature (empty for kNotEquivariant)
+  PlanarLayout layout;  // of the flattened feature (empty for kNotEquivariant and images)
   NormalizationPlan plan;
+  bool image = false;  // raw rows are uint8 [H, W, 3]; feature_shape is [3, crop, crop]
   int64_t raw_size() const { return shape_numel(raw_shape); }
   int64_t feature_size() const { return shape_numel(feature_shape); }
 };
@@ -49,11 +51,25 @@ class EFFLOW_EXPORT DataSource {
   virtual NormalizationPlan action_plan() const = 0;
   virtual std::map<std::string, NormalizationPlan> observation_plans() const = 0;
   virtual int64_t size() const = 0;  // rows (windows) to sample from
-  virtual TrainingRows rows(std::span<const int64_t> indices) const = 0;
-  // What the normalisers are fitted on: all rows.
-  TrainingRows all_rows() const;
+  // Rows `indices` as a policy at evaluation sees them (images centre-cropped).
+  TrainingRows rows(std::span<const int64_t> indices) const {
+    return gather(indices, nullptr, true);
+  }
+  // Rows `indices` for a training step: augmentations (random image crops) drawn from `rng`,
+  // none for a source without images, so that its random stream is the trainer's alone.
+  TrainingRows training_rows(std::span<const int64_t> indices, Rng& rng) const {
+    return gather(indices, &rng, true);
+  }
+  // What the normalisers are fitted on: the actions and low-dim observations of every row
+  // (images are not normalised, and all of them at once would not fit in memory).
+  TrainingRows normalizer_rows() const;
   // How each observation key is made from a Task's observe() (simulated tasks; empty for toys).
   virtual std::vector<ObservationFeature> observation_features() const { return {}; }
+
+ protected:
+  // `augment`: random crops from it, else centred; `images`: false leaves image keys out.
+  virtual TrainingRows gather(std::span<const int64_t> indices, Rng* augment,
+                              bool images) const = 0;
 };
 
 // The toy task's training set, drawn once from `rng`.
@@ -63,14 +79,19 @@ EFFLOW_EXPORT std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& ta
 EFFLOW_EXPORT ObservationFeature observation_feature(const std::string& key,
                                                      ObservationSymmetry symmetry,
                                                      const Shape& raw_shape);
-// raw [raw_size] -> out [feature_size].
+// raw [raw_size] -> out [feature_size], for a low-dim feature.
 EFFLOW_EXPORT void convert_observation(const ObservationFeature& feature,
                                        std::span<const float> raw, float* out);
+// A camera feature: `feature.raw_shape` bytes -> the centred [3, crop, crop] patch at `out`.
+EFFLOW_EXPORT void convert_image_observation(const ObservationFeature& feature,
+                                             std::span<const uint8_t> raw, float* out);
 
 struct DemoDataOptions {
   std::string path;                   // robomimic-layout HDF5
   int64_t demos = 0;                  // the first N demos of mask/train; 0 = all of them
   std::vector<std::string> obs_keys;  // low-dim observation keys (robomimic names)
+  std::vector<std::string> cameras;   // image observations obs/<camera>_image, [H, W, 3] bytes
+  int64_t image_crop = 0;             // square patch cut from each image; 0 = the full image
   int64_t obs_horizon = 2;            // To
   int64_t horizon = 16;               // Tp
   int64_t action_steps = 8;           // Ta (padding after a demo's end: Ta - 1)
@@ -78,7 +99,8 @@ struct DemoDataOptions {
 
 // Reads the file once. UserError naming the file, demo and key for a missing dataset, or an
 // action size other than the task's (7, converted to the 10-D pose), or a key the task gives no
-// symmetry for.
+// symmetry for, or a camera the task does not have, or images that are not [H, W, 3] bytes at
+// least image_crop pixels wide.
 EFFLOW_EXPORT std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
                                                                 const Task& task);
 

@@ -24,6 +24,13 @@ ConfigSchema data_schema() {
            ParamDomain::between(0, 10000000)});
   s.field({"obs_keys", ParamType::kStringList, std::vector<std::string>{},
            "low-dim observation keys (robomimic names; quaternions become rotation rows)"});
+  s.field({"cameras", ParamType::kStringList, std::vector<std::string>{},
+           "image observations: cameras of the task whose obs/<camera>_image the dataset holds "
+           "(efflow collect --images)"});
+  s.field({"image_crop", ParamType::kInt, d.image_crop,
+           "square patch cut from each image (random when training, centred when evaluating, "
+           "as Diffusion Policy); 0 = the whole image",
+           ParamDomain::between(0, 4096)});
   s.field({"obs_horizon", ParamType::kInt, d.obs_horizon, "observation history To",
            ParamDomain::between(1, 1000)});
   s.field(
@@ -98,6 +105,8 @@ DemoDataOptions demo_options(const Config& config) {
   o.path = p.get_string("path");
   o.demos = p.get_int("demos");
   o.obs_keys = p.get_string_list("obs_keys");
+  o.cameras = p.get_string_list("cameras");
+  o.image_crop = p.get_int("image_crop");
   o.obs_horizon = p.get_int("obs_horizon");
   o.horizon = p.get_int("horizon");
   o.action_steps = p.get_int("action_steps");
@@ -107,8 +116,9 @@ DemoDataOptions demo_options(const Config& config) {
             "a simulated task trains from demonstrations: set data.path (efflow collect "
             "writes a dataset)");
   }
-  if (o.obs_keys.empty()) {
-    (section ? *section : task_block(config)).fail("data.obs_keys: expected at least one key");
+  if (o.obs_keys.empty() && o.cameras.empty()) {
+    (section ? *section : task_block(config))
+        .fail("data.obs_keys: expected at least one key (or a camera in data.cameras)");
   }
   return o;
 }
@@ -151,6 +161,12 @@ std::unique_ptr<Policy> build_policy(const Config& config, const Registry& regis
   return with_block_context(config.at("policy"), [&] {
     return std::make_unique<Policy>(std::move(components), shapes, rng);
   });
+}
+
+void fit_normalizers(Experiment& e) {
+  const TrainingRows all = e.data->normalizer_rows();
+  e.policy->fit_normalizers(all.observations, all.actions, e.data->action_plan(),
+                            e.data->observation_plans());
 }
 
 Experiment build_experiment(const Config& config, const Registry& registry, uint64_t seed) {

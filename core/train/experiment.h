@@ -7,7 +7,8 @@
 //   task:    {type: <toy_task or task plugin>, ...its parameters}; a simulated task also takes
 //            `variant` (D0, D1, ...), which efflow reads, not the plugin
 //   data:    demonstrations for a simulated task (data_schema(): path, demos, obs_keys,
-//            horizons); a toy task makes its own training set and has no data section
+//            cameras and image crop, horizons); a toy task makes its own training set and has
+//            no data section
 //   policy:  {encoder: {type..}, velocity_field: {type..}, objective: {type..}, sampler: {type..}}
 //            (sampler optional: the objective's default)
 //   train:   steps, batch size, optimiser, schedule, EMA, logging, checkpoints (train_schema())
@@ -47,6 +48,9 @@ EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& reg
 // Builds data source and policy. Same config and seed, same initial weights and data.
 EFFLOW_EXPORT Experiment build_experiment(const Config& config, const Registry& registry,
                                           uint64_t seed);
+// Fits the policy's normalisers on the data's training split (actions and low-dim
+// observations), as training does before its first step.
+EFFLOW_EXPORT void fit_normalizers(Experiment& experiment);
 // Another policy of the same structure for `shapes` (e.g. the EMA copy): no data is read.
 EFFLOW_EXPORT std::unique_ptr<Policy> build_policy(const Config& config, const Registry& registry,
                                                    const PolicyShapes& shapes, uint64_t seed);

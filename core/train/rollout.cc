@@ -38,7 +38,16 @@ TensorDict observation_history(const std::deque<ObservationDict>& history,
           history[history.size() - 1 - std::min(from_end, history.size() - 1)];
       auto it = obs.find(f.key);
       EFFLOW_CHECK(it != obs.end()) << "rollout: the task gives no observation " << f.key;
-      convert_observation(f, it->second.f32, dst + j * f.feature_size());
+      if (f.image) {
+        if (it->second.shape != f.raw_shape) {
+          throw UserError("rollout: the task's " + f.key + " is " + shape_string(it->second.shape) +
+                          ", the policy was trained on " + shape_string(f.raw_shape) +
+                          " (task.image_size?)");
+        }
+        convert_image_observation(f, it->second.u8, dst + j * f.feature_size());
+      } else {
+        convert_observation(f, it->second.f32, dst + j * f.feature_size());
+      }
     }
     out[f.key] = std::move(t);
   }
@@ -102,6 +111,9 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
   } share(workers);
   std::vector<RolloutResult> results;
   const int64_t to = policy.shapes().obs_horizon;
+  // Cameras are rendered only for a policy that looks at them.
+  const bool with_images = std::any_of(features.begin(), features.end(),
+                                       [](const ObservationFeature& f) { return f.image; });
   for (int nfe : options.nfe) {
     RolloutResult result;
     result.nfe = nfe;
@@ -116,7 +128,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       CandidateSelectionRuntime runtime(policy, selection, seed ^ 0x9e3779b97f4a7c15ull);
       task.reset(seed, options.variant);
       const int max_steps = options.max_steps > 0 ? options.max_steps : task.horizon();
-      std::deque<ObservationDict> history = {task.observe(false)};
+      std::deque<ObservationDict> history = {task.observe(with_images)};
       EpisodeOutcome& outcome = result.episodes[k];
       outcome.seed = seed;
       int steps = 0;
@@ -134,7 +146,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
           task.step(action);
           ++steps;
           success = task.success();
-          history.push_back(task.observe(false));
+          history.push_back(task.observe(with_images));
           if (static_cast<int64_t>(history.size()) > to) history.pop_front();
           if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
         }

@@ -279,11 +279,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const DataSource& data = *experiment.data;
   Rng rng(seed + 1);
   rng.fork();  // the toy data source drew its training set from this fork
-  {
-    const TrainingRows all = data.all_rows();
-    policy.fit_normalizers(all.observations, all.actions, data.action_plan(),
-                           data.observation_plans());
-  }
+  fit_normalizers(experiment);
 
   std::unique_ptr<Policy> ema_policy;
   std::unique_ptr<nn::EmaModel> ema;
@@ -396,7 +392,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     }
     std::vector<int64_t> index(batch);
     for (int64_t& i : index) i = rng.uniform_int(0, rows);
-    const TrainingRows batch_rows = data.rows(index);
+    const TrainingRows batch_rows = data.training_rows(index, rng);
     const TensorDict& obs = batch_rows.observations;
     const Tensor& actions = batch_rows.actions;
     optimizer.set_lr(adam.lr * schedule.multiplier(step - 1));

@@ -1,17 +1,24 @@
 // Sequence windows: the window starts of Diffusion Policy's SequenceSampler, edge padding by
-// repeating a demo's first and last step, batches of every key (images scaled to [0, 1]), and
-// clear errors for what does not fit.
+// repeating a demo's first and last step, batches of every key (images cropped, channel first,
+// scaled to [0, 1]), and clear errors for what does not fit.
 #include "efflow/data/sequence_dataset.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <set>
 
 namespace efflow::data {
 namespace {
 
 // A demo whose every value says where it came from: action i of step t of demo d is
-// 100 d + t + 0.1 i; the eef position likewise; a 1x2 "image" holds bytes t and 255.
+// 100 d + t + 0.1 i; the eef position likewise; byte (y, x, c) of a 3x4 RGB "image" is
+// image_byte(t, y, x, c).
+uint8_t image_byte(int t, int y, int x, int c) {
+  return static_cast<uint8_t>(40 * t + 12 * y + 3 * x + c);
+}
+
 Demo numbered_demo(int d, int length) {
   Demo demo;
   for (int t = 0; t < length; ++t) {
@@ -24,8 +31,10 @@ Demo numbered_demo(int d, int length) {
     ObservationDict obs;
     obs["robot0_eef_pos"].shape = {3};
     obs["robot0_eef_pos"].f32 = {static_cast<float>(100 * d + t), 0.5f, -1.0f};
-    obs["agentview_image"].shape = {1, 2, 3};
-    obs["agentview_image"].u8 = {static_cast<uint8_t>(t), 0, 0, 255, 255, 255};
+    obs["agentview_image"].shape = {3, 4, 3};
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 4; ++x)
+        for (int c = 0; c < 3; ++c) obs["agentview_image"].u8.push_back(image_byte(t, y, x, c));
     demo.obs.push_back(obs);
     demo.next_obs.push_back(obs);
   }
@@ -79,13 +88,13 @@ TEST_F(SequenceDatasetTest, WindowsRepeatTheFirstAndLastStepOutsideADemo) {
   EXPECT_EQ(data.window(0), (std::pair<int, int64_t>{0, -1}));
   EXPECT_EQ(data.window(7), (std::pair<int, int64_t>{1, 1}));
   EXPECT_EQ(data.step_shape("actions"), (Shape{7}));
-  EXPECT_EQ(data.step_shape("obs/agentview_image"), (Shape{1, 2, 3}));
+  EXPECT_EQ(data.step_shape("obs/agentview_image"), (Shape{3, 4, 3}));
 
   const std::vector<int64_t> pick{0, 7, 3};
   const TensorDict b = data.batch(pick);
   ASSERT_EQ(b.at("actions").shape(), (Shape{3, 4, 7}));
   ASSERT_EQ(b.at("obs/robot0_eef_pos").shape(), (Shape{3, 4, 3}));
-  ASSERT_EQ(b.at("obs/agentview_image").shape(), (Shape{3, 4, 1, 2, 3}));
+  EXPECT_EQ(b.count("obs/agentview_image"), 0u);  // images come from image_batch()
   const float* a = b.at("actions").data<float>();
   auto action = [&](int k, int j, int i) { return a[(k * 4 + j) * 7 + i]; };
   // Window (demo 0, start -1): steps 0, 0, 1, 2.
@@ -100,13 +109,52 @@ TEST_F(SequenceDatasetTest, WindowsRepeatTheFirstAndLastStepOutsideADemo) {
     EXPECT_FLOAT_EQ(action(2, j, 0), expect2[j]) << j;
     EXPECT_FLOAT_EQ(action(1, j, 6), expect1[j] + 0.6f) << j;
   }
-  // Observations come from the same steps; image bytes are scaled to [0, 1].
+  // Observations come from the same steps.
   const float* pos = b.at("obs/robot0_eef_pos").data<float>();
   EXPECT_FLOAT_EQ(pos[(1 * 4 + 3) * 3 + 0], 102);
   EXPECT_FLOAT_EQ(pos[(1 * 4 + 3) * 3 + 2], -1);
-  const float* image = b.at("obs/agentview_image").data<float>();
-  EXPECT_FLOAT_EQ(image[(2 * 4 + 1) * 6 + 0], 3 / 255.0f);
-  EXPECT_FLOAT_EQ(image[(2 * 4 + 1) * 6 + 5], 1.0f);
+}
+
+// Images: the first steps of each window, a crop of each, channel first, bytes scaled to
+// [0, 1]; centred without a generator, at drawn offsets (every one of them) with one.
+TEST_F(SequenceDatasetTest, ImageBatchesCropEachStepChannelFirst) {
+  RobomimicReader file(path_);
+  const SequenceDataset data(file, {"actions", "obs/agentview_image"}, short_windows(""));
+  const std::vector<int64_t> pick{0, 3};  // (demo 0, start -1): steps 0, 0; (0, 2): steps 2, 3
+  const int64_t demo_steps[2][2] = {{0, 0}, {2, 3}};
+  const Tensor centred = data.image_batch("obs/agentview_image", pick, 2, 2, nullptr);
+  ASSERT_EQ(centred.shape(), (Shape{2, 2, 3, 2, 2}));
+  auto at = [](const Tensor& t, int k, int j, int c, int y, int x) {
+    return t.data<float>()[(((k * 2 + j) * 3 + c) * 2 + y) * 2 + x];
+  };
+  // Centred in a 3x4 image: top (3 - 2) / 2 = 0, left (4 - 2) / 2 = 1.
+  for (int k = 0; k < 2; ++k)
+    for (int j = 0; j < 2; ++j)
+      for (int c = 0; c < 3; ++c)
+        for (int y = 0; y < 2; ++y)
+          for (int x = 0; x < 2; ++x) {
+            const int t = static_cast<int>(demo_steps[k][j]);
+            EXPECT_FLOAT_EQ(at(centred, k, j, c, y, x), image_byte(t, y, x + 1, c) / 255.0f)
+                << k << j << c << y << x;
+          }
+  Rng rng(3);
+  std::set<std::pair<int, int>> offsets;
+  for (int draw = 0; draw < 40; ++draw) {
+    const Tensor random = data.image_batch("obs/agentview_image", pick, 2, 2, &rng);
+    for (int k = 0; k < 2; ++k)
+      for (int j = 0; j < 2; ++j) {
+        // The patch's first byte tells its offset: 12 top + 3 left above the step's base.
+        const int t = static_cast<int>(demo_steps[k][j]);
+        const int first = static_cast<int>(std::lround(at(random, k, j, 0, 0, 0) * 255)) - 40 * t;
+        const int top = first / 12, left = (first % 12) / 3;
+        ASSERT_TRUE(top >= 0 && top <= 1 && left >= 0 && left <= 2) << first;
+        offsets.insert({top, left});
+        EXPECT_FLOAT_EQ(at(random, k, j, 2, 1, 1), image_byte(t, top + 1, left + 1, 2) / 255.0f);
+      }
+  }
+  EXPECT_EQ(offsets.size(), 6u);  // every offset of a 2x2 patch in a 3x4 image
+  EXPECT_THROW(data.image_batch("obs/agentview_image", pick, 2, 4, nullptr), UserError);
+  EXPECT_THROW(data.image_batch("actions", pick, 2, 2, nullptr), UserError);
 }
 
 TEST_F(SequenceDatasetTest, MasksChooseTheDemos) {

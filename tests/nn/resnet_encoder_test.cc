@@ -125,5 +125,21 @@ TEST(ResNet18Encoder, PlainVariantHasNoNormAndKeypointOutput) {
   for (double v : out.to_vector()) EXPECT_LE(std::abs(v), 1.0);  // keypoints lie in [-1, 1]
 }
 
+// A narrower trunk for this machine: every stage's width scales with base_width, so the
+// parameter count of the trunk scales with its square.
+TEST(ResNet18Encoder, BaseWidthScalesEveryStage) {
+  Rng rng(4);
+  ResNet18Encoder narrow(ResNet18EncoderOptions{.base_width = 16, .channels_per_group = 4}, rng);
+  EXPECT_EQ(narrow.find_tensor("conv1.weight").shape(), (Shape{16, 3, 7, 7}));
+  EXPECT_EQ(narrow.find_tensor("layer4.1.conv2.weight").shape(), (Shape{128, 128, 3, 3}));
+  // The trunk of torchvision's resnet18 (11,176,512) at a quarter of the width, less the
+  // 3-channel stem's share, plus the keypoint conv (128*32 + 32) and the Linear (64*64 + 64).
+  const int64_t trunk = narrow.parameter_count() - (128 * 32 + 32) - (64 * 64 + 64);
+  EXPECT_NEAR(static_cast<double>(trunk), 11176512.0 / 16, 11176512.0 / 16 * 0.01);
+  NoGradGuard no_grad;
+  EXPECT_EQ(narrow.forward(Tensor::rand({2, 3, 40, 40}, rng)).shape(), (Shape{2, 64}));
+  EXPECT_THROW(ResNet18Encoder(ResNet18EncoderOptions{.base_width = 10}, rng), UserError);
+}
+
 }  // namespace
 }  // namespace efflow::nn

@@ -47,6 +47,22 @@ const std::vector<data::Demo>& lift_demos() {
   return demos;
 }
 
+// Two lift D0 demos with every camera's 84x84 images.
+const std::vector<data::Demo>& lift_demos_with_images() {
+  static const std::vector<data::Demo> demos = [] {
+    std::vector<data::Demo> kept;
+    CollectOptions options;
+    options.variant = "D0";
+    options.episodes = 2;
+    options.seed = 7;
+    options.with_images = true;
+    collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
+                  [&](const data::Demo& d) { kept.push_back(d); }, {});
+    return kept;
+  }();
+  return demos;
+}
+
 class DemoDataSourceTest : public ::testing::Test {
  protected:
   void SetUp() override { ASSERT_EQ(lift_demos().size(), 3u); }
@@ -131,7 +147,7 @@ ExpectedRows expected_rows(const data::RobomimicReader& file,
 
 void expect_rows_are(const DataSource& source, const ExpectedRows& e) {
   ASSERT_EQ(source.size(), e.count);
-  const TrainingRows rows = source.all_rows();
+  const TrainingRows rows = source.normalizer_rows();
   ASSERT_EQ(rows.actions.shape(), (Shape{e.count, kTp, 10}));
   const std::vector<double> actions = rows.actions.to_vector();
   for (size_t i = 0; i < actions.size(); ++i)
@@ -287,6 +303,94 @@ TEST_F(DemoDataSourceTest, BadInputIsRefusedNamingTheFileDemoAndKey) {
   }
 }
 
+// Cameras: [3, crop, crop] patches of the stored 84x84 bytes, channel first in [0, 1],
+// centred for evaluation and drawn at random offsets for training (from the trainer's
+// generator, which a source without images leaves alone); never fitted by the normalisers.
+TEST_F(DemoDataSourceTest, CamerasBecomeCroppedPatches) {
+  const std::string path = write("images", lift_demos_with_images());
+  DemoDataOptions o = options(path);
+  o.cameras = {"agentview", "robot0_eye_in_hand"};
+  o.image_crop = 76;
+  const std::unique_ptr<DataSource> source = make_demo_data_source(o, task_);
+  const PolicyShapes& s = source->shapes();
+  ASSERT_TRUE(s.observations.contains("agentview_image"));
+  EXPECT_TRUE(s.observations.at("agentview_image").is_image);
+  EXPECT_EQ(s.observations.at("agentview_image").shape, (Shape{3, 76, 76}));
+  EXPECT_EQ(s.observations.size(), kKeys.size() + 2);
+  const std::vector<ObservationFeature> features = source->observation_features();
+  ASSERT_EQ(features.size(), kKeys.size() + 2);
+  EXPECT_TRUE(features.back().image);
+  EXPECT_EQ(features.back().key, "robot0_eye_in_hand_image");
+  EXPECT_EQ(features.back().raw_shape, (Shape{84, 84, 3}));
+
+  // Window 1 starts at the demo's first step: its history is steps 0 and 1.
+  const data::RobomimicReader file(path);
+  const data::Array stored = file.read("demo_0", "obs/agentview_image");
+  ASSERT_EQ(stored.shape, (Shape{stored.rows(), 84, 84, 3}));
+  auto byte = [&](int64_t t, int64_t y, int64_t x, int64_t c) {
+    return stored.bytes[((t * 84 + y) * 84 + x) * 3 + c] / 255.0f;
+  };
+  const std::vector<int64_t> second = {1};
+  const TrainingRows centred = source->rows(second);
+  const Tensor& image = centred.observations.at("agentview_image");
+  ASSERT_EQ(image.shape(), (Shape{1, kTo, 3, 76, 76}));
+  const float* v = image.data<float>();
+  for (int64_t j = 0; j < kTo; ++j)
+    for (int64_t c = 0; c < 3; ++c)
+      for (int64_t y : {0, 37, 75})
+        for (int64_t x : {0, 50, 75})
+          ASSERT_FLOAT_EQ(v[((j * 3 + c) * 76 + y) * 76 + x], byte(j, y + 4, x + 4, c))
+              << j << c << y << x;
+  // The same conversion at evaluation, from a Task's observation.
+  std::vector<float> patch(3 * 76 * 76);
+  convert_image_observation(features[kKeys.size()],
+                            std::span<const uint8_t>(stored.bytes.data(), 84 * 84 * 3),
+                            patch.data());
+  EXPECT_EQ(patch, std::vector<float>(v, v + patch.size()));
+
+  // Training draws its crops: somewhere in 8 draws of 8 patches, one that is not centred.
+  Rng rng(11);
+  const std::string before = rng.state();
+  bool moved = false;
+  for (int draw = 0; draw < 8 && !moved; ++draw) {
+    const TrainingRows random = source->training_rows(std::vector<int64_t>(8, 1), rng);
+    const std::vector<double> r = random.observations.at("agentview_image").to_vector();
+    for (int k = 0; k < 8 && !moved; ++k)
+      moved = !std::equal(v, v + 3 * 76 * 76, r.begin() + k * kTo * 3 * 76 * 76);
+  }
+  EXPECT_TRUE(moved);
+  EXPECT_NE(rng.state(), before);
+  const std::unique_ptr<DataSource> state_only = make_demo_data_source(options(path), task_);
+  Rng untouched(11);
+  state_only->training_rows(std::vector<int64_t>{0, 1}, untouched);
+  EXPECT_EQ(untouched.state(), before);
+
+  const TrainingRows fitted = source->normalizer_rows();
+  EXPECT_FALSE(fitted.observations.contains("agentview_image"));
+  EXPECT_TRUE(fitted.observations.contains("cube_pos"));
+}
+
+TEST_F(DemoDataSourceTest, CamerasTheTaskOrTheFileLacksAreRefusedNamingThem) {
+  const std::string with_images = write("images", lift_demos_with_images());
+  const std::string without = write("state", lift_demos());
+  DemoDataOptions o = options(with_images);
+  o.cameras = {"frontview"};
+  std::string what = refusal(o, task_);
+  EXPECT_NE(what.find("data.cameras: task 'lift' has no camera 'frontview'"), std::string::npos)
+      << what;
+  o = options(without);
+  o.cameras = {"agentview"};
+  what = refusal(o, task_);
+  EXPECT_NE(what.find(without), std::string::npos) << what;
+  EXPECT_NE(what.find("obs/agentview_image"), std::string::npos) << what;
+  o = options(with_images);
+  o.cameras = {"agentview"};
+  o.image_crop = 100;
+  what = refusal(o, task_);
+  EXPECT_NE(what.find("data.image_crop: 100 pixels do not fit the 84x84 images"), std::string::npos)
+      << what;
+}
+
 }  // namespace
 }  // namespace efflow
 
@@ -294,6 +398,33 @@ namespace efflow {
 namespace {
 
 namespace fs = std::filesystem;
+
+// An image policy end to end, small: Diffusion Policy's ResNet encoder (narrow) on one camera
+// and the proprioception, trained a few steps and evaluated by rollouts that render the camera.
+TEST_F(DemoDataSourceTest, ImagePolicyTrainsAndIsEvaluatedByRollouts) {
+  const std::string path = write("images_e2e", lift_demos_with_images());
+  const fs::path run =
+      fs::temp_directory_path() / ("efflow_image_train_" + std::to_string(::getpid()));
+  fs::remove_all(run);
+  const Config config = Config::load(
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+      {"task=lift_d0", "policy=nonequi", "data.path=" + path,
+       "data.obs_keys=[robot0_eef_pos,robot0_eef_quat,robot0_gripper_qpos]",
+       "data.cameras=[agentview]", "data.image_crop=76",
+       "policy.encoder={type: image_cnn, base_width: 4, channels_per_group: 2, feature_dim: 8, "
+       "num_keypoints: 4}",
+       "policy.velocity_field.down_dims=[8,16]", "train.steps=2", "train.batch_size=4",
+       "train.warmup_steps=1", "eval.episodes=1", "eval.max_steps=16"});
+  const Registry& registry = Registry::global();
+  validate_experiment(config, registry);
+  const TrainOutcome outcome = train_experiment(config, registry, run.string());
+  EXPECT_EQ(outcome.steps, 2);
+  EXPECT_GE(outcome.last_success_rate, 0.0);
+  const auto j = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
+  ASSERT_EQ(j["results"].size(), 3u);  // NFE 1, 3, 5
+  EXPECT_EQ(j["results"][0]["episodes"][0]["steps"], 16);
+  fs::remove_all(run);
+}
 
 // The whole path on a simulated task, small: demonstrations -> efflow's trainer (state
 // policy, rollouts during training) -> efflow eval's eval.json. Success is not asserted (a

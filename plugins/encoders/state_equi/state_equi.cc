@@ -17,12 +17,6 @@
 namespace efflow {
 namespace {
 
-std::string join(const std::vector<std::string>& names) {
-  std::string out;
-  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
-  return out.empty() ? "(none)" : out;
-}
-
 class StateEquiEncoder : public Encoder {
  public:
   explicit StateEquiEncoder(const Params& p)
@@ -37,11 +31,7 @@ class StateEquiEncoder : public Encoder {
     EFFLOW_CHECK(!net_) << "state_equi encoder: build() called twice";
     obs_horizon_ = shapes.obs_horizon;
     const equi::CyclicGroup group(static_cast<int>(group_order_));
-    std::vector<std::string> low_dim;
-    for (const auto& [key, spec] : shapes.observations) {
-      if (!spec.is_image) low_dim.push_back(key);
-    }
-    keys_ = requested_keys_.empty() ? low_dim : requested_keys_;
+    keys_ = select_observation_keys(shapes, requested_keys_, /*images=*/false, "keys");
     if (keys_.empty()) {
       throw UserError(
           "state_equi: the task has no low-dim observations to encode (use "
@@ -49,13 +39,7 @@ class StateEquiEncoder : public Encoder {
     }
     std::vector<const PlanarLayout*> layouts;
     for (const auto& key : keys_) {
-      auto it = shapes.observations.find(key);
-      if (it == shapes.observations.end() || it->second.is_image) {
-        throw UserError("keys: '" + key +
-                        "' is not a low-dim observation of this task (available: " + join(low_dim) +
-                        ")");
-      }
-      const ObservationSpec& spec = it->second;
+      const ObservationSpec& spec = shapes.observations.at(key);
       const int64_t numel = shape_numel(spec.shape);
       if (spec.layout.dim() != numel) {
         throw UserError("state_equi: observation '" + key + "' has " + std::to_string(numel) +

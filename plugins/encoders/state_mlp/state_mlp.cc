@@ -17,12 +17,6 @@
 namespace efflow {
 namespace {
 
-std::string join(const std::vector<std::string>& names) {
-  std::string out;
-  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
-  return out.empty() ? "(none)" : out;
-}
-
 class StateMlpEncoder : public Encoder {
  public:
   explicit StateMlpEncoder(const Params& p)
@@ -42,19 +36,10 @@ class StateMlpEncoder : public Encoder {
     EFFLOW_CHECK(!built_) << "state_mlp encoder: build() called twice";
     built_ = true;
     obs_horizon_ = shapes.obs_horizon;
-    std::vector<std::string> low_dim;
-    for (const auto& [key, spec] : shapes.observations) {
-      if (!spec.is_image) low_dim.push_back(key);
-    }
-    keys_ = requested_keys_.empty() ? low_dim : requested_keys_;
+    keys_ = select_observation_keys(shapes, requested_keys_, /*images=*/false, "keys");
     for (const auto& key : keys_) {
-      auto it = shapes.observations.find(key);
-      if (it == shapes.observations.end() || it->second.is_image) {
-        throw UserError("keys: '" + key + "' is not a low-dim observation of this task " +
-                        "(available: " + join(low_dim) + ")");
-      }
-      key_shapes_.push_back(it->second.shape);
-      step_dim_ += shape_numel(it->second.shape);
+      key_shapes_.push_back(shapes.observations.at(key).shape);
+      step_dim_ += shape_numel(key_shapes_.back());
     }
     flat_dim_ = obs_horizon_ * step_dim_;
     if (hidden_dims_.empty() || flat_dim_ == 0) {
