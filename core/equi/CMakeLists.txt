@@ -13,5 +13,6 @@ target_sources(efflow_core PRIVATE
   nonlinearity.cc
   normalization.cc
   pooling.cc
+  resnet.cc
   selfcheck.cc
   unet1d.cc)
