@@ -1,5 +1,6 @@
 #include "efflow/policy/encoder.h"
 
+#include "efflow/equi/action_layout.h"
 #include "efflow/tensor/ops.h"
 
 namespace efflow {
@@ -49,6 +50,48 @@ Tensor gather_observation_steps(const TensorDict& observations,
     parts.push_back(reshape(x, {batch, obs_horizon, shape_numel(key_shapes[i])}));
   }
   return parts.size() == 1 ? parts[0] : concat(parts, 2);
+}
+
+TypedObservations type_observations(const PolicyShapes& shapes,
+                                    const std::vector<std::string>& keys,
+                                    const equi::CyclicGroup& group, const std::string& encoder) {
+  std::vector<const PlanarLayout*> layouts;
+  std::vector<Shape> key_shapes;
+  int64_t step_dim = 0;
+  for (const std::string& key : keys) {
+    const ObservationSpec& spec = shapes.observations.at(key);
+    const int64_t numel = shape_numel(spec.shape);
+    if (spec.layout.dim() != numel) {
+      throw UserError(encoder + ": observation '" + key + "' has " + std::to_string(numel) +
+                      " values per step but its rotation layout covers " +
+                      std::to_string(spec.layout.dim()) + " (" + spec.layout.to_string() +
+                      "); the task must say how every entry rotates");
+    }
+    spec.layout.check_valid();
+    key_shapes.push_back(spec.shape);
+    layouts.push_back(&spec.layout);
+    step_dim += numel;
+  }
+  const equi::FieldType pair = equi::ActionFieldLayout::planar_vector_type(group);
+  std::vector<equi::Representation> reps;
+  std::vector<int64_t> flat_index;
+  for (int64_t s = 0; s < shapes.obs_horizon; ++s) {
+    int64_t offset = s * step_dim;
+    for (const PlanarLayout* layout : layouts) {
+      for (auto [x, y] : layout->vectors) {
+        for (const auto& rep : pair.representations()) reps.push_back(rep);
+        flat_index.push_back(offset + x);
+        flat_index.push_back(offset + y);
+      }
+      for (int64_t sc : layout->scalars) {
+        reps.push_back(equi::Representation::trivial(group));
+        flat_index.push_back(offset + sc);
+      }
+      offset += layout->dim();
+    }
+  }
+  return {equi::FieldType(group, std::move(reps)), std::move(flat_index), std::move(key_shapes),
+          step_dim};
 }
 
 }  // namespace efflow

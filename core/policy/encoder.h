@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "efflow/equi/field_type.h"
 #include "efflow/nn/module.h"
 #include "efflow/policy/shapes.h"
 
@@ -34,5 +35,21 @@ EFFLOW_EXPORT Tensor gather_observation_steps(const TensorDict& observations,
                                               const std::vector<std::string>& keys,
                                               const std::vector<Shape>& key_shapes,
                                               int64_t obs_horizon, const std::string& encoder);
+
+// The low-dim observations `keys` typed for an equivariant encoder of C_N: for each history
+// step and key, its planar vectors (ActionFieldLayout::planar_vector_type) then its scalars
+// (trivial). Channel c of `type` is entry flat_index[c] of the history flattened as
+// gather_observation_steps gives it, [B, To * step_dim]. UserError naming `encoder` and the key
+// when a key's rotation layout does not cover every entry.
+struct TypedObservations {
+  equi::FieldType type;
+  std::vector<int64_t> flat_index;
+  std::vector<Shape> key_shapes;
+  int64_t step_dim = 0;
+};
+EFFLOW_EXPORT TypedObservations type_observations(const PolicyShapes& shapes,
+                                                  const std::vector<std::string>& keys,
+                                                  const equi::CyclicGroup& group,
+                                                  const std::string& encoder);
 
 }  // namespace efflow

@@ -67,7 +67,10 @@ std::string job_name(int index, const std::vector<std::pair<std::string, std::st
   std::snprintf(prefix, sizeof prefix, "%03d", index);
   std::string name = prefix;
   for (const auto& [key, value] : labels) {
-    name += "_" + short_key(key) + "=";
+    // Appended piece by piece: GCC 12 warns (-Wrestrict, falsely) on "_" + string + "=".
+    name += '_';
+    name += short_key(key);
+    name += '=';
     for (char c : value)
       name += (std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')
                   ? c
@@ -563,8 +566,14 @@ SlurmArray write_slurm_array(const std::string& dir, const std::string& efflow) 
   }
   if (array.indices.empty()) return array;
   std::string list;
-  for (int i : array.indices) list += (list.empty() ? "" : ",") + std::to_string(i);
-  if (spec.resources.max_parallel > 0) list += "%" + std::to_string(spec.resources.max_parallel);
+  for (int i : array.indices) {
+    if (!list.empty()) list += ',';
+    list += std::to_string(i);
+  }
+  if (spec.resources.max_parallel > 0) {
+    list += '%';
+    list += std::to_string(spec.resources.max_parallel);
+  }
   const std::string abs_dir = fs::absolute(dir).lexically_normal().string();
   const int threads = std::max(1, spec.resources.threads);
   std::ostringstream s;

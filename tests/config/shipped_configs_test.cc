@@ -68,7 +68,9 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
   for (const fs::path& file : files) {
     SCOPED_TRACE(file.string());
     if (file.parent_path().filename() == "sweeps") {
-      if (plugins) EXPECT_FALSE(load_sweep(file.string(), registry).jobs.empty());
+      if (plugins) {
+        EXPECT_FALSE(load_sweep(file.string(), registry).jobs.empty());
+      }
       continue;
     }
     Config config = Config::load(file.string());

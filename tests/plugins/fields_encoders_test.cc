@@ -1,5 +1,5 @@
-// The velocity-field plugins (mlp, unet1d, equi_unet1d) and the state encoder plugins
-// (state_mlp, state_equi), loaded through the registry as a policy loads them: shapes,
+// The velocity-field plugins (mlp, unet1d, equi_unet1d) and the encoder plugins (state_mlp,
+// state_equi, image_cnn, image_equi), loaded through the registry as a policy loads them: shapes,
 // gradients, equivariance of the equivariant pair (and its absence in the plain fields), the
 // second time input, and the errors for bad parameters.
 #include <gtest/gtest.h>
@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "efflow/equi/field_type.h"
+#include "efflow/equi/image_rotation.h"
 #include "efflow/nn/conditional_unet1d.h"
 #include "efflow/policy/encoder.h"
 #include "efflow/policy/objective.h"
@@ -496,6 +497,121 @@ TEST(FieldsEncoders, UnetTimeEmbeddingSplitMatchesForward) {
     EXPECT_EQ(max_abs_difference(direct, split), 0.0);
   }
   EXPECT_EQ(unet.time_embedding(Tensor::scalar(1.0)).shape(), (Shape{1, 8}));
+}
+
+}  // namespace
+}  // namespace efflow
+
+namespace efflow {
+namespace {
+
+// The image encoders: a rotating camera ("bird", square), an eye-in-hand camera ("hand") and
+// the two low-dim keys of test_shapes().
+PolicyShapes image_shapes() {
+  PolicyShapes s = test_shapes();
+  s.observations.erase("camera");
+  s.observations["bird"] = ObservationSpec{{3, 20, 20}, PlanarLayout{}, true};
+  s.observations["hand"] = ObservationSpec{{3, 32, 32}, PlanarLayout{}, true};
+  return s;
+}
+
+Given small_image_equi_params() {
+  return {{"rotating_camera", std::string("bird")},
+          {"plain_cameras", std::vector<std::string>{"hand"}},
+          {"stage_fields", std::vector<int64_t>{2, 2}},
+          {"blocks_per_stage", int64_t{1}},
+          {"trunk_out_fields", int64_t{2}},
+          {"plain_base_width", int64_t{4}},
+          {"plain_channels_per_group", int64_t{2}},
+          {"plain_feature_dim", int64_t{4}},
+          {"out_fields", int64_t{2}}};
+}
+
+// g of C_8 on the observations: the rotating camera's plane turns (quarter turns are pixel
+// permutations), the eye-in-hand view does not change, low-dim vectors turn.
+TensorDict rotate_image_observations(const PolicyShapes& shapes, const TensorDict& obs, int g) {
+  TensorDict out = rotate_observations(shapes, obs, 2.0 * std::numbers::pi * g / kOrder);
+  const Tensor& bird = obs.at("bird");
+  const Tensor steps = reshape(bird, {-1, 3, bird.size(3), bird.size(4)});
+  out["bird"] =
+      reshape(equi::rotate_image_plane(steps, equi::CyclicGroup(kOrder), g), bird.shape());
+  return out;
+}
+
+TEST(ImageEncoders, ImageEquiIsExactForQuarterTurnsAndFeedsTheEquivariantField) {
+  const PolicyShapes shapes = image_shapes();
+  Pair pair = make_pair("image_equi", "equi_unet1d", shapes, 7, small_image_equi_params());
+  EXPECT_EQ(pair.encoder->condition_spec().dim, 2 * kOrder);
+  EXPECT_EQ(pair.encoder->condition_spec().group_order, kOrder);
+  Rng rng(5);
+  const TensorDict obs = test_observations(shapes, rng);
+  const Tensor x = Tensor::randn({kBatch, shapes.horizon, shapes.action_dim}, rng);
+  const Tensor t = Tensor::from_vector({kBatch}, {0.3, 0.8});
+  NoGradGuard no_grad;
+  const Tensor cond = pair.encoder->forward(obs);
+  const Tensor out = pair.forward(obs, x, t);
+  const equi::FieldType type = equi::FieldType::regular(equi::CyclicGroup(kOrder), 2);
+  for (int g = 0; g < kOrder; ++g) {
+    const TensorDict turned = rotate_image_observations(shapes, obs, g);
+    const double cond_error =
+        relative_error(pair.encoder->forward(turned), equi::act_on_channels(cond, type, g, -1));
+    const double angle = 2.0 * std::numbers::pi * g / kOrder;
+    const double field_error =
+        relative_error(pair.forward(turned, rotate_planar(x, shapes.action_layout, angle), t),
+                       rotate_planar(out, shapes.action_layout, angle));
+    std::cout << "image_equi (+ equi_unet1d), g = " << g << ": " << cond_error << " ("
+              << field_error << ")\n";
+    if (g % 2 == 0) {  // quarter turns: exact
+      EXPECT_LE(cond_error, 1e-5) << g;
+      EXPECT_LE(field_error, 1e-5) << g;
+    } else {  // 45 degrees on random (not smooth) images: defined only approximately
+      EXPECT_GT(cond_error, 0.0) << g;
+    }
+  }
+}
+
+TEST(ImageEncoders, ImageCnnJoinsEachCameraWithTheProprioception) {
+  PolicyShapes shapes = image_shapes();
+  shapes.observations["bird"].shape = {3, 36, 36};  // a ResNet-18 needs 32 pixels or more
+  Pair pair = make_pair("image_cnn", "unet1d", shapes, 7,
+                        {{"cameras", std::vector<std::string>{"bird", "hand"}},
+                         {"base_width", int64_t{4}},
+                         {"channels_per_group", int64_t{2}},
+                         {"feature_dim", int64_t{5}},
+                         {"num_keypoints", int64_t{4}}});
+  // To * (2 cameras * 5 + eef 3 + goal_dir 2).
+  EXPECT_EQ(pair.encoder->condition_spec().dim, 2 * (2 * 5 + 3 + 2));
+  Rng rng(6);
+  const TensorDict obs = test_observations(shapes, rng);
+  const Tensor x = Tensor::randn({kBatch, shapes.horizon, shapes.action_dim}, rng);
+  Tensor out = pair.forward(obs, x, Tensor::from_vector({kBatch}, {0.3, 0.8}));
+  EXPECT_EQ(out.shape(), x.shape());
+  sum(out * out).backward();
+  for (const auto& [name, p] : pair.encoder->named_parameters()) {
+    ASSERT_TRUE(p.grad().defined()) << name;
+  }
+}
+
+TEST(ImageEncoders, CamerasThatDoNotFitAreRefusedNamingThem) {
+  const PolicyShapes shapes = image_shapes();
+  Given params = small_image_equi_params();
+  params["rotating_camera"] = std::string("hand_typo");
+  std::string message =
+      user_error([&] { make_pair("image_equi", "equi_unet1d", shapes, 7, params); });
+  EXPECT_NE(message.find("rotating_camera: 'hand_typo' is not an image observation of this task "
+                         "(available: bird, hand)"),
+            std::string::npos)
+      << message;
+  PolicyShapes wide = shapes;
+  wide.observations["bird"].shape = {3, 20, 24};
+  message = user_error(
+      [&] { make_pair("image_equi", "equi_unet1d", wide, 7, small_image_equi_params()); });
+  EXPECT_NE(message.find("expected square [3, S, S]"), std::string::npos) << message;
+  message = user_error([&] {
+    make_pair("image_cnn", "unet1d", test_shapes(), 7,
+              {{"cameras", std::vector<std::string>{"camera"}}});
+  });
+  EXPECT_NE(message.find("H, W >= 32"), std::string::npos) << message;
 }
 
 }  // namespace

@@ -80,8 +80,11 @@ struct ScriptedPolicy {
   std::shared_ptr<ScriptedSampler> sampler = std::make_shared<ScriptedSampler>();
   std::unique_ptr<Policy> policy;
   ScriptedPolicy() {
-    PolicyComponents c{std::make_shared<NoCondition>(), std::make_shared<UnusedField>(),
-                       std::make_shared<UnusedObjective>(), sampler};
+    PolicyComponents c;
+    c.encoder = std::make_shared<NoCondition>();
+    c.field = std::make_shared<UnusedField>();
+    c.objective = std::make_shared<UnusedObjective>();
+    c.sampler = sampler;
     PolicyShapes shapes;
     shapes.action_dim = kActionDim;
     shapes.horizon = kHorizon;

@@ -399,31 +399,50 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// An image policy end to end, small: Diffusion Policy's ResNet encoder (narrow) on one camera
-// and the proprioception, trained a few steps and evaluated by rollouts that render the camera.
-TEST_F(DemoDataSourceTest, ImagePolicyTrainsAndIsEvaluatedByRollouts) {
+// Image policies end to end, small: Diffusion Policy's ResNet encoder (narrow) on one camera
+// with the proprioception under the plain field, and the paper's encoder (an equivariant trunk
+// on the agent view, a ResNet on the eye-in-hand view) under the equivariant one, each trained
+// a few steps and evaluated by rollouts that render the cameras.
+TEST_F(DemoDataSourceTest, ImagePoliciesTrainAndAreEvaluatedByRollouts) {
   const std::string path = write("images_e2e", lift_demos_with_images());
-  const fs::path run =
-      fs::temp_directory_path() / ("efflow_image_train_" + std::to_string(::getpid()));
-  fs::remove_all(run);
-  const Config config = Config::load(
-      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
-      {"task=lift_d0", "policy=nonequi", "data.path=" + path,
-       "data.obs_keys=[robot0_eef_pos,robot0_eef_quat,robot0_gripper_qpos]",
-       "data.cameras=[agentview]", "data.image_crop=76",
+  const std::vector<std::vector<std::string>> policies = {
+      {"policy=nonequi", "data.cameras=[agentview]",
        "policy.encoder={type: image_cnn, base_width: 4, channels_per_group: 2, feature_dim: 8, "
-       "num_keypoints: 4}",
-       "policy.velocity_field.down_dims=[8,16]", "train.steps=2", "train.batch_size=4",
-       "train.warmup_steps=1", "eval.episodes=1", "eval.max_steps=16"});
-  const Registry& registry = Registry::global();
-  validate_experiment(config, registry);
-  const TrainOutcome outcome = train_experiment(config, registry, run.string());
-  EXPECT_EQ(outcome.steps, 2);
-  EXPECT_GE(outcome.last_success_rate, 0.0);
-  const auto j = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
-  ASSERT_EQ(j["results"].size(), 3u);  // NFE 1, 3, 5
-  EXPECT_EQ(j["results"][0]["episodes"][0]["steps"], 16);
-  fs::remove_all(run);
+       "num_keypoints: 4}"},
+      {"policy=efficientflow", "data.cameras=[agentview,robot0_eye_in_hand]",
+       "policy.encoder={type: image_equi, stage_fields: [2, 2, 2, 2], blocks_per_stage: 1, "
+       "trunk_out_fields: 2, plain_base_width: 4, plain_channels_per_group: 2, "
+       "plain_feature_dim: 4, out_fields: 2}",
+       "policy.velocity_field.down_dims=[8,8]"}};
+  for (const std::vector<std::string>& policy : policies) {
+    SCOPED_TRACE(policy[0]);
+    const fs::path run =
+        fs::temp_directory_path() / ("efflow_image_train_" + std::to_string(::getpid()));
+    fs::remove_all(run);
+    std::vector<std::string> overrides = {
+        "task=lift_d0",
+        "data.path=" + path,
+        "data.obs_keys=[robot0_eef_pos,robot0_eef_quat,robot0_gripper_qpos]",
+        "data.image_crop=76",
+        "policy.velocity_field.down_dims=[8,16]",
+        "train.steps=2",
+        "train.batch_size=4",
+        "train.warmup_steps=1",
+        "eval.episodes=1",
+        "eval.max_steps=16"};
+    overrides.insert(overrides.end(), policy.begin(), policy.end());
+    const Config config = Config::load(
+        std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml", overrides);
+    const Registry& registry = Registry::global();
+    validate_experiment(config, registry);
+    const TrainOutcome outcome = train_experiment(config, registry, run.string());
+    EXPECT_EQ(outcome.steps, 2);
+    EXPECT_GE(outcome.last_success_rate, 0.0);
+    const auto j = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
+    ASSERT_EQ(j["results"].size(), 3u);  // NFE 1, 3, 5
+    EXPECT_EQ(j["results"][0]["episodes"][0]["steps"], 16);
+    fs::remove_all(run);
+  }
 }
 
 // The whole path on a simulated task, small: demonstrations -> efflow's trainer (state

@@ -37,41 +37,11 @@ class StateEquiEncoder : public Encoder {
           "state_equi: the task has no low-dim observations to encode (use "
           "state_mlp for an unconditional task)");
     }
-    std::vector<const PlanarLayout*> layouts;
-    for (const auto& key : keys_) {
-      const ObservationSpec& spec = shapes.observations.at(key);
-      const int64_t numel = shape_numel(spec.shape);
-      if (spec.layout.dim() != numel) {
-        throw UserError("state_equi: observation '" + key + "' has " + std::to_string(numel) +
-                        " values per step but its rotation layout covers " +
-                        std::to_string(spec.layout.dim()) + " (" + spec.layout.to_string() +
-                        "); the task must say how every entry rotates");
-      }
-      spec.layout.check_valid();
-      key_shapes_.push_back(spec.shape);
-      layouts.push_back(&spec.layout);
-      step_dim_ += numel;
-    }
-    // Input field type: for each history step, each key, its vectors then its scalars;
-    // flat_index[c] = the entry of the flattened [To * step_dim] observation for channel c.
-    const equi::FieldType pair = equi::ActionFieldLayout::planar_vector_type(group);
-    std::vector<equi::Representation> reps;
-    for (int64_t s = 0; s < obs_horizon_; ++s) {
-      int64_t offset = s * step_dim_;
-      for (size_t k = 0; k < keys_.size(); ++k) {
-        for (auto [x, y] : layouts[k]->vectors) {
-          for (const auto& rep : pair.representations()) reps.push_back(rep);
-          flat_index_.push_back(offset + x);
-          flat_index_.push_back(offset + y);
-        }
-        for (int64_t sc : layouts[k]->scalars) {
-          reps.push_back(equi::Representation::trivial(group));
-          flat_index_.push_back(offset + sc);
-        }
-        offset += layouts[k]->dim();
-      }
-    }
-    const equi::FieldType in_type(group, std::move(reps));
+    TypedObservations typed = type_observations(shapes, keys_, group, "state_equi");
+    key_shapes_ = std::move(typed.key_shapes);
+    step_dim_ = typed.step_dim;
+    flat_index_ = std::move(typed.flat_index);
+    const equi::FieldType& in_type = typed.type;
     const equi::FieldType hidden = equi::FieldType::regular(group, hidden_fields_);
     const equi::FieldType out = equi::FieldType::regular(group, out_fields_);
     std::vector<std::shared_ptr<equi::EquiModule>> modules;

@@ -1,0 +1,1 @@
+efflow_add_plugin(encoder_image_equi image_equi.cc)
