@@ -792,9 +792,12 @@ class Composer {
       }
       std::vector<ConfigNode> entries;
       for (size_t i = 0; i < defaults->size(); ++i) entries.push_back((*defaults)[i]);
-      if (stack_.size() == 1) apply_groups(entries);
+      if (stack_.size() == 1) {
+        apply_groups(entries);
+        record_choices(entries);
+      }
       for (const ConfigNode& entry : entries) {
-        const std::string& name = entry.as_string();
+        const std::string name = interpolate_groups(entry);
         fs::path found = resolve(entry, name, file);
         merge_config(result, load(found, display_path(found)));
       }
@@ -802,6 +805,7 @@ class Composer {
     } else if (stack_.size() == 1 && !groups_.empty()) {
       std::vector<ConfigNode> entries;
       apply_groups(entries);
+      record_choices(entries);
       for (const ConfigNode& entry : entries) {
         fs::path found = resolve(entry, entry.as_string(), file);
         merge_config(result, load(found, display_path(found)));
@@ -835,6 +839,45 @@ class Composer {
         entries.push_back(chosen);
       }
     }
+  }
+
+  // The group choices of the composition, folder -> name ("obs" -> "image"): the top-level
+  // file's defaults entries in a group folder, after the command line replaced them.
+  void record_choices(const std::vector<ConfigNode>& entries) {
+    for (const ConfigNode& entry : entries) {
+      const std::string& name = entry.as_string();
+      const size_t slash = name.find('/');
+      if (slash == std::string::npos || name.find('/', slash + 1) != std::string::npos) continue;
+      const std::string folder = name.substr(0, slash);
+      for (const char* key : {"task", "policy", "obs"}) {
+        if (config_group_folder(key) == folder) choices_[key] = name.substr(slash + 1);
+      }
+    }
+  }
+
+  // A defaults entry with `${GROUP}` in it names a file by a group's choice (hydra's
+  // interpolation in defaults), e.g. `../networks/equi_${obs}` -> `../networks/equi_image`
+  // for `obs=image`: one policy file serves every observation kind.
+  std::string interpolate_groups(const ConfigNode& entry) const {
+    std::string name = entry.as_string();
+    for (size_t open = name.find("${"); open != std::string::npos; open = name.find("${", open)) {
+      const size_t close = name.find('}', open);
+      if (close == std::string::npos) entry.fail("unclosed ${ in '" + name + "'");
+      const std::string key = name.substr(open + 2, close - open - 2);
+      if (config_group_folder(key).empty()) {
+        entry.fail("'${" + key +
+                   "}' is not a config group (expected ${task}, ${policy} or ${obs})");
+      }
+      auto it = choices_.find(key);
+      if (it == choices_.end()) {
+        entry.fail("'" + entry.as_string() + "' needs a choice of the config group '" + key +
+                   "': give " + key + "=NAME on the command line, or " + config_group_folder(key) +
+                   "/NAME in the experiment's defaults");
+      }
+      name.replace(open, close - open + 1, it->second);
+      open += it->second.size();
+    }
+    return name;
   }
 
   std::vector<fs::path> search_dirs(const fs::path& including) const {
@@ -919,7 +962,8 @@ class Composer {
   std::vector<std::string>& sources_;
   std::vector<std::string> stack_;
   std::vector<std::string> stack_display_;
-  std::map<std::string, ConfigNode> groups_;  // config-group folder -> chosen name
+  std::map<std::string, ConfigNode> groups_;    // config-group folder -> chosen name
+  std::map<std::string, std::string> choices_;  // group key -> chosen name, for ${key}
 };
 
 // ---------------------------------------------------------------------------------------------

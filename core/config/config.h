@@ -144,7 +144,10 @@ struct ConfigLoadOptions {
 
 // Config groups (hydra's convention): an override `task=NAME` (a bare name, no dots) selects
 // configs/tasks/NAME.yaml in place of the experiment's `defaults:` entry under tasks/;
-// `policy=NAME` likewise for policies/. Returns the folder of a group key, "" for other keys.
+// `policy=NAME` likewise for policies/ and `obs=NAME` for obs/ (the observation kind: state,
+// image). A `defaults:` entry of any file may name a group's choice as `${task}`, `${policy}`
+// or `${obs}` (`defaults: ["../networks/equi_${obs}"]`, quoted in a flow list, where braces
+// are YAML's), so that one policy file picks the network that fits the observations. Returns the folder of a group key, "" for other keys.
 EFFLOW_EXPORT std::string config_group_folder(const std::string& key);
 
 class EFFLOW_EXPORT Config {

@@ -251,6 +251,38 @@ TEST_F(ConfigFilesTest, ConfigGroupsReplaceTheExperimentsDefaultForTheirFolder) 
   EXPECT_NE(message.find("did you mean tasks/stack?"), std::string::npos) << message;
 }
 
+// `${obs}` in a defaults entry is the obs group's choice: the experiment's default, or the
+// command line's; without a choice, or for a name that is no group, the entry's line says so.
+TEST_F(ConfigFilesTest, DefaultsEntriesNameAGroupsChoice) {
+  write("configs/networks/equi_state.yaml", "policy: {encoder: {type: state_equi}}\n");
+  write("configs/networks/equi_image.yaml", "policy: {encoder: {type: image_equi}}\n");
+  // Quoted in a flow list, where braces are YAML's own; a block list needs no quotes.
+  write("configs/policies/flow.yaml", "defaults: [\"../networks/equi_${obs}\"]\nname: flow\n");
+  write("configs/obs/state.yaml", "{}\n");
+  write("configs/obs/image.yaml", "data: {cameras: [agentview]}\n");
+  write("configs/experiments/exp.yaml", "defaults: [obs/state, policies/flow]\n");
+  const Config state = Config::load("configs/experiments/exp.yaml");
+  EXPECT_EQ(state.at("policy.encoder.type").as_string(), "state_equi");
+  EXPECT_EQ(state.find("data"), nullptr);
+  const Config image = Config::load("configs/experiments/exp.yaml", {"obs=image"});
+  EXPECT_EQ(image.at("policy.encoder.type").as_string(), "image_equi");
+  EXPECT_EQ(image.at("data.cameras").as_string_list(), std::vector<std::string>{"agentview"});
+
+  write("configs/experiments/no_obs.yaml", "defaults: [policies/flow]\n");
+  EXPECT_EQ(user_error([] { Config::load("configs/experiments/no_obs.yaml"); }),
+            "configs/policies/flow.yaml:1: defaults[0]: '../networks/equi_${obs}' needs a "
+            "choice of the config group 'obs': give obs=NAME on the command line, or obs/NAME "
+            "in the experiment's defaults");
+  EXPECT_EQ(Config::load("configs/experiments/no_obs.yaml", {"obs=state"})
+                .at("policy.encoder.type")
+                .as_string(),
+            "state_equi");
+  write("configs/policies/typo.yaml", "defaults:\n  - ../networks/equi_${obz}\n");
+  EXPECT_NE(user_error([] { Config::load("configs/policies/typo.yaml"); })
+                .find("'${obz}' is not a config group"),
+            std::string::npos);
+}
+
 TEST_F(ConfigFilesTest, MissingFilesNameThePathAndTheIncludingFile) {
   EXPECT_EQ(user_error([] { Config::load("configs/nope.yaml"); }),
             "configs/nope.yaml: config file not found");
