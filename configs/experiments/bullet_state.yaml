@@ -2,7 +2,7 @@
 #   efflow train configs/experiments/bullet_state.yaml task=stack_d1 policy=nonequi
 # picks configs/tasks/stack_d1.yaml and configs/policies/nonequi.yaml in place of the defaults
 # below (hydra's config groups). The dataset comes first: see the task file's comment.
-defaults: [base/default, tasks/stack_d1, policies/efficientflow]
+defaults: [base/default, tasks/stack_d1, obs/state, policies/efficientflow]
 name: bullet_state
 train:
   steps: 6000

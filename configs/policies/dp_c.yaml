@@ -1,5 +1,5 @@
 # DP-C: Diffusion Policy (plain ConditionalUnet1D) with DDPM, the full ancestral chain (NFE 100).
-defaults: [../networks/plain_state]
+defaults: ["../networks/plain_${obs}"]  # plain_state or plain_image (obs=image)
 policy:
   objective: {type: ddpm}
   sampler: {type: ddpm}

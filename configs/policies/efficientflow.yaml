@@ -1,5 +1,5 @@
 # EfficientFlow: equivariant network + flow matching with the flow acceleration upper bound (FABO), Euler sampling (1 step by default).
-defaults: [../networks/equi_state]
+defaults: ["../networks/equi_${obs}"]  # equi_state or equi_image (obs=image)
 policy:
   objective: {type: fabo}
   sampler: {type: euler}

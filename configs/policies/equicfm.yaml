@@ -1,5 +1,5 @@
 # EquiCFM: the equivariant network trained with consistency flow matching (2 segments), Euler sampling.
-defaults: [../networks/equi_state]
+defaults: ["../networks/equi_${obs}"]  # equi_state or equi_image (obs=image)
 policy:
   objective: {type: consistency_fm}
   sampler: {type: euler}

@@ -1,5 +1,5 @@
 # EquiDiff: the equivariant network with DDPM (epsilon prediction, 100 steps, squaredcos_cap_v2), the full ancestral chain (NFE 100; ddim for fewer).
-defaults: [../networks/equi_state]
+defaults: ["../networks/equi_${obs}"]  # equi_state or equi_image (obs=image)
 policy:
   objective: {type: ddpm}
   sampler: {type: ddpm}

@@ -1,5 +1,5 @@
 # EquiMF: the equivariant network trained with MeanFlow's average-velocity objective, MeanFlow's one/few-step sampler.
-defaults: [../networks/equi_state]
+defaults: ["../networks/equi_${obs}"]  # equi_state or equi_image (obs=image)
 policy:
   objective: {type: meanflow}
   sampler: {type: meanflow}

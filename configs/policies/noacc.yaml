@@ -1,5 +1,5 @@
 # NoAcc ablation: EfficientFlow without the acceleration term (plain conditional flow matching), same network and sampler.
-defaults: [../networks/equi_state]
+defaults: ["../networks/equi_${obs}"]  # equi_state or equi_image (obs=image)
 policy:
   objective: {type: cfm}
   sampler: {type: euler}

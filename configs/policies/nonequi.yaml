@@ -1,5 +1,5 @@
 # NonEqui ablation: FABO and Euler with the plain (non-equivariant) network.
-defaults: [../networks/plain_state]
+defaults: ["../networks/plain_${obs}"]  # plain_state or plain_image (obs=image)
 policy:
   objective: {type: fabo}
   sampler: {type: euler}

@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <set>
 
 #include "efflow/config/config.h"
@@ -18,6 +20,11 @@ namespace efflow {
 namespace {
 
 namespace fs = std::filesystem;
+
+std::string read_text(const fs::path& file) {
+  std::ifstream in(file);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
 
 std::vector<fs::path> shipped_configs() {
   std::vector<fs::path> files;
@@ -73,27 +80,58 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
       }
       continue;
     }
-    Config config = Config::load(file.string());
-    Config again = Config::parse(config.to_yaml(), "dump of " + file.string());
-    EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();
-
+    // A file whose defaults name the obs group's choice (policies: "../networks/equi_${obs}")
+    // is checked with every observation kind; an experiment with each of them too.
+    std::vector<std::vector<std::string>> choices = {{}};
     const bool experiment = file.parent_path().filename() == "experiments";
-    if (!schema.empty()) schema.validate(config.root(), plugins, /*partial=*/!experiment);
-    // An experiment is checked whole as efflow train checks it (task variant, data section).
-    if (experiment && plugins) validate_experiment(config, registry);
-    for (const auto& [path, kind] : kPluginBlocks) {
-      const ConfigNode* block = config.find(path);
-      if (block == nullptr || !block->is_map() || !block->has("type")) continue;
-      std::string block_kind = kind;
-      // A task block names either a simulated task or a toy distribution (kind toy_task).
-      if (kind == "task" && registry.has("toy_task", block->at("type").as_string())) {
-        block_kind = "toy_task";
-      }
-      if (!kinds.count(block_kind)) continue;  // no plugins of that kind in this build
-      ConfigNode plugin_block = *block;
-      if (block_kind == "task") plugin_block.erase("variant");  // efflow's key, not the plugin's
-      resolve_plugin(registry, block_kind, plugin_block);
+    const bool names_obs = read_text(file).find("${obs}") != std::string::npos;
+    if (names_obs) choices = {{"obs=state"}, {"obs=image"}};
+    if (experiment && read_text(file).find("obs/state") != std::string::npos) {
+      choices.push_back({"obs=image"});
     }
+    for (const std::vector<std::string>& choice : choices) {
+      SCOPED_TRACE(choice.empty() ? "" : choice.front());
+      Config config = Config::load(file.string(), choice);
+      Config again = Config::parse(config.to_yaml(), "dump of " + file.string());
+      EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();
+      if (!schema.empty()) schema.validate(config.root(), plugins, /*partial=*/!experiment);
+      // An experiment is checked whole as efflow train checks it (task variant, data section).
+      if (experiment && plugins) validate_experiment(config, registry);
+      for (const auto& [path, kind] : kPluginBlocks) {
+        const ConfigNode* block = config.find(path);
+        if (block == nullptr || !block->is_map() || !block->has("type")) continue;
+        std::string block_kind = kind;
+        // A task block names either a simulated task or a toy distribution (kind toy_task).
+        if (kind == "task" && registry.has("toy_task", block->at("type").as_string())) {
+          block_kind = "toy_task";
+        }
+        if (!kinds.count(block_kind)) continue;  // no plugins of that kind in this build
+        ConfigNode plugin_block = *block;
+        if (block_kind == "task") plugin_block.erase("variant");  // efflow's key, not the plugin's
+        resolve_plugin(registry, block_kind, plugin_block);
+      }
+    }
+  }
+}
+
+// obs=image turns every policy of the ablation into its image form: the equivariant ones get
+// the paper's encoder, the plain ones Diffusion Policy's, with the cameras and the crop.
+TEST(ShippedConfigsTest, ObsImageGivesEveryPolicyItsImageEncoder) {
+  const std::string experiment = EFFLOW_SOURCE_DIR "/configs/experiments/bullet_state.yaml";
+  for (const char* policy :
+       {"efficientflow", "noacc", "nonequi", "equicfm", "equimf", "equidiff", "dp_c"}) {
+    SCOPED_TRACE(policy);
+    const Config state = Config::load(experiment, {std::string("policy=") + policy});
+    const Config image = Config::load(experiment, {std::string("policy=") + policy, "obs=image"});
+    const std::string encoder = state.at("policy.encoder.type").as_string();
+    EXPECT_EQ(image.at("policy.encoder.type").as_string(),
+              encoder == "state_equi" ? "image_equi" : "image_cnn");
+    EXPECT_EQ(config_node_to_yaml(image.at("policy.velocity_field")),
+              config_node_to_yaml(state.at("policy.velocity_field")));
+    EXPECT_EQ(image.at("data.cameras").as_string_list(),
+              (std::vector<std::string>{"agentview", "robot0_eye_in_hand"}));
+    EXPECT_EQ(image.at("data.image_crop").as_int(), 76);
+    EXPECT_EQ(state.find("data.cameras"), nullptr);
   }
 }
 
