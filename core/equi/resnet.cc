@@ -129,7 +129,7 @@ GeometricTensor EquiResNet::forward(const GeometricTensor& x) const {
     y = pooled(y);
     for (const auto& block : stage) y = block->forward(y);
   }
-  if (head_pools_) y = pooled(y);
+  for (int64_t i = 0; i < head_pools_; ++i) y = pooled(y);
   const Tensor out = head_->forward(y).tensor();  // [B, out, 1, 1]
   return GeometricTensor(reshape(out, {out.size(0), out.size(1)}), out_type(), -1);
 }

@@ -32,10 +32,11 @@ EquivarianceCheckOptions quarter_turns(const CyclicGroup& group) {
 }
 
 // 36: 36 -> 18 -> 9 (head 9x9); 37: 37 -> 19 -> 10 -> 5 (an even grid is halved once more);
-// 76 with four stages, the image encoder's: 76 -> 38 -> 19 -> 10 -> 5.
+// 16: 16 -> 8 -> 4 -> 2 -> 1 (twice more); 76 with four stages, the image encoder's:
+// 76 -> 38 -> 19 -> 10 -> 5.
 TEST(EquiResNet, ExactForQuarterTurnsOnEvenAndOddImages) {
   for (int n : {4, 8}) {
-    for (int64_t size : {36, 37, 76}) {
+    for (int64_t size : {16, 36, 37, 76}) {
       const CyclicGroup group(n);
       Rng rng(static_cast<uint64_t>(n * 100 + size));
       EquiResNetOptions options = small_options();
