@@ -107,6 +107,13 @@ class DemoDataSource : public DataSource {
                         "' (expected one of " + (all.empty() ? "none" : all) + ")");
       }
       keys.push_back("obs/" + camera + "_image");
+      // The common case, a dataset collected without images, gets the way out in its message.
+      const std::vector<std::string> demos = file.demo_names();
+      if (!demos.empty() && !file.has(demos.front(), keys.back())) {
+        throw UserError("'" + options.path + "': data/" + demos.front() + " has no dataset '" +
+                        keys.back() + "' for data.cameras '" + camera +
+                        "' (efflow collect --images stores the cameras' images)");
+      }
     }
     windows_ = std::make_unique<data::SequenceDataset>(file, keys, seq);
     if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {

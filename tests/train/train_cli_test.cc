@@ -171,6 +171,25 @@ TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {
       2);
   expect_one_line_error(log, {data.string(), "data/demo_0", "obs/robot0_pusher_pos"});
   EXPECT_FALSE(fs::exists(run));
+  // Image observations from a file collected without images, and a camera the task lacks.
+  const fs::path image_log = scratch("missing_images.log");
+  EXPECT_EQ(wait_for(spawn(
+                {"train", std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+                 "task=lift_d0", "obs=image", "data.path=" + data.string(), "train.steps=2",
+                 "--out", run.string()},
+                image_log)),
+            2);
+  expect_one_line_error(image_log,
+                        {data.string(), "data/demo_0", "obs/agentview_image", "--images"});
+  EXPECT_EQ(wait_for(spawn(
+                {"train", std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+                 "task=lift_d0", "obs=image", "data.cameras=[frontview]",
+                 "data.path=" + data.string(), "train.steps=2", "--out", run.string()},
+                image_log)),
+            2);
+  expect_one_line_error(image_log,
+                        {"data.cameras", "frontview", "agentview, robot0_eye_in_hand, birdview"});
+  EXPECT_FALSE(fs::exists(run));
   fs::remove(data);
 }
 
