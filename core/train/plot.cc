@@ -51,12 +51,21 @@ void Figure::write(const std::string& path, int width, int height) const {
   double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo;
   double y_lo = x_lo, y_hi = -x_lo;
   const bool bar_chart = !bar_values_.empty();
+  // Log bars: values as log10, the bars rising from the decade below the smallest value.
+  const bool log_bars =
+      bar_chart && log_y_ &&
+      std::all_of(bar_values_.begin(), bar_values_.end(), [](double v) { return v > 0; });
+  auto ty = [&](double v) { return log_bars ? std::log10(std::max(v, 1e-300)) : v; };
+  double bar_base = 0;
   if (bar_chart) {
     x_lo = -0.5;
     x_hi = static_cast<double>(bar_values_.size()) - 0.5;
-    y_lo = 0;
+    if (log_bars) {
+      bar_base = std::floor(ty(*std::min_element(bar_values_.begin(), bar_values_.end())));
+    }
+    y_lo = bar_base;
     for (size_t i = 0; i < bar_values_.size(); ++i) {
-      y_hi = std::max(y_hi, bar_values_[i] + bar_errors_[i]);
+      y_hi = std::max(y_hi, ty(bar_values_[i] + bar_errors_[i]));
     }
   }
   for (const PlotSeries& s : series_) {
@@ -97,18 +106,21 @@ void Figure::write(const std::string& path, int width, int height) const {
   plcol0(kGridColour);
   plbox(bar_chart ? "" : (log_x_ ? "lg" : "g"), 0, 0, "g", 0, 0);
   plcol0(1);
-  plbox(bar_chart ? "bc" : (log_x_ ? "bcnstlf" : "bcnst"), 0, 0, "bcnstv", 0, 0);
+  plbox(bar_chart ? "bc" : (log_x_ ? "bcnstlf" : "bcnst"), 0, 0, log_bars ? "bcnstvlf" : "bcnstv",
+        0, 0);
   pllab(x_label_.c_str(), y_label_.c_str(), title_.c_str());
 
   if (bar_chart) {
     for (size_t i = 0; i < bar_values_.size(); ++i) {
-      const double x = static_cast<double>(i), w = 0.35, v = bar_values_[i];
-      PLFLT bx[4] = {x - w, x - w, x + w, x + w}, by[4] = {0, v, v, 0};
+      const double x = static_cast<double>(i), w = 0.35, v = ty(bar_values_[i]);
+      PLFLT bx[4] = {x - w, x - w, x + w, x + w}, by[4] = {bar_base, v, v, bar_base};
       plcol0(series_colour(i));
       plfill(4, bx, by);
       plcol0(1);
       if (bar_errors_[i] > 0) {
-        PLFLT ex[1] = {x}, lo[1] = {v - bar_errors_[i]}, hi[1] = {v + bar_errors_[i]};
+        const double low = bar_values_[i] - bar_errors_[i];
+        PLFLT ex[1] = {x}, lo[1] = {log_bars && low <= 0 ? bar_base : ty(low)},
+              hi[1] = {ty(bar_values_[i] + bar_errors_[i])};
         plerry(1, ex, lo, hi);
       }
       plschr(0, 0.7);

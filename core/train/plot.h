@@ -26,6 +26,11 @@ class EFFLOW_EXPORT Figure {
     log_x_ = on;
     return *this;
   }
+  // A logarithmic value axis for bar charts whose bars span decades (values must be > 0).
+  Figure& log_y(bool on = true) {
+    log_y_ = on;
+    return *this;
+  }
   Figure& y_range(double lo, double hi) {
     y_lo_ = lo;
     y_hi_ = hi;
@@ -44,7 +49,7 @@ class EFFLOW_EXPORT Figure {
 
  private:
   std::string title_, x_label_, y_label_;
-  bool log_x_ = false, fixed_y_ = false;
+  bool log_x_ = false, log_y_ = false, fixed_y_ = false;
   double y_lo_ = 0, y_hi_ = 1;
   std::vector<PlotSeries> series_;
   std::vector<std::string> bar_names_;

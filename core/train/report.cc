@@ -532,6 +532,10 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
     // At the end of training, on the same training windows for every method (evaluate.h).
     Figure velocity("Velocity change along the sampling path" + where, "", "mean |v_{i+1} - v_i|");
     velocity.bars(bar_names, bar_values, bar_errors);
+    // A stochastic chain (DDPM) changes direction at every step, by orders of magnitude more
+    // than a flow: on a log axis the flows stay apart.
+    const auto [lo, hi] = std::minmax_element(bar_values.begin(), bar_values.end());
+    if (*lo > 0 && *hi / *lo > 20) velocity.log_y();
     w.figure(velocity, "velocity_change" + suffix, "velocity_change" + where);
     w.md << "\nVelocity change" << where
          << ", mean ± std over the runs that measured it: " << velocity_values << ".\n";

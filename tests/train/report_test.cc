@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "efflow/tensor/error.h"
+#include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 
 namespace efflow {
@@ -168,6 +169,19 @@ TEST_F(ReportTest, OneNfeSpeedUpAgainstTheDdpmChain) {
   EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | failed_diffusion | 0.00 | 80.0 | 40.0x | n/a |"),
             std::string::npos)
       << md;
+}
+
+// Bars that span decades (a DDPM chain's velocity change beside the flows') on a log axis; a
+// non-positive bar keeps the axis linear rather than failing.
+TEST_F(ReportTest, BarChartsOnALogAxis) {
+  for (const std::vector<double>& values :
+       {std::vector<double>{0.4, 1.0, 415.0}, std::vector<double>{0.0, 1.0, 415.0}}) {
+    const fs::path png = dir_ / ("bars_" + std::to_string(values[0]) + ".png");
+    Figure f("bars", "", "value");
+    f.bars({"a", "b", "c"}, values, {0.1, 0.0, 2.0}).log_y();
+    f.write(png.string());
+    EXPECT_GT(fs::file_size(png), 1000u);
+  }
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
