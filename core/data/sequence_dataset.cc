@@ -164,8 +164,41 @@ void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top, int64_
   }
 }
 
+void rotated_image_patch_chw(const uint8_t* hwc, const Shape& shape, double angle_rad, int64_t top,
+                             int64_t left, int64_t size, float* out) {
+  EFFLOW_CHECK(shape.size() == 3 && top >= 0 && left >= 0 && top + size <= shape[0] &&
+               left + size <= shape[1])
+      << "rotated_image_patch_chw: patch " << size << " at (" << top << ", " << left
+      << ") of an image " << shape_string(shape);
+  const int64_t height = shape[0], width = shape[1], channels = shape[2];
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  const double cx = 0.5 * static_cast<double>(width - 1),
+               cy = 0.5 * static_cast<double>(height - 1);
+  auto byte = [&](int64_t row, int64_t col, int64_t ch) -> double {
+    if (row < 0 || row >= height || col < 0 || col >= width) return 0.0;
+    return hwc[(row * width + col) * channels + ch];
+  };
+  for (int64_t y = 0; y < size; ++y) {
+    for (int64_t x = 0; x < size; ++x) {
+      // The plane point of this pixel (x right, y up), turned back by the angle.
+      const double px = static_cast<double>(left + x) - cx, py = cy - static_cast<double>(top + y);
+      const double sx = c * px + s * py, sy = -s * px + c * py;
+      const double col = sx + cx, row = cy - sy;
+      const int64_t c0 = static_cast<int64_t>(std::floor(col)),
+                    r0 = static_cast<int64_t>(std::floor(row));
+      const double fc = col - static_cast<double>(c0), fr = row - static_cast<double>(r0);
+      for (int64_t ch = 0; ch < channels; ++ch) {
+        const double v = (1 - fr) * ((1 - fc) * byte(r0, c0, ch) + fc * byte(r0, c0 + 1, ch)) +
+                         fr * ((1 - fc) * byte(r0 + 1, c0, ch) + fc * byte(r0 + 1, c0 + 1, ch));
+        out[(ch * size + y) * size + x] = static_cast<float>(v * (1.0 / 255.0));
+      }
+    }
+  }
+}
+
 Tensor SequenceDataset::image_batch(const std::string& key, std::span<const int64_t> indices,
-                                    int64_t steps, int64_t crop, Rng* rng) const {
+                                    int64_t steps, int64_t crop, Rng* rng,
+                                    std::span<const double> angles) const {
   const Column& c = column(key);
   if (!c.bytes || c.step_shape.size() != 3) {
     throw UserError("sequence dataset: '" + key + "' is not an image (rows of shape " +
@@ -178,6 +211,8 @@ Tensor SequenceDataset::image_batch(const std::string& key, std::span<const int6
   }
   EFFLOW_CHECK(steps >= 1 && steps <= options_.horizon) << "image_batch: " << steps << " steps";
   const int64_t b = static_cast<int64_t>(indices.size());
+  EFFLOW_CHECK(angles.empty() || static_cast<int64_t>(angles.size()) == b)
+      << "image_batch: " << angles.size() << " angles for " << b << " windows";
   Tensor t = Tensor::empty({b, steps, channels, crop, crop});
   float* dst = t.data<float>();
   const int64_t patch = channels * crop * crop;
@@ -188,8 +223,13 @@ Tensor SequenceDataset::image_batch(const std::string& key, std::span<const int6
         top = rng->uniform_int(0, height - crop + 1);
         left = rng->uniform_int(0, width - crop + 1);
       }
-      image_patch_chw(c.raw.data() + row_of(indices[k], j) * c.row_size, c.step_shape, top, left,
-                      crop, dst + (k * steps + j) * patch);
+      const uint8_t* image = c.raw.data() + row_of(indices[k], j) * c.row_size;
+      float* to = dst + (k * steps + j) * patch;
+      if (angles.empty()) {
+        image_patch_chw(image, c.step_shape, top, left, crop, to);
+      } else {
+        rotated_image_patch_chw(image, c.step_shape, angles[k], top, left, crop, to);
+      }
     }
   }
   return t;

@@ -41,6 +41,10 @@ EFFLOW_EXPORT std::vector<int64_t> window_starts(int64_t length, const SequenceO
 // whose top-left pixel is (top, left), as [C, size, size] floats in [0, 1] at `out`.
 EFFLOW_EXPORT void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top,
                                    int64_t left, int64_t size, float* out);
+// The same patch of the image turned by `angle_rad` about its centre: out(p) = in(R^-1 p),
+// bilinear, zeros where the source falls outside.
+EFFLOW_EXPORT void rotated_image_patch_chw(const uint8_t* hwc, const Shape& shape, double angle_rad,
+                                           int64_t top, int64_t left, int64_t size, float* out);
 
 class EFFLOW_EXPORT SequenceDataset {
  public:
@@ -73,10 +77,12 @@ class EFFLOW_EXPORT SequenceDataset {
   // steps of each window, each cut to a `crop` x `crop` patch, channel first and scaled to
   // [0, 1]: [B, steps, C, crop, crop]. The patch is centred, or, when `rng` is given, at an
   // offset drawn for each window and step (Diffusion Policy's random crop). One pass over the
-  // bytes of the patches: the dataset stays uint8 in memory. UserError for a float key or a
-  // crop larger than the image.
+  // bytes of the patches: the dataset stays uint8 in memory. With `angles` (one per window),
+  // each window's images are first turned by its angle about their centre (bilinear, zeros
+  // outside; image_rotation.h's convention: counter-clockwise with rows running down), then
+  // cut. UserError for a float key or a crop larger than the image.
   Tensor image_batch(const std::string& key, std::span<const int64_t> indices, int64_t steps,
-                     int64_t crop, Rng* rng) const;
+                     int64_t crop, Rng* rng, std::span<const double> angles = {}) const;
 
  private:
   struct Column {

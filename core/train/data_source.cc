@@ -1,6 +1,7 @@
 #include "efflow/train/data_source.h"
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 #include "efflow/data/sequence_dataset.h"
@@ -159,6 +160,21 @@ class DemoDataSource : public DataSource {
       shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true};
       features_.push_back(std::move(f));
     }
+    for (const std::string& camera : options.rotated_cameras) {
+      if (std::find(options.cameras.begin(), options.cameras.end(), camera) ==
+          options.cameras.end()) {
+        throw UserError("data.rotated_cameras: '" + camera + "' is not one of data.cameras");
+      }
+    }
+    if (options.rotation_augmentation) {
+      for (const ObservationFeature& f : features_) {
+        if (!f.image && f.symmetry == ObservationSymmetry::kNotEquivariant) {
+          throw UserError("data.rotation_augmentation: observation '" + f.key +
+                          "' does not turn with the scene (task '" + task.name() +
+                          "' declares it not equivariant); leave it out of data.obs_keys");
+        }
+      }
+    }
   }
 
   std::string description() const override {
@@ -180,19 +196,52 @@ class DemoDataSource : public DataSource {
   // rotation rows): a batch only gathers, and keeps the window's first To observation steps
   // (Diffusion Policy's alignment). Images are cut from the bytes in the same pass.
   TrainingRows gather(std::span<const int64_t> indices, Rng* augment, bool images) const override {
+    // One angle per window, drawn before the crops (only when augmenting rotations).
+    std::vector<double> angles;
+    if (augment && options_.rotation_augmentation) {
+      for (size_t k = 0; k < indices.size(); ++k) angles.push_back(2 * M_PI * augment->uniform());
+    }
     TensorDict raw = windows_->batch(indices);
     TrainingRows out;
     out.actions = std::move(raw.at("actions"));
+    if (!angles.empty()) rotate_windows(out.actions, PlanarLayout::pose10(), angles);
     for (const ObservationFeature& f : features_) {
       const std::string key = "obs/" + f.key;
       if (!f.image) {
-        out.observations[f.key] = slice(raw.at(key), 1, 0, shapes_.obs_horizon);
+        Tensor x = slice(raw.at(key), 1, 0, shapes_.obs_horizon);
+        if (!angles.empty()) rotate_windows(x, f.layout, angles);
+        out.observations[f.key] = std::move(x);
       } else if (images) {
-        out.observations[f.key] =
-            windows_->image_batch(key, indices, shapes_.obs_horizon, f.feature_shape[1], augment);
+        const std::string camera = f.key.substr(0, f.key.size() - std::string("_image").size());
+        const bool turns =
+            std::find(options_.rotated_cameras.begin(), options_.rotated_cameras.end(), camera) !=
+            options_.rotated_cameras.end();
+        out.observations[f.key] = windows_->image_batch(
+            key, indices, shapes_.obs_horizon, f.feature_shape[1], augment,
+            turns ? std::span<const double>(angles) : std::span<const double>());
       }
     }
     return out;
+  }
+
+  // x [B, ..., layout.dim()] (float32, freshly made for this batch, so changed in place):
+  // window k's planar vectors turned by angles[k].
+  static void rotate_windows(Tensor& x, const PlanarLayout& layout,
+                             const std::vector<double>& angles) {
+    if (layout.vectors.empty()) return;
+    float* p = x.data<float>();
+    const int64_t d = layout.dim(), per_window = x.numel() / (x.size(0) * d);
+    for (int64_t k = 0; k < x.size(0); ++k) {
+      const double c = std::cos(angles[k]), s = std::sin(angles[k]);
+      for (int64_t r = 0; r < per_window; ++r) {
+        float* row = p + (k * per_window + r) * d;
+        for (auto [i, j] : layout.vectors) {
+          const double a = row[i], b = row[j];
+          row[i] = static_cast<float>(c * a - s * b);
+          row[j] = static_cast<float>(s * a + c * b);
+        }
+      }
+    }
   }
 
  private:

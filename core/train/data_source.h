@@ -92,9 +92,14 @@ struct DemoDataOptions {
   std::vector<std::string> obs_keys;  // low-dim observation keys (robomimic names)
   std::vector<std::string> cameras;   // image observations obs/<camera>_image, [H, W, 3] bytes
   int64_t image_crop = 0;             // square patch cut from each image; 0 = the full image
-  int64_t obs_horizon = 2;            // To
-  int64_t horizon = 16;               // Tp
-  int64_t action_steps = 8;           // Ta (padding after a demo's end: Ta - 1)
+  // Training windows turned about z by one random angle each (EquiDiff's rotation
+  // augmentation): low-dim observations and actions by their symmetry, and the images of
+  // `rotated_cameras` (views that turn with the scene) about their centre.
+  bool rotation_augmentation = false;
+  std::vector<std::string> rotated_cameras;
+  int64_t obs_horizon = 2;   // To
+  int64_t horizon = 16;      // Tp
+  int64_t action_steps = 8;  // Ta (padding after a demo's end: Ta - 1)
 };
 
 // Reads the file once. UserError naming the file, demo and key for a missing dataset, or an

@@ -31,6 +31,12 @@ ConfigSchema data_schema() {
            "square patch cut from each image (random when training, centred when evaluating, "
            "as Diffusion Policy); 0 = the whole image",
            ParamDomain::between(0, 4096)});
+  s.field({"rotation_augmentation", ParamType::kBool, d.rotation_augmentation,
+           "turn each training window about z by a random angle: observations and actions by "
+           "their symmetry, the images of data.rotated_cameras about their centre"});
+  s.field({"rotated_cameras", ParamType::kStringList, std::vector<std::string>{},
+           "cameras whose images turn with the scene under rotation_augmentation (e.g. "
+           "[birdview]; the eye-in-hand view does not)"});
   s.field({"obs_horizon", ParamType::kInt, d.obs_horizon, "observation history To",
            ParamDomain::between(1, 1000)});
   s.field(
@@ -107,6 +113,8 @@ DemoDataOptions demo_options(const Config& config) {
   o.obs_keys = p.get_string_list("obs_keys");
   o.cameras = p.get_string_list("cameras");
   o.image_crop = p.get_int("image_crop");
+  o.rotation_augmentation = p.get_bool("rotation_augmentation");
+  o.rotated_cameras = p.get_string_list("rotated_cameras");
   o.obs_horizon = p.get_int("obs_horizon");
   o.horizon = p.get_int("horizon");
   o.action_steps = p.get_int("action_steps");

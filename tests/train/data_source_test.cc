@@ -8,11 +8,14 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "efflow/data/robomimic.h"
+#include "efflow/data/sequence_dataset.h"
+#include "efflow/equi/image_rotation.h"
 #include "efflow/policy/pose.h"
 #include "efflow/train/collect.h"
 #include "efflow/train/evaluate.h"
@@ -368,6 +371,92 @@ TEST_F(DemoDataSourceTest, CamerasBecomeCroppedPatches) {
   const TrainingRows fitted = source->normalizer_rows();
   EXPECT_FALSE(fitted.observations.contains("agentview_image"));
   EXPECT_TRUE(fitted.observations.contains("cube_pos"));
+}
+
+// Rotation augmentation: each training window turned by one angle, the same for its actions,
+// its low-dim observations (positions and rotation rows) and its rotated camera's images; an
+// eye-in-hand view that does not turn is left as it is. A quarter turn of an image is the pixel
+// permutation the equivariance checks use.
+TEST_F(DemoDataSourceTest, RotationAugmentationTurnsEachWindowConsistently) {
+  const std::string path = write("images", lift_demos_with_images());
+  DemoDataOptions o = options(path);
+  o.cameras = {"birdview", "robot0_eye_in_hand"};
+  o.rotation_augmentation = true;
+  o.rotated_cameras = {"birdview"};
+  const std::unique_ptr<DataSource> source = make_demo_data_source(o, task_);
+  // Windows of demo_0 (its starts run from -1 to length - Tp + Ta - 1): window i starts at i - 1.
+  const std::vector<int64_t> windows = {1, 4, 8};
+  const TrainingRows plain = source->rows(windows);  // evaluation: never turned
+  Rng rng(5);
+  const TrainingRows turned = source->training_rows(windows, rng);
+  const data::RobomimicReader file(path);
+  const data::Array bird = file.read("demo_0", "obs/birdview_image");
+  ASSERT_GT(bird.rows() - kTp + kTa + 1, windows.back());
+  for (size_t k = 0; k < windows.size(); ++k) {
+    // The angle, from the first step's end-effector (x, y).
+    auto at = [&](const TrainingRows& r, const std::string& key, int64_t i) {
+      const Tensor& x = r.observations.at(key);
+      return x.to_vector()[k * (x.numel() / x.size(0)) + i];
+    };
+    const double angle =
+        std::atan2(at(turned, "robot0_eef_pos", 1), at(turned, "robot0_eef_pos", 0)) -
+        std::atan2(at(plain, "robot0_eef_pos", 1), at(plain, "robot0_eef_pos", 0));
+    EXPECT_GT(std::abs(std::remainder(angle, 2 * M_PI)), 1e-3) << "window " << windows[k];
+    const double c = std::cos(angle), s = std::sin(angle);
+    auto expect_turned = [&](const std::vector<double>& a, const std::vector<double>& b,
+                             int64_t offset, int64_t i, int64_t j, const std::string& what) {
+      EXPECT_NEAR(b[offset + i], c * a[offset + i] - s * a[offset + j], 1e-4) << what;
+      EXPECT_NEAR(b[offset + j], s * a[offset + i] + c * a[offset + j], 1e-4) << what;
+    };
+    const std::vector<double> pa = plain.actions.to_vector(), ta = turned.actions.to_vector();
+    for (int64_t t = 0; t < kTp; ++t) {
+      const int64_t row = (static_cast<int64_t>(k) * kTp + t) * 10;
+      expect_turned(pa, ta, row, 0, 1, "action position");
+      expect_turned(pa, ta, row, 3, 6, "action rotation column 0");
+      EXPECT_FLOAT_EQ(ta[row + 2], pa[row + 2]);  // z
+      EXPECT_FLOAT_EQ(ta[row + 9], pa[row + 9]);  // gripper
+    }
+    const std::vector<double> pq = plain.observations.at("cube_quat").to_vector(),
+                              tq = turned.observations.at("cube_quat").to_vector();
+    expect_turned(pq, tq, static_cast<int64_t>(k) * kTo * 6, 1, 4, "cube rotation rows");
+    const std::vector<double> pc = plain.observations.at("cube_pos").to_vector(),
+                              tc = turned.observations.at("cube_pos").to_vector();
+    expect_turned(pc, tc, static_cast<int64_t>(k) * kTo * 3, 0, 1, "cube position");
+    // The eye-in-hand view is not turned.
+    const Tensor& hand_plain = plain.observations.at("robot0_eye_in_hand_image");
+    const Tensor& hand_turned = turned.observations.at("robot0_eye_in_hand_image");
+    EXPECT_EQ(hand_plain.to_vector(), hand_turned.to_vector());
+    // The bird view is: its first step is the stored image turned by the window's angle.
+    const int64_t start = windows[k] - 1;
+    std::vector<float> expected(3 * 84 * 84);
+    data::rotated_image_patch_chw(bird.bytes.data() + std::max<int64_t>(start, 0) * 84 * 84 * 3,
+                                  {84, 84, 3}, angle, 0, 0, 84, expected.data());
+    const std::vector<double> got = turned.observations.at("birdview_image").to_vector();
+    double worst = 0;
+    for (size_t i = 0; i < expected.size(); ++i)
+      worst = std::max(worst, std::abs(got[k * kTo * expected.size() + i] - expected[i]));
+    EXPECT_LE(worst, 2e-3) << "window " << windows[k] << " angle " << angle;
+  }
+  // A quarter turn is the pixel permutation of equi/image_rotation.h.
+  std::vector<float> straight(3 * 84 * 84), quarter(3 * 84 * 84);
+  data::image_patch_chw(bird.bytes.data(), {84, 84, 3}, 0, 0, 84, straight.data());
+  data::rotated_image_patch_chw(bird.bytes.data(), {84, 84, 3}, M_PI / 2, 0, 0, 84, quarter.data());
+  const std::vector<double> permuted =
+      equi::rotate_image_plane(
+          Tensor::from_vector({1, 3, 84, 84}, std::span<const float>(straight)),
+          equi::CyclicGroup(4), 1)
+          .to_vector();
+  for (size_t i = 0; i < quarter.size(); ++i) ASSERT_NEAR(quarter[i], permuted[i], 1e-5) << i;
+
+  DemoDataOptions bad = o;
+  bad.rotated_cameras = {"agentview"};
+  EXPECT_NE(
+      refusal(bad, task_).find("data.rotated_cameras: 'agentview' is not one of data.cameras"),
+      std::string::npos);
+  bad = o;
+  bad.obs_keys.push_back("robot0_joint_pos");
+  EXPECT_NE(refusal(bad, task_).find("observation 'robot0_joint_pos' does not turn with the scene"),
+            std::string::npos);
 }
 
 TEST_F(DemoDataSourceTest, CamerasTheTaskOrTheFileLacksAreRefusedNamingThem) {
