@@ -90,6 +90,24 @@ class DemoDataSource : public DataSource {
                       "-D actions; demonstrations are converted from 7-D (position, "
                       "axis-angle, gripper) to the 10-D pose");
     }
+    // What the options alone decide is checked before the file is read.
+    for (const std::string& camera : options.rotated_cameras) {
+      if (std::find(options.cameras.begin(), options.cameras.end(), camera) ==
+          options.cameras.end()) {
+        throw UserError("data.rotated_cameras: '" + camera + "' is not one of data.cameras");
+      }
+    }
+    if (options.rotation_augmentation) {
+      const auto declared = task.observation_symmetry();
+      for (const std::string& key : options.obs_keys) {
+        auto it = declared.find(key);
+        if (it != declared.end() && it->second == ObservationSymmetry::kNotEquivariant) {
+          throw UserError("data.rotation_augmentation: observation '" + key +
+                          "' does not turn with the scene (task '" + task.name() +
+                          "' declares it not equivariant); leave it out of data.obs_keys");
+        }
+      }
+    }
     const data::RobomimicReader file(options.path);
     data::SequenceOptions seq;
     seq.horizon = static_cast<int>(options.horizon);
@@ -100,6 +118,7 @@ class DemoDataSource : public DataSource {
     std::vector<std::string> keys = {"actions"};
     for (const std::string& k : options.obs_keys) keys.push_back("obs/" + k);
     const std::vector<std::string> cameras = task.cameras();
+    const std::vector<std::string> demos = file.demo_names();
     for (const std::string& camera : options.cameras) {
       if (std::find(cameras.begin(), cameras.end(), camera) == cameras.end()) {
         std::string all;
@@ -109,7 +128,6 @@ class DemoDataSource : public DataSource {
       }
       keys.push_back("obs/" + camera + "_image");
       // The common case, a dataset collected without images, gets the way out in its message.
-      const std::vector<std::string> demos = file.demo_names();
       if (!demos.empty() && !file.has(demos.front(), keys.back())) {
         throw UserError("'" + options.path + "': data/" + demos.front() + " has no dataset '" +
                         keys.back() + "' for data.cameras '" + camera +
@@ -159,21 +177,6 @@ class DemoDataSource : public DataSource {
       ObservationFeature f = image_feature(camera + "_image", options.image_crop);
       shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true};
       features_.push_back(std::move(f));
-    }
-    for (const std::string& camera : options.rotated_cameras) {
-      if (std::find(options.cameras.begin(), options.cameras.end(), camera) ==
-          options.cameras.end()) {
-        throw UserError("data.rotated_cameras: '" + camera + "' is not one of data.cameras");
-      }
-    }
-    if (options.rotation_augmentation) {
-      for (const ObservationFeature& f : features_) {
-        if (!f.image && f.symmetry == ObservationSymmetry::kNotEquivariant) {
-          throw UserError("data.rotation_augmentation: observation '" + f.key +
-                          "' does not turn with the scene (task '" + task.name() +
-                          "' declares it not equivariant); leave it out of data.obs_keys");
-        }
-      }
     }
   }
 
