@@ -278,9 +278,23 @@ TEST_F(ConfigFilesTest, DefaultsEntriesNameAGroupsChoice) {
                 .as_string(),
             "state_equi");
   write("configs/policies/typo.yaml", "defaults:\n  - ../networks/equi_${obz}\n");
-  EXPECT_NE(user_error([] { Config::load("configs/policies/typo.yaml"); })
-                .find("'${obz}' is not a config group"),
+  EXPECT_NE(user_error([] {
+              Config::load("configs/policies/typo.yaml");
+            }).find("'${obz}' is not a config group"),
             std::string::npos);
+  // Malformed interpolations fail at their entry; a name used twice is replaced twice.
+  for (const char* entry : {"../networks/equi_${obs", "../networks/${}", "../networks/${${obs}}"}) {
+    write("configs/policies/bad.yaml", std::string("defaults:\n  - \"") + entry + "\"\n");
+    const std::string message =
+        user_error([] { Config::load("configs/policies/bad.yaml", {"obs=state"}); });
+    EXPECT_EQ(message.rfind("configs/policies/bad.yaml:2: defaults[0]: ", 0), 0u) << message;
+  }
+  write("configs/networks/state_state.yaml", "policy: {encoder: {type: twice}}\n");
+  write("configs/policies/twice.yaml", "defaults: [\"../networks/${obs}_${obs}\"]\n");
+  EXPECT_EQ(Config::load("configs/policies/twice.yaml", {"obs=state"})
+                .at("policy.encoder.type")
+                .as_string(),
+            "twice");
 }
 
 TEST_F(ConfigFilesTest, MissingFilesNameThePathAndTheIncludingFile) {
