@@ -83,7 +83,7 @@ EquiResNet::EquiResNet(const CyclicGroup& group, int64_t image_size, const EquiR
   int64_t size = image_size;
   const int64_t halvings = static_cast<int64_t>(o.stage_fields.size());
   for (int64_t i = 0; i < halvings; ++i) size = (size + 1) / 2;
-  if (image_size < o.stem_kernel || image_size < (int64_t{1} << halvings)) {
+  if (image_size < o.stem_kernel || halvings > 30 || image_size < (int64_t{1} << halvings)) {
     throw UserError("EquiResNet: a " + std::to_string(image_size) +
                     "-pixel image is too small for " + std::to_string(halvings) +
                     " stages (each halves it)");
