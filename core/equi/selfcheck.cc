@@ -8,6 +8,7 @@
 #include "efflow/equi/nonlinearity.h"
 #include "efflow/equi/normalization.h"
 #include "efflow/equi/pooling.h"
+#include "efflow/equi/resnet.h"
 #include "efflow/equi/unet1d.h"
 
 namespace efflow::equi {
@@ -96,6 +97,15 @@ std::vector<EquivarianceReport> equivariance_selfcheck() {
     GeometricTensor image(Tensor::randn({1, 2, 15, 15}, rng), image_in, 1);
     reports.push_back(report(c + "EquiConv2d lift+ReLU+conv, 15x15 noise", "quarter turns",
                              check_equivariance(conv_net, {image}, quarter), kExactBound));
+    // The image encoder's trunk (resnet.h): stride-free, pooled over blocks, whole-grid head.
+    EquiResNetOptions resnet_options;
+    resnet_options.stage_fields = {2, 2};
+    resnet_options.blocks_per_stage = 1;
+    resnet_options.out_fields = 2;
+    const EquiResNet resnet(group, 20, resnet_options, rng);
+    GeometricTensor photo(Tensor::randn({1, 3, 20, 20}, rng), resnet.in_type(), 1);
+    reports.push_back(report(c + "EquiResNet [2,2], 20x20 noise", "quarter turns",
+                             check_equivariance(resnet, photo, quarter), kExactBound));
     if (n == 8) {
       EquivarianceCheckOptions odd;
       odd.elements = {1, 3, 5, 7};
