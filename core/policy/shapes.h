@@ -18,6 +18,8 @@ struct ObservationSpec {
   Shape shape;
   PlanarLayout layout;
   bool is_image = false;
+  // Images: the camera turns exactly with the scene (Task::cameras_turning_with_scene).
+  bool turns_with_scene = false;
 };
 
 struct PolicyShapes {

@@ -90,6 +90,11 @@ class EFFLOW_EXPORT Task {
   // The symmetry of each low-dim observation key observe() returns.
   virtual std::map<std::string, ObservationSymmetry> observation_symmetry() const { return {}; }
   virtual std::vector<std::string> cameras() const { return {}; }
+  // The cameras whose image turns exactly with the scene when it turns about the vertical axis
+  // through the world origin (an orthographic view from above, centred there): the views an
+  // equivariant image encoder is exact on. A perspective side view (MimicGen's agent view) or
+  // the eye-in-hand view does not turn so.
+  virtual std::vector<std::string> cameras_turning_with_scene() const { return {}; }
   // Draws the current scene from a camera in cameras(); UserError for an unknown camera.
   virtual Image render(const std::string& camera, int width, int height) const {
     throw UserError("task '" + name() + "' has no camera '" + camera + "'");

@@ -173,9 +173,11 @@ class DemoDataSource : public DataSource {
       shapes_.observations[key] = ObservationSpec{f.feature_shape, f.layout, false};
       features_.push_back(std::move(f));
     }
+    const std::vector<std::string> turning = task.cameras_turning_with_scene();
     for (const std::string& camera : options.cameras) {
       ObservationFeature f = image_feature(camera + "_image", options.image_crop);
-      shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true};
+      const bool turns = std::find(turning.begin(), turning.end(), camera) != turning.end();
+      shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true, turns};
       features_.push_back(std::move(f));
     }
   }

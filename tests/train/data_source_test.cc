@@ -319,6 +319,9 @@ TEST_F(DemoDataSourceTest, CamerasBecomeCroppedPatches) {
   ASSERT_TRUE(s.observations.contains("agentview_image"));
   EXPECT_TRUE(s.observations.at("agentview_image").is_image);
   EXPECT_EQ(s.observations.at("agentview_image").shape, (Shape{3, 76, 76}));
+  // The side view does not turn with the scene (the task says which one does: the birdview).
+  EXPECT_FALSE(s.observations.at("agentview_image").turns_with_scene);
+  EXPECT_EQ(task_.cameras_turning_with_scene(), std::vector<std::string>{"birdview"});
   EXPECT_EQ(s.observations.size(), kKeys.size() + 2);
   const std::vector<ObservationFeature> features = source->observation_features();
   ASSERT_EQ(features.size(), kKeys.size() + 2);
@@ -384,6 +387,7 @@ TEST_F(DemoDataSourceTest, RotationAugmentationTurnsEachWindowConsistently) {
   o.rotation_augmentation = true;
   o.rotated_cameras = {"birdview"};
   const std::unique_ptr<DataSource> source = make_demo_data_source(o, task_);
+  EXPECT_TRUE(source->shapes().observations.at("birdview_image").turns_with_scene);
   // Windows of demo_0 (its starts run from -1 to length - Tp + Ta - 1): window i starts at i - 1.
   const std::vector<int64_t> windows = {1, 4, 8};
   const TrainingRows plain = source->rows(windows);  // evaluation: never turned
