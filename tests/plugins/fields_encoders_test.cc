@@ -592,6 +592,15 @@ TEST(ImageEncoders, ImageCnnJoinsEachCameraWithTheProprioception) {
   }
 }
 
+TEST(ImageEncoders, ImageEquiWithoutPlainCamerasListedTakesEveryOtherImage) {
+  Given params = small_image_equi_params();
+  params["plain_cameras"] = std::vector<std::string>{};
+  const PolicyShapes shapes = image_shapes();
+  const Pair every_other = make_pair("image_equi", "equi_unet1d", shapes, 7, params);
+  const Pair hand = make_pair("image_equi", "equi_unet1d", shapes, 7, small_image_equi_params());
+  EXPECT_EQ(every_other.encoder->parameter_count(), hand.encoder->parameter_count());
+}
+
 TEST(ImageEncoders, CamerasThatDoNotFitAreRefusedNamingThem) {
   const PolicyShapes shapes = image_shapes();
   Given params = small_image_equi_params();

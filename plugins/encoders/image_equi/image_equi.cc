@@ -60,8 +60,10 @@ class ImageEquiEncoder : public Encoder {
     }
     trunk_net_ = register_module(
         "rotating", std::make_shared<equi::EquiResNet>(group, rotating[1], trunk_, rng));
+    const bool every_other = plain_cameras_.empty();
     plain_cameras_ =
         select_observation_keys(shapes, plain_cameras_, /*images=*/true, "plain_cameras");
+    if (every_other) std::erase(plain_cameras_, rotating_camera_);  // [] = the other images
     for (const std::string& camera : plain_cameras_) {
       if (camera == rotating_camera_) {
         throw UserError("plain_cameras: '" + camera + "' is already the rotating camera");
@@ -166,7 +168,8 @@ std::vector<ParamSpec> image_equi_params() {
        "the scene, the agent view (the paper's choice) only approximately"},
       {"plain_cameras", ParamType::kStringList,
        std::vector<std::string>{"robot0_eye_in_hand_image"},
-       "images encoded into invariant features by a plain ResNet-18 (the eye-in-hand view)"},
+       "images encoded into invariant features by a plain ResNet-18 (the eye-in-hand view; [] "
+       "= every image but the rotating camera)"},
       {"keys", ParamType::kStringList, std::vector<std::string>{},
        "low-dim observations (proprioception), typed by the task's symmetry ([] = every "
        "low-dim key)"},
