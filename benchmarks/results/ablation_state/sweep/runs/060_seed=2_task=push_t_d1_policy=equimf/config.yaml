@@ -1,0 +1,43 @@
+# resolved config of this run; `efflow train` this file to repeat it
+train:
+  steps: 1500
+  batch_size: 64
+  lr: 1.0e-3
+  seed: 2
+  log_every: 100
+  checkpoint_every: 250
+  warmup_steps: 200
+eval:
+  nfe: [1, 3, 5]
+  samples: 4000
+  seed: 0
+  every: 500
+  episodes: 10
+  workers: 1
+task:
+  type: push_t
+  variant: D1
+data:
+  path: data/push_t_d1.hdf5
+  obs_keys: [robot0_pusher_pos, tblock_keypoints, goal_pos, goal_quat]
+  demos: 100
+policy:
+  encoder:
+    type: state_equi
+    group_order: 8
+    hidden_fields: 32
+    out_fields: 16
+    layers: 2
+  velocity_field:
+    type: equi_unet1d
+    group_order: 8
+    action_embed_fields: 16
+    down_dims: [16, 32, 64]
+    kernel_size: 5
+    n_groups: 8
+    diffusion_step_embed_dim: 64
+  objective:
+    type: meanflow
+  sampler:
+    type: meanflow
+name: bullet_state

@@ -1,0 +1,41 @@
+# resolved config of this run; `efflow train` this file to repeat it
+train:
+  steps: 1500
+  batch_size: 64
+  lr: 1.0e-3
+  seed: 2
+  log_every: 100
+  checkpoint_every: 250
+  warmup_steps: 200
+eval:
+  nfe: [100]
+  samples: 4000
+  seed: 0
+  extra_sampler:
+    type: ddim
+  extra_nfe: [10]
+  every: 500
+  episodes: 10
+  workers: 1
+task:
+  type: push_t
+  variant: D1
+data:
+  path: data/push_t_d1.hdf5
+  obs_keys: [robot0_pusher_pos, tblock_keypoints, goal_pos, goal_quat]
+  demos: 100
+policy:
+  encoder:
+    type: state_mlp
+    hidden_dims: []
+  velocity_field:
+    type: unet1d
+    down_dims: [48, 96, 192]
+    kernel_size: 5
+    n_groups: 8
+    diffusion_step_embed_dim: 64
+  objective:
+    type: ddpm
+  sampler:
+    type: ddpm
+name: bullet_state
