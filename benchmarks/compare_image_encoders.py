@@ -12,16 +12,12 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-
-
-def run(cmd):
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+sys.path.insert(0, HERE)
+from compare_unet1d import run  # noqa: E402  (one JSON line from a program)
 
 
 def main():

@@ -10,49 +10,15 @@ Run with Debian's python3-torch:  /usr/bin/python3 benchmarks/image_encoder_peer
 import argparse
 import json
 import os
-import statistics
 import sys
-import time
 
 import torch
-from torch import nn
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "golden"))
-from make_nn_fixtures import BasicBlock, SpatialSoftmax  # noqa: E402
-
-
-class ResNet18Encoder(nn.Module):
-    def __init__(self, base_width=64, num_kp=32, feature_dim=64):
-        super().__init__()
-        self.conv1 = nn.Conv2d(3, base_width, 7, 2, 3, bias=False)
-        self.bn1 = nn.GroupNorm(base_width // 16, base_width)
-        self.maxpool = nn.MaxPool2d(3, 2, 1)
-        inplanes = base_width
-        widths = [base_width * m for m in (1, 2, 4, 8)]
-        for i, planes in enumerate(widths):
-            stride = 1 if i == 0 else 2
-            setattr(self, f"layer{i + 1}", nn.Sequential(BasicBlock(inplanes, planes, stride),
-                                                         BasicBlock(planes, planes, 1)))
-            inplanes = planes
-        self.spatial_softmax = SpatialSoftmax(widths[-1], num_kp)
-        self.fc = nn.Linear(2 * num_kp, feature_dim)
-
-    def forward(self, x):
-        x = self.maxpool(torch.relu(self.bn1(self.conv1(x))))
-        for i in range(4):
-            x = getattr(self, f"layer{i + 1}")(x)
-        return self.fc(self.spatial_softmax(x))
-
-
-def median_ms(warmup, repeats, fn):
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests", "golden"))
+sys.path.insert(0, HERE)
+from make_nn_fixtures import ResNet18Encoder  # noqa: E402
+from unet1d_peer_torch import median_ms  # noqa: E402
 
 
 def main():
@@ -71,7 +37,8 @@ def main():
     a = p.parse_args()
     torch.set_num_threads(a.threads)
     torch.manual_seed(0)
-    nets = [ResNet18Encoder(a.base_width, feature_dim=a.feature_dim) for _ in range(a.cameras)]
+    nets = [ResNet18Encoder(feature_dim=a.feature_dim, base_width=a.base_width)
+            for _ in range(a.cameras)]
     train_images = [torch.rand(a.batch * a.steps, 3, a.size, a.size) for _ in nets]
     one = [torch.rand(a.steps, 3, a.size, a.size) for _ in nets]
     weights = []

@@ -21,28 +21,13 @@
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
+#include "bench_timing.h"
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-template <class F>
-double median_ms(int warmup, int repeats, F&& f) {
-  for (int i = 0; i < warmup; ++i) f();
-  std::vector<double> times;
-  for (int i = 0; i < repeats; ++i) {
-    const auto start = Clock::now();
-    f();
-    times.push_back(std::chrono::duration<double, std::milli>(Clock::now() - start).count());
-  }
-  return median(times);
-}
+using efflow::bench::median;
+using efflow::bench::median_ms;
 
 // GFLOP/s of a large float32 GEMM on the same threads: the machine's practical ceiling.
 double sgemm_gflops(int threads) {

@@ -147,7 +147,8 @@ struct ConfigLoadOptions {
 // `policy=NAME` likewise for policies/ and `obs=NAME` for obs/ (the observation kind: state,
 // image). A `defaults:` entry of any file may name a group's choice as `${task}`, `${policy}`
 // or `${obs}` (`defaults: ["../networks/equi_${obs}"]`, quoted in a flow list, where braces
-// are YAML's), so that one policy file picks the network that fits the observations. Returns the folder of a group key, "" for other keys.
+// are YAML's), so that one policy file picks the network that fits the observations. Returns the
+// folder of a group key, "" for other keys.
 EFFLOW_EXPORT std::string config_group_folder(const std::string& key);
 
 class EFFLOW_EXPORT Config {

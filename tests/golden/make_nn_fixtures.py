@@ -225,18 +225,22 @@ class SpatialSoftmax(nn.Module):
 
 
 class ResNet18Encoder(nn.Module):
-    def __init__(self, input_channels=3, num_kp=32, feature_dim=64):
+    """base_width 64 is torchvision's (the fixture's); benchmarks/image_encoder_peer_torch.py
+    uses narrower ones."""
+
+    def __init__(self, input_channels=3, num_kp=32, feature_dim=64, base_width=64):
         super().__init__()
-        self.conv1 = nn.Conv2d(input_channels, 64, 7, 2, 3, bias=False)
-        self.bn1 = nn.GroupNorm(4, 64)
+        self.conv1 = nn.Conv2d(input_channels, base_width, 7, 2, 3, bias=False)
+        self.bn1 = nn.GroupNorm(base_width // 16, base_width)
         self.maxpool = nn.MaxPool2d(3, 2, 1)
-        inplanes = 64
-        for i, planes in enumerate([64, 128, 256, 512]):
+        inplanes = base_width
+        widths = [base_width * m for m in (1, 2, 4, 8)]
+        for i, planes in enumerate(widths):
             stride = 1 if i == 0 else 2
             setattr(self, f"layer{i + 1}", nn.Sequential(BasicBlock(inplanes, planes, stride),
                                                          BasicBlock(planes, planes, 1)))
             inplanes = planes
-        self.spatial_softmax = SpatialSoftmax(512, num_kp)
+        self.spatial_softmax = SpatialSoftmax(widths[-1], num_kp)
         self.fc = nn.Linear(2 * num_kp, feature_dim)
 
     def forward(self, x):
