@@ -34,35 +34,29 @@ bool is_quat(const std::string& key) {
   return key.size() > 5 && key.substr(key.size() - 5) == "_quat";
 }
 
-// Three successful lift D0 demos, collected once per test program (ctest runs every test as
-// its own program, so this is per test there).
+// Successful lift D0 demos from lift's expert.
+std::vector<data::Demo> collect_lift_demos(int episodes, uint64_t seed, bool with_images) {
+  std::vector<data::Demo> kept;
+  CollectOptions options;
+  options.variant = "D0";
+  options.episodes = episodes;
+  options.seed = seed;
+  options.with_images = with_images;
+  collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
+                [&](const data::Demo& d) { kept.push_back(d); }, {});
+  return kept;
+}
+
+// Three demos, collected once per test program (ctest runs every test as its own program, so
+// this is per test there).
 const std::vector<data::Demo>& lift_demos() {
-  static const std::vector<data::Demo> demos = [] {
-    std::vector<data::Demo> kept;
-    CollectOptions options;
-    options.variant = "D0";
-    options.episodes = 3;
-    options.seed = 5;
-    collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
-                  [&](const data::Demo& d) { kept.push_back(d); }, {});
-    return kept;
-  }();
+  static const std::vector<data::Demo> demos = collect_lift_demos(3, 5, false);
   return demos;
 }
 
-// Two lift D0 demos with every camera's 84x84 images.
+// Two demos with every camera's 84x84 images.
 const std::vector<data::Demo>& lift_demos_with_images() {
-  static const std::vector<data::Demo> demos = [] {
-    std::vector<data::Demo> kept;
-    CollectOptions options;
-    options.variant = "D0";
-    options.episodes = 2;
-    options.seed = 7;
-    options.with_images = true;
-    collect_demos([] { return std::make_shared<tasks::LiftTask>(); }, options,
-                  [&](const data::Demo& d) { kept.push_back(d); }, {});
-    return kept;
-  }();
+  static const std::vector<data::Demo> demos = collect_lift_demos(2, 7, true);
   return demos;
 }
 
