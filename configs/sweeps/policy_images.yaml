@@ -15,5 +15,5 @@ overrides:
   eval: {every: 500, episodes: 20, workers: 1}
 grid:
   train: {seed: [0]}
-  policy: [efficientflow, nonequi, equidiff]
-resources: {threads: 2, memory_mb: 8000, time_min: 240}
+  policy: [efficientflow, equidiff, nonequi]
+resources: {threads: 1, memory_mb: 8000, time_min: 240}
