@@ -2,7 +2,12 @@
 //   --equivariance: the policy on observations turned about z (a quarter turn, and 1.1 rad,
 //     which C8 does not contain) with the prior noise turned alike, against the turned action
 //     of the unturned input: relative error ||pi(g o, g x0) - g pi(o, x0)|| / ||pi(o, x0)||,
-//     over the initial observations of --seeds evaluation episodes;
+//     over the initial observations of --seeds evaluation episodes. Image policies: the images
+//     of --scene-cameras (cameras fixed in the world) are those of the scene turned by
+//     Task::reset's rotation, the others (the eye-in-hand view, which turns with a turned
+//     robot) and the low-dim observations are turned exactly; "other_scene" is the same error
+//     with the turned scene's images taken from another episode (seed + 1000), the scale of
+//     an output that ignores the symmetry;
 //   --cost: the train step (forward + backward + AdamW, batch --batch) and the m-candidate
 //     decision of this policy and of the same config with another velocity field / encoder
 //     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats.
@@ -31,10 +36,36 @@ namespace {
 
 namespace fs = std::filesystem;
 
+bool has_images(const std::vector<ObservationFeature>& features) {
+  return std::any_of(features.begin(), features.end(),
+                     [](const ObservationFeature& f) { return f.image; });
+}
+
 TensorDict first_history(Task& task, const std::vector<ObservationFeature>& features, int64_t to,
-                         uint64_t seed, const std::string& variant) {
-  task.reset(seed, variant);
-  return observation_history({task.observe(false)}, features, to);
+                         uint64_t seed, const std::string& variant, double scene_rotation = 0.0) {
+  task.reset(seed, variant, scene_rotation);
+  return observation_history({task.observe(has_images(features))}, features, to);
+}
+
+// o turned by `angle`: low-dim features by their layout; images of `scene_cameras` from
+// `turned_scene` (the same episode rendered with its scene turned, or another one), the other
+// images as they are.
+TensorDict turned_history(const TensorDict& o, const TensorDict& turned_scene,
+                          const std::vector<ObservationFeature>& features,
+                          const std::vector<std::string>& scene_cameras, int64_t to, double angle) {
+  TensorDict go;
+  for (const ObservationFeature& f : features) {
+    const Tensor& x = o.at(f.key);
+    if (f.image) {
+      const bool from_scene =
+          std::find(scene_cameras.begin(), scene_cameras.end(), f.key) != scene_cameras.end();
+      go[f.key] = from_scene ? turned_scene.at(f.key) : x;
+    } else {
+      const Tensor flat = reshape(x, {1, to, f.feature_size()});
+      go[f.key] = reshape(rotate_planar(flat, f.layout, angle), x.shape());
+    }
+  }
+  return go;
 }
 
 double norm(const Tensor& x) {
@@ -91,11 +122,15 @@ int run(int argc, char** argv) {
   std::vector<double> angles = {M_PI / 2, 1.1};
   bool equivariance = false, cost = false, fit = false;
   std::vector<std::string> compare;
+  std::vector<std::string> scene_cameras = {"agentview_image", "birdview_image"};
   app.add_option("run_dir", run_dir, "Run directory")->required();
   app.add_option("--checkpoint", checkpoint, "best, final or latest");
   app.add_option("--seeds", seeds, "Episodes whose first observation is turned");
   app.add_option("--angles", angles, "Turns in radians")->delimiter(',');
   app.add_flag("--equivariance", equivariance, "Measure the equivariance error");
+  app.add_option("--scene-cameras", scene_cameras,
+                 "Image keys rendered from the turned scene (image policies)")
+      ->delimiter(',');
   app.add_flag("--cost", cost, "Measure train step and decision time");
   app.add_flag("--fit", fit, "Error of the predicted actions on training windows (raw units)");
   app.add_option("--compare", compare, "Overrides of a second config for --cost");
@@ -121,31 +156,49 @@ int run(int argc, char** argv) {
     const std::vector<ObservationFeature> features = e.data->observation_features();
     const std::shared_ptr<Task> task = make_sim_task(config, registry);
     const PolicyShapes& shapes = policy.shapes();
+    const bool images = has_images(features);
+    const int64_t to = shapes.obs_horizon;
+    auto mean_of = [](const std::vector<double>& v) {
+      double m = 0;
+      for (double x : v) m += x / v.size();
+      return m;
+    };
     for (double angle : angles) {
-      std::vector<double> errors;
+      std::vector<double> errors, other_errors;
       for (int s = 0; s < seeds; ++s) {
-        const TensorDict o = first_history(*task, features, shapes.obs_horizon,
-                                           kEvalSeedBase + static_cast<uint64_t>(s), e.variant);
-        TensorDict go;
-        for (const ObservationFeature& f : features) {
-          const Tensor& x = o.at(f.key);
-          const Tensor flat = reshape(x, {1, shapes.obs_horizon, f.feature_size()});
-          go[f.key] = reshape(rotate_planar(flat, f.layout, angle), x.shape());
+        const uint64_t seed = kEvalSeedBase + static_cast<uint64_t>(s);
+        const TensorDict o = first_history(*task, features, to, seed, e.variant);
+        TensorDict go = o, other;
+        if (images) {
+          go = turned_history(o, first_history(*task, features, to, seed, e.variant, angle),
+                              features, scene_cameras, to, angle);
+          other =
+              turned_history(o, first_history(*task, features, to, seed + 1000, e.variant, angle),
+                             features, scene_cameras, to, angle);
+        } else {
+          go = turned_history(o, o, features, {}, to, angle);
         }
         Rng noise_rng(100 + s);
         const Tensor x0 = Tensor::randn({1, shapes.horizon, shapes.action_dim}, noise_rng);
         const Tensor gx0 = rotate_planar(x0, shapes.action_layout, angle);
         Rng rng(7);
         const Tensor a = policy.sample_from_noise(o, x0, nfe, rng);
-        const Tensor ga = policy.sample_from_noise(go, gx0, nfe, rng);
-        errors.push_back(norm(ga - rotate_planar(a, shapes.action_layout, angle)) / norm(a));
+        const Tensor expected = rotate_planar(a, shapes.action_layout, angle);
+        errors.push_back(norm(policy.sample_from_noise(go, gx0, nfe, rng) - expected) / norm(a));
+        if (images) {
+          other_errors.push_back(norm(policy.sample_from_noise(other, gx0, nfe, rng) - expected) /
+                                 norm(a));
+        }
       }
-      double mean = 0;
-      for (double v : errors) mean += v / errors.size();
-      out["equivariance"].push_back(
-          {{"angle_rad", angle},
-           {"relative_error_mean", mean},
-           {"relative_error_max", *std::max_element(errors.begin(), errors.end())}});
+      nlohmann::json row = {
+          {"angle_rad", angle},
+          {"relative_error_mean", mean_of(errors)},
+          {"relative_error_max", *std::max_element(errors.begin(), errors.end())}};
+      if (images) {
+        row["scene_cameras"] = scene_cameras;
+        row["other_scene_error_mean"] = mean_of(other_errors);
+      }
+      out["equivariance"].push_back(row);
     }
   }
   if (fit) {
