@@ -168,39 +168,48 @@ TEST(Autograd, BackwardNeedsScalarOrSeed) {
   EXPECT_THROW(Tensor::ones({3}).backward(), InternalError);
 }
 
-// Runs conv2d on the whole batch, which is processed in several im2col chunks, and sample by
-// sample (one chunk each); forward and all gradients must agree.
-TEST(Convolution, BatchChunksMatchSingleSamples) {
-  Rng rng(7);
-  const Tensor x = Tensor::randn({9, 16, 40, 40}, rng, DType::kFloat64);
-  const Tensor w = Tensor::randn({4, 8, 3, 3}, rng, DType::kFloat64);
-  const Tensor b = Tensor::randn({4}, rng, DType::kFloat64);
-  const Conv2dOptions o{.stride = {1, 1}, .padding = {1, 1}, .groups = 2};
-  auto run = [&](const Tensor& xs, Tensor& gx, Tensor& gw, Tensor& gb) {
-    Tensor xl = xs.detach().clone().set_requires_grad();
-    Tensor wl = w.detach().clone().set_requires_grad();
-    Tensor bl = b.detach().clone().set_requires_grad();
-    Tensor y = conv2d(xl, wl, bl, o);
-    sum(mul(y, y)).backward();
-    gx = xl.grad();
-    gw = wl.grad();
-    gb = bl.grad();
-    return y.detach();
+// Runs conv2d on the whole batch and sample by sample; forward and all gradients must agree.
+// The batch takes both of the kernels' layouts: small planes are unfolded several samples at a
+// time with the batch innermost (here in 3 chunks of up to 11 samples), large ones (40x40) one
+// sample at a time, as a single sample always is.
+TEST(Convolution, BatchMatchesSingleSamples) {
+  struct Variant {
+    Shape x, w;
   };
-  Tensor gx, gw, gb;
-  const Tensor y = run(x, gx, gw, gb);
-  Tensor gw_sum = Tensor::zeros(w.shape(), DType::kFloat64);
-  Tensor gb_sum = Tensor::zeros(b.shape(), DType::kFloat64);
-  for (int64_t i = 0; i < 9; ++i) {
-    Tensor gxi, gwi, gbi;
-    const Tensor yi = run(slice(x, 0, i, i + 1), gxi, gwi, gbi);
-    EXPECT_LT(max_abs_diff(yi, slice(y, 0, i, i + 1)), 1e-10);
-    EXPECT_LT(max_abs_diff(gxi, slice(gx, 0, i, i + 1)), 1e-9);
-    gw_sum = add(gw_sum, gwi);
-    gb_sum = add(gb_sum, gbi);
+  for (const Variant& v : {Variant{{9, 16, 40, 40}, {4, 8, 3, 3}},
+                           Variant{{30, 400, 10, 10}, {4, 200, 3, 3}}}) {
+    SCOPED_TRACE(shape_string(v.x));
+    Rng rng(7);
+    const Tensor x = Tensor::randn(v.x, rng, DType::kFloat64);
+    const Tensor w = Tensor::randn(v.w, rng, DType::kFloat64);
+    const Tensor b = Tensor::randn({v.w[0]}, rng, DType::kFloat64);
+    const Conv2dOptions o{.stride = {1, 1}, .padding = {1, 1}, .groups = 2};
+    auto run = [&](const Tensor& xs, Tensor& gx, Tensor& gw, Tensor& gb) {
+      Tensor xl = xs.detach().clone().set_requires_grad();
+      Tensor wl = w.detach().clone().set_requires_grad();
+      Tensor bl = b.detach().clone().set_requires_grad();
+      Tensor y = conv2d(xl, wl, bl, o);
+      sum(mul(y, y)).backward();
+      gx = xl.grad();
+      gw = wl.grad();
+      gb = bl.grad();
+      return y.detach();
+    };
+    Tensor gx, gw, gb;
+    const Tensor y = run(x, gx, gw, gb);
+    Tensor gw_sum = Tensor::zeros(w.shape(), DType::kFloat64);
+    Tensor gb_sum = Tensor::zeros(b.shape(), DType::kFloat64);
+    for (int64_t i = 0; i < v.x[0]; ++i) {
+      Tensor gxi, gwi, gbi;
+      const Tensor yi = run(slice(x, 0, i, i + 1), gxi, gwi, gbi);
+      EXPECT_LT(max_abs_diff(yi, slice(y, 0, i, i + 1)), 1e-10);
+      EXPECT_LT(max_abs_diff(gxi, slice(gx, 0, i, i + 1)), 1e-9);
+      gw_sum = add(gw_sum, gwi);
+      gb_sum = add(gb_sum, gbi);
+    }
+    EXPECT_LT(max_abs_diff(gw_sum, gw), 1e-7 * std::max(1.0, sum(abs(gw)).item()));
+    EXPECT_LT(max_abs_diff(gb_sum, gb), 1e-8 * std::max(1.0, sum(abs(gb)).item()));
   }
-  EXPECT_LT(max_abs_diff(gw_sum, gw), 1e-7 * std::max(1.0, sum(abs(gw)).item()));
-  EXPECT_LT(max_abs_diff(gb_sum, gb), 1e-8 * std::max(1.0, sum(abs(gb)).item()));
 }
 
 // The kernels' results do not depend on the thread count (up to float rounding).
