@@ -292,11 +292,42 @@ std::string utf8_problem(const std::string& text) {
   return "";
 }
 
+// "" when a scalar's text holds no control characters but tab and newline; else the first one.
+// yaml-cpp writes a carriage return (and other C0 bytes) inside a plain string back as it is,
+// where it reads as a line break, so the value would not read back the same from a run's
+// config.yaml (found by fuzz_override).
+std::string control_problem(const std::string& text) {
+  for (unsigned char c : text) {
+    if ((c < 0x20 && c != '\t' && c != '\n') || c == 0x7f) {
+      char code[48];
+      std::snprintf(code, sizeof code, "control byte 0x%02x", c);
+      return code;
+    }
+  }
+  return "";
+}
+
 // `key` for a one-line message: bytes outside printable ASCII as \xNN.
 std::string escaped_key(const std::string& key) {
   std::string out;
   for (unsigned char c : key) {
     if (c < 0x20 || c >= 0x7f) {
+      char code[8];
+      std::snprintf(code, sizeof code, "\\x%02x", c);
+      out += code;
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
+// An override for its messages: control bytes (but newline and tab) as \xNN, so that a NUL
+// does not cut the message short and a carriage return does not hide it; UTF-8 stays as it is.
+std::string escaped_controls(const std::string& text) {
+  std::string out;
+  for (unsigned char c : text) {
+    if ((c < 0x20 && c != '\n' && c != '\t') || c == 0x7f) {
       char code[8];
       std::snprintf(code, sizeof code, "\\x%02x", c);
       out += code;
@@ -565,6 +596,9 @@ class ConfigBuilder {
     if (const std::string problem = utf8_problem(text); !problem.empty()) {
       node.fail("expected UTF-8 text, found a malformed sequence (" + problem + ")");
     }
+    if (const std::string problem = control_problem(text); !problem.empty()) {
+      node.fail("expected printable text, found a " + problem);
+    }
     const std::string& tag = yaml.Tag();
     const std::string core = "tag:yaml.org,2002:";
     if (tag == "!" || tag == core + "str") {  // quoted, or explicitly a string
@@ -687,6 +721,27 @@ ConfigNode parse_yaml(const std::string& text, const std::string& origin, bool w
     }
     return UserError(where + ": invalid YAML: " + what);
   };
+  // yaml-cpp takes the encoding from the first bytes (YAML 1.2, 5.2: NULs or a byte-order mark
+  // make it UTF-16 or UTF-32), so an override value starting "\0\x10" was read as UTF-16 and
+  // came back as other text (found by fuzz_override). Config text is UTF-8: no NUL anywhere,
+  // and no 0xfe or 0xff among the first bytes (a UTF-16 or UTF-32 byte-order mark; further on,
+  // malformed UTF-8 is refused at its key).
+  size_t not_utf8 = text.find('\0');
+  for (size_t i = 0; i < std::min<size_t>(text.size(), 4); ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if ((c == 0xfe || c == 0xff) && i < not_utf8) not_utf8 = i;
+  }
+  if (not_utf8 != std::string::npos) {
+    YAML::Mark mark;
+    mark.line = static_cast<int>(std::count(text.begin(), text.begin() + not_utf8, '\n'));
+    const size_t line_start = not_utf8 == 0 ? std::string::npos : text.rfind('\n', not_utf8 - 1);
+    mark.column =
+        static_cast<int>(line_start == std::string::npos ? not_utf8 : not_utf8 - line_start - 1);
+    char what[64];
+    std::snprintf(what, sizeof what, "expected UTF-8 text, found byte 0x%02x",
+                  static_cast<unsigned char>(text[not_utf8]));
+    throw invalid(mark, what);
+  }
   YAML::Node document;
   DocumentCounter counter;
   try {
@@ -1089,7 +1144,7 @@ const ConfigNode& Config::at(const std::string& dotted) const {
 }
 
 void Config::apply_override(const std::string& assignment) {
-  const std::string origin = "command line override '" + assignment + "'";
+  const std::string origin = "command line override '" + escaped_controls(assignment) + "'";
   const size_t equals = assignment.find('=');
   if (equals == std::string::npos || equals == 0) {
     throw UserError(origin + ": expected KEY=VALUE (e.g. train.steps=2000)");

@@ -173,6 +173,43 @@ TEST(ValueCharactersTest, MalformedUtf8IsRefusedAndUnicodeRoundTrips) {
   EXPECT_TRUE(Config::parse(ok.to_yaml(), "again.yaml").root().same_value(ok.root()));
 }
 
+// yaml-cpp takes the text's encoding from its first bytes: an override value starting with a
+// NUL was read as UTF-16 and came back as other text, and a carriage return inside a string was
+// written back as a line break (both found by fuzz_override). Config text is UTF-8 without NULs,
+// and strings hold no control characters but tab and newline; CRLF line endings stay fine.
+TEST(ValueCharactersTest, NulBytesAndControlCharactersAreRefused) {
+  EXPECT_EQ(user_error([] { Config::parse(std::string("a: 1\nb: x\0y\n", 12), "n.yaml"); }),
+            "n.yaml:2:5: invalid YAML: expected UTF-8 text, found byte 0x00");
+  EXPECT_EQ(user_error([] {
+              Config::parse(
+                  "\xff\xfe"
+                  "a: 1\n",
+                  "bom.yaml");
+            }),
+            "bom.yaml:1:1: invalid YAML: expected UTF-8 text, found byte 0xff");
+  Config c;
+  EXPECT_NE(user_error([&] {
+              c.apply_override(
+                  std::string("k=\0\x10"
+                              "05",
+                              6));
+            }).find("expected UTF-8 text, found byte 0x00"),
+            std::string::npos);
+  EXPECT_EQ(user_error([&] { c.apply_override("name=.\r"); }),
+            "command line override 'name=.\\x0d': name: expected printable text, found a "
+            "control byte 0x0d");
+  EXPECT_NE(user_error([] {
+              Config::parse("a: \"x\\u0007y\"\n", "bel.yaml");
+            }).find("bel.yaml:1: a: expected printable text, found a control byte 0x07"),
+            std::string::npos);
+  const Config crlf = Config::parse("a: 1\r\nname: x\r\nlist: [p, q]\r\n", "crlf.yaml");
+  EXPECT_EQ(crlf.at("name").as_string(), "x");
+  EXPECT_EQ(crlf.at("a").as_int(), 1);
+  const Config tabs = Config::parse("note: \"a\\tb\"\ntext: |\n  one\n  two\n", "t.yaml");
+  EXPECT_EQ(tabs.at("note").as_string(), "a\tb");
+  EXPECT_TRUE(Config::parse(tabs.to_yaml(), "again.yaml").root().same_value(tabs.root()));
+}
+
 // Keys are written back into config.yaml: control bytes, spaces and bytes beyond ASCII would
 // not read back as the same key (fuzz_config found a tab), so they are refused, escaped in the
 // message so that it stays one line; and the dump of what is accepted reloads the same.
