@@ -14,7 +14,6 @@
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <cstdlib>
 #include <cstring>
 
 #include "efflow/tensor/ops.h"
@@ -91,11 +90,7 @@ struct ConvGeometry {
   int64_t col_rows_per_group() const { return in_per_group() * kernel_area(); }
   // Samples per chunk.
   int64_t chunk() const {
-    static const int64_t per_sample_plane = [] {
-      const char* v = std::getenv("EFFLOW_CONV_PER_SAMPLE_PLANE");
-      return v ? std::atoll(v) : kPerSamplePlane;
-    }();
-    if (out_plane() >= per_sample_plane) return 1;
+    if (out_plane() >= kPerSamplePlane) return 1;
     const int64_t per_sample = std::max<int64_t>(1, col_rows() * out_plane());
     return std::clamp<int64_t>(kMaxColElements / per_sample, 1, std::max<int64_t>(batch, 1));
   }
