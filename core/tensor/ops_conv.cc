@@ -4,8 +4,7 @@
 // chunk of the batch is unfolded into col [Cin*KH*KW, Ho*Wo*nb] with the batch innermost, so
 // each group costs ONE GEMM over the whole chunk: the UNet's sequences are short (T = 4..16)
 // and a GEMM per sample would be mostly packing overhead. The result [Cout, Ho*Wo*nb] is
-// transposed back to [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM). Large planes
-// (images) are unfolded one sample at a time instead (kPerSamplePlane).
+// transposed back to [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM).
 //
 // conv_transpose1d is the adjoint of conv1d with the same weight: its forward is conv1d's input
 // gradient (GEMM + col2im), its input gradient is conv1d's forward, and both share the weight
@@ -28,11 +27,6 @@ constexpr int64_t kConvGrain = 1 << 14;
 // Largest col buffer (elements) one chunk of the batch may unfold into; larger batches are
 // processed in chunks so that images do not need gigabytes of scratch.
 constexpr int64_t kMaxColElements = int64_t{1} << 22;
-// Output planes at least this large (images) are unfolded one sample at a time: one sample's
-// GEMM is then wide enough by itself, and its [Cout, Ho*Wo] result is already in the output
-// layout, so the batch-innermost transposes (padding scatter, output and gradient gathers) are
-// not needed.
-constexpr int64_t kPerSamplePlane = 256;
 
 // Eigen's GEMM allocates its packing buffers (hundreds of KiB) on every call. With glibc's
 // default thresholds each of those is an mmap/munmap or a heap trim, i.e. fresh zeroed pages
@@ -90,7 +84,6 @@ struct ConvGeometry {
   int64_t col_rows_per_group() const { return in_per_group() * kernel_area(); }
   // Samples per chunk.
   int64_t chunk() const {
-    if (out_plane() >= kPerSamplePlane) return 1;
     const int64_t per_sample = std::max<int64_t>(1, col_rows() * out_plane());
     return std::clamp<int64_t>(kMaxColElements / per_sample, 1, std::max<int64_t>(batch, 1));
   }

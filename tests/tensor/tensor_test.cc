@@ -168,16 +168,16 @@ TEST(Autograd, BackwardNeedsScalarOrSeed) {
   EXPECT_THROW(Tensor::ones({3}).backward(), InternalError);
 }
 
-// Runs conv2d on the whole batch and sample by sample; forward and all gradients must agree.
-// The batch takes both of the kernels' layouts: small planes are unfolded several samples at a
-// time with the batch innermost (here in 3 chunks of up to 11 samples), large ones (40x40) one
-// sample at a time, as a single sample always is.
+// Runs conv2d on the whole batch and sample by sample (a single sample's result is already in
+// the output layout); forward and all gradients must agree. The batch is unfolded with the
+// batch innermost, in chunks: one of the nine 40x40 images, three (11 + 11 + 8) of the
+// 10x10 ones with 400 channels.
 TEST(Convolution, BatchMatchesSingleSamples) {
   struct Variant {
     Shape x, w;
   };
-  for (const Variant& v : {Variant{{9, 16, 40, 40}, {4, 8, 3, 3}},
-                           Variant{{30, 400, 10, 10}, {4, 200, 3, 3}}}) {
+  for (const Variant& v :
+       {Variant{{9, 16, 40, 40}, {4, 8, 3, 3}}, Variant{{30, 400, 10, 10}, {4, 200, 3, 3}}}) {
     SCOPED_TRACE(shape_string(v.x));
     Rng rng(7);
     const Tensor x = Tensor::randn(v.x, rng, DType::kFloat64);
