@@ -292,13 +292,16 @@ std::string utf8_problem(const std::string& text) {
   return "";
 }
 
+// A C0 control byte or DEL, but tab and newline.
+bool is_control(unsigned char c) { return (c < 0x20 && c != '\t' && c != '\n') || c == 0x7f; }
+
 // "" when a scalar's text holds no control characters but tab and newline; else the first one.
 // yaml-cpp writes a carriage return (and other C0 bytes) inside a plain string back as it is,
 // where it reads as a line break, so the value would not read back the same from a run's
 // config.yaml (found by fuzz_override).
 std::string control_problem(const std::string& text) {
   for (unsigned char c : text) {
-    if ((c < 0x20 && c != '\t' && c != '\n') || c == 0x7f) {
+    if (is_control(c)) {
       char code[48];
       std::snprintf(code, sizeof code, "control byte 0x%02x", c);
       return code;
@@ -307,11 +310,12 @@ std::string control_problem(const std::string& text) {
   return "";
 }
 
-// `key` for a one-line message: bytes outside printable ASCII as \xNN.
-std::string escaped_key(const std::string& key) {
+// `text` for a one-line message, with the bytes `escape` picks written as \xNN.
+template <class Pick>
+std::string escaped(const std::string& text, Pick escape) {
   std::string out;
-  for (unsigned char c : key) {
-    if (c < 0x20 || c >= 0x7f) {
+  for (unsigned char c : text) {
+    if (escape(c)) {
       char code[8];
       std::snprintf(code, sizeof code, "\\x%02x", c);
       out += code;
@@ -322,21 +326,14 @@ std::string escaped_key(const std::string& key) {
   return out;
 }
 
-// An override for its messages: control bytes (but newline and tab) as \xNN, so that a NUL
-// does not cut the message short and a carriage return does not hide it; UTF-8 stays as it is.
-std::string escaped_controls(const std::string& text) {
-  std::string out;
-  for (unsigned char c : text) {
-    if ((c < 0x20 && c != '\n' && c != '\t') || c == 0x7f) {
-      char code[8];
-      std::snprintf(code, sizeof code, "\\x%02x", c);
-      out += code;
-    } else {
-      out += static_cast<char>(c);
-    }
-  }
-  return out;
+// A key: every byte outside printable ASCII.
+std::string escaped_key(const std::string& key) {
+  return escaped(key, [](unsigned char c) { return c < 0x20 || c >= 0x7f; });
 }
+
+// An override: its control bytes (but newline and tab), so that a NUL does not cut the message
+// short and a carriage return does not hide it; UTF-8 stays as it is.
+std::string escaped_controls(const std::string& text) { return escaped(text, is_control); }
 
 }  // namespace
 
