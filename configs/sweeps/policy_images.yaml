@@ -1,10 +1,11 @@
 # Image policies on stack D1 (issue 12): the paper's method with its visual encoder against the
 # plain FABO policy with Diffusion Policy's encoder and against EquiDiff, one seed, the same
-# 1500 steps of batch 64 for every method (so the CPU time differs: measured one-thread speeds
-# on this machine are 0.87 steps/s for nonequi and 0.20 for efficientflow, about 2 hours for
-# efficientflow's 1500 steps with its evaluations). The dataset holds the cameras:
+# 1500 steps of batch 64 for every method (so the CPU time differs: one thread each on this
+# machine, 0.46 steps/s for efficientflow, 0.50 for equidiff, 1.13 for nonequi; the whole sweep
+# 86 minutes on two workers). Results: benchmarks/results/policy_images.md. The dataset holds
+# the cameras:
 #   efflow collect --task stack --variant D1 --episodes 112 --seed 1 --workers 2 --images --out data/stack_d1_images.hdf5
-#   efflow sweep configs/sweeps/policy_images.yaml --jobs 1
+#   efflow sweep configs/sweeps/policy_images.yaml --jobs 2
 #   efflow report runs/sweeps/policy_images
 experiment: ../experiments/bullet_state.yaml
 overrides:
