@@ -14,12 +14,12 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "bench_timing.h"
 #include "efflow/equi/resnet.h"
 #include "efflow/nn/resnet_encoder.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
-#include "bench_timing.h"
 
 namespace {
 

@@ -16,15 +16,14 @@
 #include <string>
 #include <vector>
 
+#include "bench_timing.h"
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/conditional_unet1d.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
-#include "bench_timing.h"
 
 namespace {
-
 
 using efflow::bench::median;
 using efflow::bench::median_ms;
