@@ -129,7 +129,8 @@ int run(int argc, char** argv) {
   app.add_option("--angles", angles, "Turns in radians")->delimiter(',');
   app.add_flag("--equivariance", equivariance, "Measure the equivariance error");
   app.add_option("--scene-cameras", scene_cameras,
-                 "Image keys rendered from the turned scene (image policies)")
+                 "Image keys rendered from the turned scene (image policies; a key no image "
+                 "has, e.g. none, leaves every image upright)")
       ->delimiter(',');
   app.add_flag("--cost", cost, "Measure train step and decision time");
   app.add_flag("--fit", fit, "Error of the predicted actions on training windows (raw units)");
@@ -168,16 +169,16 @@ int run(int argc, char** argv) {
       for (int s = 0; s < seeds; ++s) {
         const uint64_t seed = kEvalSeedBase + static_cast<uint64_t>(s);
         const TensorDict o = first_history(*task, features, to, seed, e.variant);
-        TensorDict go = o, other;
-        if (images) {
-          go = turned_history(o, first_history(*task, features, to, seed, e.variant, angle),
-                              features, scene_cameras, to, angle);
-          other =
-              turned_history(o, first_history(*task, features, to, seed + 1000, e.variant, angle),
-                             features, scene_cameras, to, angle);
-        } else {
-          go = turned_history(o, o, features, {}, to, angle);
-        }
+        // Only image policies need the scenes rendered turned; turned_history reads nothing
+        // else from them.
+        auto turned_scene = [&](uint64_t scene_seed) {
+          return images ? first_history(*task, features, to, scene_seed, e.variant, angle) : o;
+        };
+        const TensorDict go =
+            turned_history(o, turned_scene(seed), features, scene_cameras, to, angle);
+        const TensorDict other = images ? turned_history(o, turned_scene(seed + 1000), features,
+                                                         scene_cameras, to, angle)
+                                        : TensorDict{};
         Rng noise_rng(100 + s);
         const Tensor x0 = Tensor::randn({1, shapes.horizon, shapes.action_dim}, noise_rng);
         const Tensor gx0 = rotate_planar(x0, shapes.action_layout, angle);
