@@ -11,6 +11,7 @@
 #include <limits>
 #include <numeric>
 
+#include "efflow/tensor/child_process.h"
 #include "efflow/tensor/error.h"
 
 namespace efflow::data {
@@ -374,6 +375,12 @@ std::vector<std::string> split_path(const std::string& path) {
   return parts;
 }
 
+size_t physical_memory_bytes() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  return pages > 0 && page > 0 ? static_cast<size_t>(pages) * static_cast<size_t>(page)
+                               : std::numeric_limits<size_t>::max();
+}
+
 const char* class_name(H5T_class_t cls) {
   switch (cls) {
     case H5T_STRING:
@@ -503,6 +510,19 @@ struct RobomimicReader::Impl {
     fail("dataset '" + where + "' holds a non-finite value (" + value + ")" + at);
   }
 
+  // A damaged header can claim any shape or string width (found by fuzz_robomimic): `count`
+  // values of `element` bytes (`overflow`: the count itself overflowed) that could never fit in
+  // memory are refused, naming `what` and the `claim`, instead of failing inside the allocator.
+  void check_fits_memory(const std::string& what, const std::string& claim, size_t count,
+                         size_t element, bool overflow) const {
+    size_t bytes = 0;
+    overflow |= __builtin_mul_overflow(count, element, &bytes);
+    const size_t memory = physical_memory_bytes();
+    if (overflow || bytes > memory)
+      fail(what + " claims " + claim + ", more than this machine's " +
+           std::to_string(memory >> 20) + " MiB of memory (a damaged file?)");
+  }
+
   // Turns HDF5's exceptions (which are not std::exceptions, so the CLI would report them as a
   // crash) into a UserError naming the file and what was being read.
   template <class F>
@@ -517,6 +537,18 @@ struct RobomimicReader::Impl {
 
 RobomimicReader::RobomimicReader(const std::string& path)
     : impl_(std::make_unique<Impl>()), path_(path) {
+  run_in_child_process([&] { RobomimicReader(path, Unchecked{}).read_everything(); },
+                       reading_options(path));
+  open();
+}
+
+RobomimicReader::RobomimicReader(const std::string& path, Unchecked)
+    : impl_(std::make_unique<Impl>()), path_(path) {
+  open();
+}
+
+void RobomimicReader::open() {
+  const std::string& path = path_;
   quiet_hdf5();
   impl_->path = path;
   try {
@@ -604,6 +636,12 @@ std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
     const H5::StrType type = ds.getStrType();
     std::vector<std::string> out;
     if (n == 0) return out;
+    const size_t width = type.isVariableStr() ? sizeof(char*) : type.getSize();
+    impl_->check_fits_memory(
+        "dataset 'mask/" + name + "'",
+        std::to_string(n) + " names" +
+            (type.isVariableStr() ? "" : " of " + std::to_string(width) + " bytes"),
+        n, width, false);
     if (type.isVariableStr()) {
       // h5py's str and string_dtype(): one pointer per name, allocated by HDF5.
       std::vector<char*> names(n, nullptr);
@@ -612,7 +650,6 @@ std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
       H5::DataSet::vlenReclaim(names.data(), type, space);
     } else {
       // numpy 'S' arrays and RobomimicWriter: fixed width, padded with NULs (or spaces).
-      const size_t width = type.getSize();
       std::vector<char> buffer(n * width, '\0');
       ds.read(buffer.data(), type);
       for (size_t i = 0; i < n; ++i) {
@@ -650,14 +687,6 @@ bool RobomimicReader::has(const std::string& demo, const std::string& dataset) c
   });
 }
 
-namespace {
-size_t physical_memory_bytes() {
-  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
-  return pages > 0 && page > 0 ? static_cast<size_t>(pages) * static_cast<size_t>(page)
-                               : std::numeric_limits<size_t>::max();
-}
-}  // namespace
-
 Array RobomimicReader::read(const std::string& demo, const std::string& dataset) const {
   const std::string where = "data/" + demo + "/" + dataset;
   return impl_->guard(where, [&] {
@@ -686,18 +715,10 @@ Array RobomimicReader::read(const std::string& demo, const std::string& dataset)
     if (count == 0) return out;
     const bool as_bytes = cls == H5T_INTEGER && ds.getIntType().getSize() == 1 &&
                           ds.getIntType().getSign() == H5T_SGN_NONE;
-    // A damaged header can claim any shape (found by fuzz_robomimic): refuse what could never
-    // fit in memory instead of failing inside the allocator.
-    const size_t element = as_bytes ? 1 : sizeof(double);
-    size_t bytes = 0;
-    overflow |= __builtin_mul_overflow(count, element, &bytes);
-    const size_t memory = physical_memory_bytes();
-    if (overflow || bytes > memory) {
-      std::string shape;
-      for (int64_t d : out.shape) shape += (shape.empty() ? "" : ", ") + std::to_string(d);
-      impl_->fail("dataset '" + where + "' claims shape [" + shape + "], more than this " +
-                  "machine's " + std::to_string(memory >> 20) + " MiB of memory (a damaged file?)");
-    }
+    std::string shape;
+    for (int64_t d : out.shape) shape += (shape.empty() ? "" : ", ") + std::to_string(d);
+    impl_->check_fits_memory("dataset '" + where + "'", "shape [" + shape + "]", count,
+                             as_bytes ? 1 : sizeof(double), overflow);
     if (as_bytes) {
       // uint8 (images) stays bytes; int8 would lose its sign there, so it becomes values.
       out.bytes.resize(count);
@@ -739,6 +760,64 @@ std::vector<std::string> RobomimicReader::obs_keys(const std::string& demo) cons
     }
     return keys;
   });
+}
+
+namespace {
+// The dataset paths below `group` as `prefix`name ("obs/robot0_eef_pos"), `depth` groups down
+// at most, and no more than `budget` of them in all (hard links can make a group its own
+// member; a hostile file can hold millions of links).
+void dataset_paths(const H5::Group& group, const std::string& prefix, int depth, size_t& budget,
+                   std::vector<std::string>& out) {
+  for (hsize_t i = 0; i < group.getNumObjs() && budget > 0; ++i, --budget) {
+    const std::string name = group.getObjnameByIdx(i);
+    const Target t = inspect(group, name);
+    if (!t.broken.empty() || t.type == H5O_TYPE_DATASET) out.push_back(prefix + name);
+    if (t.broken.empty() && t.type == H5O_TYPE_GROUP && depth > 0)
+      dataset_paths(group.openGroup(name), prefix + name + "/", depth - 1, budget, out);
+  }
+}
+}  // namespace
+
+void RobomimicReader::read_everything() const {
+  const auto attempt = [](const auto& read) {
+    try {
+      read();
+    } catch (const UserError&) {
+      // refused here as it will be when a caller asks; only a crash matters to this pass
+    }
+  };
+  attempt([&] { (void)env_args_json(); });
+  attempt([&] { (void)total(); });
+  std::vector<std::string> masks;
+  attempt([&] {
+    impl_->guard("group 'mask'", [&] {
+      const H5::Group root = impl_->file.openGroup("/");
+      if (!impl_->is_a(root, "mask", H5O_TYPE_GROUP, "mask")) return;
+      size_t budget = 10000;
+      dataset_paths(root.openGroup("mask"), "", 0, budget, masks);
+    });
+  });
+  for (const char* usual : {"train", "valid"}) masks.push_back(usual);
+  for (const std::string& name : masks) attempt([&] { (void)mask(name); });
+  for (const std::string& demo : impl_->demos) {
+    attempt([&] { (void)num_samples(demo); });
+    std::vector<std::string> paths;
+    attempt([&] {
+      impl_->guard("data/" + demo, [&] {
+        size_t budget = 10000;
+        dataset_paths(impl_->demo_group(demo), "", 3, budget, paths);
+      });
+    });
+    for (const char* usual : {"actions", "rewards", "dones", "states"}) paths.push_back(usual);
+    std::vector<std::string> keys;
+    attempt([&] { keys = obs_keys(demo); });
+    for (const std::string& key : keys) paths.push_back("next_obs/" + key);
+    for (const std::string& path : paths) {
+      attempt([&] {
+        if (has(demo, path)) (void)read(demo, path);
+      });
+    }
+  }
 }
 
 }  // namespace efflow::data

@@ -73,10 +73,18 @@ class EFFLOW_EXPORT RobomimicWriter {
 // HDF5 object (demo and key): a link that leads nowhere (a dangling soft link, an external
 // link to a missing file), a group where a dataset belongs or the other way round, a NaN or
 // inf (with its step), and any error HDF5 itself reports while reading.
+//
+// HDF5 1.10.8 itself does not survive every damaged file (a heap overflow, a segfault or an
+// endless loop inside the library, found by tests/fuzz). So the constructor first makes, in a
+// child process (run_in_child_process), every read this reader can be asked for; a file that
+// takes the child down is refused with one UserError naming it, before this process touches
+// it. The file is therefore read twice (the child's pass costs about as much as reading
+// everything once).
 class EFFLOW_EXPORT RobomimicReader {
  public:
   // Opens the file; UserError naming it when it cannot be opened or has no group 'data' with
-  // demos (or attribute env_args), or when a demo_<i> of data/ is not a group that opens.
+  // demos (or attribute env_args), when a demo_<i> of data/ is not a group that opens, or when
+  // reading it crashes the HDF5 library (or runs past a CPU limit of 10 s + 1 s per MiB).
   explicit RobomimicReader(const std::string& path);
   ~RobomimicReader();
 
@@ -101,6 +109,13 @@ class EFFLOW_EXPORT RobomimicReader {
   bool has(const std::string& demo, const std::string& dataset) const;
 
  private:
+  struct Unchecked {};
+  RobomimicReader(const std::string& path, Unchecked);  // opens without the child's pass
+  void open();
+  // Every read a caller can make of this file, each allowed to fail with a UserError: the
+  // child's pass of the public constructor.
+  void read_everything() const;
+
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string path_;

@@ -11,6 +11,7 @@
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
 #include "efflow/tensor/autograd.h"
+#include "efflow/tensor/child_process.h"
 #include "efflow/tensor/tensor_impl.h"
 
 namespace efflow::nn {
@@ -375,6 +376,11 @@ void Archive::save(const std::string& file) const {
 }
 
 Archive Archive::load(const std::string& file) {
+  run_in_child_process([&] { (void)load_in_this_process(file); }, reading_options(file));
+  return load_in_this_process(file);
+}
+
+Archive Archive::load_in_this_process(const std::string& file) {
   QuietHdf5 quiet;
   if (!std::filesystem::is_regular_file(file)) fail(file, "no such file");
   if (H5Fis_hdf5(file.c_str()) <= 0) fail(file, "not an HDF5 file");

@@ -48,12 +48,16 @@ class EFFLOW_EXPORT Archive {
   // Atomic: temp file beside `file`, then rename. UserError naming the file on failure.
   void save(const std::string& file) const;
   // Reads every dataset (float32 / float64 stay so; integer datasets become float64) and
-  // every scalar or string attribute. UserError naming the file when it cannot be read.
+  // every scalar or string attribute. UserError naming the file when it cannot be read. The
+  // file is read first in a child process (run_in_child_process), as datasets are: HDF5 1.10.8
+  // can crash or loop on a damaged file, and such a file is then refused with one UserError.
   static Archive load(const std::string& file);
   // The file this archive was loaded from (for messages); "" when built in memory.
   const std::string& source() const { return source_; }
 
  private:
+  static Archive load_in_this_process(const std::string& file);
+
   std::map<std::string, Tensor> tensors_;
   std::map<std::string, Attribute> attributes_;
   std::string source_;
