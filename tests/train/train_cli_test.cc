@@ -55,7 +55,8 @@ std::vector<std::string> train_args(const fs::path& out) {
 // Every tensor and attribute of two checkpoints, compared bit for bit.
 void expect_identical(const std::string& a_file, const std::string& b_file) {
   const nn::Archive a = nn::Archive::load(a_file), b = nn::Archive::load(b_file);
-  for (const std::string& group : {"model/params", "model/buffers", "ema/params", "ema/buffers"}) {
+  for (const char* group_name : {"model/params", "model/buffers", "ema/params", "ema/buffers"}) {
+    const std::string group = group_name;
     const std::vector<std::string> names = a.names_in(group);
     ASSERT_EQ(names, b.names_in(group)) << group;
     ASSERT_FALSE(names.empty()) << group;
@@ -91,7 +92,9 @@ TEST(Resume, SigkillAtARandomStepThenResumeGivesBitIdenticalWeights) {
   ::kill(pid, SIGKILL);
   const int status = wait_for(pid);
   ASSERT_TRUE(status == -SIGKILL || status == 0) << status;
-  if (status == -SIGKILL) EXPECT_FALSE(fs::exists(killed / "checkpoints/final.h5"));
+  if (status == -SIGKILL) {
+    EXPECT_FALSE(fs::exists(killed / "checkpoints/final.h5"));
+  }
 
   ASSERT_EQ(wait_for(spawn({"train", "--resume", killed.string()}, scratch("resumed.log"))), 0)
       << std::ifstream(scratch("resumed.log")).rdbuf();
