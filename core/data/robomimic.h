@@ -84,7 +84,7 @@ class EFFLOW_EXPORT RobomimicReader {
  public:
   // Opens the file; UserError naming it when it cannot be opened or has no group 'data' with
   // demos (or attribute env_args), when a demo_<i> of data/ is not a group that opens, or when
-  // reading it crashes the HDF5 library (or runs past a CPU limit of 10 s + 1 s per MiB).
+  // reading it crashes the HDF5 library (or runs past a CPU limit of 2 s + 5 s per MiB).
   explicit RobomimicReader(const std::string& path);
   ~RobomimicReader();
 

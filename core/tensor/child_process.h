@@ -22,8 +22,8 @@ struct ChildProcessOptions {
   long cpu_seconds = 60;
 };
 
-// For reading `file`: a CPU limit of 10 s + 1 s per MiB of the file, far more than reading a
-// sound file takes.
+// For reading `file`: a CPU limit of 2 s + 5 s per MiB of the file, far more than reading a
+// sound file takes (about 0.2 s per MiB for compressed images).
 EFFLOW_EXPORT ChildProcessOptions reading_options(const std::string& file);
 
 // Runs `body` in a forked child and waits for it. Returns when `body` returned. A UserError
@@ -31,13 +31,13 @@ EFFLOW_EXPORT ChildProcessOptions reading_options(const std::string& file);
 // InternalError with its text; a child that dies is a UserError that says how:
 //   "'x.hdf5': damaged file: the HDF5 library crashed reading it (SIGSEGV in the child process)"
 //   (any crash signal; "the child process ended with exit status 1" for a sanitizer's report),
-//   "'x.hdf5': damaged file: the HDF5 library did not finish reading it within 10 s of CPU time",
-//   "'x.hdf5': reading it was killed (SIGKILL: out of memory, or past 10 s of CPU time)",
-//   "'x.hdf5': reading it was interrupted (SIGINT)" (SIGTERM, SIGHUP). The child's stdout and
-//   stderr go to /dev/null
-// (third-party noise and sanitizer reports of the child are not efflow's output); it leaves
-// with _exit (no atexit handlers, no flushing of the parent's buffers) and is killed when the
-// parent dies. When fork fails (no memory, process limit), `body` runs in this process.
+//   "'x.hdf5': damaged file: the HDF5 library did not finish reading it within 2 s of CPU time",
+//   "'x.hdf5': reading it was killed (SIGKILL: out of memory, or past 2 s of CPU time)",
+//   "'x.hdf5': reading it was interrupted (SIGINT)" (SIGTERM, SIGHUP).
+// The child's stdout and stderr go to /dev/null (third-party noise and sanitizer reports of the
+// child are not efflow's output); it leaves with _exit (no atexit handlers, no flushing of the
+// parent's buffers) and is killed when the parent dies. When fork fails (no memory, process
+// limit), `body` runs in this process.
 //
 // `body` must not use threads started before the fork (the child has only the calling thread)
 // and should not write files: it is for reading. EFFLOW_IN_PROCESS_READS=1 in the environment
