@@ -430,17 +430,19 @@ TEST_F(HostileHdf5Test, ACheckpointDatasetOfAbsurdSizeOrNoValuesIsNamed) {
             ckpt + ": dataset '/params/0.weight' holds no values (an empty dataspace)");
 }
 
-// Two inputs found by tests/fuzz on which HDF5 1.10.8 itself misbehaves. checkpoint_segv_in_hdf5.h5
-// makes the library segfault in every build when this process reads it; with
+// Two inputs found by tests/fuzz on which HDF5 1.10.8 itself misbehaves, reading memory it does
+// not own: what follows depends on what lies there. checkpoint_segv_in_hdf5.h5 segfaults the
+// library in a fresh process (TrainErrors.CheckpointThatCrashesHdf5IsOneLine); in this test
+// program, after the other tests, HDF5 reports an error instead. With
 // dataset_heap_overflow_in_hdf5.hdf5 it reads past a heap buffer while looking up data.env_args
-// (an ASan report in the sanitizer build; a Release build reads on without a word). Both must be
-// one UserError naming the file, the first because the read happens in a child process.
-TEST_F(HostileHdf5Test, ACheckpointThatCrashesHdf5IsRefusedWithOneLine) {
+// (an ASan report in the sanitizer build; a Release build reads on). Either way: one UserError
+// naming the file, the crash because the read happens in a child process first.
+TEST_F(HostileHdf5Test, ACheckpointThatCrashesHdf5IsOneLine) {
   const std::string ckpt = (dir_ / "net.h5").string();
   fs::copy_file(EFFLOW_TEST_DATA_DIR "/data/hostile/checkpoint_segv_in_hdf5.h5", ckpt);
-  EXPECT_EQ(user_error([&] { nn::load_module(*make_net(), ckpt); }),
-            "'" + ckpt + "': damaged file: the HDF5 library crashed reading it (SIGSEGV in the " +
-                "child process)");
+  const std::string message = user_error([&] { nn::load_module(*make_net(), ckpt); });
+  EXPECT_NE(message.find(ckpt), std::string::npos) << message;
+  EXPECT_EQ(message.find('\n'), std::string::npos) << message;
 }
 
 TEST_F(HostileHdf5Test, ADatasetThatOverflowsHdf5sBuffersIsOneLine) {

@@ -213,6 +213,25 @@ TEST(TrainErrors, CheckpointFromAnotherConfigIsRefusedWithoutWritingEval) {
   fs::remove_all(other);
 }
 
+// A checkpoint found by fuzz_checkpoint on which HDF5 1.10.8 segfaults when a fresh efflow
+// process reads it in-process (tests/data/hostile): eval reads it in a child process first, so
+// it is one line, exit 2, and no eval.json.
+TEST(TrainErrors, CheckpointThatCrashesHdf5IsOneLine) {
+  const fs::path run = scratch("crashing_checkpoint");
+  std::vector<std::string> args = train_args(run);
+  args[2] = "train.steps=2";
+  ASSERT_EQ(wait_for(spawn(args, scratch("crashing_train.log"))), 0);
+  const fs::path final_checkpoint = run / "checkpoints" / "final.h5";
+  fs::copy_file(EFFLOW_TEST_DATA_DIR "/data/hostile/checkpoint_segv_in_hdf5.h5", final_checkpoint,
+                fs::copy_options::overwrite_existing);
+  const fs::path log = scratch("crashing_eval.log");
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
+  expect_one_line_error(log, {"'" + final_checkpoint.string() + "': damaged file: the HDF5 " +
+                              "library crashed reading it (SIGSEGV in the child process)"});
+  EXPECT_FALSE(fs::exists(run / "eval.json"));
+  fs::remove_all(run);
+}
+
 TEST(TrainErrors, UnwritableRunDirectoryIsRefusedBeforeAnythingIsWritten) {
   // A run directory below a regular file cannot be created, even by root.
   const fs::path file = scratch("a_file");
