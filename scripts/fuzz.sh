@@ -52,8 +52,14 @@ for t in "${targets[@]}"; do
   cp -n "$root/tests/fuzz/corpus/$t/"* "$corpus/" 2>/dev/null || true
   log=$work/$t/fuzz.log
   rc=0
+  # The readers read each file in a child process first (core/tensor/child_process.h); the
+  # child inherits libFuzzer's malloc hook, which would dump an "oom-" artifact for a single
+  # allocation above -malloc_limit_mb (default: the RSS limit) that HDF5 asks for there, on a
+  # file the parent then refuses. So the limit on one allocation is 64 GiB: such a request
+  # in the parent still fails (ASan, allocator_may_return_null) or grows the RSS past 4 GiB.
   (cd "$work/$t" && nice "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" \
-     -artifact_prefix="$artifacts" -print_final_stats=1 -rss_limit_mb=4096 -timeout=30 \
+     -artifact_prefix="$artifacts" -print_final_stats=1 -rss_limit_mb=4096 \
+     -malloc_limit_mb=65536 -timeout=30 \
      ${FUZZ_ARGS:-} "$corpus") >"$log" 2>&1 || rc=$?
   # Without -fork the final stats count the executions; with -fork=N the last "#N:" status
   # line does (a grep that finds nothing must not end the script: set -e, pipefail).
