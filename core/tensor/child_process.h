@@ -40,7 +40,9 @@ EFFLOW_EXPORT ChildProcessOptions reading_options(const std::string& file);
 // limit), `body` runs in this process.
 //
 // `body` must not use threads started before the fork (the child has only the calling thread)
-// and should not write files: it is for reading. EFFLOW_IN_PROCESS_READS=1 in the environment
+// and should not write files: it is for reading. The protection holds for the file the child
+// read: one that another program rewrites between the child's pass and the parent's own read is
+// read unprotected. EFFLOW_IN_PROCESS_READS=1 in the environment
 // runs every `body` in this process instead (to debug a crash inside the library, e.g. under
 // gdb or with a sanitizer's report on stderr).
 EFFLOW_EXPORT void run_in_child_process(const std::function<void()>& body,
