@@ -776,6 +776,12 @@ void dataset_paths(const H5::Group& group, const std::string& prefix, int depth,
       dataset_paths(group.openGroup(name), prefix + name + "/", depth - 1, budget, out);
   }
 }
+
+std::vector<std::string> sorted_unique(std::vector<std::string> names) {
+  std::sort(names.begin(), names.end());
+  names.erase(std::unique(names.begin(), names.end()), names.end());
+  return names;
+}
 }  // namespace
 
 void RobomimicReader::read_everything() const {
@@ -798,7 +804,7 @@ void RobomimicReader::read_everything() const {
     });
   });
   for (const char* usual : {"train", "valid"}) masks.push_back(usual);
-  for (const std::string& name : masks) attempt([&] { (void)mask(name); });
+  for (const std::string& name : sorted_unique(masks)) attempt([&] { (void)mask(name); });
   for (const std::string& demo : impl_->demos) {
     attempt([&] { (void)num_samples(demo); });
     std::vector<std::string> paths;
@@ -812,7 +818,9 @@ void RobomimicReader::read_everything() const {
     std::vector<std::string> keys;
     attempt([&] { keys = obs_keys(demo); });
     for (const std::string& key : keys) paths.push_back("next_obs/" + key);
-    for (const std::string& path : paths) {
+    // The usual names and next_obs of each key are asked for even when they are not listed
+    // (a missing name is looked up, too); each path is read once.
+    for (const std::string& path : sorted_unique(paths)) {
       attempt([&] {
         if (has(demo, path)) (void)read(demo, path);
       });

@@ -111,8 +111,9 @@ ChildProcessOptions reading_options(const std::string& file) {
   const auto bytes = std::filesystem::file_size(file, no_size);
   ChildProcessOptions options;
   options.file = file;
-  // Measured: efflow's stack D1 image dataset (19 MiB, deflate, 448 MiB of images) takes 3.7 s
-  // to read whole, 0.2 s per MiB; 5 s per MiB leaves room for data that compresses far better.
+  // Measured: efflow's stack D1 image dataset (19 MiB, deflate, 448 MiB of images) takes about 2 s
+  // to open, its whole content read (benchmarks/dataset_open_bench), 0.1 s per MiB; 5 s per MiB
+  // leaves room for data that compresses far better.
   options.cpu_seconds = 2 + (no_size ? 0 : 5 * static_cast<long>(bytes >> 20));
   return options;
 }

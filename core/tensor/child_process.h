@@ -23,7 +23,7 @@ struct ChildProcessOptions {
 };
 
 // For reading `file`: a CPU limit of 2 s + 5 s per MiB of the file, far more than reading a
-// sound file takes (about 0.2 s per MiB for compressed images).
+// sound file takes (about 0.1 s per MiB for compressed images).
 EFFLOW_EXPORT ChildProcessOptions reading_options(const std::string& file);
 
 // Runs `body` in a forked child and waits for it. Returns when `body` returned. A UserError
