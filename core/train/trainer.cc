@@ -42,6 +42,10 @@ ConfigSchema train_schema() {
   s.field({"weight_decay", ParamType::kDouble, 1e-6, "AdamW decoupled weight decay"});
   s.field({"warmup_steps", ParamType::kInt, int64_t{500}, "linear warm-up before the cosine",
            ParamDomain::between(0, kMaxCount)});
+  s.field({"schedule_steps", ParamType::kInt, int64_t{0},
+           "steps the cosine spans (0: train.steps); more than train.steps ends the run with the "
+           "learning rate still above 0, as if stopped early in a longer run",
+           ParamDomain::between(0, kMaxCount)});
   s.field({"ema", ParamType::kBool, true, "keep an EMA of the weights (evaluation uses it)"});
   s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power"});
   s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap"});
@@ -270,6 +274,13 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const uint64_t seed = static_cast<uint64_t>(train.get_int("seed"));
   if (steps < 1) config.at("train.steps").fail("expected >= 1");
   if (batch < 1) config.at("train.batch_size").fail("expected >= 1");
+  const int64_t schedule_steps = train.get_int("schedule_steps");
+  if (schedule_steps != 0 && schedule_steps < steps) {
+    // Past its end the cosine would rise again.
+    config.at("train.schedule_steps")
+        .fail("expected 0 (the run's train.steps) or at least train.steps (" +
+              std::to_string(steps) + ")");
+  }
   if (train.get_int("threads") > 0) set_num_threads(static_cast<int>(train.get_int("threads")));
   (void)num_threads();  // a bad EFFLOW_NUM_THREADS fails here, before a run directory exists
 
@@ -303,7 +314,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   nn::AdamW optimizer(policy.network().named_parameters(), adam);
   nn::CosineWarmupSchedule schedule;
   schedule.warmup_steps = train.get_int("warmup_steps");
-  schedule.total_steps = steps;
+  schedule.total_steps = schedule_steps != 0 ? schedule_steps : steps;
   const double clip = train.get_double("grad_clip_norm");
   const std::vector<Tensor> parameters = policy.network().parameters();
 

@@ -148,6 +148,57 @@ TEST(Train, BadConfigFailsBeforeAnythingIsWritten) {
   EXPECT_FALSE(fs::exists(dir));
 }
 
+std::vector<nlohmann::json> metrics_lines(const fs::path& dir) {
+  std::vector<nlohmann::json> lines;
+  std::ifstream metrics(dir / "metrics.jsonl");
+  for (std::string line; std::getline(metrics, line);) lines.push_back(nlohmann::json::parse(line));
+  return lines;
+}
+
+// train.schedule_steps longer than the run: the run is the first part of the longer one, step
+// for step (same losses, same learning rates), and ends with the learning rate above 0.
+TEST(Train, ScheduleLongerThanTheRunIsTheStartOfTheLongerRun) {
+  const Registry& registry = Registry::global();
+  const std::vector<std::string> common = {"train.lr=1e-3", "train.warmup_steps=4",
+                                           "train.log_every=10", "train.batch_size=32",
+                                           "train.ema=false"};
+  auto run = [&](const std::string& name, std::vector<std::string> overrides) {
+    overrides.insert(overrides.end(), common.begin(), common.end());
+    const Config config = Config::load(experiment("toy_cfm"), overrides);
+    validate_experiment(config, registry);
+    const fs::path dir = scratch(name);
+    train_experiment(config, registry, dir.string());
+    std::vector<nlohmann::json> lines = metrics_lines(dir);
+    fs::remove_all(dir);
+    return lines;
+  };
+  const auto short_run = run("schedule_short", {"train.steps=20", "train.schedule_steps=40"});
+  const auto long_run = run("schedule_long", {"train.steps=40"});
+  ASSERT_EQ(short_run.size(), 2u);
+  ASSERT_EQ(long_run.size(), 4u);
+  for (size_t i = 0; i < short_run.size(); ++i) {
+    EXPECT_EQ(short_run[i]["step"], long_run[i]["step"]);
+    EXPECT_EQ(short_run[i]["loss"].get<double>(), long_run[i]["loss"].get<double>());
+    EXPECT_EQ(short_run[i]["lr"].get<double>(), long_run[i]["lr"].get<double>());
+  }
+  EXPECT_GT(short_run.back()["lr"].get<double>(), 0.4e-3);  // half-way down the cosine from 1e-3
+}
+
+TEST(Train, ScheduleShorterThanTheRunIsRefused) {
+  const fs::path dir = scratch("schedule_bad");
+  const Config config =
+      Config::load(experiment("toy_cfm"), {"train.steps=20", "train.schedule_steps=10"});
+  try {
+    train_experiment(config, Registry::global(), dir.string());
+    FAIL() << "expected a UserError";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("train.schedule_steps"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("at least train.steps (20)"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir));
+}
+
 TEST(Train, RefusesANonEmptyRunDirectory) {
   const fs::path dir = scratch("nonempty");
   fs::create_directories(dir);
