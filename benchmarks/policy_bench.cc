@@ -10,20 +10,25 @@
 //     an output that ignores the symmetry;
 //   --cost: the train step (forward + backward + AdamW, batch --batch) and the m-candidate
 //     decision of this policy and of the same config with another velocity field / encoder
-//     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats.
+//     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats;
+//   --conditioning: how much the field uses the observation: the objective's terms on training
+//     windows with their own observations, and with the observations of other windows (same
+//     actions, noise and times); equal data terms mean a field that ignores the observation.
 // Usage: build/benchmarks/policy_bench RUN_DIR [--checkpoint final] [--seeds 10]
-//        [--angles 1.5707963,1.1] [--cost] [--compare KEY=VALUE ...]
+//        [--angles 1.5707963,1.1] [--cost] [--compare KEY=VALUE ...] [--conditioning]
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "efflow/nn/adamw.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/toy_task.h"
+#include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/train/evaluate.h"
@@ -120,7 +125,7 @@ int run(int argc, char** argv) {
   int seeds = 10, repeats = 10, nfe = 1, threads = 0;
   int64_t batch = 64, candidates = 5;
   std::vector<double> angles = {M_PI / 2, 1.1};
-  bool equivariance = false, cost = false, fit = false;
+  bool equivariance = false, cost = false, fit = false, conditioning = false;
   std::vector<std::string> compare;
   std::vector<std::string> scene_cameras = {"agentview_image", "birdview_image"};
   app.add_option("run_dir", run_dir, "Run directory")->required();
@@ -133,6 +138,8 @@ int run(int argc, char** argv) {
                  "has, e.g. none, leaves every image upright)")
       ->delimiter(',');
   app.add_flag("--cost", cost, "Measure train step and decision time");
+  app.add_flag("--conditioning", conditioning,
+               "Loss terms with the windows' own observations and with other windows'");
   app.add_flag("--fit", fit, "Error of the predicted actions on training windows (raw units)");
   app.add_option("--compare", compare, "Overrides of a second config for --cost");
   app.add_option("--batch", batch, "Train-step batch for --cost");
@@ -231,6 +238,28 @@ int run(int argc, char** argv) {
                   {"rotation", rot / n},
                   {"gripper", grip / n},
                   {"position_motion_m", pos0 / n}};
+  }
+  if (conditioning) {
+    // 16 batches of 64 windows; each batch's loss with its own observations and with those of
+    // another batch, under the same noise and times (equal Rng seeds).
+    Experiment e = build_experiment(config, registry, 0);
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
+    NoGradGuard no_grad;
+    Rng pick(5);
+    std::map<std::string, double> own, other;
+    const int kBatches = 16;
+    for (int k = 0; k < kBatches; ++k) {
+      std::vector<int64_t> index(64), shuffled(64);
+      for (int64_t& i : index) i = pick.uniform_int(0, e.data->size());
+      for (int64_t& i : shuffled) i = pick.uniform_int(0, e.data->size());
+      const TrainingRows rows = e.data->rows(index), others = e.data->rows(shuffled);
+      Rng noise_a(100 + k), noise_b(100 + k);
+      const LossTerms a = e.policy->loss(rows.observations, rows.actions, noise_a);
+      const LossTerms b = e.policy->loss(others.observations, rows.actions, noise_b);
+      for (const auto& [name, term] : a.terms) own[name] += term.item() / kBatches;
+      for (const auto& [name, term] : b.terms) other[name] += term.item() / kBatches;
+    }
+    out["conditioning"] = {{"own_observations", own}, {"other_observations", other}};
   }
   if (cost) {
     const Cost own = measure_cost(config, batch, repeats, nfe, candidates);

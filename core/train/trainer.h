@@ -1,6 +1,7 @@
-// The trainer: AdamW (PyTorch semantics) with a cosine schedule and linear warm-up, EMA of the
-// weights (evaluation uses them), optional global-norm clipping, progress on the terminal,
-// metrics.jsonl and HDF5 checkpoints in the run directory.
+// The trainer: AdamW (PyTorch semantics) with a cosine schedule and linear warm-up (over
+// train.steps, or the longer train.schedule_steps), EMA of the weights (evaluation uses them),
+// optional global-norm clipping, progress on the terminal, metrics.jsonl and HDF5 checkpoints
+// in the run directory.
 //
 // A run directory holds: config.yaml (the resolved config: `efflow train config.yaml`
 // repeats the run), metrics.jsonl (one JSON object per logged step), checkpoints/latest.h5
