@@ -3,7 +3,10 @@
 training against its step, epoch and wall time, and the first evaluation that reached a
 success threshold at each NFE.
 
-    python3 benchmarks/time_to_policy.py RUN_DIR [RUN_DIR ...] [--threshold 0.9]
+    python3 benchmarks/time_to_policy.py RUN_DIR [RUN_DIR ...] [--threshold 0.9] [--data-below X]
+
+--data-below X also names the first logged step whose `data` loss term fell below X (the end
+of a plateau of the loss, e.g. 0.15 for EfficientFlow's rotation plateau on stack D1).
 
 Wall time is the `elapsed_s` of the loss line at the evaluation's step (the trainer's clock
 from the empty run directory, earlier evaluations included); the evaluation's own seconds
@@ -19,7 +22,7 @@ def read_run(run_dir):
     path = pathlib.Path(run_dir) / "metrics.jsonl"
     if not path.exists():
         sys.exit(f"{path}: no such file (expected an efflow run directory)")
-    elapsed, evals = {}, []
+    elapsed, data, evals = {}, {}, []
     for number, line in enumerate(path.read_text().splitlines(), 1):
         try:
             row = json.loads(line)
@@ -29,6 +32,8 @@ def read_run(run_dir):
             evals.append(row)
         elif "elapsed_s" in row:
             elapsed[row["step"]] = row["elapsed_s"]
+            if "data" in row:
+                data[row["step"]] = row["data"]
     rows = []
     for row in evals:
         success = {int(key[len("success_nfe"):]): value
@@ -37,16 +42,17 @@ def read_run(run_dir):
         minutes = None if wall is None else (wall + row.get("eval_s", 0.0)) / 60.0
         rows.append({"step": row["step"], "epoch": row.get("epoch"), "minutes": minutes,
                      "success": success})
-    return rows
+    return rows, data
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", help="run directories of efflow train")
     parser.add_argument("--threshold", type=float, default=0.9)
+    parser.add_argument("--data-below", type=float, default=None)
     args = parser.parse_args()
     for run_dir in args.runs:
-        rows = read_run(run_dir)
+        rows, data = read_run(run_dir)
         if not rows:
             print(f"## {run_dir}\n\nno evaluation yet\n")
             continue
@@ -67,7 +73,12 @@ def main():
             reached = ("not reached" if first is None else
                        f"step {first['step']}, {first['minutes']:.1f} min")
             print(f"- NFE {n}: >= {args.threshold:.2f} {reached}; best "
-                  f"{best['success'].get(n, 0):.2f} at step {best['step']}")
+                  f"{best['success'].get(n, 0):.2f} at step {best['step']}; mean of the last 3 "
+                  f"{sum(row['success'].get(n, 0) for row in rows[-3:]) / len(rows[-3:]):.2f}")
+        if args.data_below is not None:
+            below = next((step for step in sorted(data) if data[step] < args.data_below), None)
+            print(f"- data term below {args.data_below}: " +
+                  ("never" if below is None else f"first at step {below}"))
         print()
 
 
