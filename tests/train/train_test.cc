@@ -181,7 +181,8 @@ TEST(Train, ScheduleLongerThanTheRunIsTheStartOfTheLongerRun) {
     EXPECT_EQ(short_run[i]["loss"].get<double>(), long_run[i]["loss"].get<double>());
     EXPECT_EQ(short_run[i]["lr"].get<double>(), long_run[i]["lr"].get<double>());
   }
-  EXPECT_GT(short_run.back()["lr"].get<double>(), 0.4e-3);  // half-way down the cosine from 1e-3
+  // Step 20 of a 40-step cosine (4 warm-up steps): 0.63 of the peak 1e-3.
+  EXPECT_NEAR(short_run.back()["lr"].get<double>(), 0.63e-3, 0.01e-3);
 }
 
 TEST(Train, ScheduleShorterThanTheRunIsRefused) {
