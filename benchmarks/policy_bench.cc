@@ -157,9 +157,14 @@ int run(int argc, char** argv) {
   const Config config = Config::load(run_config_path(run_dir));
   validate_experiment(config, registry);
   nlohmann::json out = {{"run_dir", run_dir}};
-  if (equivariance) {
+  // The run's experiment with the checkpoint's weights (each measurement builds its own).
+  auto trained_experiment = [&] {
     Experiment e = build_experiment(config, registry, 0);
     load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
+    return e;
+  };
+  if (equivariance) {
+    Experiment e = trained_experiment();
     const Policy& policy = *e.policy;
     const std::vector<ObservationFeature> features = e.data->observation_features();
     const std::shared_ptr<Task> task = make_sim_task(config, registry);
@@ -212,8 +217,7 @@ int run(int argc, char** argv) {
   if (fit) {
     // How far the policy's samples are from the demonstrations' actions on training windows:
     // mean |error| of position (m), rotation rows and gripper over the executed steps [1, 9).
-    Experiment e = build_experiment(config, registry, 0);
-    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
+    Experiment e = trained_experiment();
     Rng rng(3);
     std::vector<int64_t> index;
     for (int i = 0; i < 64; ++i) index.push_back(rng.uniform_int(0, e.data->size()));
@@ -242,8 +246,7 @@ int run(int argc, char** argv) {
   if (conditioning) {
     // 16 batches of 64 windows; each batch's loss with its own observations and with those of
     // another batch, under the same noise and times (equal Rng seeds).
-    Experiment e = build_experiment(config, registry, 0);
-    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
+    Experiment e = trained_experiment();
     NoGradGuard no_grad;
     Rng pick(5);
     std::map<std::string, double> own, other;

@@ -31,6 +31,11 @@ def read_run(run_dir):
         if "eval" in row:
             evals.append(row)
         elif "elapsed_s" in row:
+            if elapsed and row["elapsed_s"] < elapsed[max(elapsed)]:
+                # A resumed process starts its clock again (efflow report adds the segments
+                # up); a wall time from the empty run directory is not defined then.
+                sys.exit(f"{path}:{number}: elapsed_s restarts: a resumed run has no single "
+                         "wall time (expected a run trained in one go)")
             elapsed[row["step"]] = row["elapsed_s"]
             if "data" in row:
                 data[row["step"]] = row["data"]
@@ -70,8 +75,8 @@ def main():
         for n in nfes:
             first = next((row for row in rows if row["success"].get(n, 0) >= args.threshold), None)
             best = max(rows, key=lambda row: row["success"].get(n, 0))
-            reached = ("not reached" if first is None else
-                       f"step {first['step']}, {first['minutes']:.1f} min")
+            reached = ("not reached" if first is None else f"step {first['step']}" +
+                       ("" if first["minutes"] is None else f", {first['minutes']:.1f} min"))
             print(f"- NFE {n}: >= {args.threshold:.2f} {reached}; best "
                   f"{best['success'].get(n, 0):.2f} at step {best['step']}; mean of the last 3 "
                   f"{sum(row['success'].get(n, 0) for row in rows[-3:]) / len(rows[-3:]):.2f}")
