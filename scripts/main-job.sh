@@ -7,23 +7,40 @@
 # (2026-12-16), success 0.02 at NFE 1 and 0.16 at NFE 3 over the 50 episodes: at this budget the
 # paper's FABO weight holds the small equivariant network on a plateau (benchmarks/results/
 # policy.md).
-#   MAIN_JOB_STEPS=N   training steps (default 6000)
+#   MAIN_JOB_STEPS=N          training steps (default 6000)
+#   MAIN_JOB_EPISODES=N       demonstrations to collect (default 112)
+#   MAIN_JOB_EVAL_EPISODES=N  evaluation episodes (default 50)
+#   MAIN_JOB_DIR=DIR          where data/ and runs/ go (default: the repository root)
+#   EFFLOW_BIN=PATH           an efflow binary to use instead of building one
+#   EFFLOW_NUM_THREADS=N      threads and episode workers (default: every core)
+# (tests/train/main_job_test.cc runs this script at a tiny scale with these.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/build.sh
-efflow=build/apps/efflow
-threads=$(nproc)
-mkdir -p data
-if [[ ! -f data/stack_d1.hdf5 ]]; then
-  "$efflow" collect --task stack --variant D1 --episodes 112 --seed 1 --workers "$threads" \
-    --out data/stack_d1.hdf5.part
-  mv data/stack_d1.hdf5.part data/stack_d1.hdf5
+repo=$(pwd)
+if [[ -z "${EFFLOW_BIN:-}" ]]; then
+  bash scripts/build.sh
+  efflow=$repo/build/apps/efflow
+else
+  efflow=$EFFLOW_BIN
 fi
-run_dir=$("$efflow" --threads "$threads" train configs/experiments/bullet_state.yaml \
+threads=${EFFLOW_NUM_THREADS:-$(nproc)}
+eval_episodes=${MAIN_JOB_EVAL_EPISODES:-50}
+# The trainer's own evaluation at the end (it picks checkpoints/best.h5): 10 episodes at most.
+train_eval_episodes=$((eval_episodes < 10 ? eval_episodes : 10))
+mkdir -p "${MAIN_JOB_DIR:-$repo}"
+cd "${MAIN_JOB_DIR:-$repo}"
+mkdir -p data
+# collect writes the file only once it is complete, so a stopped collection leaves none.
+if [[ ! -f data/stack_d1.hdf5 ]]; then
+  "$efflow" collect --task stack --variant D1 --episodes "${MAIN_JOB_EPISODES:-112}" --seed 1 \
+    --workers "$threads" --out data/stack_d1.hdf5
+fi
+run_dir=$("$efflow" --threads "$threads" train "$repo/configs/experiments/bullet_state.yaml" \
   task=stack_d1 policy=efficientflow \
-  train.steps="${MAIN_JOB_STEPS:-6000}" eval.every=0 eval.episodes=10 | tail -n 1)
+  train.steps="${MAIN_JOB_STEPS:-6000}" eval.every=0 \
+  eval.episodes="$train_eval_episodes" | tail -n 1)
 # efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
-"$efflow" --threads "$threads" eval "$run_dir" --episodes 50 --nfe 1,3 --workers "$threads" \
-  --video "$run_dir/videos" > /dev/null
+"$efflow" --threads "$threads" eval "$run_dir" --episodes "$eval_episodes" \
+  --nfe 1,3 --workers "$threads" --video "$run_dir/videos" > /dev/null
 echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/)"
 echo "video: $run_dir/videos/episode_0.mp4"

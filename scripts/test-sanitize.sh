@@ -4,8 +4,10 @@
 # test that caused it. CI runs it after the Release suite (.ci/run).
 #   scripts/test-sanitize.sh [CTEST_ARGS...]       e.g. -R Config  to run a part
 # Left out here, run in Release only: the tests that measure speed (their bounds are for an
-# optimised build) and the three slowest process-level tests (sweeps over Slurm and the local
-# pool, the out-of-tree plugin build), which exercise no efflow code the others do not.
+# optimised build), the three slowest process-level tests (sweeps over Slurm and the local
+# pool, the out-of-tree plugin build), which exercise no efflow code the others do not, and the
+# main job at a tiny scale (MainJob.: its MP4 video, through OpenCV's FFmpeg writer, has not
+# been run under the sanitizers yet).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -14,7 +16,7 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DEFFLOW_SANITIZE=address,undefined -DEFFLOW_BUILD_BENCHMARKS=OFF
 cmake --build "$build" -j "$(nproc)"
 
-release_only='RendersManyFramesPerSecond|ManyKeysTest\.|SlurmTaskStoppedBySigterm|LocalBackendRunsResumesAndSkipsFinishedJobs|out_of_tree_plugin'
+release_only='RendersManyFramesPerSecond|ManyKeysTest\.|SlurmTaskStoppedBySigterm|LocalBackendRunsResumesAndSkipsFinishedJobs|out_of_tree_plugin|MainJob\.'
 # Leaks inside system libraries efflow cannot free are suppressed by name (tests/sanitize/).
 export ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=0
 export LSAN_OPTIONS=suppressions=$root/tests/sanitize/lsan.supp:print_suppressions=0

@@ -17,3 +17,8 @@ efflow_add_test(sweep_test sweep_test.cc)
 add_dependencies(sweep_test efflow objective_cfm objective_fabo objective_meanflow sampler_euler
                  sampler_meanflow task_toy_mixture field_mlp encoder_state_mlp)
 efflow_add_test(report_test report_test.cc)
+# README's main job (scripts/main-job.sh) at a tiny scale, through the efflow binary.
+efflow_add_test(main_job_test main_job_test.cc)
+target_link_libraries(main_job_test PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(main_job_test efflow stack encoder_state_equi field_equi_unet1d objective_fabo
+                 sampler_euler)
