@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "efflow/config/config.h"
 #include "efflow/tensor/error.h"
 #include "efflow/train/atomic_file.h"
 #include "efflow/train/plot.h"
@@ -26,18 +27,25 @@ constexpr const char* kSeedKey = "train.seed";
 struct EvalPoint {
   int64_t step = 0;
   double epoch = 0, success = 0, ms = 0;
+  // Wall minutes from the empty run directory to the end of this evaluation (the training
+  // processes' clocks added up over resumed segments); NaN when no loss line was logged at
+  // the evaluation's step.
+  double minutes = std::nan("");
 };
 
 // One finished run, as its files tell it.
 struct RunData {
-  const SweepJob* job = nullptr;
+  std::string name;  // the sweep job's folder name, or the run directory
   std::string seed;
+  int64_t planned_steps = 0;  // plain runs: train.steps of the config (0: not known)
   bool toy = false;
   // Simulated: evaluations per label ("nfe1", "ddim_nfe10"), in step order.
   std::map<std::string, std::vector<EvalPoint>> evals;
   std::vector<std::string> labels;  // the policy's own sampler first, each by NFE
   double train_s = 0, eval_s = 0;
   int64_t steps = 0;
+  // Loss lines: each logged term ("loss", "data", ...) as (step, value), in step order.
+  std::map<std::string, std::vector<std::pair<int64_t, double>>> terms;
   // Velocity change along the sampling path: toy eval.json; for a simulated run the last
   // evaluation that measured it, else the eval.json of an `efflow eval` of the run (runs
   // trained before training measured it); NaN: not measured.
@@ -88,6 +96,24 @@ std::string fmt(const Stat& s, const char* format = "%.2f") {
   return s.n > 1 ? fmt(s.mean, format) + " ± " + fmt(s.std, format) : fmt(s.mean, format);
 }
 
+std::string now_text() {
+  char when[32];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+  return when;
+}
+
+// The options as `efflow report` flags, for the command line a report names.
+std::string options_text(const ReportOptions& options) {
+  std::string text;
+  if (options.threshold != ReportOptions{}.threshold)
+    text += " --threshold " + fmt(options.threshold, "%g");
+  for (const auto& [term, level] : options.loss_below)
+    text += " --loss-below " + term + "=" + fmt(level, "%g");
+  for (const std::string& key : options.ignore_keys) text += " --ignore " + key;
+  return text;
+}
+
 // "nfe5" -> 5, "ddim_nfe10" -> 10.
 int label_nfe(const std::string& label) { return std::stoi(label.substr(label.rfind("nfe") + 3)); }
 // "nfe5" -> "", "ddim_nfe10" -> "ddim".
@@ -100,13 +126,25 @@ std::string label_text(const std::string& label) {
   return (sampler.empty() ? "" : sampler + " ") + "NFE " + std::to_string(label_nfe(label));
 }
 
+// Keys of a loss line that are bookkeeping, not loss terms.
+bool is_loss_term(const std::string& key) {
+  for (const char* other : {"step", "epoch", "lr", "it_per_s", "elapsed_s"}) {
+    if (key == other) return false;
+  }
+  return true;
+}
+
 RunData read_run(const std::string& run_dir) {
   RunData r;
+  r.name = run_dir;
   const fs::path eval_json = fs::path(run_dir) / "eval.json";
   std::ifstream metrics(fs::path(run_dir) / "metrics.jsonl");
   // elapsed_s restarts in a resumed process: add up the segments. An evaluation at step s runs
-  // after the log line of step s, so it is inside the elapsed_s of later lines only.
-  double previous = 0, included = 0, pending = 0;
+  // after the log line of step s, so it is inside the elapsed_s of later lines only. `offset`
+  // is the clock of the segments before this one (the time from a segment's last line to its
+  // end, when it was killed, is lost).
+  double previous = 0, included = 0, pending = 0, offset = 0;
+  int64_t last_logged_step = -1;
   for (std::string line; std::getline(metrics, line);) {
     if (line.empty()) continue;
     const nlohmann::json j = nlohmann::json::parse(line);
@@ -114,6 +152,7 @@ RunData read_run(const std::string& run_dir) {
       const double seconds = j.value("eval_s", 0.0);
       pending += seconds;
       r.eval_s += seconds;
+      const bool timed = j["step"].get<int64_t>() == last_logged_step;
       for (const auto& [key, value] : j["eval"].items()) {
         if (key.rfind("success_", 0) != 0) continue;
         const std::string label = key.substr(8);
@@ -123,6 +162,7 @@ RunData read_run(const std::string& run_dir) {
         p.epoch = j.value("epoch", std::nan(""));
         p.success = value.get<double>();
         p.ms = j["eval"].value("decision_ms_" + label, 0.0);
+        if (timed) p.minutes = (offset + previous + seconds) / 60.0;
         r.evals[label].push_back(p);
       }
       if (j.contains("velocity_change")) r.velocity_change = j["velocity_change"].get<double>();
@@ -130,12 +170,18 @@ RunData read_run(const std::string& run_dir) {
       const double elapsed = j.value("elapsed_s", 0.0);
       if (elapsed < previous) {
         r.train_s += previous - included;
+        offset += previous;
         previous = included = pending = 0;
       }
       included += pending;
       pending = 0;
       previous = elapsed;
-      r.steps = j["step"].get<int64_t>();
+      r.steps = last_logged_step = j["step"].get<int64_t>();
+      for (const auto& [key, value] : j.items()) {
+        if (value.is_number() && is_loss_term(key)) {
+          r.terms[key].emplace_back(r.steps, value.get<double>());
+        }
+      }
     }
   }
   r.train_s += previous - included;
@@ -189,6 +235,24 @@ RunScores scores(const std::vector<EvalPoint>& points) {
   return s;
 }
 
+// The first evaluation at or above `threshold`; nullptr when none reached it.
+const EvalPoint* first_at(const std::vector<EvalPoint>& points, double threshold) {
+  for (const EvalPoint& p : points) {
+    if (p.success >= threshold) return &p;
+  }
+  return nullptr;
+}
+
+// The first logged step at which `term` was below `level`; NaN when it never was.
+double first_below(const RunData& r, const std::string& term, double level) {
+  const auto it = r.terms.find(term);
+  if (it == r.terms.end()) return std::nan("");
+  for (const auto& [step, value] : it->second) {
+    if (value < level) return static_cast<double>(step);
+  }
+  return std::nan("");
+}
+
 std::string cell_value(const Cell& c, const std::string& key) {
   for (const auto& [k, v] : c.labels) {
     if (k == key) return v;
@@ -224,7 +288,7 @@ std::vector<Cell> collect_cells(const std::string& dir, const SweepSpec& spec) {
     ++it->jobs;
     if (job_state(dir, job) == JobState::kDone) {
       RunData run = read_run(job_run_dir(dir, job));
-      run.job = &job;
+      run.name = job.name;
       run.seed = seed;
       it->runs.push_back(std::move(run));
     }
@@ -293,16 +357,15 @@ struct ReportWriter {
   }
 };
 
-void write_header(ReportWriter& w, const SweepSpec& spec, const std::vector<Cell>& cells) {
+void write_header(ReportWriter& w, const SweepSpec& spec, const std::vector<Cell>& cells,
+                  const ReportOptions& options) {
   int counts[4] = {0, 0, 0, 0};
   for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(w.dir, job))];
-  char when[32];
-  const std::time_t now = std::time(nullptr);
-  std::strftime(when, sizeof when, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
   w.md << "# Sweep report: " << spec.name << "\n\n"
-       << "Sweep directory `" << w.dir << "` (`efflow report " << w.dir << "`, " << when << "). "
-       << spec.jobs.size() << " jobs: " << counts[2] << " done, " << counts[3] << " failed, "
-       << counts[1] << " running, " << counts[0] << " pending. Each cell is mean ± sample std "
+       << "Sweep directory `" << w.dir << "` (`efflow report " << w.dir << options_text(options)
+       << "`, " << now_text() << "). " << spec.jobs.size() << " jobs: " << counts[2] << " done, "
+       << counts[3] << " failed, " << counts[1] << " running, " << counts[0]
+       << " pending. Each cell is mean ± sample std "
        << "over its finished seeds (`" << kSeedKey << "`); seeds = finished/jobs.\n";
   for (const Cell& c : cells) {
     if (!c.complete()) ++w.summary.incomplete_cells;
@@ -596,43 +659,103 @@ void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
   w.figure(velocity, "toy_velocity_change", "toy_velocity_change");
 }
 
-// One CSV row per run and label (simulated) or NFE (toy).
-void write_csv(ReportWriter& w, const std::vector<Cell>& cells) {
-  w.csv << "job,cell,seed,label,max_success,last3_success,decision_ms,epochs_to_half_max,"
-           "sliced_wasserstein,train_s\n";
+// Time to policy: per cell and label, the first evaluation at or above the threshold.
+void write_time_to_threshold(ReportWriter& w, const std::vector<Cell>& cells, double threshold) {
+  w.md
+      << "\n## Time to success >= " << fmt(threshold) << "\n\n"
+      << "The first evaluation whose success reached " << fmt(threshold)
+      << ": its step, epoch and wall minutes from the empty run directory (training, the "
+         "evaluations before it and this one; the training processes' clocks added up over "
+         "resumed segments, without the time a killed segment ran past its last checkpoint); "
+         "mean ± std over the seeds that reached it. reached = seeds that reached it / "
+         "seeds.\n\n"
+      << "| cell | sampler, NFE | reached | step | epoch | wall min |\n|---|---|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    if (!has_sim_runs(c)) continue;
+    for (const std::string& label : cell_labels(c)) {
+      std::vector<double> steps, epochs, minutes;
+      for (const RunData& r : c.runs) {
+        const EvalPoint* p = first_at(r.evals.at(label), threshold);
+        if (p == nullptr) continue;
+        steps.push_back(static_cast<double>(p->step));
+        if (!std::isnan(p->epoch)) epochs.push_back(p->epoch);
+        if (!std::isnan(p->minutes)) minutes.push_back(p->minutes);
+      }
+      w.md << "| " << c.name << " | " << label_text(label) << " | " << steps.size() << "/"
+           << c.runs.size() << " | " << fmt(stat_of(steps), "%.0f") << " | "
+           << fmt(stat_of(epochs), "%.1f") << " | " << fmt(stat_of(minutes), "%.1f") << " |\n";
+    }
+  }
+}
+
+// Per cell and (term, level): the first logged step at which the term fell below the level.
+// UserError naming a term of `loss_below` that no run logged (before any file is written).
+void check_loss_terms(const std::vector<Cell>& cells,
+                      const std::vector<std::pair<std::string, double>>& loss_below) {
+  std::set<std::string> logged;
   for (const Cell& c : cells) {
     for (const RunData& r : c.runs) {
-      const std::string head = r.job->name + ",\"" + c.name + "\"," + r.seed + ",";
+      for (const auto& [term, values] : r.terms) logged.insert(term);
+    }
+  }
+  for (const auto& [term, level] : loss_below) {
+    if (logged.count(term)) continue;
+    std::string names;
+    for (const std::string& t : logged) names += (names.empty() ? "" : ", ") + t;
+    throw UserError("report: no run logged a loss term '" + term +
+                    "' (logged: " + (names.empty() ? "none" : names) + ")");
+  }
+}
+
+void write_loss_milestones(ReportWriter& w, const std::vector<Cell>& cells,
+                           const std::vector<std::pair<std::string, double>>& loss_below) {
+  w.md << "\n## Loss milestones\n\n"
+       << "The first logged step at which a loss term of metrics.jsonl fell below the level; "
+          "mean ± std over the seeds that reached it.\n\n"
+       << "| cell | term < level | reached | first step |\n|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    for (const auto& [term, level] : loss_below) {
+      std::vector<double> steps;
+      for (const RunData& r : c.runs) {
+        const double step = first_below(r, term, level);
+        if (!std::isnan(step)) steps.push_back(step);
+      }
+      w.md << "| " << c.name << " | " << term << " < " << fmt(level, "%g") << " | " << steps.size()
+           << "/" << c.runs.size() << " | " << fmt(stat_of(steps), "%.0f") << " |\n";
+    }
+  }
+}
+
+// One CSV row per run and label (simulated) or NFE (toy).
+void write_csv(ReportWriter& w, const std::vector<Cell>& cells, double threshold) {
+  w.csv << "job,cell,seed,label,max_success,last3_success,decision_ms,epochs_to_half_max,"
+           "sliced_wasserstein,train_s,threshold,threshold_step,threshold_minutes\n";
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      const std::string head = r.name + ",\"" + c.name + "\"," + r.seed + ",";
       for (const std::string& label : r.labels) {
         const RunScores s = scores(r.evals.at(label));
+        const EvalPoint* first = first_at(r.evals.at(label), threshold);
         w.csv << head << label << "," << fmt(s.max, "%.4f") << "," << fmt(s.last3, "%.4f") << ","
               << fmt(s.ms, "%.3f") << "," << fmt(s.epochs_to_half, "%.2f") << ",,"
-              << fmt(r.train_s, "%.1f") << "\n";
+              << fmt(r.train_s, "%.1f") << "," << fmt(threshold, "%g") << ","
+              << (first ? std::to_string(first->step) : "n/a") << ","
+              << (first ? fmt(first->minutes, "%.2f") : "n/a") << "\n";
       }
       for (size_t i = 0; i < r.nfe.size(); ++i) {
         w.csv << head << "nfe" << r.nfe[i] << ",,,,," << fmt(r.sw[i], "%.5f") << ","
-              << fmt(r.train_s, "%.1f") << "\n";
+              << fmt(r.train_s, "%.1f") << ",,,\n";
       }
     }
   }
 }
 
-}  // namespace
-
-ReportSummary write_sweep_report(const std::string& dir, const std::string& out_dir) {
-  const SweepSpec spec = read_sweep_dir(dir);
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw UserError(out_dir + ": cannot create the report folder: " + ec.message());
-  const std::vector<Cell> cells = collect_cells(dir, spec);
-  ReportWriter w;
-  w.dir = dir;
-  w.out_dir = out_dir;
-  w.summary.cells = static_cast<int>(cells.size());
-  write_header(w, spec, cells);
-
+// Every section after the header, and the files.
+ReportSummary write_report(ReportWriter& w, const std::vector<Cell>& cells,
+                           const ReportOptions& options) {
   if (std::any_of(cells.begin(), cells.end(), has_sim_runs)) {
     write_sim_tables(w, cells);
+    write_time_to_threshold(w, cells, options.threshold);
     std::vector<std::string> tasks, methods;
     for (const Cell& c : cells) {
       const std::string t = cell_value(c, "task"), p = cell_value(c, "policy");
@@ -651,15 +774,157 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
     }
   }
   if (std::any_of(cells.begin(), cells.end(), has_toy_runs)) write_toy_section(w, cells);
+  if (!options.loss_below.empty()) write_loss_milestones(w, cells, options.loss_below);
 
-  write_csv(w, cells);
-  write_file_atomically((fs::path(out_dir) / "results.csv").string(), w.csv.str());
+  write_csv(w, cells, options.threshold);
+  write_file_atomically((fs::path(w.out_dir) / "results.csv").string(), w.csv.str());
   if (!w.tex.str().empty()) {
-    write_file_atomically((fs::path(out_dir) / "tables.tex").string(), w.tex.str());
+    write_file_atomically((fs::path(w.out_dir) / "tables.tex").string(), w.tex.str());
   }
-  w.summary.markdown = (fs::path(out_dir) / "report.md").string();
+  w.summary.markdown = (fs::path(w.out_dir) / "report.md").string();
   write_file_atomically(w.summary.markdown, w.md.str());
   return w.summary;
+}
+
+// The checks of the options against the runs, then the folder: bad input leaves no folder.
+void create_report_folder(const std::string& out_dir, const std::vector<Cell>& cells,
+                          const ReportOptions& options) {
+  check_loss_terms(cells, options.loss_below);
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw UserError(out_dir + ": cannot create the report folder: " + ec.message());
+}
+
+// Scalars as "path=text"; lists of scalars as one "path=[a, b]"; maps and other lists below.
+void flatten_config(const ConfigNode& node, std::map<std::string, std::string>& out) {
+  if (node.is_map()) {
+    for (size_t i = 0; i < node.size(); ++i) flatten_config(node[i], out);
+    return;
+  }
+  if (node.is_list()) {
+    bool scalars = true;
+    for (size_t i = 0; i < node.size(); ++i)
+      scalars = scalars && !node[i].is_map() && !node[i].is_list();
+    if (!scalars) {
+      for (size_t i = 0; i < node.size(); ++i) flatten_config(node[i], out);
+      return;
+    }
+    std::string text = "[";
+    for (size_t i = 0; i < node.size(); ++i) text += (i ? ", " : "") + node[i].text();
+    out[node.path()] = text + "]";
+    return;
+  }
+  out[node.path()] = node.is_null() ? "null" : node.text();
+}
+
+// Plain runs, grouped by their configs without train.seed and the ignored keys; each cell is
+// labelled by the keys whose values differ between cells.
+std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
+                                    const ReportOptions& options) {
+  struct Run {
+    std::string dir, seed, steps;
+    std::map<std::string, std::string> config;
+  };
+  std::vector<Run> runs;
+  for (const std::string& dir : run_dirs) {
+    const fs::path config = fs::path(dir) / "config.yaml";
+    if (!fs::is_regular_file(fs::path(dir) / "metrics.jsonl") || !fs::is_regular_file(config)) {
+      throw UserError("'" + dir + "': not a run directory of efflow train or a sweep directory " +
+                      "(expected config.yaml and metrics.jsonl, or sweep.json, in it)");
+    }
+    Run run{dir, "", "", {}};
+    flatten_config(Config::load(config.string()).root(), run.config);
+    if (run.config.count("train.steps")) run.steps = run.config.at("train.steps");
+    const auto seed = run.config.find(kSeedKey);
+    if (seed != run.config.end()) {
+      run.seed = seed->second;
+      run.config.erase(seed);
+    }
+    for (const std::string& key : options.ignore_keys) run.config.erase(key);
+    runs.push_back(std::move(run));
+  }
+  // The keys that tell the groups apart: those whose value (or absence) is not the same in
+  // every run.
+  std::set<std::string> keys, differing;
+  for (const Run& r : runs) {
+    for (const auto& [k, v] : r.config) keys.insert(k);
+  }
+  for (const std::string& k : keys) {
+    auto value = [&](const Run& r) {
+      const auto it = r.config.find(k);
+      return it == r.config.end() ? std::string("(unset)") : it->second;
+    };
+    for (const Run& r : runs) {
+      if (value(r) != value(runs.front())) differing.insert(k);
+    }
+  }
+  std::vector<Cell> cells;
+  for (const Run& run : runs) {
+    std::vector<std::pair<std::string, std::string>> labels;
+    for (const std::string& k : differing) {
+      const auto it = run.config.find(k);
+      labels.emplace_back(k, it == run.config.end() ? "(unset)" : it->second);
+    }
+    auto it =
+        std::find_if(cells.begin(), cells.end(), [&](const Cell& c) { return c.labels == labels; });
+    if (it == cells.end()) {
+      Cell c;
+      c.labels = labels;
+      for (const auto& [k, v] : labels) {
+        c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
+        c.short_name += (c.short_name.empty() ? "" : ", ") + v;
+      }
+      if (c.name.empty()) c.name = c.short_name = "all";
+      cells.push_back(std::move(c));
+      it = cells.end() - 1;
+    }
+    ++it->jobs;
+    RunData data = read_run(run.dir);
+    data.seed = run.seed;
+    data.planned_steps = run.steps.empty() ? 0 : std::stoll(run.steps);
+    it->runs.push_back(std::move(data));
+  }
+  return cells;
+}
+
+}  // namespace
+
+ReportSummary write_sweep_report(const std::string& dir, const std::string& out_dir,
+                                 const ReportOptions& options) {
+  const SweepSpec spec = read_sweep_dir(dir);
+  const std::vector<Cell> cells = collect_cells(dir, spec);
+  create_report_folder(out_dir, cells, options);
+  ReportWriter w;
+  w.dir = dir;
+  w.out_dir = out_dir;
+  w.summary.cells = static_cast<int>(cells.size());
+  write_header(w, spec, cells, options);
+  return write_report(w, cells, options);
+}
+
+ReportSummary write_runs_report(const std::vector<std::string>& run_dirs,
+                                const std::string& out_dir, const ReportOptions& options) {
+  if (run_dirs.empty()) throw UserError("report: no run directories given");
+  const std::vector<Cell> cells = collect_run_cells(run_dirs, options);
+  create_report_folder(out_dir, cells, options);
+  ReportWriter w;
+  w.out_dir = out_dir;
+  w.summary.cells = static_cast<int>(cells.size());
+  w.md << "# Report of " << run_dirs.size() << " training runs\n\n(`efflow report";
+  for (const std::string& d : run_dirs) w.md << " " << d;
+  w.md << options_text(options) << " --out " << out_dir << "`, " << now_text()
+       << ".) Runs are grouped into cells by their config.yaml without `" << kSeedKey << "`";
+  for (const std::string& k : options.ignore_keys) w.md << ", `" << k << "`";
+  w.md << "; each cell is mean ± sample std over its runs' seeds.\n\n"
+       << "| run | cell | seed | steps logged / train.steps |\n|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      w.md << "| " << r.name << " | " << c.name << " | " << r.seed << " | " << r.steps << " / "
+           << r.planned_steps << (r.steps < r.planned_steps ? " (stopped or still running)" : "")
+           << " |\n";
+    }
+  }
+  return write_report(w, cells, options);
 }
 
 }  // namespace efflow

@@ -1,8 +1,11 @@
-// Reports of a sweep: the paper's tables and figures from the runs' metrics.
+// Reports of a sweep, or of training runs, from the runs' metrics: the paper's tables and figures.
 //
 // Runs are grouped into cells by their sweep labels without the seed (train.seed); each cell's
 // figures are mean +- sample std over its finished seeds, and a cell with fewer finished seeds
-// than jobs is marked incomplete, never averaged silently.
+// than jobs is marked incomplete, never averaged silently. Runs that are not a sweep's (plain
+// `efflow train` run directories) are grouped by their config.yaml without train.seed (and
+// without the keys the caller ignores); a cell is named by the config keys in which the cells
+// differ.
 //   simulated tasks (metrics.jsonl): success per sampler/NFE, both the paper's max over the
 //     in-training evaluations and the mean of the last 3; ms per decision; epochs until the
 //     success first reaches 50% of the run's maximum; training and evaluation seconds.
@@ -19,6 +22,17 @@
 
 namespace efflow {
 
+struct ReportOptions {
+  // Time to policy: the first evaluation whose success is at least this.
+  double threshold = 0.9;
+  // Loss milestones: the first logged step at which term (a key of metrics.jsonl's loss lines:
+  // "loss", "data", ...) fell below the level.
+  std::vector<std::pair<std::string, double>> loss_below;
+  // Plain runs: config keys (dotted, "train.steps") left out when grouping runs into cells,
+  // besides train.seed.
+  std::vector<std::string> ignore_keys;
+};
+
 struct ReportSummary {
   std::string markdown;              // path of report.md
   std::vector<std::string> figures;  // paths of the PNGs
@@ -27,6 +41,13 @@ struct ReportSummary {
 
 // UserError naming the path for a folder that is not a sweep directory.
 EFFLOW_EXPORT ReportSummary write_sweep_report(const std::string& sweep_dir,
-                                               const std::string& out_dir);
+                                               const std::string& out_dir,
+                                               const ReportOptions& options = {});
+
+// Plain run directories of `efflow train` (each with config.yaml and metrics.jsonl; UserError
+// naming the first that is not one). Every run given counts as finished.
+EFFLOW_EXPORT ReportSummary write_runs_report(const std::vector<std::string>& run_dirs,
+                                              const std::string& out_dir,
+                                              const ReportOptions& options = {});
 
 }  // namespace efflow

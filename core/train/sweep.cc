@@ -286,6 +286,8 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
   return spec;
 }
 
+bool is_sweep_dir(const std::string& dir) { return fs::is_regular_file(manifest_path(dir)); }
+
 SweepSpec read_sweep_dir(const std::string& dir) {
   const fs::path path = manifest_path(dir);
   std::ifstream f(path);

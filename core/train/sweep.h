@@ -62,6 +62,8 @@ EFFLOW_EXPORT SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::stri
                                           std::vector<std::string>* added = nullptr);
 // The manifest of an existing sweep directory.
 EFFLOW_EXPORT SweepSpec read_sweep_dir(const std::string& dir);
+// True when `dir` holds a sweep's manifest (sweep.json), as opposed to, e.g., one run.
+EFFLOW_EXPORT bool is_sweep_dir(const std::string& dir);
 
 enum class JobState { kPending, kRunning, kDone, kFailed };
 EFFLOW_EXPORT const char* job_state_name(JobState state);

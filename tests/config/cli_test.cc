@@ -182,6 +182,38 @@ TEST_F(CliTest, AnUnknownSubcommandIsNamedWithTheValidOnes) {
   EXPECT_NE(run.err.find("A subcommand is required"), std::string::npos) << run.err;
 }
 
+// `efflow report` on run directories: --out is required, --loss-below is TERM=LEVEL, and a
+// folder that is neither a run nor a sweep is named; one line, exit 2, no report folder.
+TEST_F(CliTest, ReportRefusesBadInputInOneLine) {
+  const fs::path run = dir_ / "run";
+  fs::create_directories(run);
+  std::ofstream(run / "config.yaml") << "train: {steps: 100, seed: 0}\n";
+  std::ofstream(run / "metrics.jsonl") << R"({"step":100,"loss":0.1,"data":0.2,"elapsed_s":1})"
+                                       << "\n";
+  const std::string out = (dir_ / "report").string();
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"report " + run.string(),
+       "efflow: error: --out: required when the directories are training runs, not one sweep "
+       "directory (the report folder to write)\n"},
+      {"report " + run.string() + " --out " + out + " --loss-below data",
+       "efflow: error: --loss-below 'data': expected TERM=LEVEL, e.g. data=0.15\n"},
+      {"report " + run.string() + " --out " + out + " --loss-below nope=1",
+       "efflow: error: report: no run logged a loss term 'nope' (logged: data, loss)\n"},
+      {"report " + run.string() + " " + dir_.string() + " --out " + out,
+       "efflow: error: '" + dir_.string() +
+           "': not a run directory of efflow train or a sweep directory (expected config.yaml "
+           "and metrics.jsonl, or sweep.json, in it)\n"}};
+  for (const auto& [args, expected] : cases) {
+    const CommandResult r = efflow(args);
+    EXPECT_EQ(r.exit_code, 2) << args;
+    EXPECT_EQ(r.err, expected) << args;
+    EXPECT_FALSE(fs::exists(out)) << args;
+  }
+  const CommandResult ok = efflow("report " + run.string() + " --out " + out);
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(fs::path(out) / "report.md"));
+}
+
 TEST_F(CliTest, PluginsRefusesAnUnknownKindListingTheKnownOnes) {
   CommandResult run = efflow("plugins --kind nope");
   EXPECT_EQ(run.exit_code, 2);

@@ -1,7 +1,8 @@
-// efflow report on a sweep directory whose runs' metrics are written here by hand, so that every
-// figure of the report can be checked against hand arithmetic: max over evaluations, mean of
-// the last 3, epochs to half the maximum, mean +- std over seeds, an incomplete cell marked as
-// such, the method x task table, the CSV rows and the PNG figures.
+// efflow report on a sweep directory, and on plain run directories, whose runs' metrics are
+// written here by hand, so that every figure of the report can be checked against hand
+// arithmetic: max over evaluations, mean of the last 3, epochs to half the maximum, mean +- std
+// over seeds, an incomplete cell marked as such, the method x task table, the time to a success
+// threshold (a resumed run's clocks added up), loss milestones, the CSV rows and the PNG figures.
 #include "efflow/train/report.h"
 
 #include <gtest/gtest.h>
@@ -182,6 +183,103 @@ TEST_F(ReportTest, BarChartsOnALogAxis) {
     f.write(png.string());
     EXPECT_GT(fs::file_size(png), 1000u);
   }
+}
+
+// A plain run directory: config.yaml with the seed and batch size, and per evaluation i (step
+// 100 (i + 1)) a loss line (data term `data[i]`, elapsed 10 (i + 1) s from `clock_from`) and an
+// evaluation at NFE 1 taking 1 s. `restart_at` > 0: the process was killed and resumed before
+// evaluation `restart_at`, so elapsed_s starts again from 0 there.
+fs::path write_run(const fs::path& dir, int seed, int batch, const std::vector<double>& success,
+                   const std::vector<double>& data, size_t restart_at = 0) {
+  fs::create_directories(dir);
+  std::ofstream(dir / "config.yaml") << "train:\n  steps: " << 100 * success.size()
+                                     << "\n  seed: " << seed << "\n  batch_size: " << batch
+                                     << "\n  lr: 1e-3\npolicy:\n  velocity_field: {type: "
+                                        "unet1d, down_dims: [16, 32]}\n";
+  std::ofstream m(dir / "metrics.jsonl");
+  size_t since = 0;
+  for (size_t i = 0; i < success.size(); ++i) {
+    if (restart_at > 0 && i == restart_at) since = i;
+    const int step = 100 * static_cast<int>(i + 1);
+    m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0
+      << ",\"loss\":0.1,\"data\":" << data[i] << ",\"elapsed_s\":" << 10 * (i + 1 - since) << "}\n";
+    m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0
+      << ",\"eval\":{\"success_nfe1\":" << success[i]
+      << ",\"decision_ms_nfe1\":2.0},\"eval_s\":1.0}\n";
+  }
+  return dir;
+}
+
+// Runs are grouped by config without the seed and named by the key that differs; the time to
+// the threshold is the first evaluation at it, the wall time includes the evaluations and adds
+// up a resumed run's clocks.
+TEST_F(ReportTest, RunDirectoriesGroupedByConfigWithTimeToThreshold) {
+  const std::vector<double> data = {0.3, 0.2, 0.1, 0.05};
+  // batch 64: seed 0 reaches 0.9 at step 200: 20 s on the clock at its loss line and its own
+  // evaluation's 1 s, 21 s; seed 1 was resumed before its third evaluation and reaches 0.9
+  // there: the first segment's 20 s, 10 s of the second and 1 s, 31 s.
+  const std::string a0 = write_run(dir_ / "a0", 0, 64, {0.5, 0.9, 0.7, 1.0}, data).string();
+  const std::string a1 = write_run(dir_ / "a1", 1, 64, {0.0, 0.5, 0.9, 0.8}, data, 2).string();
+  // batch 32: never reaches 0.9; its data term never falls below 0.08.
+  const std::string b0 =
+      write_run(dir_ / "b0", 0, 32, {0.2, 0.4, 0.6, 0.8}, {0.3, 0.2, 0.1, 0.09}).string();
+  ReportOptions options;
+  options.loss_below = {{"data", 0.08}};
+  const ReportSummary s = write_runs_report({a0, a1, b0}, (dir_ / "report").string(), options);
+  EXPECT_EQ(s.cells, 2);
+  EXPECT_EQ(s.incomplete_cells, 0);
+  const std::string md = slurp(s.markdown);
+  EXPECT_NE(md.find("| " + a1 + " | train.batch_size=64 | 1 | 400 / 400 |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| train.batch_size=64 | NFE 1 | 0.95 ± 0.07 | 0.80 ± 0.09 | "),
+            std::string::npos)
+      << md;
+  // Steps 200 and 300, epochs 20 and 30, minutes 21/60 and 31/60.
+  EXPECT_NE(md.find("| train.batch_size=64 | NFE 1 | 2/2 | 250 ± 71 | 25.0 ± 7.1 | 0.4 ± 0.1 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| train.batch_size=32 | NFE 1 | 0/1 | n/a | n/a | n/a |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| train.batch_size=64 | data < 0.08 | 2/2 | 400 ± 0 |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| train.batch_size=32 | data < 0.08 | 0/1 | n/a |"), std::string::npos) << md;
+  // Training seconds: the clocks without the evaluations inside them, added over segments.
+  const std::string csv = slurp(dir_ / "report" / "results.csv");
+  EXPECT_NE(csv.find(a1 + ",\"train.batch_size=64\",1,nfe1,0.9000,0.7333,2.000,20.00,,38.0,0.9,"
+                          "300,0.52\n"),
+            std::string::npos)
+      << csv;
+  EXPECT_NE(csv.find(a0 + ",\"train.batch_size=64\",0,nfe1,1.0000,0.8667,2.000,10.00,,37.0,0.9,"
+                          "200,0.35\n"),
+            std::string::npos)
+      << csv;
+
+  // Leaving the batch size out of the grouping makes one cell of all three.
+  options.ignore_keys = {"train.batch_size"};
+  const std::string merged =
+      slurp(write_runs_report({a0, a1, b0}, (dir_ / "merged").string(), options).markdown);
+  EXPECT_NE(merged.find("| all | NFE 1 | 2/3 | 250 ± 71 |"), std::string::npos) << merged;
+}
+
+// Bad input leaves no report folder behind: a directory that is neither a run nor a sweep, a
+// loss term no run logged.
+TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
+  const std::string run = write_run(dir_ / "run", 0, 64, {0.5}, {0.3}).string();
+  const std::string out = (dir_ / "out").string();
+  auto refused = [&](const std::vector<std::string>& dirs, const ReportOptions& options,
+                     const std::string& expected) {
+    try {
+      write_runs_report(dirs, out, options);
+      ADD_FAILURE() << "accepted";
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(out));
+  };
+  refused({run, (dir_ / "empty").string()}, {}, "'" + (dir_ / "empty").string() + "': not a run");
+  ReportOptions options;
+  options.loss_below = {{"acceleration", 0.1}};
+  refused({run}, options, "no run logged a loss term 'acceleration' (logged: data, loss)");
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
