@@ -8,21 +8,14 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../support/user_error.h"
+
 namespace efflow {
 namespace {
 
 namespace fs = std::filesystem;
 
-template <class Body>
-std::string user_error(Body body) {
-  try {
-    body();
-  } catch (const UserError& error) {
-    return error.what();
-  }
-  ADD_FAILURE() << "expected a UserError";
-  return "";
-}
+using test_support::user_error;
 
 // A scratch configs/ tree; paths in messages are relative to the working directory, so the
 // tests run from its parent.

@@ -12,6 +12,7 @@
 #include <new>
 #include <string>
 
+#include "../support/user_error.h"
 #include "efflow/config/config.h"
 #include "efflow/config/schema.h"
 
@@ -20,16 +21,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-template <class Body>
-std::string user_error(Body body) {
-  try {
-    body();
-  } catch (const UserError& error) {
-    return error.what();
-  }
-  ADD_FAILURE() << "expected a UserError";
-  return "";
-}
+using test_support::user_error;
 
 const std::string kDoubleRange =
     " is out of range for a double (magnitudes from about 2.2e-308 to 1.8e308, or 0)";

@@ -4,22 +4,14 @@
 #include <gtest/gtest.h>
 
 #include "../plugin_fixtures/test_widget.h"
+#include "../support/user_error.h"
 
 namespace efflow {
 namespace {
 
 using testing::TestWidget;
 
-template <class Body>
-std::string user_error(Body body) {
-  try {
-    body();
-  } catch (const UserError& error) {
-    return error.what();
-  }
-  ADD_FAILURE() << "expected a UserError";
-  return "";
-}
+using test_support::user_error;
 
 const Registry& widgets() {
   static Registry* registry = [] {

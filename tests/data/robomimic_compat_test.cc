@@ -9,6 +9,7 @@
 
 #include <filesystem>
 
+#include "../support/user_error.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/data/sequence_dataset.h"
 
@@ -199,17 +200,7 @@ TEST_F(RobomimicCompatTest, SequenceWindowsOverAnH5pyFile) {
   EXPECT_EQ(SequenceDataset(reader, {"actions"}, o).size(), 3);
 }
 
-// The message of the UserError `body` throws; a failure when it throws none or another type.
-template <class F>
-std::string user_error(F&& body) {
-  try {
-    body();
-  } catch (const UserError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no UserError";
-  return "";
-}
+using test_support::user_error;
 
 TEST_F(RobomimicCompatTest, WhatIsMissingIsNamedOnOneLine) {
   write_h5py_file();

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "../support/user_error.h"
 #include "efflow/equi/field_type.h"
 #include "efflow/equi/image_rotation.h"
 #include "efflow/nn/conditional_unet1d.h"
@@ -148,15 +149,7 @@ double worst_equivariance_error(const Pair& pair, const PolicyShapes& shapes, bo
   return worst;
 }
 
-std::string user_error(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const UserError& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected a UserError";
-  return "";
-}
+using test_support::user_error;
 
 const std::vector<std::pair<std::string, std::string>> kPairs = {
     {"state_mlp", "mlp"}, {"state_mlp", "unet1d"}, {"state_equi", "equi_unet1d"}};

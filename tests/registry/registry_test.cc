@@ -11,6 +11,7 @@
 #include <fstream>
 
 #include "../plugin_fixtures/test_widget.h"
+#include "../support/user_error.h"
 
 namespace efflow {
 namespace {
@@ -28,17 +29,7 @@ const std::string kHostile = fixture("hostile", "hostile_widgets");
 // kinds no interface defines).
 [[maybe_unused]] const bool kTestWidgetKnown = (Registry::add_kind(TestWidget::kKind), true);
 
-// The message of the UserError `body` throws (fails the test when it throws nothing).
-template <class Body>
-std::string user_error(Body body) {
-  try {
-    body();
-  } catch (const UserError& error) {
-    return error.what();
-  }
-  ADD_FAILURE() << "expected a UserError";
-  return "";
-}
+using test_support::user_error;
 
 TEST(RegistryTest, LoadsAndListsFixtureLibrary) {
   Registry registry;

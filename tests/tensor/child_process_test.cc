@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "../support/user_error.h"
 #include "efflow/tensor/error.h"
 
 namespace efflow {
@@ -29,16 +30,7 @@ ChildProcessOptions options(long cpu_seconds = 10) {
   return o;
 }
 
-template <class F>
-std::string user_error(F&& body) {
-  try {
-    body();
-  } catch (const UserError& error) {
-    return error.what();
-  }
-  ADD_FAILURE() << "no UserError";
-  return "";
-}
+using test_support::user_error;
 
 TEST(ChildProcess, TheBodyRunsInAnotherProcessAndReturns) {
   const pid_t parent = ::getpid();
