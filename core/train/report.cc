@@ -260,6 +260,23 @@ std::string cell_value(const Cell& c, const std::string& key) {
   return "";
 }
 
+// The cell of `labels`, added (named by them; "all" without labels) when it is not there yet.
+Cell& cell_for(std::vector<Cell>& cells,
+               const std::vector<std::pair<std::string, std::string>>& labels) {
+  for (Cell& c : cells) {
+    if (c.labels == labels) return c;
+  }
+  Cell c;
+  c.labels = labels;
+  for (const auto& [k, v] : labels) {
+    c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
+    c.short_name += (c.short_name.empty() ? "" : ", ") + v;
+  }
+  if (c.name.empty()) c.name = c.short_name = "all";
+  cells.push_back(std::move(c));
+  return cells.back();
+}
+
 std::vector<Cell> collect_cells(const std::string& dir, const SweepSpec& spec) {
   std::vector<Cell> cells;
   for (const SweepJob& job : spec.jobs) {
@@ -272,25 +289,13 @@ std::vector<Cell> collect_cells(const std::string& dir, const SweepSpec& spec) {
         labels.emplace_back(k, v);
       }
     }
-    auto it =
-        std::find_if(cells.begin(), cells.end(), [&](const Cell& c) { return c.labels == labels; });
-    if (it == cells.end()) {
-      Cell c;
-      c.labels = labels;
-      for (const auto& [k, v] : labels) {
-        c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
-        c.short_name += (c.short_name.empty() ? "" : ", ") + v;
-      }
-      if (c.name.empty()) c.name = c.short_name = "all";
-      cells.push_back(std::move(c));
-      it = cells.end() - 1;
-    }
-    ++it->jobs;
+    Cell& cell = cell_for(cells, labels);
+    ++cell.jobs;
     if (job_state(dir, job) == JobState::kDone) {
       RunData run = read_run(job_run_dir(dir, job));
       run.name = job.name;
       run.seed = seed;
-      it->runs.push_back(std::move(run));
+      cell.runs.push_back(std::move(run));
     }
   }
   return cells;
@@ -865,24 +870,12 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
       const auto it = run.config.find(k);
       labels.emplace_back(k, it == run.config.end() ? "(unset)" : it->second);
     }
-    auto it =
-        std::find_if(cells.begin(), cells.end(), [&](const Cell& c) { return c.labels == labels; });
-    if (it == cells.end()) {
-      Cell c;
-      c.labels = labels;
-      for (const auto& [k, v] : labels) {
-        c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
-        c.short_name += (c.short_name.empty() ? "" : ", ") + v;
-      }
-      if (c.name.empty()) c.name = c.short_name = "all";
-      cells.push_back(std::move(c));
-      it = cells.end() - 1;
-    }
-    ++it->jobs;
+    Cell& cell = cell_for(cells, labels);
+    ++cell.jobs;
     RunData data = read_run(run.dir);
     data.seed = run.seed;
     data.planned_steps = run.steps.empty() ? 0 : std::stoll(run.steps);
-    it->runs.push_back(std::move(data));
+    cell.runs.push_back(std::move(data));
   }
   return cells;
 }
