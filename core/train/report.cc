@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -138,16 +139,27 @@ RunData read_run(const std::string& run_dir) {
   RunData r;
   r.name = run_dir;
   const fs::path eval_json = fs::path(run_dir) / "eval.json";
-  std::ifstream metrics(fs::path(run_dir) / "metrics.jsonl");
+  const fs::path metrics_path = fs::path(run_dir) / "metrics.jsonl";
+  std::ifstream metrics(metrics_path);
   // elapsed_s restarts in a resumed process: add up the segments. An evaluation at step s runs
   // after the log line of step s, so it is inside the elapsed_s of later lines only. `offset`
   // is the clock of the segments before this one (the time from a segment's last line to its
   // end, when it was killed, is lost).
   double previous = 0, included = 0, pending = 0, offset = 0;
   int64_t last_logged_step = -1;
+  int line_number = 0;
   for (std::string line; std::getline(metrics, line);) {
+    ++line_number;
     if (line.empty()) continue;
-    const nlohmann::json j = nlohmann::json::parse(line);
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(line);
+    } catch (const nlohmann::json::parse_error& e) {
+      // A running trainer's line being written has no newline yet: leave it for the next report.
+      if (metrics.eof()) break;
+      throw UserError(metrics_path.string() + ":" + std::to_string(line_number) +
+                      ": not a JSON line (" + e.what() + ")");
+    }
     if (j.contains("eval")) {
       const double seconds = j.value("eval_s", 0.0);
       pending += seconds;
@@ -693,7 +705,6 @@ void write_time_to_threshold(ReportWriter& w, const std::vector<Cell>& cells, do
   }
 }
 
-// Per cell and (term, level): the first logged step at which the term fell below the level.
 // UserError naming a term of `loss_below` that no run logged (before any file is written).
 void check_loss_terms(const std::vector<Cell>& cells,
                       const std::vector<std::pair<std::string, double>>& loss_below) {
@@ -712,6 +723,7 @@ void check_loss_terms(const std::vector<Cell>& cells,
   }
 }
 
+// Per cell and (term, level): the first logged step at which the term fell below the level.
 void write_loss_milestones(ReportWriter& w, const std::vector<Cell>& cells,
                            const std::vector<std::pair<std::string, double>>& loss_below) {
   w.md << "\n## Loss milestones\n\n"
@@ -874,7 +886,7 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
     ++cell.jobs;
     RunData data = read_run(run.dir);
     data.seed = run.seed;
-    data.planned_steps = run.steps.empty() ? 0 : std::stoll(run.steps);
+    data.planned_steps = std::strtoll(run.steps.c_str(), nullptr, 10);  // 0 when not a number
     cell.runs.push_back(std::move(data));
   }
   return cells;

@@ -280,6 +280,16 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
   ReportOptions options;
   options.loss_below = {{"acceleration", 0.1}};
   refused({run}, options, "no run logged a loss term 'acceleration' (logged: data, loss)");
+  // A line that is not JSON is named by file and line, unless it is the last one and has no
+  // newline yet (a running trainer writing it): that one waits for the next report.
+  const fs::path broken = write_run(dir_ / "broken", 0, 64, {0.5, 0.6}, {0.3, 0.2});
+  std::ofstream(broken / "metrics.jsonl", std::ios::app) << R"({"step":300,"lo)";
+  const std::string partial =
+      slurp(write_runs_report({broken.string()}, (dir_ / "partial").string()).markdown);
+  EXPECT_NE(partial.find("| " + broken.string() + " | all | 0 | 200 / 200 |"), std::string::npos)
+      << partial;
+  std::ofstream(broken / "metrics.jsonl", std::ios::app) << "\n";
+  refused({broken.string()}, {}, (broken / "metrics.jsonl").string() + ":5: not a JSON line");
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
