@@ -845,6 +845,10 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
   std::vector<Run> runs;
   for (const std::string& dir : run_dirs) {
     const fs::path config = fs::path(dir) / "config.yaml";
+    if (is_sweep_dir(dir)) {
+      throw UserError("'" + dir + "': a sweep directory is reported on its own (efflow report " +
+                      dir + "), not beside other directories");
+    }
     if (!fs::is_regular_file(fs::path(dir) / "metrics.jsonl") || !fs::is_regular_file(config)) {
       throw UserError("'" + dir + "': not a run directory of efflow train or a sweep directory " +
                       "(expected config.yaml and metrics.jsonl, or sweep.json, in it)");

@@ -277,6 +277,9 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
     EXPECT_FALSE(fs::exists(out));
   };
   refused({run, (dir_ / "empty").string()}, {}, "'" + (dir_ / "empty").string() + "': not a run");
+  fs::create_directories(dir_ / "sweep");
+  std::ofstream(dir_ / "sweep" / "sweep.json") << "{}\n";
+  refused({run, (dir_ / "sweep").string()}, {}, "': a sweep directory is reported on its own");
   ReportOptions options;
   options.loss_below = {{"acceleration", 0.1}};
   refused({run}, options, "no run logged a loss term 'acceleration' (logged: data, loss)");
