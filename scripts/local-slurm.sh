@@ -61,6 +61,9 @@ MpiDefault=none
 JobAcctGatherType=jobacct_gather/none
 AccountingStorageType=accounting_storage/none
 KillWait=30
+# A requeued job waits cred_expire seconds before it may start again (default 120; started
+# sooner, its launch fails on the revoked credential and the job ends with exit 1).
+AuthInfo=cred_expire=30
 NodeName=$node NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$memory State=UNKNOWN
 PartitionName=debug Nodes=ALL Default=YES MaxTime=INFINITE State=UP
 EOF

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -241,6 +242,17 @@ bool slurm_up() {
     }                                                                                \
   } while (0)
 
+// What `command` prints, for a failure message.
+std::string command_output(const std::string& command) {
+  std::string text;
+  if (FILE* pipe = popen(command.c_str(), "r")) {
+    char buffer[4096];
+    for (size_t n; (n = fread(buffer, 1, sizeof buffer, pipe)) > 0;) text.append(buffer, n);
+    pclose(pipe);
+  }
+  return text;
+}
+
 // Waits up to `seconds` for `done()`.
 bool wait_until(const std::function<bool()>& done, int seconds) {
   for (int i = 0; i < seconds * 4; ++i) {
@@ -315,13 +327,12 @@ TEST_F(SweepTest, SlurmTaskStoppedBySigtermCheckpointsRequeuesAndFinishes) {
   ASSERT_TRUE(wait_until(
       [&] { return slurp(job_log).find("scontrol requeue " + task) != std::string::npos; }, 60))
       << slurp(job_log);
-  // Slurm holds a requeued job for a while before it is eligible again (BeginTime); once it
-  // is pending, skip the wait.
-  const std::string pending = "squeue -h -t PENDING -j " + task + " 2>/dev/null | grep -q .";
-  wait_until([&] { return std::system(pending.c_str()) == 0; }, 60);
-  if (std::system(("scontrol update JobId=" + task + " StartTime=now >/dev/null 2>&1").c_str())) {
-  }
-  EXPECT_TRUE(wait_until([&] { return all_done(out); }, 240)) << slurp(job_log);
+  // Slurm holds a requeued job for cred_expire seconds (30 in scripts/local-slurm.sh) before it
+  // may start again. The hold is not skipped: a job started sooner fails to launch on its
+  // revoked credential and ends with exit 1.
+  const std::string show = "scontrol show job " + task + " 2>&1";
+  EXPECT_TRUE(wait_until([&] { return all_done(out); }, 240)) << slurp(job_log) << "\n"
+                                                              << command_output(show);
   const std::string text = slurp(job_log);
   EXPECT_NE(text.find("stopped at step"), std::string::npos) << text;
   EXPECT_NE(text.find("12000 steps"), std::string::npos) << text;
