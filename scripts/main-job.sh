@@ -16,6 +16,8 @@
 #   EFFLOW_NUM_THREADS=N      threads and episode workers (default: every core)
 # (tests/train/main_job_test.cc runs this script at a tiny scale with these.)
 set -euo pipefail
+# A relative EFFLOW_BIN is relative to where the script was started.
+if [[ -n "${EFFLOW_BIN:-}" && "$EFFLOW_BIN" == */* ]]; then EFFLOW_BIN=$(realpath "$EFFLOW_BIN"); fi
 cd "$(dirname "$0")/.."
 repo=$(pwd)
 if [[ -z "${EFFLOW_BIN:-}" ]]; then
@@ -36,10 +38,13 @@ if [[ ! -f data/stack_d1.hdf5 ]]; then
   "$efflow" collect --task stack --variant D1 --episodes "${MAIN_JOB_EPISODES:-112}" --seed 1 \
     --workers "$threads" --out data/stack_d1.hdf5
 fi
+# The learning rate held high (2e-3, a cosine spread over 60000 steps of which the run is the
+# start) and each batch in two data-parallel shards, one per core: benchmarks/results/policy.md.
 run_dir=$("$efflow" --threads "$threads" train "$repo/configs/experiments/bullet_state.yaml" \
   task=stack_d1 policy=efficientflow \
-  train.steps="${MAIN_JOB_STEPS:-6000}" eval.every=0 \
-  eval.episodes="$train_eval_episodes" | tail -n 1)
+  train.steps="${MAIN_JOB_STEPS:-6000}" train.lr=2e-3 train.schedule_steps=60000 \
+  train.data_parallel=2 eval.every=0 eval.episodes="$train_eval_episodes" 'eval.nfe=[1]' |
+  tail -n 1)
 # efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
 "$efflow" --threads "$threads" eval "$run_dir" --episodes "$eval_episodes" \
   --nfe 1,3 --workers "$threads" --video "$run_dir/videos" > /dev/null

@@ -9,11 +9,36 @@
 namespace efflow {
 namespace {
 thread_local bool g_grad_mode = true;
+thread_local LeafGradients* g_leaf_capture = nullptr;
 }  // namespace
 
 bool grad_mode_enabled() { return g_grad_mode; }
 NoGradGuard::NoGradGuard() : previous_(g_grad_mode) { g_grad_mode = false; }
 NoGradGuard::~NoGradGuard() { g_grad_mode = previous_; }
+
+LeafGradientCapture::LeafGradientCapture(LeafGradients& target) {
+  EFFLOW_CHECK(g_leaf_capture == nullptr) << "LeafGradientCapture: one is already active here";
+  g_leaf_capture = &target;
+}
+LeafGradientCapture::~LeafGradientCapture() { g_leaf_capture = nullptr; }
+
+void LeafGradients::accumulate(const Tensor& leaf, const Tensor& grad) {
+  auto [it, inserted] = index_.try_emplace(leaf.impl(), entries_.size());
+  if (inserted) {
+    entries_.emplace_back(leaf, grad);
+  } else {
+    Tensor& held = entries_[it->second].second;
+    held = efflow::add(held, grad);  // out of place: grad may be shared
+  }
+}
+
+void LeafGradients::add_to_leaves() const {
+  NoGradGuard no_grad;
+  for (const auto& [leaf, grad] : entries_) {
+    TensorImpl* impl = leaf.impl();
+    impl->grad = (impl->grad ? efflow::add(Tensor(impl->grad), grad) : grad).impl_ptr();
+  }
+}
 
 bool needs_grad(std::initializer_list<const Tensor*> inputs) {
   if (!g_grad_mode) return false;
@@ -97,6 +122,16 @@ void accumulate(PendingGrads& pending, const Tensor& target, const Tensor& g) {
   if (!inserted) it->second.grad = add(it->second.grad, g);  // out of place: g may be shared
 }
 
+// A leaf's share of a backward pass: into its grad(), or into this thread's capture.
+void add_leaf_grad(const Tensor& leaf, const Tensor& g) {
+  if (g_leaf_capture) {
+    g_leaf_capture->accumulate(leaf, g);
+    return;
+  }
+  TensorImpl* target = leaf.impl();
+  target->grad = (target->grad ? add(Tensor(target->grad), g) : g).impl_ptr();
+}
+
 }  // namespace
 
 void Tensor::backward() const {
@@ -112,7 +147,7 @@ void Tensor::backward(const Tensor& seed) const {
   NoGradGuard no_grad;
   TensorImpl* root = impl_.get();
   if (!root->grad_fn) {  // a leaf: its gradient is the seed
-    root->grad = (root->grad ? add(Tensor(root->grad), seed) : seed).impl_ptr();
+    add_leaf_grad(*this, seed);
     return;
   }
   std::vector<TensorImpl*> order = topological_order(root);
@@ -139,7 +174,7 @@ void Tensor::backward(const Tensor& seed) const {
       if (target->grad_fn) {
         accumulate(pending, input, grads[i]);
       } else {
-        target->grad = (target->grad ? add(Tensor(target->grad), grads[i]) : grads[i]).impl_ptr();
+        add_leaf_grad(input, grads[i]);
       }
     }
   }

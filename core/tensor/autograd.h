@@ -10,6 +10,8 @@
 #pragma once
 
 #include <functional>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "efflow/tensor/tensor.h"
@@ -52,6 +54,33 @@ inline bool needs_grad(const Tensor& a, const Tensor& b, const Tensor& c) {
 // Attaches a backward node to `output` (which then requires grad).
 EFFLOW_EXPORT void record(Tensor& output, std::vector<Tensor> inputs, BackwardFn backward,
                           const char* op_name);
+
+// Leaf gradients held aside: while a LeafGradientCapture on this thread points here, the
+// backward passes run on the thread add their leaf gradients here instead of to the leaves'
+// grad(). Data-parallel training runs one backward pass per shard of a batch, each on its own
+// thread, and then adds the shards' gradients to the parameters in shard order, so that the
+// sum does not depend on which thread finished first.
+class EFFLOW_EXPORT LeafGradients {
+ public:
+  // What a backward pass under a capture does with a leaf's gradient.
+  void accumulate(const Tensor& leaf, const Tensor& grad);
+  // Adds the held gradients to the leaves' grad() (call on one thread at a time).
+  void add_to_leaves() const;
+  bool empty() const { return entries_.empty(); }
+
+ private:
+  std::vector<std::pair<Tensor, Tensor>> entries_;  // leaf, gradient; in first-reached order
+  std::unordered_map<const void*, size_t> index_;   // leaf -> entry
+};
+
+// Points this thread's backward passes at `target` for its lifetime (not nestable).
+class EFFLOW_EXPORT LeafGradientCapture {
+ public:
+  explicit LeafGradientCapture(LeafGradients& target);
+  ~LeafGradientCapture();
+  LeafGradientCapture(const LeafGradientCapture&) = delete;
+  LeafGradientCapture& operator=(const LeafGradientCapture&) = delete;
+};
 
 // Sums `grad` over broadcast dimensions so that it has `shape` (the inverse of broadcasting).
 EFFLOW_EXPORT Tensor sum_to_shape(const Tensor& grad, const Shape& shape);

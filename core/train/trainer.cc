@@ -16,6 +16,7 @@
 #include "efflow/nn/serialize.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
+#include "efflow/train/data_parallel.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/progress.h"
@@ -57,6 +58,11 @@ ConfigSchema train_schema() {
            ParamDomain::between(0, kMaxCount)});
   s.field({"threads", ParamType::kInt, int64_t{0}, "threads (0: --threads / all cores)",
            ParamDomain::between(0, 1024)});
+  s.field({"data_parallel", ParamType::kInt, int64_t{1},
+           "shards of each batch whose forward and backward passes run at once, one thread "
+           "each (at most the thread count); each shard draws its own noise, so the weights "
+           "depend on this number and not on the thread count",
+           ParamDomain::between(1, 1024)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("train", train_schema);
@@ -274,6 +280,11 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const uint64_t seed = static_cast<uint64_t>(train.get_int("seed"));
   if (steps < 1) config.at("train.steps").fail("expected >= 1");
   if (batch < 1) config.at("train.batch_size").fail("expected >= 1");
+  const int64_t data_parallel = train.get_int("data_parallel");
+  if (data_parallel > batch) {
+    config.at("train.data_parallel")
+        .fail("expected at most train.batch_size (" + std::to_string(batch) + ") shards");
+  }
   const int64_t schedule_steps = train.get_int("schedule_steps");
   if (schedule_steps != 0 && schedule_steps < steps) {
     // Past its end the cosine would rise again.
@@ -408,8 +419,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     const Tensor& actions = batch_rows.actions;
     optimizer.set_lr(adam.lr * schedule.multiplier(step - 1));
     optimizer.zero_grad();
-    LossTerms loss = policy.loss(obs, actions, rng);
-    loss.total.backward();
+    LossTerms loss = loss_and_gradients(policy, obs, actions, data_parallel, rng);
     if (clip > 0) nn::clip_grad_norm(parameters, clip);
     optimizer.step();
     if (ema) ema->update(policy.network());

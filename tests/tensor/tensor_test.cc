@@ -132,6 +132,36 @@ TEST(Autograd, DiamondGraphAccumulates) {
   EXPECT_FALSE(x.grad().defined());
 }
 
+// Under a capture the leaves' gradients are held aside (a leaf root included) and added later;
+// two captured passes give what two plain passes give.
+TEST(Autograd, LeafGradientCaptureHoldsGradientsUntilAdded) {
+  Tensor x = Tensor::from_vector({2}, {1.5, -2.0}, DType::kFloat64).set_requires_grad();
+  Tensor w = Tensor::from_vector({2}, {0.5, 3.0}, DType::kFloat64).set_requires_grad();
+  LeafGradients first, second;
+  {
+    LeafGradientCapture capture(first);
+    sum(mul(square(x), w)).backward();               // d/dx = 2xw, d/dw = x^2
+    x.backward(Tensor::ones({2}, DType::kFloat64));  // a leaf as the root
+    EXPECT_THROW(LeafGradientCapture again(second), InternalError);
+  }
+  {
+    LeafGradientCapture capture(second);
+    sum(mul(x, w)).backward();  // d/dx = w, d/dw = x
+  }
+  EXPECT_FALSE(x.grad().defined());
+  EXPECT_FALSE(w.grad().defined());
+  first.add_to_leaves();
+  second.add_to_leaves();
+  const std::vector<double> gx = x.grad().to_vector(), gw = w.grad().to_vector();
+  EXPECT_DOUBLE_EQ(gx[0], 2 * 1.5 * 0.5 + 1 + 0.5);
+  EXPECT_DOUBLE_EQ(gx[1], 2 * -2.0 * 3.0 + 1 + 3.0);
+  EXPECT_DOUBLE_EQ(gw[0], 1.5 * 1.5 + 1.5);
+  EXPECT_DOUBLE_EQ(gw[1], 4.0 - 2.0);
+  // Without a capture the gradients go to the leaves again.
+  sum(x).backward();
+  EXPECT_DOUBLE_EQ(x.grad().to_vector()[0], gx[0] + 1);
+}
+
 TEST(Autograd, DeepChainDoesNotOverflowTheStack) {
   Tensor x = Tensor::scalar(0.5, DType::kFloat64).set_requires_grad();
   Tensor y = x;

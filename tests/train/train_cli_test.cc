@@ -44,9 +44,11 @@ fs::path scratch(const std::string& name) {
   return dir;
 }
 
-std::vector<std::string> train_args(const fs::path& out) {
+std::vector<std::string> train_args(const fs::path& out,
+                                    const std::vector<std::string>& extra = {}) {
   std::vector<std::string> args = {"train", kConfig};
   args.insert(args.end(), kOverrides.begin(), kOverrides.end());
+  args.insert(args.end(), extra.begin(), extra.end());
   args.push_back("--out");
   args.push_back(out.string());
   return args;
@@ -111,11 +113,13 @@ TEST(Resume, SigkillAtARandomStepThenResumeGivesBitIdenticalWeights) {
   fs::remove_all(killed);
 }
 
+// With the batch in two data-parallel shards (their noise forks from the checkpointed generator).
 TEST(Resume, CtrlCStopsWithACheckpointAndTheResumeIsBitIdentical) {
   const fs::path reference = scratch("ctrl_c_reference"), stopped = scratch("ctrl_c");
-  ASSERT_EQ(wait_for(spawn(train_args(reference), scratch("ctrl_c_reference.log"))), 0);
+  const std::vector<std::string> shards = {"train.data_parallel=2"};
+  ASSERT_EQ(wait_for(spawn(train_args(reference, shards), scratch("ctrl_c_reference.log"))), 0);
   const fs::path log = scratch("ctrl_c.log");
-  const pid_t pid = spawn(train_args(stopped), log);
+  const pid_t pid = spawn(train_args(stopped, shards), log);
   const auto start = std::chrono::steady_clock::now();
   while (!fs::exists(stopped / "checkpoints/latest.h5") &&
          std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {

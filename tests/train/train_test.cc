@@ -8,8 +8,12 @@
 #include <numbers>
 
 #include "efflow/config/schema.h"
+#include "efflow/nn/serialize.h"
 #include "efflow/policy/candidate_selection.h"
 #include "efflow/sim/toy_task.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
+#include "efflow/train/data_parallel.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
@@ -208,6 +212,134 @@ TEST(Train, RefusesANonEmptyRunDirectory) {
   EXPECT_THROW(train_experiment(config, Registry::global(), dir.string()), UserError);
   EXPECT_TRUE(fs::exists(dir / "keep.txt"));
   fs::remove_all(dir);
+}
+
+std::vector<std::vector<double>> parameter_grads(const Policy& policy) {
+  std::vector<std::vector<double>> grads;
+  for (const Tensor& p : policy.network().parameters()) {
+    grads.push_back(p.grad().defined() ? p.grad().to_vector() : std::vector<double>());
+  }
+  return grads;
+}
+
+// Data-parallel shards: the summed gradients are those of the batch mean of the shards' losses
+// (each shard's noise from its own fork of the step's generator, in shard order), the same on
+// one thread and on two, bit for bit; one shard gives policy.loss() + backward() exactly; an
+// error in a shard comes back as itself.
+TEST(DataParallel, ShardGradientsAreTheBatchGradientsOnAnyNumberOfThreads) {
+  const Registry& registry = Registry::global();
+  const Config config = Config::load(experiment("toy_rotated_fabo_plain"));
+  Experiment e = build_experiment(config, registry, 3);
+  fit_normalizers(e);
+  const Policy& policy = *e.policy;
+  Rng draw(5);
+  const std::vector<int64_t> index = {0, 7, 3, 12, 9, 4, 21, 2, 15, 11};
+  const TrainingRows rows = e.data->training_rows(index, draw);
+  const int64_t batch = static_cast<int64_t>(index.size()), shards = 3;  // 3 + 3 + 4 rows
+
+  // By hand: the shards' losses weighted by their share, one backward pass.
+  Rng reference_rng(7);
+  std::vector<Rng> forks;
+  for (int64_t k = 0; k < shards; ++k) forks.push_back(reference_rng.fork());
+  Tensor weighted;
+  double expected_total = 0;
+  for (int64_t k = 0; k < shards; ++k) {
+    const int64_t begin = batch * k / shards, end = batch * (k + 1) / shards;
+    TensorDict part;
+    for (const auto& [key, x] : rows.observations) part[key] = slice(x, 0, begin, end);
+    const LossTerms loss = policy.loss(part, slice(rows.actions, 0, begin, end), forks[k]);
+    const double share = static_cast<double>(end - begin) / static_cast<double>(batch);
+    expected_total += share * loss.total.item();
+    const Tensor term = mul_scalar(loss.total, share);
+    weighted = weighted.defined() ? add(weighted, term) : term;
+  }
+  weighted.backward();
+  const auto expected = parameter_grads(policy);
+  policy.network().zero_grad();
+
+  const int threads_before = num_threads();
+  std::vector<std::vector<std::vector<double>>> by_threads;
+  for (int threads : {1, 2}) {
+    set_num_threads(threads);
+    Rng rng(7);
+    const LossTerms loss = loss_and_gradients(policy, rows.observations, rows.actions, shards, rng);
+    EXPECT_NEAR(loss.total.item(), expected_total, 1e-6 * std::abs(expected_total));
+    EXPECT_EQ(rng.state(), reference_rng.state());  // the step's generator moved by the forks
+    EXPECT_FALSE(loss.terms.empty());
+    by_threads.push_back(parameter_grads(policy));
+    policy.network().zero_grad();
+  }
+  set_num_threads(threads_before);
+  EXPECT_EQ(by_threads[0], by_threads[1]);
+  ASSERT_EQ(by_threads[0].size(), expected.size());
+  for (size_t i = 0; i < expected.size(); ++i) {
+    ASSERT_EQ(by_threads[0][i].size(), expected[i].size()) << i;
+    for (size_t j = 0; j < expected[i].size(); ++j) {
+      EXPECT_NEAR(by_threads[0][i][j], expected[i][j], 1e-5 * (1 + std::abs(expected[i][j])))
+          << "parameter " << i << " element " << j;
+    }
+  }
+
+  // One shard: the plain step.
+  Rng plain_rng(9), shard_rng(9);
+  policy.loss(rows.observations, rows.actions, plain_rng).total.backward();
+  const auto plain = parameter_grads(policy);
+  policy.network().zero_grad();
+  loss_and_gradients(policy, rows.observations, rows.actions, 1, shard_rng);
+  EXPECT_EQ(parameter_grads(policy), plain);
+  policy.network().zero_grad();
+
+  // A shard's UserError reaches the caller with its message.
+  TensorDict missing = rows.observations;
+  missing.erase("angle");
+  Rng error_rng(1);
+  try {
+    loss_and_gradients(policy, missing, rows.actions, 2, error_rng);
+    FAIL() << "expected a UserError";
+  } catch (const UserError& error) {
+    EXPECT_NE(std::string(error.what()).find("'angle' is missing"), std::string::npos)
+        << error.what();
+  }
+}
+
+TEST(Train, MoreDataParallelShardsThanTheBatchAreRefused) {
+  const fs::path dir = scratch("data_parallel_bad");
+  const Config config = Config::load(
+      experiment("toy_cfm"), {"train.steps=2", "train.batch_size=4", "train.data_parallel=5"});
+  try {
+    train_experiment(config, Registry::global(), dir.string());
+    FAIL() << "expected a UserError";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("train.data_parallel"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir));
+}
+
+// A run with data-parallel shards gives the same weights, bit for bit, on one thread and on two
+// (with train.data_parallel=1 this batch's sums split across two threads, and the weights differ).
+TEST(Train, DataParallelRunIsTheSameOnOneThreadAndOnTwo) {
+  const int threads_before = num_threads();
+  auto final_weights = [&](int threads) {
+    const Config config =
+        Config::load(experiment("toy_fabo"),
+                     {"train.steps=10", "train.log_every=5", "train.batch_size=2048",
+                      "train.data_parallel=2", "train.threads=" + std::to_string(threads)});
+    const fs::path dir = scratch("data_parallel_" + std::to_string(threads));
+    train_experiment(config, Registry::global(), dir.string());
+    const nn::Archive archive = nn::Archive::load((dir / "checkpoints/final.h5").string());
+    std::vector<std::vector<double>> weights;
+    for (const char* group : {"model/params", "ema/params"}) {
+      for (const std::string& name : archive.names_in(group)) {
+        weights.push_back(archive.get(std::string(group) + "/" + name).to_vector());
+      }
+    }
+    fs::remove_all(dir);
+    return weights;
+  };
+  const auto one = final_weights(1), two = final_weights(2);
+  set_num_threads(threads_before);
+  ASSERT_FALSE(one.empty());
+  EXPECT_EQ(one, two);
 }
 
 TEST(CandidateSelection, PicksTheCandidateThatContinuesThePrevious) {

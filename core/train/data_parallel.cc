@@ -1,0 +1,98 @@
+#include "efflow/train/data_parallel.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <exception>
+#include <vector>
+
+#include "efflow/tensor/autograd.h"
+#include "efflow/tensor/error.h"
+#include "efflow/tensor/ops.h"
+#include "efflow/tensor/threads.h"
+
+namespace efflow {
+namespace {
+
+struct Shard {
+  int64_t begin = 0, end = 0;
+  Rng rng;
+  LossTerms loss;
+  LeafGradients grads;
+  std::exception_ptr error;
+};
+
+// The part's loss (weighted by its share of the batch) and its backward pass into part.grads.
+void run_shard(const Policy& policy, const TensorDict& observations, const Tensor& actions,
+               int64_t batch, Shard& part) {
+  TensorDict rows;
+  for (const auto& [key, x] : observations) rows[key] = slice(x, 0, part.begin, part.end);
+  const Tensor part_actions = slice(actions, 0, part.begin, part.end);
+  LeafGradientCapture capture(part.grads);
+  part.loss = policy.loss(rows, part_actions, part.rng);
+  const double share = static_cast<double>(part.end - part.begin) / static_cast<double>(batch);
+  part.loss.total.backward(
+      mul_scalar(Tensor::ones(part.loss.total.shape(), part.loss.total.dtype()), share));
+}
+
+}  // namespace
+
+LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observations,
+                             const Tensor& actions, int64_t shards, Rng& rng) {
+  EFFLOW_CHECK(shards >= 1) << "loss_and_gradients: " << shards << " shards";
+  if (shards == 1) {
+    LossTerms loss = policy.loss(observations, actions, rng);
+    loss.total.backward();
+    return loss;
+  }
+  const int64_t batch = actions.size(0);
+  EFFLOW_CHECK(shards <= batch) << "loss_and_gradients: " << shards << " shards of a batch of "
+                                << batch;
+  std::vector<Shard> parts(static_cast<size_t>(shards));
+  for (int64_t k = 0; k < shards; ++k) {
+    parts[k].begin = batch * k / shards;
+    parts[k].end = batch * (k + 1) / shards;
+    parts[k].rng = rng.fork();
+  }
+  // Inside the region the engine's own loops and Eigen's GEMM run serially (both check
+  // omp_in_parallel / the team size), so every part is computed the same way on any team.
+  const int team = static_cast<int>(std::min<int64_t>(shards, num_threads()));
+#pragma omp parallel for num_threads(team) schedule(static, 1)
+  for (int64_t k = 0; k < shards; ++k) {
+    try {
+      run_shard(policy, observations, actions, batch, parts[k]);
+    } catch (...) {
+      parts[k].error = std::current_exception();
+    }
+  }
+  for (const Shard& part : parts) {
+    if (part.error) std::rethrow_exception(part.error);
+  }
+
+  NoGradGuard no_grad;
+  for (const Shard& part : parts) part.grads.add_to_leaves();
+  LossTerms total;
+  for (const Shard& part : parts) {
+    const double share = static_cast<double>(part.end - part.begin) / static_cast<double>(batch);
+    const Tensor weighted = mul_scalar(part.loss.total.detach(), share);
+    total.total = total.total.defined() ? add(total.total, weighted) : weighted;
+    if (&part == &parts.front()) {
+      for (const auto& [name, term] : part.loss.terms) {
+        total.terms.emplace_back(name, mul_scalar(term.detach(), share));
+      }
+      continue;
+    }
+    EFFLOW_CHECK(part.loss.terms.size() == total.terms.size())
+        << "loss_and_gradients: the objective returned different terms for two shards";
+    for (size_t i = 0; i < total.terms.size(); ++i) {
+      EFFLOW_CHECK(part.loss.terms[i].first == total.terms[i].first)
+          << "loss_and_gradients: term '" << part.loss.terms[i].first << "' where shard 0 has '"
+          << total.terms[i].first << "'";
+      total.terms[i].second =
+          add(total.terms[i].second, mul_scalar(part.loss.terms[i].second.detach(), share));
+    }
+  }
+  return total;
+}
+
+}  // namespace efflow
