@@ -3,11 +3,9 @@
 # build efflow, collect 112 scripted demonstrations of stack D1 (101 in mask/train), train
 # EfficientFlow (C8-equivariant state policy, FABO, Euler) from low-dim state, evaluate 50
 # episodes at NFE 1 (and 3) with seeds disjoint from the demonstrations', and print the success
-# rates and the path of a video. Measured: 17 min 39 s on 2 idle cores after the build
-# (2026-12-16), success 0.02 at NFE 1 and 0.16 at NFE 3 over the 50 episodes; 23 min 39 s on
-# 2026-12-17 (a slower day of this machine: 286 ms per batch-64 step on one idle thread), success
-# 0.02 / 0.26. At this budget the paper's FABO weight holds the small equivariant network on a
-# plateau (benchmarks/results/policy.md).
+# rates and the path of a video. Measured: 16 min 18 s on 2 idle cores after the build
+# (2026-12-17, commit bfa5a3d), success 0.20 at NFE 1 and 0.92 at NFE 3 over the 50 episodes
+# (benchmarks/results/policy.md, "The main job").
 #   MAIN_JOB_STEPS=N          training steps (default 6000)
 #   MAIN_JOB_EPISODES=N       demonstrations to collect (default 112)
 #   MAIN_JOB_EVAL_EPISODES=N  evaluation episodes (default 50)

@@ -66,7 +66,6 @@ class EFFLOW_EXPORT LeafGradients {
   void accumulate(const Tensor& leaf, const Tensor& grad);
   // Adds the held gradients to the leaves' grad() (call on one thread at a time).
   void add_to_leaves() const;
-  bool empty() const { return entries_.empty(); }
 
  private:
   std::vector<std::pair<Tensor, Tensor>> entries_;  // leaf, gradient; in first-reached order

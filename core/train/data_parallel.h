@@ -1,7 +1,7 @@
 // One training step's loss and gradients, over shards of the batch at once (data parallelism
-// on one machine). The small networks trained here keep two cores only about 60% busy when one
-// step's ops are split between threads; shards of the batch, each run start to finish on its own
-// thread, keep them busy.
+// on one machine). Two threads splitting each op of the small networks trained here mostly wait
+// for each other (1.2x one thread for the main job's network); shards of the batch, each run
+// start to finish on its own thread, keep both busy (benchmarks/results/policy.md).
 #pragma once
 
 #include "efflow/policy/policy.h"
