@@ -10,6 +10,12 @@ namespace efflow {
 namespace {
 thread_local bool g_grad_mode = true;
 thread_local LeafGradients* g_leaf_capture = nullptr;
+
+// Adds g to the leaf's grad() (out of place: g may be shared).
+void add_to_grad(const Tensor& leaf, const Tensor& g) {
+  TensorImpl* impl = leaf.impl();
+  impl->grad = (impl->grad ? add(Tensor(impl->grad), g) : g).impl_ptr();
+}
 }  // namespace
 
 bool grad_mode_enabled() { return g_grad_mode; }
@@ -34,10 +40,7 @@ void LeafGradients::accumulate(const Tensor& leaf, const Tensor& grad) {
 
 void LeafGradients::add_to_leaves() const {
   NoGradGuard no_grad;
-  for (const auto& [leaf, grad] : entries_) {
-    TensorImpl* impl = leaf.impl();
-    impl->grad = (impl->grad ? efflow::add(Tensor(impl->grad), grad) : grad).impl_ptr();
-  }
+  for (const auto& [leaf, grad] : entries_) add_to_grad(leaf, grad);
 }
 
 bool needs_grad(std::initializer_list<const Tensor*> inputs) {
@@ -126,10 +129,9 @@ void accumulate(PendingGrads& pending, const Tensor& target, const Tensor& g) {
 void add_leaf_grad(const Tensor& leaf, const Tensor& g) {
   if (g_leaf_capture) {
     g_leaf_capture->accumulate(leaf, g);
-    return;
+  } else {
+    add_to_grad(leaf, g);
   }
-  TensorImpl* target = leaf.impl();
-  target->grad = (target->grad ? add(Tensor(target->grad), g) : g).impl_ptr();
 }
 
 }  // namespace

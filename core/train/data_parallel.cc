@@ -16,6 +16,7 @@ namespace {
 
 struct Shard {
   int64_t begin = 0, end = 0;
+  double share = 0;  // of the batch: the weight of this part's loss
   Rng rng;
   LossTerms loss;
   LeafGradients grads;
@@ -24,15 +25,14 @@ struct Shard {
 
 // The part's loss (weighted by its share of the batch) and its backward pass into part.grads.
 void run_shard(const Policy& policy, const TensorDict& observations, const Tensor& actions,
-               int64_t batch, Shard& part) {
+               Shard& part) {
   TensorDict rows;
   for (const auto& [key, x] : observations) rows[key] = slice(x, 0, part.begin, part.end);
   const Tensor part_actions = slice(actions, 0, part.begin, part.end);
   LeafGradientCapture capture(part.grads);
   part.loss = policy.loss(rows, part_actions, part.rng);
-  const double share = static_cast<double>(part.end - part.begin) / static_cast<double>(batch);
   part.loss.total.backward(
-      mul_scalar(Tensor::ones(part.loss.total.shape(), part.loss.total.dtype()), share));
+      mul_scalar(Tensor::ones(part.loss.total.shape(), part.loss.total.dtype()), part.share));
 }
 
 }  // namespace
@@ -52,6 +52,8 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
   for (int64_t k = 0; k < shards; ++k) {
     parts[k].begin = batch * k / shards;
     parts[k].end = batch * (k + 1) / shards;
+    parts[k].share =
+        static_cast<double>(parts[k].end - parts[k].begin) / static_cast<double>(batch);
     parts[k].rng = rng.fork();
   }
   // Inside the region the engine's own loops and Eigen's GEMM run serially (both check
@@ -60,7 +62,7 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
 #pragma omp parallel for num_threads(team) schedule(static, 1)
   for (int64_t k = 0; k < shards; ++k) {
     try {
-      run_shard(policy, observations, actions, batch, parts[k]);
+      run_shard(policy, observations, actions, parts[k]);
     } catch (...) {
       parts[k].error = std::current_exception();
     }
@@ -71,17 +73,15 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
 
   NoGradGuard no_grad;
   for (const Shard& part : parts) part.grads.add_to_leaves();
+  // The batch means: the parts' totals and terms weighted by their shares, in shard order.
   LossTerms total;
-  for (const Shard& part : parts) {
-    const double share = static_cast<double>(part.end - part.begin) / static_cast<double>(batch);
-    const Tensor weighted = mul_scalar(part.loss.total.detach(), share);
-    total.total = total.total.defined() ? add(total.total, weighted) : weighted;
-    if (&part == &parts.front()) {
-      for (const auto& [name, term] : part.loss.terms) {
-        total.terms.emplace_back(name, mul_scalar(term.detach(), share));
-      }
-      continue;
-    }
+  total.total = mul_scalar(parts[0].loss.total.detach(), parts[0].share);
+  for (const auto& [name, term] : parts[0].loss.terms) {
+    total.terms.emplace_back(name, mul_scalar(term.detach(), parts[0].share));
+  }
+  for (size_t k = 1; k < parts.size(); ++k) {
+    const Shard& part = parts[k];
+    total.total = add(total.total, mul_scalar(part.loss.total.detach(), part.share));
     EFFLOW_CHECK(part.loss.terms.size() == total.terms.size())
         << "loss_and_gradients: the objective returned different terms for two shards";
     for (size_t i = 0; i < total.terms.size(); ++i) {
@@ -89,7 +89,7 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
           << "loss_and_gradients: term '" << part.loss.terms[i].first << "' where shard 0 has '"
           << total.terms[i].first << "'";
       total.terms[i].second =
-          add(total.terms[i].second, mul_scalar(part.loss.terms[i].second.detach(), share));
+          add(total.terms[i].second, mul_scalar(part.loss.terms[i].second.detach(), part.share));
     }
   }
   return total;

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "../support/user_error.h"
 #include "efflow/config/schema.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/policy/candidate_selection.h"
@@ -293,25 +294,18 @@ TEST(DataParallel, ShardGradientsAreTheBatchGradientsOnAnyNumberOfThreads) {
   TensorDict missing = rows.observations;
   missing.erase("angle");
   Rng error_rng(1);
-  try {
-    loss_and_gradients(policy, missing, rows.actions, 2, error_rng);
-    FAIL() << "expected a UserError";
-  } catch (const UserError& error) {
-    EXPECT_NE(std::string(error.what()).find("'angle' is missing"), std::string::npos)
-        << error.what();
-  }
+  const std::string message = test_support::user_error(
+      [&] { loss_and_gradients(policy, missing, rows.actions, 2, error_rng); });
+  EXPECT_NE(message.find("'angle' is missing"), std::string::npos) << message;
 }
 
 TEST(Train, MoreDataParallelShardsThanTheBatchAreRefused) {
   const fs::path dir = scratch("data_parallel_bad");
   const Config config = Config::load(
       experiment("toy_cfm"), {"train.steps=2", "train.batch_size=4", "train.data_parallel=5"});
-  try {
-    train_experiment(config, Registry::global(), dir.string());
-    FAIL() << "expected a UserError";
-  } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("train.data_parallel"), std::string::npos) << e.what();
-  }
+  const std::string message =
+      test_support::user_error([&] { train_experiment(config, Registry::global(), dir.string()); });
+  EXPECT_NE(message.find("train.data_parallel"), std::string::npos) << message;
   EXPECT_FALSE(fs::exists(dir));
 }
 
