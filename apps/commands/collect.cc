@@ -1,7 +1,9 @@
 // `efflow collect`: scripted-expert demonstrations of a task, successful episodes only, in
 // robomimic's HDF5 layout.
 //   efflow collect --task stack --variant D1 --episodes 100 --out data/stack_d1.hdf5
-//                  [--images] [--seed S] [--workers N]
+//                  [--images] [--seed S] [--workers N] [--task-option KEY=VALUE ...]
+// --task-option sets a parameter of the task plugin (`efflow plugins task/stack` lists them),
+// e.g. --task-option expert_modes=single; values are read as YAML, as config overrides are.
 // --out is replaced only by a complete file; Ctrl-C or SIGTERM stops collecting, leaves --out
 // as it was and exits with code 130.
 #include "efflow/train/collect.h"
@@ -14,6 +16,8 @@
 
 #include "command.h"
 #include "efflow/data/robomimic.h"
+#include "efflow/config/config.h"
+#include "efflow/config/schema.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
 #include "efflow/train/progress.h"
@@ -29,10 +33,43 @@ struct CollectArgs {
   bool images = false;
   uint64_t seed = 0;
   int workers = 1;
+  std::vector<std::string> task_options;  // KEY=VALUE
 };
 
-std::shared_ptr<Task> make_task(const std::string& name) {
-  return Registry::global().create<Task>(name, std::map<std::string, ParamValue>{}, "--task");
+// The task's plugin block, {type: --task, KEY: VALUE...}, built as config overrides are, so that
+// a bad key or value gets the same one-line error as in an experiment config.
+// The errors of an option are placed at the option, which config errors call a "command line
+// override": here it is a --task-option.
+template <class F>
+decltype(auto) as_task_option_error(F&& f) {
+  try {
+    return std::forward<F>(f)();
+  } catch (const UserError& error) {
+    const std::string message = error.what(), override_prefix = "command line override ";
+    if (message.rfind(override_prefix, 0) != 0) throw;
+    throw UserError("--task-option " + message.substr(override_prefix.size()));
+  }
+}
+
+Config task_block(const CollectArgs& args) {
+  Config block;
+  block.mutable_root().set("type", ConfigNode::from_string(args.task));
+  for (const std::string& option : args.task_options) {
+    const size_t equals = option.find('=');
+    const std::string key = option.substr(0, equals);
+    if (equals == std::string::npos || key.empty() || key == "type" || key == "variant" ||
+        key.find('.') != std::string::npos) {
+      throw UserError("--task-option '" + option +
+                      "': expected KEY=VALUE for a parameter of the task plugin, e.g. "
+                      "expert_modes=single (the task and variant are --task and --variant)");
+    }
+    as_task_option_error([&] { block.apply_override(option); });
+  }
+  return block;
+}
+
+std::shared_ptr<Task> make_task(const Config& block) {
+  return as_task_option_error([&] { return create_plugin<Task>(Registry::global(), block.root()); });
 }
 
 void run_collect(const CollectArgs& args) {
@@ -48,7 +85,8 @@ void run_collect(const CollectArgs& args) {
   check_collect_options(options);
   check_output_file("--out", args.out, ".hdf5");
   // The task and variant.
-  std::shared_ptr<Task> probe = make_task(args.task);
+  const Config block = task_block(args);
+  std::shared_ptr<Task> probe = make_task(block);
   probe->reset(args.seed, args.variant, 0.0);
   nlohmann::json kwargs = nlohmann::json::parse(probe->env_kwargs_json());
   kwargs["variant"] = args.variant;
@@ -68,7 +106,7 @@ void run_collect(const CollectArgs& args) {
   ProgressBar progress("collect " + args.task + " " + args.variant, args.episodes,
                        std::max(1, args.episodes / 10));
   const CollectStats stats =
-      collect_demos([&] { return make_task(args.task); }, options,
+      collect_demos([&] { return make_task(block); }, options,
                     [&](const data::Demo& d) {
                       writer.add_demo(d);
                       samples += d.size();
@@ -108,6 +146,8 @@ void setup_collect(CLI::App& parent) {
   cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
   cmd->add_option("--seed", args->seed, "Collection seed");
   add_int_option(cmd, "--workers", args->workers, "Parallel episode workers", 1, kMaxWorkers);
+  cmd->add_option("--task-option", args->task_options,
+                  "KEY=VALUE: a parameter of the task plugin (repeatable), e.g. expert_modes=single");
   cmd->callback([args] { run_collect(*args); });
 }
 

@@ -198,7 +198,9 @@ std::optional<ParamDomainViolation> check_param_domain(const ParamSpec& spec,
   if (d.empty()) return std::nullopt;
   auto number = [&](double v, const std::string& text,
                     int64_t element) -> std::optional<ParamDomainViolation> {
-    if (within_bounds(d, v)) return std::nullopt;
+    // A bounded number is a finite one: .inf and .nan mean nothing to any parameter.
+    const bool bounded = d.min || d.max;
+    if (within_bounds(d, v) && (!bounded || std::isfinite(v))) return std::nullopt;
     return ParamDomainViolation{element, expectation(spec) + ", got " + text};
   };
   auto choice = [&](const std::string& v, int64_t element) -> std::optional<ParamDomainViolation> {

@@ -3,6 +3,9 @@
 // time derivative of the average velocity, which its objective's target needs.
 #pragma once
 
+#include <vector>
+
+#include "efflow/nn/params.h"
 #include "efflow/policy/velocity_field.h"
 #include "efflow/tensor/tensor.h"
 
@@ -11,6 +14,33 @@ namespace efflow {
 // t ~ U(0, 1) * (1 - eps) + eps, shape [batch], as the reference code draws it.
 EFFLOW_EXPORT Tensor sample_flow_time(int64_t batch, double eps, Rng& rng,
                                       DType dtype = DType::kFloat32);
+
+// The training times of a flow objective on [eps, 1]. `uniform` is the reference's (and draws
+// from the generator exactly as sample_flow_time does); the others put more of the batch where
+// the one-step map x_eps -> x_eps + (1 - eps) v is learnt (t near eps), which Euler at NFE 1 uses
+// alone:
+//   logit_normal:     t = eps + (1 - eps) sigmoid(mean + std n), n ~ N(0, 1)
+//   near_eps_mixture: with probability `near_eps_fraction` t ~ U(eps, eps + near_eps_width),
+//                     otherwise uniform on [eps, 1]
+struct EFFLOW_EXPORT FlowTimeDistribution {
+  enum class Kind { kUniform, kLogitNormal, kNearEpsMixture };
+  Kind kind = Kind::kUniform;
+  double eps = 0.01;
+  double logit_mean = 0.0, logit_std = 1.0;
+  double near_eps_fraction = 0.25, near_eps_width = 0.05;
+
+  // From the parameters flow_time_param_specs() declares.
+  static FlowTimeDistribution from_params(const Params& p);
+  // [batch] times in `dtype`.
+  Tensor sample(int64_t batch, Rng& rng, DType dtype) const;
+};
+
+// The parameters every flow-matching objective shares (cfm, fabo, consistency_fm): eps, the
+// t schedule (FlowTimeDistribution) and time_embedding_scale. Declared once so that each
+// objective documents and validates them the same way.
+EFFLOW_EXPORT std::vector<ParamSpec> flow_time_param_specs();
+// The time_embedding_scale parameter alone (MeanFlow draws its own times).
+EFFLOW_EXPORT ParamSpec time_embedding_scale_param_spec();
 // t [B] viewed as [B, 1, ..., 1] to broadcast against x of rank `rank`.
 EFFLOW_EXPORT Tensor per_sample(const Tensor& t, int64_t rank);
 // t x1 + (1 - t) x0 with t [B] broadcast over the other dimensions.

@@ -83,6 +83,18 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
         "chosen velocity_field has none");
   }
   network_ = std::make_shared<PolicyNetwork>(components_.encoder, components_.field, shapes_);
+  if (components_.prediction.target == PredictionTarget::kCleanAction) {
+    if (!components_.objective->supports_clean_action_prediction()) {
+      throw UserError(
+          "prediction: clean_action needs a flow-matching objective whose path runs from noise "
+          "at t = 0 to data at t = 1 (cfm, fabo, consistency_fm); " +
+          components_.objective_label + " does not declare one");
+    }
+    velocity_ = std::make_shared<CleanActionVelocity>(components_.field,
+                                                      components_.prediction.clamp);
+  } else {
+    velocity_ = components_.field;
+  }
 }
 
 void Policy::fit_normalizers(const TensorDict& observations, const Tensor& actions,
@@ -127,12 +139,13 @@ Tensor Policy::condition(const TensorDict& observations) const {
                  [&] { return network_->encoder().forward(normalized); });
 }
 
-LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const {
+LossTerms Policy::loss(const TensorDict& observations, const Tensor& actions, Rng& rng,
+                       const TrainingProgress& progress) const {
   const Tensor condition = this->condition(observations);
   const Tensor x1 = network_->action_normalizer().normalize(actions);
   const std::string& label = components_.objective_label;
   LossTerms loss = guarded(label, "loss()", [&] {
-    return components_.objective->loss(network_->field(), x1, condition, rng);
+    return components_.objective->loss(*velocity_, x1, condition, rng, progress);
   });
   if (!is_scalar(loss.total)) {
     throw UserError(label + ": loss() returned " +
@@ -167,7 +180,7 @@ Tensor Policy::sample(const TensorDict& observations, int64_t batch, int nfe, in
   const Tensor x0 = Tensor::randn({batch * candidates, shapes_.horizon, shapes_.action_dim}, rng,
                                   network_->action_normalizer().scale().dtype());
   const Tensor x = guarded(components_.sampler_label, "sample()", [&] {
-    return components_.sampler->sample(network_->field(), condition, x0, nfe, rng, trace);
+    return components_.sampler->sample(*velocity_, condition, x0, nfe, rng, trace);
   });
   check_sample(x, x0, components_.sampler_label);
   const Tensor actions = network_->action_normalizer().unnormalize(x);
@@ -189,7 +202,7 @@ Tensor Policy::sample_from_noise(const TensorDict& observations, const Tensor& x
       << "Policy::sample_from_noise: noise " << shape_string(x0.shape());
   const Tensor condition = this->condition(observations);
   const Tensor x = guarded(components_.sampler_label, "sample()", [&] {
-    return components_.sampler->sample(network_->field(), condition, x0, nfe, rng);
+    return components_.sampler->sample(*velocity_, condition, x0, nfe, rng);
   });
   check_sample(x, x0, components_.sampler_label);
   return network_->action_normalizer().unnormalize(x);

@@ -13,6 +13,7 @@
 #include "efflow/policy/encoder.h"
 #include "efflow/policy/normalizer.h"
 #include "efflow/policy/objective.h"
+#include "efflow/policy/prediction.h"
 #include "efflow/policy/sampler.h"
 
 namespace efflow {
@@ -42,6 +43,8 @@ struct PolicyComponents {
   std::shared_ptr<VelocityField> field;
   std::shared_ptr<Objective> objective;
   std::shared_ptr<Sampler> sampler;
+  // What the field's network predicts (prediction.h); the objective must support it.
+  FieldPrediction prediction;
   // Who each one is, for errors raised in its code ("plugin objective/fabo (library ...)",
   // PluginComponent::label()); empty: its kind alone.
   std::string encoder_label, field_label, objective_label, sampler_label;
@@ -57,6 +60,8 @@ class EFFLOW_EXPORT Policy {
  public:
   // Completes `shapes` with what the objective implies (time scale, second time), builds the
   // encoder and the field, and allocates the normalisers (identity until fit_normalizers()).
+  // A clean-action prediction with an objective that does not support it is a UserError
+  // starting "prediction:".
   Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng);
 
   // actions [N, Tp, Da] and observations [N, To, ...] of the training set. Observation keys
@@ -65,7 +70,8 @@ class EFFLOW_EXPORT Policy {
                        const NormalizationPlan& action_plan,
                        const std::map<std::string, NormalizationPlan>& observation_plans = {});
 
-  LossTerms loss(const TensorDict& observations, const Tensor& actions, Rng& rng) const;
+  LossTerms loss(const TensorDict& observations, const Tensor& actions, Rng& rng,
+                 const TrainingProgress& progress = {}) const;
   // `candidates` samples for each of the `batch` observation rows in one field call:
   // [batch, candidates, Tp, Da] in raw units. Unconditional tasks pass no observations.
   // Runs without gradient recording.
@@ -82,6 +88,10 @@ class EFFLOW_EXPORT Policy {
   const PolicyShapes& shapes() const { return shapes_; }
   PolicyNetwork& network() const { return *network_; }
   const Objective& objective() const { return *components_.objective; }
+  // The velocity the objective trains and the sampler integrates: the field itself, or the field
+  // read as a clean-action prediction (prediction.h).
+  const VelocityField& velocity() const { return *velocity_; }
+  const FieldPrediction& prediction() const { return components_.prediction; }
   const Sampler& sampler() const { return *components_.sampler; }
   // The same policy (network, normalisers and objective shared, not copied) sampled by
   // `sampler`: a DDPM-trained policy evaluated with DDIM, for instance.
@@ -93,6 +103,7 @@ class EFFLOW_EXPORT Policy {
   PolicyComponents components_;
   PolicyShapes shapes_;
   std::shared_ptr<PolicyNetwork> network_;
+  std::shared_ptr<const VelocityField> velocity_;
 };
 
 }  // namespace efflow

@@ -3,7 +3,8 @@
 // anything else, so an old or foreign library is refused with a message naming its file.
 //
 // ABI versions: 1 the first; 2 ParamSpec gained its ParamDomain (ranges and choices) and the
-// descriptor param_spec_struct_size.
+// descriptor param_spec_struct_size; 3 Objective::loss takes the TrainingProgress, and Objective
+// gained supports_clean_action_prediction() and check_run_length().
 //
 // A plugin library registers its components in one file, e.g.
 //   EFFLOW_PLUGIN_LIBRARY("cfm", "0.1.0",
@@ -22,7 +23,7 @@
 
 extern "C" {
 
-#define EFFLOW_PLUGIN_ABI_VERSION 2u
+#define EFFLOW_PLUGIN_ABI_VERSION 3u
 #define EFFLOW_PLUGIN_ENTRY_SYMBOL "efflow_plugin_descriptor"
 
 struct EfflowPluginEntry;  // C++ payload, see below; opaque to the C part

@@ -48,11 +48,13 @@ bool hand_covers(const Eigen::Vector2d& at, double yaw, const Eigen::Vector2d& b
 }
 }  // namespace
 
-std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period, double grasp_dz,
-                               double lift_z, Eigen::Vector3d grasp_point, double yaw_offset,
+std::vector<Stage> pick_stages(Rng& rng, ExpertModes modes, const std::string& object,
+                               double period, double grasp_dz, double lift_z,
+                               Eigen::Vector3d grasp_point, double yaw_offset,
                                std::vector<std::string> keep_clear) {
   const double reference = rest_tool_yaw();
-  const int pick = rng.uniform() < 0.5 ? 0 : 1;
+  const bool second = rng.uniform() >= 0.5;  // drawn in both modes: the stream stays the same
+  const int pick = modes == ExpertModes::kBoth && second ? 1 : 0;
   const double approach_h = uniform(rng, 0.06, 0.12);
   const double speed = uniform(rng, 0.015, 0.025);
   const int close_hold = static_cast<int>(rng.uniform_int(4, 8));

@@ -55,11 +55,12 @@ EFFLOW_EXPORT double rest_tool_yaw();
 // Stages that grasp `object` (symmetric in yaw with `period`) from above at `grasp_point` (in
 // the object's frame) raised by `grasp_dz`, close, and lift it straight up to tool height
 // `lift_z`. The grasp yaw follows the object's yaw plus `yaw_offset`. Random: which of the two
-// grasps nearest the rest yaw, approach height, speed, closing time. When the random grasp
-// would put the 20 cm wide hand over a body in `keep_clear` (a stack already built), the other
-// grasp is taken if it does not; and the tool first moves across at its present height.
-EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, const std::string& object, double period,
-                                             double grasp_dz, double lift_z,
+// grasps nearest the rest yaw (kBoth only), approach height, speed, closing time. When the
+// chosen grasp would put the 20 cm wide hand over a body in `keep_clear` (a stack already
+// built), the other grasp is taken if it does not; and the tool first moves across at its
+// present height.
+EFFLOW_EXPORT std::vector<Stage> pick_stages(Rng& rng, ExpertModes modes, const std::string& object,
+                                             double period, double grasp_dz, double lift_z,
                                              Eigen::Vector3d grasp_point = Eigen::Vector3d::Zero(),
                                              double yaw_offset = 0.0,
                                              std::vector<std::string> keep_clear = {});

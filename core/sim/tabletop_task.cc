@@ -83,6 +83,19 @@ double yaw_of(const Eigen::Isometry3d& pose) {
   return std::atan2(pose.linear()(1, 0), pose.linear()(0, 0));
 }
 
+ParamSpec expert_modes_param_spec() {
+  return {"expert_modes", ParamType::kString, std::string("both"),
+          "grasps of the scripted expert (efflow collect): 'both' takes one of the two nearest "
+          "grasp yaws at random (bimodal demonstrations), 'single' always the nearest, with the "
+          "episode's other random choices unchanged",
+          ParamDomain::one_of({"both", "single"})};
+}
+
+ExpertModes expert_modes_from_params(const Params& p) {
+  // Checked against its choices before a task is built.
+  return p.get_string("expert_modes") == "single" ? ExpertModes::kSingle : ExpertModes::kBoth;
+}
+
 TabletopTask::TabletopTask(TabletopConfig config) : config_(std::move(config)) {}
 TabletopTask::~TabletopTask() = default;
 
@@ -310,11 +323,13 @@ void TabletopTask::set_state(std::span<const double> state) {
 }
 
 std::string TabletopTask::env_kwargs_json() const {
-  const nlohmann::json kwargs = {{"variant", variant_},
-                                 {"seed", seed_},
-                                 {"scene_rotation_rad", scene_rotation_rad_},
-                                 {"control_freq", 20},
-                                 {"physics_dt_s", world_ ? world_->settings().dt_s : 1.0 / 240.0}};
+  const nlohmann::json kwargs = {
+      {"variant", variant_},
+      {"seed", seed_},
+      {"scene_rotation_rad", scene_rotation_rad_},
+      {"control_freq", 20},
+      {"expert_modes", config_.expert_modes == ExpertModes::kSingle ? "single" : "both"},
+      {"physics_dt_s", world_ ? world_->settings().dt_s : 1.0 / 240.0}};
   return kwargs.dump();
 }
 

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "efflow/nn/params.h"
 #include "efflow/sim/controller.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/sim/task.h"
@@ -30,12 +31,24 @@ struct BodySpec {
   bool observed = true;  // <name>_pos and <name>_quat in the observations
 };
 
+// Which grasps a scripted expert takes. kBoth (the default, and every dataset collected before
+// the option existed): one of the two grasp yaws nearest the rest yaw at random, so an object
+// symmetric under 90 degrees gives bimodal demonstrations. kSingle: always the nearest (the
+// random draw is still made, so every other choice of an episode stays the same), which
+// separates a policy's mode averaging from its accuracy (benchmarks/results/one_step.md).
+enum class ExpertModes { kBoth, kSingle };
+// The `expert_modes` task parameter ('both' | 'single') of the tasks whose expert grasps with
+// pick_stages, declared once so that each documents and validates it the same way.
+EFFLOW_EXPORT ParamSpec expert_modes_param_spec();
+EFFLOW_EXPORT ExpertModes expert_modes_from_params(const Params& p);
+
 struct TabletopConfig {
   std::string name;
   std::vector<std::string> variants;
   int horizon = 300;
   double image_size = 84;
   PandaTool tool = PandaTool::kGripper;
+  ExpertModes expert_modes = ExpertModes::kBoth;  // of make_expert()'s grasps
 };
 
 class EFFLOW_EXPORT TabletopTask : public Task {
@@ -48,6 +61,7 @@ class EFFLOW_EXPORT TabletopTask : public Task {
   void reset(uint64_t seed, const std::string& variant, double scene_rotation_rad) override;
   void step(std::span<const double> action) override;
   int horizon() const override { return config_.horizon; }
+  ExpertModes expert_modes() const { return config_.expert_modes; }
   int action_dim() const override { return 7; }
   double control_hz() const override { return 20.0; }
   ObservationDict observe(bool with_images) const override;

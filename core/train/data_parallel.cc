@@ -25,12 +25,12 @@ struct Shard {
 
 // The part's loss (weighted by its share of the batch) and its backward pass into part.grads.
 void run_shard(const Policy& policy, const TensorDict& observations, const Tensor& actions,
-               Shard& part) {
+               const TrainingProgress& progress, Shard& part) {
   TensorDict rows;
   for (const auto& [key, x] : observations) rows[key] = slice(x, 0, part.begin, part.end);
   const Tensor part_actions = slice(actions, 0, part.begin, part.end);
   LeafGradientCapture capture(part.grads);
-  part.loss = policy.loss(rows, part_actions, part.rng);
+  part.loss = policy.loss(rows, part_actions, part.rng, progress);
   part.loss.total.backward(
       mul_scalar(Tensor::ones(part.loss.total.shape(), part.loss.total.dtype()), part.share));
 }
@@ -38,10 +38,11 @@ void run_shard(const Policy& policy, const TensorDict& observations, const Tenso
 }  // namespace
 
 LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observations,
-                             const Tensor& actions, int64_t shards, Rng& rng) {
+                             const Tensor& actions, int64_t shards, Rng& rng,
+                             const TrainingProgress& progress) {
   EFFLOW_CHECK(shards >= 1) << "loss_and_gradients: " << shards << " shards";
   if (shards == 1) {
-    LossTerms loss = policy.loss(observations, actions, rng);
+    LossTerms loss = policy.loss(observations, actions, rng, progress);
     loss.total.backward();
     return loss;
   }
@@ -62,7 +63,7 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
 #pragma omp parallel for num_threads(team) schedule(static, 1)
   for (int64_t k = 0; k < shards; ++k) {
     try {
-      run_shard(policy, observations, actions, parts[k]);
+      run_shard(policy, observations, actions, progress, parts[k]);
     } catch (...) {
       parts[k].error = std::current_exception();
     }

@@ -17,8 +17,9 @@ namespace efflow {
 // means and the summed gradients those of the whole batch; the parts' gradients are added in
 // shard order. The ops inside a part run on one thread, so the result depends on `shards` but not
 // on the number of threads. The policy's components must allow concurrent loss() calls (the
-// built-in ones do).
+// built-in ones do). Every part sees the same `progress`.
 EFFLOW_EXPORT LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observations,
-                                           const Tensor& actions, int64_t shards, Rng& rng);
+                                           const Tensor& actions, int64_t shards, Rng& rng,
+                                           const TrainingProgress& progress = {});
 
 }  // namespace efflow

@@ -113,7 +113,7 @@ class DemoDataSource : public DataSource {
     seq.horizon = static_cast<int>(options.horizon);
     seq.pad_before = static_cast<int>(options.obs_horizon - 1);
     seq.pad_after = static_cast<int>(options.action_steps - 1);
-    seq.mask = "train";
+    seq.mask = options.mask;
     seq.max_demos = options.demos;
     std::vector<std::string> keys = {"actions"};
     for (const std::string& k : options.obs_keys) keys.push_back("obs/" + k);
@@ -137,7 +137,8 @@ class DemoDataSource : public DataSource {
     windows_ = std::make_unique<data::SequenceDataset>(file, keys, seq);
     if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {
       throw UserError("'" + options.path + "': data.demos is " + std::to_string(options.demos) +
-                      " but mask/train has only " + std::to_string(windows_->demos().size()) +
+                      " but mask/" + options.mask + " has only " +
+                      std::to_string(windows_->demos().size()) +
                       " demos");
     }
     const Shape& action_shape = windows_->step_shape("actions");

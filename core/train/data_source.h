@@ -88,7 +88,8 @@ EFFLOW_EXPORT void convert_image_observation(const ObservationFeature& feature,
 
 struct DemoDataOptions {
   std::string path;                   // robomimic-layout HDF5
-  int64_t demos = 0;                  // the first N demos of mask/train; 0 = all of them
+  std::string mask = "train";         // the file's demos the windows come from (mask/<name>)
+  int64_t demos = 0;                  // the first N demos of the mask; 0 = all of them
   std::vector<std::string> obs_keys;  // low-dim observation keys (robomimic names)
   std::vector<std::string> cameras;   // image observations obs/<camera>_image, [H, W, 3] bytes
   int64_t image_crop = 0;             // square patch cut from each image; 0 = the full image

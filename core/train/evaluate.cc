@@ -13,6 +13,7 @@
 #include "efflow/sim/renderer.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/train/atomic_file.h"
+#include "efflow/train/diagnostics.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"
 
@@ -316,30 +317,69 @@ Image outcome_frame(const Task& task, int size, std::optional<bool> outcome) {
 
 }  // namespace
 
-std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
-                             const SimEvalOverrides& overrides) {
+namespace {
+
+// A simulated run's config and experiment with the weights of checkpoints/<tag>.h5 loaded.
+struct LoadedSimRun {
+  Config config;
+  Experiment experiment;
+};
+
+LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
+                          const std::string& tag) {
   const std::string config_path = run_config_path(run_dir);
   if (!fs::exists(config_path)) {
     throw UserError(run_dir + ": not a run directory (no config.yaml)");
   }
-  if (overrides.checkpoint != "best" && overrides.checkpoint != "final" &&
-      overrides.checkpoint != "latest") {
-    throw UserError("--checkpoint: expected best, final or latest, got '" + overrides.checkpoint +
-                    "'");
+  if (tag != "best" && tag != "final" && tag != "latest") {
+    throw UserError("--checkpoint: expected best, final or latest, got '" + tag + "'");
   }
-  const std::string checkpoint = run_checkpoint_path(run_dir, overrides.checkpoint);
+  const std::string checkpoint = run_checkpoint_path(run_dir, tag);
   if (!fs::exists(checkpoint)) {
     throw UserError(checkpoint + ": no such checkpoint (did the training finish?)");
   }
-  const Config config = Config::load(config_path);
-  validate_experiment(config, registry);
-  Experiment e = build_experiment(config, registry, 0);
-  if (e.is_toy()) {
+  LoadedSimRun run{Config::load(config_path), {}};
+  validate_experiment(run.config, registry);
+  run.experiment = build_experiment(run.config, registry, 0);
+  if (run.experiment.is_toy()) {
     throw UserError(run_dir +
                     ": a toy run is evaluated by its distribution metrics (efflow eval "
                     "RUN_DIR --nfe ...), not rollouts");
   }
-  load_policy_weights(checkpoint, config, e.policy->network());
+  load_policy_weights(checkpoint, run.config, run.experiment.policy->network());
+  return run;
+}
+
+}  // namespace
+
+std::string diagnose_sim_run(const std::string& run_dir, const Registry& registry,
+                             const std::string& checkpoint, const std::vector<int>& nfe) {
+  const auto start = std::chrono::steady_clock::now();
+  const LoadedSimRun run = load_sim_run(run_dir, registry, checkpoint);
+  const SimEvaluation evaluation = sim_evaluation(run.config, run.experiment);
+  OneStepProbeOptions options;
+  options.nfe = nfe.empty() ? evaluation.options.nfe : nfe;
+  options.seed = evaluation.options.seed;
+  const OneStepProbe probe(*build_held_out_data(run.config, registry), options);
+  const OneStepDiagnostics d = probe.measure(*run.experiment.policy);
+  const nlohmann::json j = {
+      {"task", run.experiment.task_name},
+      {"variant", run.experiment.variant},
+      {"objective", run.experiment.objective_name},
+      {"checkpoint", checkpoint},
+      {"windows", probe.windows()},
+      {"draws", options.draws},
+      {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))},
+      {"seconds",
+       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}};
+  return j.dump(2);
+}
+
+std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
+                             const SimEvalOverrides& overrides) {
+  LoadedSimRun run = load_sim_run(run_dir, registry, overrides.checkpoint);
+  const Config& config = run.config;
+  Experiment& e = run.experiment;
   SimEvaluation evaluation = sim_evaluation(config, e);
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
   std::optional<Policy> swapped;

@@ -92,4 +92,12 @@ struct SimEvalOverrides {
 EFFLOW_EXPORT std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
                                            const SimEvalOverrides& overrides);
 
+// The one-step diagnostics (diagnostics.h) of a simulated run's checkpoint (best, final or
+// latest) on the held-out windows of its data file, at `nfe` (empty: the run's eval.nfe), as
+// one JSON object. Writes nothing. UserError as evaluate_sim_run, or naming the data file when
+// it holds no mask/valid demos.
+EFFLOW_EXPORT std::string diagnose_sim_run(const std::string& run_dir, const Registry& registry,
+                                           const std::string& checkpoint,
+                                           const std::vector<int>& nfe);
+
 }  // namespace efflow

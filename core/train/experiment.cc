@@ -13,7 +13,22 @@ ConfigSchema policy_schema() {
   s.plugin("velocity_field", "velocity_field", true, "the network u(x, t, condition)");
   s.plugin("objective", "objective", true, "training loss");
   s.plugin("sampler", "sampler", false, "inference; default: the objective's");
+  const FieldPrediction defaults;
+  s.field({"prediction", ParamType::kString, to_string(defaults.target),
+           "what the field's network predicts: 'velocity' (the paper's) or 'clean_action' (the "
+           "velocity is then (F - x) / max(1 - t, prediction_clamp); flow objectives only)",
+           ParamDomain::one_of({"velocity", "clean_action"})});
+  s.field({"prediction_clamp", ParamType::kDouble, defaults.clamp,
+           "clean_action: the smallest 1 - t divided by", ParamDomain::above(0.0).and_below(1.0)});
   return s;
+}
+
+FieldPrediction field_prediction(const ConfigNode& policy) {
+  const Params p = experiment_schema().sections().at("policy").params(policy);
+  FieldPrediction prediction;
+  prediction.target = prediction_target_from_string(p.get_string("prediction"));
+  prediction.clamp = p.get_double("prediction_clamp");
+  return prediction;
 }
 
 ConfigSchema data_schema() {
@@ -93,6 +108,7 @@ PolicyComponents policy_components(const Config& config, const Registry& registr
   c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"), &c.encoder_label);
   c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"), &c.field_label);
   c.objective = create_plugin<Objective>(registry, policy.at("objective"), &c.objective_label);
+  c.prediction = field_prediction(policy);
   if (const ConfigNode* sampler = policy.find("sampler")) {
     c.sampler = create_plugin<Sampler>(registry, *sampler, &c.sampler_label);
   } else {
@@ -133,6 +149,26 @@ DemoDataOptions demo_options(const Config& config) {
 
 }  // namespace
 
+// What can be known of the policy block without data: the objective's options against the run's
+// length and the prediction target against the objective.
+void check_policy_options(const Config& config, const Registry& registry) {
+  const ConfigNode& policy = config.at("policy");
+  const ConfigNode& block = policy.at("objective");
+  const auto objective = create_plugin<Objective>(registry, block);
+  const ConfigNode* train = config.find("train");
+  const int64_t steps =
+      experiment_schema().sections().at("train").params(train ? *train : ConfigNode()).get_int(
+          "steps");
+  with_block_context(block, [&] { objective->check_run_length(steps); });
+  if (field_prediction(policy).target == PredictionTarget::kCleanAction &&
+      !objective->supports_clean_action_prediction()) {
+    policy.at("prediction")
+        .fail("clean_action needs a flow-matching objective whose path runs from noise at t = 0 "
+              "to data at t = 1 (cfm, fabo, consistency_fm); objective '" +
+              block.at("type").as_string() + "' is not one");
+  }
+}
+
 bool is_toy_experiment(const Config& config, const Registry& registry) {
   const ConfigNode& block = task_block(config);
   return registry.has(ToyTask::kKind, block.at("type").as_string());
@@ -140,8 +176,14 @@ bool is_toy_experiment(const Config& config, const Registry& registry) {
 
 void validate_experiment(const Config& config, const Registry& registry) {
   experiment_schema().validate(config.root(), &registry);
+  check_policy_options(config, registry);
   const ConfigNode& block = task_block(config);
   if (is_toy_experiment(config, registry)) {
+    if (const ConfigNode* every = config.find("train.diagnose_every");
+        every && every->as_int() > 0) {
+      every->fail("the one-step diagnostics measure on held-out demonstrations (mask/valid); a "
+                  "toy task has none: set 0");
+    }
     resolve_plugin(registry, ToyTask::kKind, block);  // unknown name or bad parameters fail here
     if (const ConfigNode* variant = block.find("variant")) {
       variant->fail("toy tasks have no variants");
@@ -175,6 +217,18 @@ void fit_normalizers(Experiment& e) {
   const TrainingRows all = e.data->normalizer_rows();
   e.policy->fit_normalizers(all.observations, all.actions, e.data->action_plan(),
                             e.data->observation_plans());
+}
+
+std::unique_ptr<DataSource> build_held_out_data(const Config& config, const Registry& registry) {
+  EFFLOW_CHECK(!is_toy_experiment(config, registry)) << "build_held_out_data: a toy task";
+  const std::shared_ptr<Task> task = make_sim_task(config, registry);
+  DemoDataOptions options = demo_options(config);
+  options.mask = "valid";
+  options.demos = 0;
+  options.rotation_augmentation = false;  // measured as the policy acts: unturned
+  const ConfigNode* section = config.find("data");
+  return with_block_context(section ? *section : task_block(config),
+                            [&] { return make_demo_data_source(options, *task); });
 }
 
 Experiment build_experiment(const Config& config, const Registry& registry, uint64_t seed) {

@@ -48,6 +48,11 @@ EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& reg
 // Builds data source and policy. Same config and seed, same initial weights and data.
 EFFLOW_EXPORT Experiment build_experiment(const Config& config, const Registry& registry,
                                           uint64_t seed);
+// The demonstrations of the data file's mask/valid, cut into windows as the training data is
+// (the same keys, conversions and horizons): the held-out windows the one-step diagnostics
+// (diagnostics.h) measure on. Simulated tasks only. UserError naming the file when it has none.
+EFFLOW_EXPORT std::unique_ptr<DataSource> build_held_out_data(const Config& config,
+                                                              const Registry& registry);
 // Fits the policy's normalisers on the data's training split (actions and low-dim
 // observations), as training does before its first step.
 EFFLOW_EXPORT void fit_normalizers(Experiment& experiment);

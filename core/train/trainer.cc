@@ -17,6 +17,7 @@
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/train/data_parallel.h"
+#include "efflow/train/diagnostics.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/progress.h"
@@ -63,6 +64,11 @@ ConfigSchema train_schema() {
            "each (at most the thread count); each shard draws its own noise, so the weights "
            "depend on this number and not on the thread count",
            ParamDomain::between(1, 1024)});
+  s.field({"diagnose_every", ParamType::kInt, int64_t{0},
+           "steps between the one-step diagnostics on held-out windows (mask/valid) of the EMA "
+           "policy, logged as 'diagnostics' in metrics.jsonl (train/diagnostics.h); also at "
+           "the end. 0 = off",
+           ParamDomain::between(0, kMaxCount)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("train", train_schema);
@@ -317,6 +323,15 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const Policy& evaluated = ema_policy ? *ema_policy : policy;
   std::optional<SimEvaluation> evaluation;
   if (!experiment.is_toy()) evaluation = sim_evaluation(config, experiment);
+  const int64_t diagnose_every = train.get_int("diagnose_every");
+  std::optional<OneStepProbe> probe;
+  if (diagnose_every > 0) {
+    const std::unique_ptr<DataSource> held_out = build_held_out_data(config, registry);
+    OneStepProbeOptions probe_options;
+    probe_options.nfe = evaluation->options.nfe;
+    probe_options.seed = evaluation->options.seed;
+    probe.emplace(*held_out, probe_options);
+  }
   nn::AdamWOptions adam;
   adam.lr = train.get_double("lr");
   adam.beta1 = train.get_double("beta1");
@@ -400,6 +415,16 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     outcome.last_success_rate = score;
     outcome.best_success_rate = best_score;
   };
+  // The one-step diagnostics of the evaluated (EMA) policy: a metrics line and the progress line.
+  std::string last_diagnostics;
+  auto diagnose_now = [&](int64_t step) {
+    const OneStepDiagnostics d = probe->measure(evaluated);
+    nlohmann::json line = {{"step", step},
+                           {"epoch", epoch_of(step)},
+                           {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))}};
+    metrics << line.dump() << "\n" << std::flush;
+    last_diagnostics = " | " + one_step_diagnostics_summary(d);
+  };
   auto stop_requested = [&] { return options.stop && options.stop->load(); };
   for (int64_t step = state.step + 1; step <= steps; ++step) {
     if (stop_requested()) {
@@ -419,7 +444,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     const Tensor& actions = batch_rows.actions;
     optimizer.set_lr(adam.lr * schedule.multiplier(step - 1));
     optimizer.zero_grad();
-    LossTerms loss = loss_and_gradients(policy, obs, actions, data_parallel, rng);
+    // The steps taken before this one: restored exactly by a resume, the same for every shard.
+    const TrainingProgress at{.step = step - 1, .total_steps = steps};
+    LossTerms loss = loss_and_gradients(policy, obs, actions, data_parallel, rng, at);
     if (clip > 0) nn::clip_grad_norm(parameters, clip);
     optimizer.step();
     if (ema) ema->update(policy.network());
@@ -441,7 +468,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     ++window;
     char status[64];
     std::snprintf(status, sizeof status, "loss %.4f", value);
-    progress.update(step, status + last_success);
+    progress.update(step, status + last_diagnostics + last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
                              {"epoch", epoch_of(step)},
@@ -455,6 +482,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       window_loss = 0;
       window = 0;
     }
+    if (probe && (step % diagnose_every == 0 || step == steps)) diagnose_now(step);
     if (evaluation && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
       evaluate_now(step);
     }

@@ -157,6 +157,35 @@ TEST_F(DataCliTest, CollectWithABadOptionLeavesAnExistingFileAsItWas) {
   EXPECT_EQ(files_in(dir_ / "out"), std::vector<std::string>{"demos.hdf5"});
 }
 
+// --task-option KEY=VALUE sets a parameter of the task plugin: a bad key, value or form is one
+// line naming the option, and the dataset records the value it was collected with.
+TEST_F(DataCliTest, CollectTaskOptionsAreCheckedAndRecorded) {
+  const fs::path out = dir_ / "out/demos.hdf5";
+  auto collect = [&](const std::string& option) {
+    return std::vector<std::string>{"collect", "--task", "lift", "--variant", "D0", "--episodes",
+                                    "1", "--task-option", option, "--out", out.string()};
+  };
+  expect_refused(collect("expert_modes=sngle"),
+                 "--task-option 'expert_modes=sngle': expert_modes: expected one of 'both', "
+                 "'single', got 'sngle'");
+  expect_refused(collect("nosuch=1"),
+                 "--task-option 'nosuch=1': nosuch: unknown key (expected one of: "
+                 "expert_modes, type)");
+  for (const std::string bad : {"expert_modes", "variant=D1", "data.path=x"}) {
+    expect_refused(collect(bad), "--task-option '" + bad +
+                                     "': expected KEY=VALUE for a parameter of the task plugin, "
+                                     "e.g. expert_modes=single (the task and variant are --task "
+                                     "and --variant)");
+  }
+  EXPECT_FALSE(fs::exists(out));
+  ASSERT_EQ(run(collect("expert_modes=single")), 0) << log();
+  H5::H5File file(out.string(), H5F_ACC_RDONLY);
+  std::string env_args;
+  const H5::Attribute attribute = file.openGroup("data").openAttribute("env_args");
+  attribute.read(attribute.getStrType(), env_args);
+  EXPECT_NE(env_args.find("\"expert_modes\":\"single\""), std::string::npos) << env_args;
+}
+
 // Starts a collect far too long to finish into an existing --out, sends `signal` once it is
 // writing its temporary file, and returns its exit status.
 int interrupted_collect(const fs::path& out, const fs::path& log, int signal) {

@@ -41,7 +41,8 @@ enum class LossFault { kThrows, kNoTotal, kVectorTotal };
 template <LossFault kFault>
 struct BrokenObjective : efflow::Objective {
   efflow::LossTerms loss(const efflow::VelocityField&, const efflow::Tensor& x1,
-                         const efflow::Tensor&, efflow::Rng&) const override {
+                         const efflow::Tensor&, efflow::Rng&,
+                         const efflow::TrainingProgress&) const override {
     if (kFault == LossFault::kThrows) throw std::runtime_error("loss exploded");
     efflow::LossTerms terms;
     if (kFault == LossFault::kVectorTotal) terms.total = efflow::Tensor::zeros({3});

@@ -305,7 +305,7 @@ TEST(FieldsEncoders, TwoPassObjectivesHaveExactGradientsThroughEveryPair) {
       for (const Tensor& p : pair.field->parameters()) parameters.push_back(p);
       const auto loss = [&] {
         Rng rng(21);  // the same x0 and t at every evaluation
-        return objective->loss(*pair.field, x1, pair.encoder->forward(obs), rng).total;
+        return objective->loss(*pair.field, x1, pair.encoder->forward(obs), rng, {}).total;
       };
       for (uint64_t direction : {1, 2, 3})
         EXPECT_LT(directional_gradient_error(loss, parameters, direction), 1e-6) << direction;
@@ -322,7 +322,7 @@ TEST(FieldsEncoders, TwoPassObjectivesHaveExactGradientsThroughEveryPair) {
   for (const Tensor& p : pair.field->parameters()) parameters.push_back(p);
   const auto loss = [&] {
     Rng rng(21);
-    return detached->loss(*pair.field, x1, pair.encoder->forward(obs), rng).total;
+    return detached->loss(*pair.field, x1, pair.encoder->forward(obs), rng, {}).total;
   };
   EXPECT_GT(directional_gradient_error(loss, parameters, 1), 1e-3);
 }

@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 #include <numeric>
 
 #include "efflow/policy/flow_path.h"
 #include "efflow/policy/objective.h"
+#include "efflow/policy/prediction.h"
 #include "efflow/policy/sampler.h"
 #include "efflow/registry/registry.h"
 #include "efflow/tensor/autograd.h"
@@ -84,7 +86,7 @@ std::shared_ptr<Sampler> sampler(const std::string& name) {
 
 double loss_of(const Objective& o, const Fixture& f, uint64_t seed) {
   Rng rng(seed);
-  return o.loss(f.field, f.x1, f.cond, rng).total.item();
+  return o.loss(f.field, f.x1, f.cond, rng, {}).total.item();
 }
 
 // Replays Tensor::randn / sample_flow_time draws.
@@ -103,7 +105,7 @@ void expect_gradcheck(const Objective& o, Fixture& f, uint64_t seed) {
   GradCheckResult r = gradcheck(
       [&](const std::vector<Tensor>&) {
         Rng rng(seed);
-        return o.loss(f.field, f.x1, f.cond, rng).total;
+        return o.loss(f.field, f.x1, f.cond, rng, {}).total;
       },
       f.field.parameters());
   EXPECT_TRUE(r.ok) << r.log;
@@ -174,6 +176,207 @@ TEST(Objectives, FaboPaperFormAndParametersMatch) {
 
 TEST(Objectives, FaboRejectsUnknownForm) {
   EXPECT_THROW(objective("fabo", {{"form", std::string("papr")}}), UserError);
+}
+
+// The lambda schedule multiplies lambda_scale by 0 during the warm-up, then by a linear ramp
+// to 1: at each point the loss is the reference's with lambda_scale scaled by that factor, and
+// the factor is logged. Without a schedule nothing extra is logged.
+TEST(Objectives, FaboLambdaScheduleScalesTheAccelerationWeight) {
+  Fixture f;
+  auto o = objective("fabo", {{"lambda_scale", 2.0},
+                              {"lambda_warmup_steps", int64_t{10}},
+                              {"lambda_ramp_steps", int64_t{20}}});
+  const std::vector<std::pair<int64_t, double>> factor_at = {
+      {0, 0.0}, {9, 0.0}, {10, 0.0}, {15, 0.25}, {20, 0.5}, {30, 1.0}, {1000, 1.0}};
+  for (const auto& [step, factor] : factor_at) {
+    Rng rng(3);
+    const LossTerms loss = o->loss(f.field, f.x1, f.cond, rng, {.step = step, .total_steps = 40});
+    EXPECT_NEAR(loss.total.item(), fabo_reference(f, 3, false, 0.01, 2.0 * factor, 1.0), 1e-14)
+        << "step " << step;
+    ASSERT_EQ(loss.terms.back().first, "lambda_factor");
+    EXPECT_DOUBLE_EQ(loss.terms.back().second.item(), factor) << "step " << step;
+  }
+  // A ramp of 0 steps switches lambda on when the warm-up ends.
+  auto switched = objective("fabo", {{"lambda_warmup_steps", int64_t{5}}});
+  Rng before(3), after(3);
+  EXPECT_NEAR(switched->loss(f.field, f.x1, f.cond, before, {.step = 4}).total.item(),
+              fabo_reference(f, 3, false, 0.01, 0.0, 1.0), 1e-14);
+  EXPECT_NEAR(switched->loss(f.field, f.x1, f.cond, after, {.step = 5}).total.item(),
+              fabo_reference(f, 3, false, 0.01, 1.0, 1.0), 1e-14);
+  Rng plain_rng(3);
+  for (const auto& [name, term] : objective("fabo")->loss(f.field, f.x1, f.cond, plain_rng, {}).terms) {
+    EXPECT_NE(name, "lambda_factor");
+  }
+}
+
+TEST(Objectives, FaboRefusesAWarmUpLongerThanTheRun) {
+  auto o = objective("fabo", {{"lambda_warmup_steps", int64_t{100}},
+                              {"lambda_ramp_steps", int64_t{50}}});
+  EXPECT_NO_THROW(o->check_run_length(150));
+  EXPECT_NO_THROW(o->check_run_length(0));  // length unknown
+  try {
+    o->check_run_length(149);
+    ADD_FAILURE() << "a schedule of 150 steps passed a run of 149";
+  } catch (const UserError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("lambda_warmup_steps: ", 0), 0u) << e.what();
+    EXPECT_NE(std::string(e.what()).find("149"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(objective("fabo")->check_run_length(1));
+}
+
+// detach_r (paper form) leaves the loss unchanged and drops v_r's gradient: it equals the
+// gradient of the loss built with v_r detached by hand and differs from the attached one. The
+// reference form, whose data term is v_r's, refuses it.
+TEST(Objectives, FaboDetachRDropsTheRBranchGradient) {
+  Fixture f;
+  const double dt = 0.05;
+  auto gradients = [&](const Tensor& loss) {
+    f.field.zero_grad();
+    loss.backward();
+    std::vector<double> g;
+    for (const Tensor& p : f.field.parameters()) {
+      const std::vector<double> v =
+          p.grad().defined() ? p.grad().to_vector() : std::vector<double>(p.numel(), 0.0);
+      g.insert(g.end(), v.begin(), v.end());
+    }
+    return g;
+  };
+  auto hand_loss = [&](bool detach) {
+    Rng rng(4);
+    const Tensor x0 = Tensor::randn(f.x1.shape(), rng, DType::kFloat64);
+    const Tensor t = sample_flow_time(kB, 0.01, rng, DType::kFloat64);
+    const Tensor r = clamp(t + dt, 0.0, 1.0);
+    const Tensor v_t = f.field.forward(flow_interpolate(x0, f.x1, t), t, f.cond, Tensor());
+    Tensor v_r = f.field.forward(flow_interpolate(x0, f.x1, r), r, f.cond, Tensor());
+    if (detach) v_r = v_r.detach();
+    const Tensor w = square(1.0 - per_sample(t, 3));
+    return mse_loss(v_t, f.x1 - x0) + mean(w * square(v_t - v_r)) * (1.0 / (dt * dt));
+  };
+  std::vector<std::vector<double>> got;
+  for (bool detach : {false, true}) {
+    auto o = objective("fabo",
+                       {{"form", std::string("paper")}, {"delta_t", dt}, {"detach_r", detach}});
+    Rng rng(4);
+    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng, {}).total;
+    const Tensor reference = hand_loss(detach);
+    EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
+    got.push_back(gradients(loss));
+    const std::vector<double> want = gradients(reference);
+    ASSERT_EQ(got.back().size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got.back()[i], want[i], 1e-12) << detach;
+  }
+  double difference = 0;
+  for (size_t i = 0; i < got[0].size(); ++i) difference += std::abs(got[0][i] - got[1][i]);
+  EXPECT_GT(difference, 1e-3);
+  try {
+    objective("fabo", {{"detach_r", true}});
+    ADD_FAILURE() << "the reference form accepted detach_r";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("detach_r"), std::string::npos) << e.what();
+  }
+}
+
+// Every flow objective takes time_embedding_scale (default the reference's 99) and refuses a
+// scale that is not a positive finite number. Which of them may train a clean-action field.
+TEST(Objectives, TimeEmbeddingScaleIsAnOptionOfEveryFlowObjective) {
+  for (const std::string name : {"cfm", "fabo", "consistency_fm", "meanflow"}) {
+    EXPECT_EQ(objective(name)->time_embedding_scale(), 99.0) << name;
+    EXPECT_EQ(objective(name, {{"time_embedding_scale", 1.0}})->time_embedding_scale(), 1.0)
+        << name;
+    for (double bad : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+      try {
+        objective(name, {{"time_embedding_scale", bad}});
+        ADD_FAILURE() << name << " accepted time_embedding_scale " << bad;
+      } catch (const UserError& e) {
+        EXPECT_NE(std::string(e.what()).find("time_embedding_scale"), std::string::npos)
+            << e.what();
+      }
+    }
+  }
+  EXPECT_TRUE(objective("cfm")->supports_clean_action_prediction());
+  EXPECT_TRUE(objective("fabo")->supports_clean_action_prediction());
+  EXPECT_TRUE(objective("consistency_fm")->supports_clean_action_prediction());
+  EXPECT_FALSE(objective("ddpm")->supports_clean_action_prediction());
+  EXPECT_FALSE(objective("meanflow")->supports_clean_action_prediction());
+}
+
+// The t schedules: uniform replays sample_flow_time's draws exactly (so the reference's runs are
+// unchanged); logit_normal and near_eps_mixture stay in [eps, 1] with the moments they promise.
+TEST(FlowTimes, SchedulesDrawWhatTheyDocument) {
+  constexpr int64_t kN = 200000;
+  FlowTimeDistribution uniform;
+  uniform.eps = 0.02;
+  Rng a(7), b(7);
+  EXPECT_EQ(uniform.sample(64, a, DType::kFloat64).to_vector(),
+            sample_flow_time(64, 0.02, b, DType::kFloat64).to_vector());
+
+  FlowTimeDistribution logit{.kind = FlowTimeDistribution::Kind::kLogitNormal,
+                             .eps = 0.01, .logit_mean = -1.0, .logit_std = 0.5};
+  Rng rng(8);
+  double sum_logit = 0, sum_sq = 0;
+  for (double t : logit.sample(kN, rng, DType::kFloat64).to_vector()) {
+    ASSERT_GE(t, 0.01);
+    ASSERT_LE(t, 1.0);
+    const double u = (t - 0.01) / 0.99, l = std::log(u / (1 - u));
+    sum_logit += l;
+    sum_sq += l * l;
+  }
+  const double mean_logit = sum_logit / kN;
+  EXPECT_NEAR(mean_logit, -1.0, 0.01);
+  EXPECT_NEAR(std::sqrt(sum_sq / kN - mean_logit * mean_logit), 0.5, 0.01);
+
+  FlowTimeDistribution mixture{.kind = FlowTimeDistribution::Kind::kNearEpsMixture,
+                               .eps = 0.01, .near_eps_fraction = 0.3, .near_eps_width = 0.05};
+  int64_t near = 0;
+  for (double t : mixture.sample(kN, rng, DType::kFloat64).to_vector()) {
+    ASSERT_GE(t, 0.01);
+    ASSERT_LE(t, 1.0);
+    near += t <= 0.06;
+  }
+  // 0.3 from the near part plus the uniform part's own share of [eps, eps + width].
+  EXPECT_NEAR(static_cast<double>(near) / kN, 0.3 + 0.7 * 0.05 / 0.99, 0.005);
+}
+
+// A clean-action network F is read as v = (F - x) / max(1 - t, clamp): exact values, its
+// gradient, and the one-step estimate x + (1 - t) v, which is F itself where 1 - t >= clamp.
+TEST(CleanActionPrediction, VelocityAndOneStepEstimateFollowTheFormula) {
+  Fixture f;
+  auto network = std::shared_ptr<const VelocityField>(&f.field, [](const VelocityField*) {});
+  const CleanActionVelocity velocity(network, 0.1);
+  Rng rng(9);
+  const Tensor x = Tensor::randn({kB, kT, kA}, rng, DType::kFloat64);
+  const Tensor t = Tensor::from_vector({kB}, std::span<const double>(std::vector<double>{
+                                                 0.01, 0.5, 0.95}));
+  const std::vector<double> got = velocity.forward(x, t, f.cond).to_vector(),
+                            xs = x.to_vector(), tv = t.to_vector();
+  const std::vector<double> estimate = one_step_estimate(velocity, x, t, f.cond).to_vector();
+  for (int64_t b = 0; b < kB; ++b) {
+    const std::vector<double> out =
+        f.field.eval(f.row(x, b, kD), tv[b], f.row(f.cond, b, kC), 0);
+    const double divisor = std::max(1.0 - tv[b], 0.1);
+    for (int64_t i = 0; i < kD; ++i) {
+      EXPECT_NEAR(got[b * kD + i], (out[i] - xs[b * kD + i]) / divisor, 1e-12);
+      // 1 - t = 0.05 < clamp at t = 0.95: the estimate stops short of F.
+      const double want = b < 2 ? out[i]
+                                : xs[b * kD + i] + (1 - tv[b]) * (out[i] - xs[b * kD + i]) / 0.1;
+      EXPECT_NEAR(estimate[b * kD + i], want, 1e-12);
+    }
+  }
+  GradCheckResult r = gradcheck(
+      [&](const std::vector<Tensor>&) { return mean(square(velocity.forward(x, t, f.cond))); },
+      f.field.parameters());
+  EXPECT_TRUE(r.ok) << r.log;
+  // Of a velocity network, the estimate is x + (1 - t) v.
+  const std::vector<double> v = f.field.forward(x, t, f.cond, Tensor()).to_vector(),
+                            plain = one_step_estimate(f.field, x, t, f.cond).to_vector();
+  for (int64_t b = 0; b < kB; ++b) {
+    for (int64_t i = 0; i < kD; ++i) {
+      EXPECT_NEAR(plain[b * kD + i], xs[b * kD + i] + (1 - tv[b]) * v[b * kD + i], 1e-12);
+    }
+  }
+  EXPECT_EQ(prediction_target_from_string("clean_action"), PredictionTarget::kCleanAction);
+  EXPECT_EQ(to_string(PredictionTarget::kVelocity), "velocity");
+  EXPECT_THROW(prediction_target_from_string("x0"), UserError);
 }
 
 TEST(Objectives, ConsistencyFmMatchesReference) {
@@ -266,7 +469,7 @@ TEST(Objectives, ConsistencyFmDetachRDropsTheRBranchGradient) {
     auto o =
         objective("consistency_fm", {{"delta", delta}, {"alpha", alpha}, {"detach_r", detach}});
     Rng rng(8);
-    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng).total;
+    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng, {}).total;
     const Tensor reference = hand_loss(detach);
     EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
     got.push_back(gradients(loss));
@@ -342,7 +545,7 @@ TEST(Objectives, MeanFlowMatchesReferenceWithExactJvp) {
   for (const Tensor& p : f.field.parameters()) expected.push_back(p.grad().to_vector());
   f.field.zero_grad();
   Rng rng2(21);
-  o->loss(f.field, f.x1, f.cond, rng2).total.backward();
+  o->loss(f.field, f.x1, f.cond, rng2, {}).total.backward();
   const std::vector<Tensor> params = f.field.parameters();
   for (size_t k = 0; k < params.size(); ++k) {
     const std::vector<double> got = params[k].grad().to_vector();

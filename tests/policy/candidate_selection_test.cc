@@ -35,7 +35,8 @@ class UnusedField : public VelocityField {
 
 class UnusedObjective : public Objective {
  public:
-  LossTerms loss(const VelocityField&, const Tensor&, const Tensor&, Rng&) const override {
+  LossTerms loss(const VelocityField&, const Tensor&, const Tensor&, Rng&,
+                 const TrainingProgress&) const override {
     ADD_FAILURE() << "loss() is not part of candidate selection";
     return {};
   }

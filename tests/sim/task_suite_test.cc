@@ -5,6 +5,7 @@
 // typed test suite so that a new task is one line in TaskTypes.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "efflow/data/robomimic.h"
@@ -135,6 +136,48 @@ TYPED_TEST(TaskSuite, DemoSurvivesTheHdf5RoundTripAndReplaysFromTheFile) {
 TYPED_TEST(TaskSuite, UnknownVariantIsAUserError) {
   TypeParam task;
   EXPECT_THROW(task.reset(0, "D7", 0.0), UserError);
+}
+
+// The tool yaw the expert commands when it first closes the gripper: which grasp it took.
+double grasp_yaw(Task& task, uint64_t reset_seed, uint64_t expert_seed) {
+  task.reset(reset_seed, "D1", 0.0);
+  std::unique_ptr<Expert> expert = task.make_expert(expert_seed);
+  const double open = expert->act(task)[6];
+  for (int t = 0; t < task.horizon(); ++t) {
+    const std::vector<double> a = expert->act(task);
+    if (a[6] != open) {
+      const Eigen::Vector3d axis_angle(a[3], a[4], a[5]);
+      const double angle = axis_angle.norm();
+      const Eigen::Matrix3d r =
+          angle > 0 ? Eigen::AngleAxisd(angle, axis_angle / angle).toRotationMatrix()
+                    : Eigen::Matrix3d::Identity();
+      return std::atan2(r(1, 0), r(0, 0));
+    }
+    task.step(a);
+  }
+  ADD_FAILURE() << task.name() << ": the expert never closed the gripper";
+  return 0;
+}
+
+// expert_modes: single takes the same grasp for every expert seed from one initial state;
+// both (the default) takes one of two grasps a quarter turn apart. Measured on stack D1: the
+// default's grasp yaws over 8 expert seeds spread by pi/2, single's by 1e-6 (the command
+// reaches its target within the expert's tolerance).
+TEST(ExpertModes, SingleTakesOneGraspWhereBothTakeTwo) {
+  auto spread = [](Task& task) {
+    std::vector<double> yaws;
+    for (uint64_t seed = 1; seed <= 8; ++seed) yaws.push_back(grasp_yaw(task, 3, 100 + seed));
+    double largest = 0;
+    for (double a : yaws)
+      for (double b : yaws) {
+        largest = std::max(largest, std::abs(std::remainder(a - b, 2 * M_PI)));
+      }
+    return largest;
+  };
+  tasks::StackTask both, single(ExpertModes::kSingle);
+  EXPECT_EQ(both.expert_modes(), ExpertModes::kBoth);
+  EXPECT_GT(spread(both), 1.3);
+  EXPECT_LT(spread(single), 1e-3);
 }
 
 }  // namespace

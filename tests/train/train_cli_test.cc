@@ -113,10 +113,14 @@ TEST(Resume, SigkillAtARandomStepThenResumeGivesBitIdenticalWeights) {
   fs::remove_all(killed);
 }
 
-// With the batch in two data-parallel shards (their noise forks from the checkpointed generator).
+// With the batch in two data-parallel shards (their noise forks from the checkpointed generator)
+// and a loss that changes with the step.
 TEST(Resume, CtrlCStopsWithACheckpointAndTheResumeIsBitIdentical) {
   const fs::path reference = scratch("ctrl_c_reference"), stopped = scratch("ctrl_c");
-  const std::vector<std::string> shards = {"train.data_parallel=2"};
+  // FABO's lambda schedule reads the step: it must be restored exactly and seen alike by both.
+  const std::vector<std::string> shards = {"train.data_parallel=2",
+                                           "policy.objective.lambda_warmup_steps=100",
+                                           "policy.objective.lambda_ramp_steps=200"};
   ASSERT_EQ(wait_for(spawn(train_args(reference, shards), scratch("ctrl_c_reference.log"))), 0);
   const fs::path log = scratch("ctrl_c.log");
   const pid_t pid = spawn(train_args(stopped, shards), log);
@@ -150,6 +154,17 @@ TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   text << std::ifstream(log).rdbuf();
   EXPECT_NE(text.str().find("train.steps: differs from the config given"), std::string::npos)
       << text.str();
+  // A schedule key of the objective, which the checkpointed step alone cannot reveal.
+  const fs::path schedule_log = scratch("changed_schedule.log");
+  std::vector<std::string> schedule = {"train", kConfig};
+  schedule.insert(schedule.end(), kOverrides.begin(), kOverrides.end());
+  schedule[2] = "train.steps=30";
+  schedule.insert(schedule.end(),
+                  {"policy.objective.lambda_warmup_steps=10", "--resume", run.string()});
+  EXPECT_EQ(wait_for(spawn(schedule, schedule_log)), 2);
+  EXPECT_NE(slurp(schedule_log).find("policy.objective.lambda_warmup_steps: differs"),
+            std::string::npos)
+      << slurp(schedule_log);
   fs::remove_all(run);
 }
 
@@ -198,6 +213,39 @@ TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {
                         {"data.cameras", "frontview", "agentview, robot0_eye_in_hand, birdview"});
   EXPECT_FALSE(fs::exists(run));
   fs::remove(data);
+}
+
+// The one-step recipe's options outside their domains, and combinations that cannot train,
+// are refused before anything is written, naming the key.
+TEST(TrainErrors, RecipeOptionsOutsideTheirDomainsNameTheKey) {
+  const fs::path run = scratch("bad_recipe");
+  const std::string ddpm = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_ddpm.yaml";
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{kConfig, "policy.objective.time_embedding_scale=0"},
+       "policy.objective.time_embedding_scale"},
+      {{kConfig, "policy.objective.time_embedding_scale=-.inf"},
+       "policy.objective.time_embedding_scale"},
+      {{kConfig, "policy.objective.time_embedding_scale=.nan"},
+       "policy.objective.time_embedding_scale"},
+      {{kConfig, "train.steps=400", "policy.objective.lambda_warmup_steps=300",
+        "policy.objective.lambda_ramp_steps=101"},
+       "policy.objective.lambda_warmup_steps"},
+      {{kConfig, "policy.prediction=clean_action", "policy.prediction_clamp=1"},
+       "policy.prediction_clamp"},
+      {{kConfig, "policy.prediction_clamp=0"}, "policy.prediction_clamp"},
+      {{kConfig, "policy.prediction=x0"}, "policy.prediction"},
+      {{ddpm, "policy.prediction=clean_action"}, "policy.prediction"},
+      {{kConfig, "policy.objective.t_schedule=cosine"}, "policy.objective.t_schedule"},
+  };
+  for (const auto& [overrides, key] : cases) {
+    std::vector<std::string> args = {"train"};
+    args.insert(args.end(), overrides.begin(), overrides.end());
+    args.insert(args.end(), {"--out", run.string()});
+    const fs::path log = scratch("bad_recipe.log");
+    EXPECT_EQ(wait_for(spawn(args, log)), 2) << overrides.back();
+    expect_one_line_error(log, {key + ": "});
+    EXPECT_FALSE(fs::exists(run)) << overrides.back();
+  }
 }
 
 TEST(TrainErrors, CheckpointFromAnotherConfigIsRefusedWithoutWritingEval) {

@@ -20,19 +20,20 @@ namespace {
 class ConsistencyFlowMatching : public Objective {
  public:
   explicit ConsistencyFlowMatching(const Params& p)
-      : eps_(p.get_double("eps")),
+      : times_(FlowTimeDistribution::from_params(p)),
+        time_scale_(p.get_double("time_embedding_scale")),
         segments_(p.get_int("segments")),
         boundary_(p.get_double("boundary")),
         delta_(p.get_double("delta")),
         alpha_(p.get_double("alpha")),
         detach_r_(p.get_bool("detach_r")) {}
 
-  LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition,
-                 Rng& rng) const override {
+  LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition, Rng& rng,
+                 const TrainingProgress&) const override {
     const int64_t batch = x1.size(0);
     const DType dtype = x1.dtype();
     const Tensor x0 = Tensor::randn(x1.shape(), rng, dtype);
-    const Tensor t = sample_flow_time(batch, eps_, rng, dtype);
+    const Tensor t = times_.sample(batch, rng, dtype);
     const Tensor r = clamp(t + delta_, 0.0, 1.0);
 
     // Per sample: the end s of t's segment (searchsorted left on linspace(0, 1, segments + 1),
@@ -73,18 +74,20 @@ class ConsistencyFlowMatching : public Objective {
     return {total, {{"consistency", mean(loss_f)}, {"velocity", mean(loss_v)}}};
   }
   std::string default_sampler() const override { return "euler"; }
+  double time_embedding_scale() const override { return time_scale_; }
+  bool supports_clean_action_prediction() const override { return true; }
 
  private:
-  double eps_;
+  FlowTimeDistribution times_;
+  double time_scale_;
   int64_t segments_;
   double boundary_, delta_, alpha_;
   bool detach_r_;
 };
 
 std::vector<ParamSpec> consistency_params() {
-  return {
-      {"eps", ParamType::kDouble, 0.01, "smallest time drawn: t ~ U(0,1)(1 - eps) + eps",
-       ParamDomain::at_least(0.0).and_below(1.0)},
+  std::vector<ParamSpec> specs = flow_time_param_specs();
+  const std::vector<ParamSpec> own = {
       {"segments", ParamType::kInt, int64_t{2}, "number of time segments (boundaries linspace)",
        ParamDomain::at_least(1).and_at_most(65536)},
       {"boundary", ParamType::kDouble, 1.0,
@@ -96,6 +99,8 @@ std::vector<ParamSpec> consistency_params() {
       {"detach_r", ParamType::kBool, false,
        "evaluate v_r without gradient (original paper's code); false as the policy code"},
   };
+  specs.insert(specs.end(), own.begin(), own.end());
+  return specs;
 }
 
 }  // namespace

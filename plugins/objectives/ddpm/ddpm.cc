@@ -17,8 +17,8 @@ class DenoisingDiffusion : public Objective {
  public:
   explicit DenoisingDiffusion(const Params& p) : schedule_(NoiseSchedule::from_params(p, "ddpm")) {}
 
-  LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition,
-                 Rng& rng) const override {
+  LossTerms loss(const VelocityField& field, const Tensor& x1, const Tensor& condition, Rng& rng,
+                 const TrainingProgress&) const override {
     const int64_t batch = x1.size(0);
     std::vector<double> k(batch), a(batch), s(batch);
     for (int64_t b = 0; b < batch; ++b) {

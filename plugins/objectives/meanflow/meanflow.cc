@@ -28,10 +28,11 @@ class MeanFlow : public Objective {
         equal_fraction_(p.get_double("equal_fraction")),
         jvp_step_(p.get_double("jvp_step")),
         weight_eps_(p.get_double("adaptive_eps")),
-        weight_power_(p.get_double("adaptive_power")) {}
+        weight_power_(p.get_double("adaptive_power")),
+        time_scale_(p.get_double("time_embedding_scale")) {}
 
-  LossTerms loss(const VelocityField& field, const Tensor& x, const Tensor& condition,
-                 Rng& rng) const override {
+  LossTerms loss(const VelocityField& field, const Tensor& x, const Tensor& condition, Rng& rng,
+                 const TrainingProgress&) const override {
     const int64_t batch = x.size(0);
     const DType dtype = x.dtype();
     std::vector<double> tv(batch), rv(batch);
@@ -71,10 +72,11 @@ class MeanFlow : public Objective {
   }
   std::string default_sampler() const override { return "meanflow"; }
   bool uses_second_time() const override { return true; }
+  double time_embedding_scale() const override { return time_scale_; }
 
  private:
   static double logistic(double x) { return 1.0 / (1.0 + std::exp(-x)); }
-  double mu_, sigma_, equal_fraction_, jvp_step_, weight_eps_, weight_power_;
+  double mu_, sigma_, equal_fraction_, jvp_step_, weight_eps_, weight_power_, time_scale_;
 };
 
 std::vector<ParamSpec> meanflow_params() {
@@ -91,6 +93,7 @@ std::vector<ParamSpec> meanflow_params() {
        ParamDomain::above(0.0)},
       {"adaptive_power", ParamType::kDouble, 0.5, "p in the adaptive weight 1/(mse + c)^p",
        ParamDomain::at_least(0.0)},
+      time_embedding_scale_param_spec(),
   };
 }
 

@@ -8,7 +8,11 @@ namespace {
 constexpr double kHalf = 0.02;
 }
 
-LiftTask::LiftTask() : TabletopTask({"lift", {"D0", "D1"}, 200}) {}
+LiftTask::LiftTask(sim::ExpertModes expert_modes)
+    : TabletopTask({.name = "lift",
+                    .variants = {"D0", "D1"},
+                    .horizon = 200,
+                    .expert_modes = expert_modes}) {}
 
 std::vector<sim::BodySpec> LiftTask::bodies() const {
   sim::BodySpec cube;
@@ -29,7 +33,7 @@ bool LiftTask::success() const { return body_pose("cube").translation().z() > kH
 std::unique_ptr<Expert> LiftTask::make_expert(uint64_t seed) const {
   Rng rng(seed);
   std::vector<Stage> stages =
-      sim::pick_stages(rng, "cube", M_PI / 2, 0.0, sim::uniform(rng, 0.12, 0.2));
+      sim::pick_stages(rng, expert_modes(), "cube", M_PI / 2, 0.0, sim::uniform(rng, 0.12, 0.2));
   Stage hold = stages.back();
   hold.hold_steps = 1000;
   stages.push_back(hold);

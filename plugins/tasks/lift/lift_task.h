@@ -9,7 +9,7 @@ namespace efflow::tasks {
 
 class LiftTask : public sim::TabletopTask {
  public:
-  LiftTask();
+  explicit LiftTask(sim::ExpertModes expert_modes = sim::ExpertModes::kBoth);
   bool success() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
 

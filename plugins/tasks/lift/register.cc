@@ -4,5 +4,8 @@
 
 EFFLOW_PLUGIN_LIBRARY("lift", "0.1.0",
                       efflow::plugin_entry<efflow::Task>(
-                          "lift", "Bullet Panda lifts a cube (robosuite Lift); variants D0, D1", {},
-                          [](const efflow::Params&) { return new efflow::tasks::LiftTask(); }));
+                          "lift", "Bullet Panda lifts a cube (robosuite Lift); variants D0, D1",
+                          {efflow::sim::expert_modes_param_spec()}, [](const efflow::Params& p) {
+                            return new efflow::tasks::LiftTask(
+                                efflow::sim::expert_modes_from_params(p));
+                          }));

@@ -38,7 +38,11 @@ bool beside_a_bin(const Eigen::Vector2d& p, const Eigen::Vector2d& bin_a,
 
 }  // namespace
 
-PickPlaceTask::PickPlaceTask() : TabletopTask({"pick_place", {"D0", "D1"}, 600}) {}
+PickPlaceTask::PickPlaceTask(sim::ExpertModes expert_modes)
+    : TabletopTask({.name = "pick_place",
+                    .variants = {"D0", "D1"},
+                    .horizon = 600,
+                    .expert_modes = expert_modes}) {}
 
 std::vector<sim::BodySpec> PickPlaceTask::bodies() const {
   sim::BodySpec can, box;
@@ -95,11 +99,11 @@ std::unique_ptr<Expert> PickPlaceTask::make_expert(uint64_t seed) const {
     };
   };
   const double clearance = sim::uniform(rng, 0.07, 0.1);
-  append(sim::pick_stages(rng, "can", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25)));
+  append(sim::pick_stages(rng, expert_modes(), "can", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25)));
   append(sim::place_stages(rng, "can", into("bin_can", kCanHalfHeight), clearance, {},
                            /*final_hold_steps=*/0));
   // Fingers close across the box's narrow side.
-  append(sim::pick_stages(rng, "box", M_PI, 0.0, sim::uniform(rng, 0.2, 0.25),
+  append(sim::pick_stages(rng, expert_modes(), "box", M_PI, 0.0, sim::uniform(rng, 0.2, 0.25),
                           Eigen::Vector3d::Zero(), M_PI / 2));
   append(sim::place_stages(rng, "box", into("bin_box", kBoxHalf.z()), clearance));
   return std::make_unique<sim::StagedExpert>(std::move(stages));

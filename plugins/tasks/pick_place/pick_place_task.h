@@ -11,7 +11,7 @@ namespace efflow::tasks {
 
 class PickPlaceTask : public sim::TabletopTask {
  public:
-  PickPlaceTask();
+  explicit PickPlaceTask(sim::ExpertModes expert_modes = sim::ExpertModes::kBoth);
   bool success() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
 

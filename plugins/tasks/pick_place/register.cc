@@ -6,5 +6,7 @@ EFFLOW_PLUGIN_LIBRARY(
     "pick_place", "0.1.0",
     efflow::plugin_entry<efflow::Task>(
         "pick_place",
-        "Bullet Panda puts a can and a box into two bins, in sequence; variants D0, D1", {},
-        [](const efflow::Params&) { return new efflow::tasks::PickPlaceTask(); }));
+        "Bullet Panda puts a can and a box into two bins, in sequence; variants D0, D1",
+        {efflow::sim::expert_modes_param_spec()}, [](const efflow::Params& p) {
+          return new efflow::tasks::PickPlaceTask(efflow::sim::expert_modes_from_params(p));
+        }));

@@ -5,5 +5,7 @@
 EFFLOW_PLUGIN_LIBRARY("square", "0.1.0",
                       efflow::plugin_entry<efflow::Task>(
                           "square", "Bullet Panda puts a square nut on a peg; variants D0, D1, D2",
-                          {},
-                          [](const efflow::Params&) { return new efflow::tasks::SquareTask(); }));
+                          {efflow::sim::expert_modes_param_spec()}, [](const efflow::Params& p) {
+                            return new efflow::tasks::SquareTask(
+                                efflow::sim::expert_modes_from_params(p));
+                          }));

@@ -10,7 +10,11 @@ constexpr double kHandleLength = 0.06, kHandleHalfWidth = 0.01;
 const Eigen::Vector3d kHandleGrasp(kNutOuterHalf + 0.035, 0, 0);
 }  // namespace
 
-SquareTask::SquareTask() : TabletopTask({"square", {"D0", "D1", "D2"}, 400}) {}
+SquareTask::SquareTask(sim::ExpertModes expert_modes)
+    : TabletopTask({.name = "square",
+                    .variants = {"D0", "D1", "D2"},
+                    .horizon = 400,
+                    .expert_modes = expert_modes}) {}
 
 std::vector<sim::BodySpec> SquareTask::bodies() const {
   const Eigen::Vector3f nut_color(0.8f, 0.65f, 0.2f);
@@ -65,8 +69,8 @@ bool SquareTask::success() const {
 
 std::unique_ptr<Expert> SquareTask::make_expert(uint64_t seed) const {
   Rng rng(seed);
-  std::vector<sim::Stage> stages =
-      sim::pick_stages(rng, "nut", M_PI, 0.004, sim::uniform(rng, 0.25, 0.28), kHandleGrasp);
+  std::vector<sim::Stage> stages = sim::pick_stages(rng, expert_modes(), "nut", M_PI, 0.004,
+                                                    sim::uniform(rng, 0.25, 0.28), kHandleGrasp);
   sim::PlaceYaw yaw;
   yaw.goal_yaw = [](const sim::TabletopTask& t) { return sim::yaw_of(t.body_pose("peg")); };
   yaw.yaw_period = M_PI / 2;

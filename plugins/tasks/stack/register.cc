@@ -4,5 +4,8 @@
 
 EFFLOW_PLUGIN_LIBRARY("stack", "0.1.0",
                       efflow::plugin_entry<efflow::Task>(
-                          "stack", "Bullet Panda stacks cube A on cube B; variants D0, D1", {},
-                          [](const efflow::Params&) { return new efflow::tasks::StackTask(); }));
+                          "stack", "Bullet Panda stacks cube A on cube B; variants D0, D1",
+                          {efflow::sim::expert_modes_param_spec()}, [](const efflow::Params& p) {
+                            return new efflow::tasks::StackTask(
+                                efflow::sim::expert_modes_from_params(p));
+                          }));

@@ -6,7 +6,11 @@ namespace {
 constexpr double kHalfA = 0.02, kHalfB = 0.025;
 }
 
-StackTask::StackTask() : TabletopTask({"stack", {"D0", "D1"}, 300}) {}
+StackTask::StackTask(sim::ExpertModes expert_modes)
+    : TabletopTask({.name = "stack",
+                    .variants = {"D0", "D1"},
+                    .horizon = 300,
+                    .expert_modes = expert_modes}) {}
 
 std::vector<sim::BodySpec> StackTask::bodies() const {
   sim::BodySpec a, b;
@@ -38,7 +42,7 @@ bool StackTask::success() const {
 std::unique_ptr<Expert> StackTask::make_expert(uint64_t seed) const {
   Rng rng(seed);
   std::vector<sim::Stage> stages =
-      sim::pick_stages(rng, "cubeA", M_PI / 2, 0.0, sim::uniform(rng, 0.15, 0.22));
+      sim::pick_stages(rng, expert_modes(), "cubeA", M_PI / 2, 0.0, sim::uniform(rng, 0.15, 0.22));
   const double drop = sim::uniform(rng, 0.002, 0.006);
   auto goal = [drop](const sim::TabletopTask& t) {
     return Eigen::Vector3d(t.body_pose("cubeB").translation() +

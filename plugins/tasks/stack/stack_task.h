@@ -10,7 +10,7 @@ namespace efflow::tasks {
 
 class StackTask : public sim::TabletopTask {
  public:
-  StackTask();
+  explicit StackTask(sim::ExpertModes expert_modes = sim::ExpertModes::kBoth);
   bool success() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
 

@@ -6,7 +6,11 @@ namespace {
 constexpr double kHalfA = 0.02, kHalfB = 0.025, kHalfC = 0.02;
 }
 
-StackThreeTask::StackThreeTask() : TabletopTask({"stack_three", {"D0", "D1"}, 500}) {}
+StackThreeTask::StackThreeTask(sim::ExpertModes expert_modes)
+    : TabletopTask({.name = "stack_three",
+                    .variants = {"D0", "D1"},
+                    .horizon = 500,
+                    .expert_modes = expert_modes}) {}
 
 std::vector<sim::BodySpec> StackThreeTask::bodies() const {
   sim::BodySpec a, b, c;
@@ -50,7 +54,8 @@ std::unique_ptr<Expert> StackThreeTask::make_expert(uint64_t seed) const {
     for (sim::Stage& s : more) stages.push_back(std::move(s));
   };
   const double drop = sim::uniform(rng, 0.002, 0.006);
-  append(sim::pick_stages(rng, "cubeA", M_PI / 2, 0.0, sim::uniform(rng, 0.15, 0.22)));
+  append(
+      sim::pick_stages(rng, expert_modes(), "cubeA", M_PI / 2, 0.0, sim::uniform(rng, 0.15, 0.22)));
   append(sim::place_stages(
       rng, "cubeA",
       [drop](const sim::TabletopTask& t) {
@@ -59,7 +64,7 @@ std::unique_ptr<Expert> StackThreeTask::make_expert(uint64_t seed) const {
       },
       sim::uniform(rng, 0.04, 0.08), {}, /*final_hold_steps=*/0));
   // The hand must not sweep A off B while it grasps C.
-  append(sim::pick_stages(rng, "cubeC", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25),
+  append(sim::pick_stages(rng, expert_modes(), "cubeC", M_PI / 2, 0.0, sim::uniform(rng, 0.2, 0.25),
                           Eigen::Vector3d::Zero(), 0.0, {"cubeB"}));
   append(sim::place_stages(
       rng, "cubeC",

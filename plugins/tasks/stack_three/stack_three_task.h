@@ -10,7 +10,7 @@ namespace efflow::tasks {
 
 class StackThreeTask : public sim::TabletopTask {
  public:
-  StackThreeTask();
+  explicit StackThreeTask(sim::ExpertModes expert_modes = sim::ExpertModes::kBoth);
   bool success() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
 

@@ -12,7 +12,8 @@ class WeightedFlowMatching : public efflow::Objective {
   explicit WeightedFlowMatching(const efflow::Params& p) : gamma_(p.get_double("gamma")) {}
 
   efflow::LossTerms loss(const efflow::VelocityField& field, const efflow::Tensor& x1,
-                         const efflow::Tensor& condition, efflow::Rng& rng) const override {
+                         const efflow::Tensor& condition, efflow::Rng& rng,
+                         const efflow::TrainingProgress&) const override {
     using namespace efflow;
     const Tensor x0 = Tensor::randn(x1.shape(), rng, x1.dtype());
     const Tensor t = sample_flow_time(x1.size(0), /*eps=*/0.01, rng, x1.dtype());
