@@ -2,10 +2,10 @@
 // and the samplers integrate. The paper's networks predict the velocity itself. A network that
 // predicts the clean actions x1 instead (as in x-prediction / "JiT"-style flow models) is read
 // as the velocity v = (F(x_t, t) - x_t) / max(1 - t, clamp), so every flow objective and sampler
-// works unchanged with either. Why it matters here: Euler at NFE 1 returns
-// x_eps + (1 - eps) v(x_eps, eps), which is exactly F(x_eps, eps) for a clean-action network,
-// so the one-step map is the network's own output rather than a long extrapolation of a
-// velocity (benchmarks/results/one_step.md).
+// works unchanged with either. Why it matters here: Euler at NFE 1 returns x_eps + v(x_eps, eps)
+// (the reference's step of 1 from t = eps), which for a clean-action network is
+// F(x_eps, eps) + eps / (1 - eps) (F - x_eps): the one-step map is the network's own output, to
+// 1%, rather than a long extrapolation of a velocity (benchmarks/results/one_step.md).
 //
 // Chosen in the config as policy.prediction (velocity | clean_action) and
 // policy.prediction_clamp; the Policy wraps any field plugin, so the option is shared by unet1d,

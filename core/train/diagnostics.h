@@ -6,7 +6,8 @@
 // space (the space the field is trained in, so they mean the same for every task), against the
 // held-out window's own demonstrated actions x1:
 //   per t bin:  the one-step estimate D = x_t + (1 - t) v(x_t, t) from x_t = t x1 + (1 - t) x0
-//               (at t = eps it is the whole NFE-1 sample), split into
+//               (at t = eps it is the NFE-1 sample but for the Euler sampler's step, which
+//               is 1 rather than 1 - eps, as in the reference), split into
 //                 bias      |E_x0[D] - x1|^2     (what no amount of noise averaging removes;
 //                                                 for a multimodal window it includes the
 //                                                 distance of the modes' average to the one

@@ -1,12 +1,14 @@
 #include "efflow/train/report.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -34,6 +36,14 @@ struct EvalPoint {
   double minutes = std::nan("");
 };
 
+// One measurement of the one-step diagnostics (train.diagnose_every; train/diagnostics.h).
+struct DiagnosticsPoint {
+  int64_t step = 0;
+  std::vector<std::pair<double, std::pair<double, double>>> per_t;  // t -> (bias, variance)
+  // NFE -> (error, spread, gripper error; NaN without a gripper)
+  std::map<int, std::array<double, 3>> per_nfe;
+};
+
 // One finished run, as its files tell it.
 struct RunData {
   std::string name;  // the sweep job's folder name, or the run directory
@@ -51,6 +61,7 @@ struct RunData {
   // evaluation that measured it, else the eval.json of an `efflow eval` of the run (runs
   // trained before training measured it); NaN: not measured.
   double velocity_change = std::nan("");
+  std::vector<DiagnosticsPoint> diagnostics;  // in step order
   // Toy.
   std::vector<int> nfe;
   std::vector<double> sw;
@@ -178,6 +189,21 @@ RunData read_run(const std::string& run_dir) {
         r.evals[label].push_back(p);
       }
       if (j.contains("velocity_change")) r.velocity_change = j["velocity_change"].get<double>();
+    } else if (j.contains("diagnostics")) {
+      DiagnosticsPoint d;
+      d.step = j["step"].get<int64_t>();
+      const nlohmann::json& m = j["diagnostics"];
+      if (m.contains("t")) {
+        for (const auto& [t, e] : m["t"].items()) {
+          d.per_t.push_back({std::stod(t), {e["bias"].get<double>(), e["variance"].get<double>()}});
+        }
+        std::sort(d.per_t.begin(), d.per_t.end());
+      }
+      for (const auto& [nfe, e] : m["nfe"].items()) {
+        d.per_nfe[std::stoi(nfe)] = {e["error"].get<double>(), e["spread"].get<double>(),
+                                     e.value("gripper_error", std::nan(""))};
+      }
+      r.diagnostics.push_back(std::move(d));
     } else if (j.contains("loss")) {
       const double elapsed = j.value("elapsed_s", 0.0);
       if (elapsed < previous) {
@@ -622,6 +648,102 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
   }
 }
 
+// The one-step diagnostics of the runs that logged them: a table of the last measurement and
+// curves over training of the NFE-1 error and of the one-step estimate's bias at the first t.
+void write_diagnostics_section(ReportWriter& w, const std::vector<Cell>& cells,
+                               const std::string& task) {
+  auto measured = [&](const Cell& c) {
+    return (task.empty() || cell_value(c, "task") == task) && !c.runs.empty() &&
+           std::all_of(c.runs.begin(), c.runs.end(),
+                       [](const RunData& r) { return !r.diagnostics.empty(); });
+  };
+  if (std::none_of(cells.begin(), cells.end(), measured)) return;
+  const std::string suffix = task.empty() ? "" : "_" + slug(task);
+  const std::string where = task.empty() ? "" : " (" + task + ")";
+  std::vector<int> nfes;
+  for (const Cell& c : cells) {
+    if (!measured(c)) continue;
+    for (const auto& [nfe, e] : c.runs.front().diagnostics.back().per_nfe) {
+      if (std::find(nfes.begin(), nfes.end(), nfe) == nfes.end()) nfes.push_back(nfe);
+    }
+  }
+  std::sort(nfes.begin(), nfes.end());
+  w.md << "\n## One-step diagnostics" << where << "\n\n"
+       << "At the last measurement, on held-out windows (mask/valid), in normalised action units "
+          "(mean squared error per element): the one-step estimate x_t + (1 - t) v at the "
+          "first t measured (t = eps: the NFE-1 sample from its noise) as bias + noise variance; "
+          "the samples' error to the demonstrated actions at each NFE (spread: their variance "
+          "over noise draws); grip = share of predicted steps whose gripper command has the "
+          "other sign.\n\n| cell | bias (t0) | variance (t0) |";
+  for (int nfe : nfes) w.md << " NFE " << nfe << " error (spread) | NFE " << nfe << " grip |";
+  w.md << " seeds |\n|---|---|---|";
+  for (size_t i = 0; i < nfes.size(); ++i) w.md << "---|---|";
+  w.md << "---|\n";
+  const std::string first_nfe = nfes.empty() ? "" : std::to_string(nfes.front());
+  Figure error("NFE-" + first_nfe + " action error on held-out windows" + where, "training step",
+               "MSE to the demonstration (normalised)");
+  Figure bias("One-step estimate bias at the first t" + where, "training step",
+              "bias |E[D] - x1|^2 (normalised)");
+  for (const Cell& c : cells) {
+    if (!measured(c)) continue;
+    auto last = [&](const std::function<double(const DiagnosticsPoint&)>& f) {
+      std::vector<double> v;
+      for (const RunData& r : c.runs) {
+        const double x = f(r.diagnostics.back());
+        if (std::isfinite(x)) v.push_back(x);
+      }
+      return v.empty() ? std::string("n/a") : fmt(stat_of(v), "%.4f");
+    };
+    auto first_t = [](const DiagnosticsPoint& d, bool variance) {
+      if (d.per_t.empty()) return std::nan("");
+      return variance ? d.per_t.front().second.second : d.per_t.front().second.first;
+    };
+    auto of_nfe = [](const DiagnosticsPoint& d, int nfe, int k) {
+      auto it = d.per_nfe.find(nfe);
+      return it == d.per_nfe.end() ? std::nan("") : it->second[k];
+    };
+    w.md << "| " << c.name << " | "
+         << last([&](const DiagnosticsPoint& d) { return first_t(d, false); }) << " | "
+         << last([&](const DiagnosticsPoint& d) { return first_t(d, true); }) << " |";
+    for (int nfe : nfes) {
+      w.md << " " << last([&](const DiagnosticsPoint& d) { return of_nfe(d, nfe, 0); }) << " ("
+           << last([&](const DiagnosticsPoint& d) { return of_nfe(d, nfe, 1); }) << ") | "
+           << last([&](const DiagnosticsPoint& d) { return of_nfe(d, nfe, 2); }) << " |";
+    }
+    w.md << " " << seeds_text(c) << " |\n";
+    // Curves over the measurements the seeds share, mean +- std.
+    std::string name = c.short_name;
+    if (!task.empty()) {
+      name.clear();
+      for (const auto& [k, v] : c.labels) {
+        if (k != "task") name += (name.empty() ? "" : ", ") + v;
+      }
+    }
+    auto curve = [&](const std::function<double(const DiagnosticsPoint&)>& f) {
+      PlotSeries line{name, {}, {}, {}, {}, true, {}};
+      size_t points = c.runs.front().diagnostics.size();
+      for (const RunData& r : c.runs) points = std::min(points, r.diagnostics.size());
+      for (size_t i = 0; i < points; ++i) {
+        std::vector<double> v;
+        for (const RunData& r : c.runs) v.push_back(f(r.diagnostics[i]));
+        const Stat s = stat_of(v);
+        if (!std::isfinite(s.mean)) continue;
+        line.x.push_back(static_cast<double>(c.runs.front().diagnostics[i].step));
+        line.y.push_back(s.mean);
+        line.low.push_back(std::max(0.0, s.mean - spread(s)));
+        line.high.push_back(s.mean + spread(s));
+      }
+      return line;
+    };
+    if (!nfes.empty()) {
+      error.add(curve([&](const DiagnosticsPoint& d) { return of_nfe(d, nfes.front(), 0); }));
+    }
+    bias.add(curve([&](const DiagnosticsPoint& d) { return first_t(d, false); }));
+  }
+  w.figure(error, "diagnostics_nfe_error" + suffix, "diagnostics_nfe_error" + where);
+  w.figure(bias, "diagnostics_bias" + suffix, "diagnostics_bias" + where);
+}
+
 void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
   std::vector<int> nfes;
   for (const Cell& c : cells) {
@@ -788,6 +910,7 @@ ReportSummary write_report(ReportWriter& w, const std::vector<Cell>& cells,
     // Figures: one set per task when there are tasks, else one.
     for (const std::string& task : tasks.empty() ? std::vector<std::string>{""} : tasks) {
       write_sim_figures(w, cells, task);
+      write_diagnostics_section(w, cells, task);
     }
   }
   if (std::any_of(cells.begin(), cells.end(), has_toy_runs)) write_toy_section(w, cells);

@@ -22,3 +22,7 @@ efflow_add_test(main_job_test main_job_test.cc)
 target_link_libraries(main_job_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(main_job_test efflow stack encoder_state_equi field_equi_unet1d objective_fabo
                  sampler_euler)
+# The one-step diagnostics on fields with known answers.
+efflow_add_test(train_diagnostics_test diagnostics_test.cc)
+target_link_libraries(train_diagnostics_test PRIVATE nlohmann_json::nlohmann_json)
+add_dependencies(train_diagnostics_test objective_cfm sampler_euler)

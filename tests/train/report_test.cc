@@ -261,6 +261,40 @@ TEST_F(ReportTest, RunDirectoriesGroupedByConfigWithTimeToThreshold) {
   EXPECT_NE(merged.find("| all | NFE 1 | 2/3 | 250 ± 71 |"), std::string::npos) << merged;
 }
 
+// The one-step diagnostics lines of metrics.jsonl: the last measurement's table, mean +- std
+// over seeds, and the two curves; runs without them get no such section.
+TEST_F(ReportTest, OneStepDiagnosticsTableAndCurves) {
+  auto with_diagnostics = [&](const std::string& name, int seed, double bias) {
+    const fs::path run = write_run(dir_ / name, seed, 64, {0.5, 0.9}, {0.3, 0.2});
+    std::ofstream m(run / "metrics.jsonl", std::ios::app);
+    for (int step : {100, 200}) {
+      const double scale = step == 200 ? 1.0 : 2.0;
+      m << "{\"step\":" << step << ",\"epoch\":" << step / 10.0 << ",\"diagnostics\":{\"t\":{"
+        << "\"0.01\":{\"bias\":" << scale * bias << ",\"variance\":0.002},\"0.5\":{\"bias\":0.1,"
+        << "\"variance\":0.001}},\"nfe\":{\"1\":{\"error\":" << scale * (bias + 0.01)
+        << ",\"spread\":0.004,\"gripper_error\":0.25},\"3\":{\"error\":0.02,\"spread\":0.003,"
+        << "\"gripper_error\":0.125}}}}\n";
+    }
+    return run.string();
+  };
+  const std::string a = with_diagnostics("d0", 0, 0.03), b = with_diagnostics("d1", 1, 0.05);
+  const ReportSummary s = write_runs_report({a, b}, (dir_ / "report").string());
+  const std::string md = slurp(s.markdown);
+  // t0 = 0.01: bias 0.03 and 0.05 -> 0.0400 +- 0.0141; NFE 1 error 0.04 and 0.06.
+  EXPECT_NE(md.find("| all | 0.0400 ± 0.0141 | 0.0020 ± 0.0000 | 0.0500 ± 0.0141 (0.0040 ± "
+                    "0.0000) | 0.2500 ± 0.0000 | 0.0200 ± 0.0000 (0.0030 ± 0.0000) | 0.1250 ± "
+                    "0.0000 | 2/2 |"),
+            std::string::npos)
+      << md;
+  for (const char* figure : {"diagnostics_nfe_error.png", "diagnostics_bias.png"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "report" / figure)) << figure;
+  }
+  const std::string plain = write_run(dir_ / "plain", 0, 64, {0.5}, {0.3}).string();
+  const std::string without = slurp(write_runs_report({plain}, (dir_ / "plain_report").string())
+                                        .markdown);
+  EXPECT_EQ(without.find("One-step diagnostics"), std::string::npos) << without;
+}
+
 // Bad input leaves no report folder behind: a directory that is neither a run nor a sweep, a
 // loss term no run logged.
 TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
