@@ -41,7 +41,6 @@ include(GenerateExportHeader)
 include(cmake/efflow_plugin.cmake)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenMP REQUIRED)
 find_package(Bullet MODULE REQUIRED)
 find_package(Ceres REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)

@@ -12,7 +12,7 @@ target_compile_definitions(efflow_core PRIVATE
   EFFLOW_BUILD_PLUGIN_DIR="${EFFLOW_BUILD_PLUGIN_DIR}"
   EFFLOW_INSTALL_PLUGIN_DIR="${CMAKE_INSTALL_PREFIX}/${EFFLOW_INSTALL_PLUGIN_DIR}")
 target_link_libraries(efflow_core
-  PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX
+  PUBLIC Eigen3::Eigen
   PRIVATE ${CMAKE_DL_LIBS} Threads::Threads)
 
 foreach(folder tensor nn equi policy registry config data sim train)

@@ -16,6 +16,7 @@
 #include <cstring>
 
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/parallel_gemm.h"
 #include "efflow/tensor/tensor_impl.h"
 #include "efflow/tensor/threads.h"
 
@@ -52,16 +53,11 @@ void gemm(const T* a, int64_t a_rows, int64_t a_cols, bool transpose_a, const T*
   ConstMatrixMap<T> A(a, a_rows, a_cols);
   ConstMatrixMap<T> B(b, b_rows, b_cols);
   MatrixMap<T> C(c, transpose_a ? a_cols : a_rows, transpose_b ? b_rows : b_cols);
-  if (!accumulate) {
-    if (!transpose_a && !transpose_b) C.noalias() = A * B;
-    if (!transpose_a && transpose_b) C.noalias() = A * B.transpose();
-    if (transpose_a && !transpose_b) C.noalias() = A.transpose() * B;
-    if (transpose_a && transpose_b) C.noalias() = A.transpose() * B.transpose();
-  } else {
-    if (!transpose_a && !transpose_b) C.noalias() += A * B;
-    if (!transpose_a && transpose_b) C.noalias() += A * B.transpose();
-    if (transpose_a && !transpose_b) C.noalias() += A.transpose() * B;
-    if (transpose_a && transpose_b) C.noalias() += A.transpose() * B.transpose();
+  if (!transpose_a && !transpose_b) detail::parallel_product(C, A, B, accumulate);
+  if (!transpose_a && transpose_b) detail::parallel_product(C, A, B.transpose(), accumulate);
+  if (transpose_a && !transpose_b) detail::parallel_product(C, A.transpose(), B, accumulate);
+  if (transpose_a && transpose_b) {
+    detail::parallel_product(C, A.transpose(), B.transpose(), accumulate);
   }
 }
 

@@ -1,7 +1,9 @@
-// Matrix products on Eigen's GEMM (row-major maps over tensor storage, no copies).
+// Matrix products on Eigen's GEMM (row-major maps over tensor storage, no copies), split over
+// the thread pool by row blocks (parallel_gemm.h).
 #include <Eigen/Core>
 
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/parallel_gemm.h"
 #include "efflow/tensor/tensor_impl.h"
 #include "efflow/tensor/threads.h"
 
@@ -32,10 +34,10 @@ Tensor gemm(const Tensor& a, bool transpose_a, const Tensor& b, bool transpose_b
     ConstMap<T> A(a.data<T>(), a.size(0), a.size(1));
     ConstMap<T> B(b.data<T>(), b.size(0), b.size(1));
     Map<T> C(out.data<T>(), n, m);
-    if (!transpose_a && !transpose_b) C.noalias() = A * B;
-    if (!transpose_a && transpose_b) C.noalias() = A * B.transpose();
-    if (transpose_a && !transpose_b) C.noalias() = A.transpose() * B;
-    if (transpose_a && transpose_b) C.noalias() = A.transpose() * B.transpose();
+    if (!transpose_a && !transpose_b) detail::parallel_product(C, A, B);
+    if (!transpose_a && transpose_b) detail::parallel_product(C, A, B.transpose());
+    if (transpose_a && !transpose_b) detail::parallel_product(C, A.transpose(), B);
+    if (transpose_a && transpose_b) detail::parallel_product(C, A.transpose(), B.transpose());
   });
   return out;
 }
@@ -128,7 +130,7 @@ Tensor linear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
     ConstMap<T> X(x.data<T>(), rows, in);
     ConstMap<T> W(weight.data<T>(), out_features, in);
     Map<T> Y(out.data<T>(), rows, out_features);
-    Y.noalias() = X * W.transpose();
+    detail::parallel_product(Y, X, W.transpose());
     if (bias.defined()) {
       EFFLOW_CHECK(bias.numel() == out_features) << "linear: bias " << shape_string(bias.shape());
       Eigen::Map<const Eigen::Matrix<T, 1, Eigen::Dynamic>> b(bias.data<T>(), out_features);
@@ -145,12 +147,12 @@ Tensor linear(const Tensor& x, const Tensor& weight, const Tensor& bias) {
             if (x.requires_grad()) {
               gx = Tensor::empty(x.shape(), x.dtype());
               Map<T> GX(gx.data<T>(), rows, in);
-              GX.noalias() = G * ConstMap<T>(weight.data<T>(), out_features, in);
+              detail::parallel_product(GX, G, ConstMap<T>(weight.data<T>(), out_features, in));
             }
             if (weight.requires_grad()) {
               gw = Tensor::empty(weight.shape(), weight.dtype());
               Map<T> GW(gw.data<T>(), out_features, in);
-              GW.noalias() = G.transpose() * ConstMap<T>(x.data<T>(), rows, in);
+              detail::parallel_product(GW, G.transpose(), ConstMap<T>(x.data<T>(), rows, in));
             }
             if (bias.defined() && bias.requires_grad()) {
               gb = Tensor::empty(bias.shape(), bias.dtype());

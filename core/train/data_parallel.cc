@@ -1,7 +1,5 @@
 #include "efflow/train/data_parallel.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <exception>
 #include <vector>
@@ -57,17 +55,16 @@ LossTerms loss_and_gradients(const Policy& policy, const TensorDict& observation
         static_cast<double>(parts[k].end - parts[k].begin) / static_cast<double>(batch);
     parts[k].rng = rng.fork();
   }
-  // Inside the region the engine's own loops and Eigen's GEMM run serially (both check
-  // omp_in_parallel / the team size), so every part is computed the same way on any team.
-  const int team = static_cast<int>(std::min<int64_t>(shards, num_threads()));
-#pragma omp parallel for num_threads(team) schedule(static, 1)
-  for (int64_t k = 0; k < shards; ++k) {
+  // Inside a shard the engine's loops run serially (and Eigen's GEMM is single-threaded), so
+  // every part is computed the same way on any number of threads; a shard goes to whichever
+  // thread is free.
+  parallel_tasks(shards, num_threads(), [&](int64_t k) {
     try {
       run_shard(policy, observations, actions, progress, parts[k]);
     } catch (...) {
       parts[k].error = std::current_exception();
     }
-  }
+  });
   for (const Shard& part : parts) {
     if (part.error) std::rethrow_exception(part.error);
   }

@@ -467,7 +467,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     window_loss += value;
     ++window;
     char status[64];
-    std::snprintf(status, sizeof status, "loss %.4f", value);
+    // %.4g: FABO's total is of order 1e-4 (its data term is scaled by 2 dt^2).
+    std::snprintf(status, sizeof status, "loss %.4g", value);
     progress.update(step, status + last_diagnostics + last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
@@ -501,7 +502,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
   char status[96];
-  std::snprintf(status, sizeof status, "%lld steps, final loss %.4f", static_cast<long long>(steps),
+  std::snprintf(status, sizeof status, "%lld steps, final loss %.4g", static_cast<long long>(steps),
                 outcome.final_loss);
   progress.finish(status);
   return outcome;

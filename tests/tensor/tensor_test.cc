@@ -5,6 +5,12 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <thread>
+#include <vector>
+
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
@@ -261,6 +267,86 @@ TEST(Convolution, ThreadCountDoesNotChangeResults) {
   set_num_threads(original);
   EXPECT_LT(max_abs_diff(y1, y2), 1e-4);
   EXPECT_LT(max_abs_diff(g1, g2), 1e-3);
+}
+
+// The pool behind parallel_for and parallel_tasks (threads.h): every index exactly once, from
+// several threads at once, tasks that really run concurrently, the first exception rethrown,
+// loops inside a task serial, and callers on other threads served (inline when it is busy).
+TEST(Threads, ParallelLoopsCoverEveryIndexOnceAndPropagateErrors) {
+  const int original = num_threads();
+  set_num_threads(4);
+  for (int64_t n : {1, 7, 1000, 100003}) {
+    std::vector<std::atomic<int>> hits(static_cast<size_t>(n));
+    parallel_for(n, 10, [&](int64_t begin, int64_t end) {
+      EXPECT_LE(begin, end);
+      for (int64_t i = begin; i < end; ++i) hits[i].fetch_add(1);
+    });
+    for (int64_t i = 0; i < n; ++i) ASSERT_EQ(hits[i].load(), 1) << "n " << n << " index " << i;
+  }
+  // Two tasks that each wait for the other to start finish only if they run at once.
+  std::atomic<int> started{0};
+  parallel_tasks(2, 2, [&](int64_t) {
+    started.fetch_add(1);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (started.load() < 2 && std::chrono::steady_clock::now() < deadline) {
+      std::this_thread::yield();
+    }
+  });
+  EXPECT_EQ(started.load(), 2);
+  // A loop inside a task runs on the task's thread.
+  parallel_tasks(3, 2, [&](int64_t) {
+    const std::thread::id self = std::this_thread::get_id();
+    parallel_for(1000, 1, [&](int64_t, int64_t) { EXPECT_EQ(std::this_thread::get_id(), self); });
+  });
+  EXPECT_THROW(parallel_tasks(8, 3,
+                              [](int64_t i) {
+                                if (i == 5) throw UserError("task 5");
+                              }),
+               UserError);
+  // Four outside threads using the pool at once: each gets its loop done.
+  std::vector<std::thread> callers;
+  std::atomic<int64_t> total{0};
+  for (int c = 0; c < 4; ++c) {
+    callers.emplace_back([&] {
+      for (int round = 0; round < 50; ++round) {
+        parallel_for(4096, 64, [&](int64_t begin, int64_t end) { total.fetch_add(end - begin); });
+      }
+    });
+  }
+  for (std::thread& t : callers) t.join();
+  EXPECT_EQ(total.load(), 4 * 50 * 4096);
+  set_num_threads(original);
+}
+
+// Products split over the pool by row blocks of 48 (parallel_gemm.h) equal the single-threaded
+// ones bit for bit, forward and backward, in float and double: results do not depend on the
+// thread count.
+TEST(Threads, SplitProductsEqualTheWholeOneBitForBit) {
+  const int original = num_threads();
+  for (DType dtype : {DType::kFloat32, DType::kFloat64}) {
+    for (const auto& [rows, inner, cols] : std::vector<std::array<int64_t, 3>>{
+             {256, 256, 256}, {1000, 67, 129}, {301, 512, 40}}) {
+      Rng rng(5);
+      const Tensor a = Tensor::randn({rows, inner}, rng, dtype);
+      const Tensor w = Tensor::randn({cols, inner}, rng, dtype);
+      auto run = [&](int threads) {
+        set_num_threads(threads);
+        Tensor x = a.detach().clone().set_requires_grad();
+        Tensor weight = w.detach().clone().set_requires_grad();
+        const Tensor y = linear(x, weight, Tensor());
+        const Tensor z = matmul(y, weight);
+        sum(mul(z, z)).backward();
+        return std::vector<Tensor>{y.detach(), z.detach(), x.grad(), weight.grad()};
+      };
+      const std::vector<Tensor> one = run(1), four = run(4);
+      for (size_t i = 0; i < one.size(); ++i) {
+        ASSERT_EQ(one[i].shape(), four[i].shape());
+        EXPECT_EQ(one[i].to_vector(), four[i].to_vector())
+            << "output " << i << " of " << rows << "x" << inner << "x" << cols;
+      }
+    }
+  }
+  set_num_threads(original);
 }
 
 }  // namespace
