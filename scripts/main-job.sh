@@ -1,11 +1,10 @@
 #!/usr/bin/env bash
 # The main job, end to end at small scale on a fresh machine (after scripts/install-deps.sh):
 # build efflow, collect 112 scripted demonstrations of stack D1 (101 in mask/train), train
-# EfficientFlow (C8-equivariant state policy, FABO, Euler) from low-dim state, evaluate 50
-# episodes at NFE 1 (and 3) with seeds disjoint from the demonstrations', and print the success
-# rates and the path of a video. Measured: 16 min 18 s on 2 idle cores after the build
-# (2026-12-17, commit bfa5a3d), success 0.20 at NFE 1 and 0.92 at NFE 3 over the 50 episodes
-# (benchmarks/results/policy.md, "The main job").
+# EfficientFlow (C8-equivariant state policy, FABO, Euler) from low-dim state with the CPU
+# recipe policy=efficientflow_cpu (clean-action prediction, time embedding scale 1:
+# benchmarks/results/one_step.md), evaluate 50 episodes at NFE 1 and 3 with seeds disjoint from
+# the demonstrations', and print the success rates and the path of a video.
 #   MAIN_JOB_STEPS=N          training steps (default 6000)
 #   MAIN_JOB_EPISODES=N       demonstrations to collect (default 112)
 #   MAIN_JOB_EVAL_EPISODES=N  evaluation episodes (default 50)
@@ -39,7 +38,7 @@ fi
 # The learning rate held high (2e-3, a cosine spread over 60000 steps of which the run is the
 # start) and each batch in two data-parallel shards, one per core: benchmarks/results/policy.md.
 run_dir=$("$efflow" --threads "$threads" train "$repo/configs/experiments/bullet_state.yaml" \
-  task=stack_d1 policy=efficientflow \
+  task=stack_d1 policy=efficientflow_cpu \
   train.steps="${MAIN_JOB_STEPS:-6000}" train.lr=2e-3 train.schedule_steps=60000 \
   train.data_parallel=2 eval.every=0 eval.episodes="$train_eval_episodes" 'eval.nfe=[1]' |
   tail -n 1)

@@ -3,6 +3,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-# Tests run two programs at a time on two cores; one thread each avoids OpenMP threads
-# spin-waiting for a core the other program holds.
+# Tests run two programs at a time on two cores, one thread each (the tests that compare
+# thread counts set their own).
 EFFLOW_NUM_THREADS=1 ctest --test-dir build --output-on-failure -j "$(nproc)" --timeout 900

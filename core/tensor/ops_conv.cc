@@ -384,7 +384,7 @@ void check_conv_inputs(const Tensor& x, const Tensor& weight, const Tensor& bias
 // A convolution (conv1d / conv2d) in the given geometry; x and weight are already checked.
 Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, const ConvGeometry& g,
                    const Shape& out_shape, const char* op) {
-  num_threads();  // makes sure the thread setting (and Eigen's) is initialised
+  num_threads();  // makes sure the thread setting is initialised (EFFLOW_NUM_THREADS read)
   Tensor out = Tensor::empty(out_shape, x.dtype());
   const bool grad = needs_grad(x, weight, bias);
   Tensor col;

@@ -100,8 +100,8 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
                     "-D actions; simulated tasks are driven by the 10-D pose");
   }
   const int workers = std::max(1, options.workers);
-  // Episode workers share the cores: each runs its GEMMs on cores / workers threads, so that
-  // OpenMP teams do not oversubscribe the machine and spin-wait (restored on return).
+  // Episode workers share the cores: each asks for cores / workers threads for its loops, so
+  // that together they do not oversubscribe the machine (restored on return).
   struct ThreadShare {
     int saved = num_threads();
     explicit ThreadShare(int workers) {

@@ -80,11 +80,20 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
       }
       continue;
     }
-    // A file whose defaults name the obs group's choice (policies: "../networks/equi_${obs}")
-    // is checked with every observation kind; an experiment with each of them too.
+    // A file whose defaults name the obs group's choice (policies: "../networks/equi_${obs}",
+    // itself or through a policy file it builds on) is checked with every observation kind; an
+    // experiment with each of them too.
     std::vector<std::vector<std::string>> choices = {{}};
     const bool experiment = file.parent_path().filename() == "experiments";
-    const bool names_obs = read_text(file).find("${obs}") != std::string::npos;
+    bool names_obs = read_text(file).find("${obs}") != std::string::npos;
+    if (!names_obs && !experiment) {
+      try {
+        Config::load(file.string());
+      } catch (const UserError& e) {
+        names_obs = std::string(e.what()).find("config group 'obs'") != std::string::npos;
+        if (!names_obs) throw;
+      }
+    }
     if (names_obs) choices = {{"obs=state"}, {"obs=image"}};
     if (experiment && read_text(file).find("obs/state") != std::string::npos) {
       choices.push_back({"obs=image"});
