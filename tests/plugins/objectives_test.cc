@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <numeric>
@@ -110,6 +111,42 @@ void expect_gradcheck(const Objective& o, Fixture& f, uint64_t seed) {
       f.field.parameters());
   EXPECT_TRUE(r.ok) << r.log;
   EXPECT_GT(r.checked, 0);
+}
+
+// The gradients of `loss` with respect to the field's parameters, flattened (0 for a parameter
+// the loss does not reach: b multiplies r, which most objectives never pass).
+std::vector<double> parameter_gradients(Fixture& f, const Tensor& loss) {
+  f.field.zero_grad();
+  loss.backward();
+  std::vector<double> g;
+  for (const Tensor& p : f.field.parameters()) {
+    const std::vector<double> v =
+        p.grad().defined() ? p.grad().to_vector() : std::vector<double>(p.numel(), 0.0);
+    g.insert(g.end(), v.begin(), v.end());
+  }
+  return g;
+}
+
+// detach_r: the objective make(detach) (drawing from seed `seed`) against hand_loss(detach), a
+// loss built here with v_r detached by hand or not: the same values and gradients both ways,
+// and the two gradients differ, so the r-branch does carry gradient when attached.
+void expect_detach_r_drops_the_r_gradient(
+    Fixture& f, uint64_t seed, const std::function<std::shared_ptr<Objective>(bool)>& make,
+    const std::function<Tensor(bool)>& hand_loss) {
+  std::vector<std::vector<double>> got;
+  for (bool detach : {false, true}) {
+    Rng rng(seed);
+    const Tensor loss = make(detach)->loss(f.field, f.x1, f.cond, rng, {}).total;
+    const Tensor reference = hand_loss(detach);
+    EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
+    got.push_back(parameter_gradients(f, loss));
+    const std::vector<double> want = parameter_gradients(f, reference);
+    ASSERT_EQ(got.back().size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got.back()[i], want[i], 1e-12) << detach;
+  }
+  double difference = 0;
+  for (size_t i = 0; i < got[0].size(); ++i) difference += std::abs(got[0][i] - got[1][i]);
+  EXPECT_GT(difference, 1e-3);
 }
 
 TEST(Objectives, CfmMatchesReference) {
@@ -230,17 +267,6 @@ TEST(Objectives, FaboRefusesAWarmUpLongerThanTheRun) {
 TEST(Objectives, FaboDetachRDropsTheRBranchGradient) {
   Fixture f;
   const double dt = 0.05;
-  auto gradients = [&](const Tensor& loss) {
-    f.field.zero_grad();
-    loss.backward();
-    std::vector<double> g;
-    for (const Tensor& p : f.field.parameters()) {
-      const std::vector<double> v =
-          p.grad().defined() ? p.grad().to_vector() : std::vector<double>(p.numel(), 0.0);
-      g.insert(g.end(), v.begin(), v.end());
-    }
-    return g;
-  };
   auto hand_loss = [&](bool detach) {
     Rng rng(4);
     const Tensor x0 = Tensor::randn(f.x1.shape(), rng, DType::kFloat64);
@@ -252,22 +278,14 @@ TEST(Objectives, FaboDetachRDropsTheRBranchGradient) {
     const Tensor w = square(1.0 - per_sample(t, 3));
     return mse_loss(v_t, f.x1 - x0) + mean(w * square(v_t - v_r)) * (1.0 / (dt * dt));
   };
-  std::vector<std::vector<double>> got;
-  for (bool detach : {false, true}) {
-    auto o = objective("fabo",
-                       {{"form", std::string("paper")}, {"delta_t", dt}, {"detach_r", detach}});
-    Rng rng(4);
-    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng, {}).total;
-    const Tensor reference = hand_loss(detach);
-    EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
-    got.push_back(gradients(loss));
-    const std::vector<double> want = gradients(reference);
-    ASSERT_EQ(got.back().size(), want.size());
-    for (size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got.back()[i], want[i], 1e-12) << detach;
-  }
-  double difference = 0;
-  for (size_t i = 0; i < got[0].size(); ++i) difference += std::abs(got[0][i] - got[1][i]);
-  EXPECT_GT(difference, 1e-3);
+  expect_detach_r_drops_the_r_gradient(
+      f, 4,
+      [&](bool detach) {
+        return objective("fabo", {{"form", std::string("paper")},
+                                  {"delta_t", dt},
+                                  {"detach_r", detach}});
+      },
+      hand_loss);
   try {
     objective("fabo", {{"detach_r", true}});
     ADD_FAILURE() << "the reference form accepted detach_r";
@@ -452,34 +470,13 @@ TEST(Objectives, ConsistencyFmDetachRDropsTheRBranchGradient) {
                        (1.0 - tensor(inside)) * tensor(xs);
     return mean(square(f_t - f_r)) + mean(tensor(mask) * square(v_t - v_r)) * alpha;
   };
-  auto gradients = [&](const Tensor& loss) {
-    f.field.zero_grad();
-    loss.backward();
-    std::vector<double> g;
-    for (const Tensor& p : f.field.parameters()) {
-      // b multiplies r, which consistency_fm never passes: no gradient at all.
-      const std::vector<double> v =
-          p.grad().defined() ? p.grad().to_vector() : std::vector<double>(p.numel(), 0.0);
-      g.insert(g.end(), v.begin(), v.end());
-    }
-    return g;
-  };
-  std::vector<std::vector<double>> got;
-  for (bool detach : {false, true}) {
-    auto o =
-        objective("consistency_fm", {{"delta", delta}, {"alpha", alpha}, {"detach_r", detach}});
-    Rng rng(8);
-    const Tensor loss = o->loss(f.field, f.x1, f.cond, rng, {}).total;
-    const Tensor reference = hand_loss(detach);
-    EXPECT_NEAR(loss.item(), reference.item(), 1e-12);
-    got.push_back(gradients(loss));
-    const std::vector<double> want = gradients(reference);
-    ASSERT_EQ(got.back().size(), want.size());
-    for (size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got.back()[i], want[i], 1e-12) << detach;
-  }
-  double difference = 0;
-  for (size_t i = 0; i < got[0].size(); ++i) difference += std::abs(got[0][i] - got[1][i]);
-  EXPECT_GT(difference, 1e-3);
+  expect_detach_r_drops_the_r_gradient(
+      f, 8,
+      [&](bool detach) {
+        return objective("consistency_fm",
+                         {{"delta", delta}, {"alpha", alpha}, {"detach_r", detach}});
+      },
+      hand_loss);
 }
 
 TEST(Objectives, MeanFlowMatchesReferenceWithExactJvp) {
