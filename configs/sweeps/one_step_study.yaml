@@ -6,7 +6,7 @@
 # and 5 of the final EMA weights. The arms are listed one by one (include), most informative
 # first, so that a sweep stopped part way holds the answers that matter most. One-step
 # diagnostics on the held-out demos every 1000 steps (train.diagnose_every). Two jobs side by
-# side, one thread each (a job takes about 30 minutes of one core, evaluation included):
+# side, one thread each (a job: 20-26 minutes that way, 40 s of it the evaluation):
 #   efflow collect --task stack --variant D1 --episodes 112 --seed 1 --workers 2 --out data/stack_d1.hdf5
 #   efflow collect --task lift --variant D1 --episodes 112 --seed 1 --workers 2 --out data/lift_d1.hdf5
 #   efflow collect --task stack --variant D1 --episodes 112 --seed 1 --workers 2 --task-option expert_modes=single --out data/stack_d1_single.hdf5

@@ -283,16 +283,18 @@ TEST(Threads, ParallelLoopsCoverEveryIndexOnceAndPropagateErrors) {
     });
     for (int64_t i = 0; i < n; ++i) ASSERT_EQ(hits[i].load(), 1) << "n " << n << " index " << i;
   }
-  // Two tasks that each wait for the other to start finish only if they run at once.
-  std::atomic<int> started{0};
+  // Two tasks that each wait for the other to start: both see it only if they run at once (run
+  // one after the other, the first gives up at its deadline).
+  std::atomic<int> started{0}, saw_both{0};
   parallel_tasks(2, 2, [&](int64_t) {
     started.fetch_add(1);
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
     while (started.load() < 2 && std::chrono::steady_clock::now() < deadline) {
       std::this_thread::yield();
     }
+    if (started.load() == 2) saw_both.fetch_add(1);
   });
-  EXPECT_EQ(started.load(), 2);
+  EXPECT_EQ(saw_both.load(), 2);
   // A loop inside a task runs on the task's thread.
   parallel_tasks(3, 2, [&](int64_t) {
     const std::thread::id self = std::this_thread::get_id();
