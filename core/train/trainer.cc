@@ -504,7 +504,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   char status[96];
   std::snprintf(status, sizeof status, "%lld steps, final loss %.4g", static_cast<long long>(steps),
                 outcome.final_loss);
-  progress.finish(status);
+  progress.finish(status + last_diagnostics + last_success);
   return outcome;
 }
 
