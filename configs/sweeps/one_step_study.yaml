@@ -43,4 +43,8 @@ include:
   - {policy: {prediction: clean_action,
               objective: {time_embedding_scale: 1.0, t_schedule: near_eps_mixture}},
      train: {seed: 0}}
+  # Added after the screens: time scale 1 alone (seed 0: 0.52 / 0.96 / 0.94) came close to the
+  # preset's 3 seeds, so it gets seeds 1 and 2 too.
+  - {policy: {objective: {time_embedding_scale: 1.0}}, train: {seed: 1}}
+  - {policy: {objective: {time_embedding_scale: 1.0}}, train: {seed: 2}}
 resources: {threads: 1, memory_mb: 4000, time_min: 90}
