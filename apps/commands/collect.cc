@@ -15,9 +15,9 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
-#include "efflow/data/robomimic.h"
 #include "efflow/config/config.h"
 #include "efflow/config/schema.h"
+#include "efflow/data/robomimic.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
 #include "efflow/train/progress.h"
@@ -69,7 +69,8 @@ Config task_block(const CollectArgs& args) {
 }
 
 std::shared_ptr<Task> make_task(const Config& block) {
-  return as_task_option_error([&] { return create_plugin<Task>(Registry::global(), block.root()); });
+  return as_task_option_error(
+      [&] { return create_plugin<Task>(Registry::global(), block.root()); });
 }
 
 void run_collect(const CollectArgs& args) {
@@ -146,8 +147,9 @@ void setup_collect(CLI::App& parent) {
   cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
   cmd->add_option("--seed", args->seed, "Collection seed");
   add_int_option(cmd, "--workers", args->workers, "Parallel episode workers", 1, kMaxWorkers);
-  cmd->add_option("--task-option", args->task_options,
-                  "KEY=VALUE: a parameter of the task plugin (repeatable), e.g. expert_modes=single");
+  cmd->add_option(
+      "--task-option", args->task_options,
+      "KEY=VALUE: a parameter of the task plugin (repeatable), e.g. expert_modes=single");
   cmd->callback([args] { run_collect(*args); });
 }
 

@@ -24,8 +24,10 @@ void setup_diagnose(CLI::App& parent) {
       "diagnose", "One-step diagnostics of a simulated run on its held-out demonstrations");
   cmd->add_option("run_dir", args->run_dir, "Run directory printed by efflow train")->required();
   cmd->add_option("--checkpoint", args->checkpoint, "best, final or latest");
-  add_int_list_option(cmd, "--nfe", args->nfe, "Numbers of function evaluations (default: the "
-                      "run's eval.nfe)", 1, kMaxNfe);
+  add_int_list_option(cmd, "--nfe", args->nfe,
+                      "Numbers of function evaluations (default: the "
+                      "run's eval.nfe)",
+                      1, kMaxNfe);
   cmd->callback([args] {
     std::cout << diagnose_sim_run(args->run_dir, Registry::global(), args->checkpoint, args->nfe)
               << std::endl;

@@ -90,8 +90,8 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
           "at t = 0 to data at t = 1 (cfm, fabo, consistency_fm); " +
           components_.objective_label + " does not declare one");
     }
-    velocity_ = std::make_shared<CleanActionVelocity>(components_.field,
-                                                      components_.prediction.clamp);
+    velocity_ =
+        std::make_shared<CleanActionVelocity>(components_.field, components_.prediction.clamp);
   } else {
     velocity_ = components_.field;
   }

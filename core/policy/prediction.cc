@@ -16,8 +16,7 @@ std::string to_string(PredictionTarget target) {
   return target == PredictionTarget::kCleanAction ? "clean_action" : "velocity";
 }
 
-CleanActionVelocity::CleanActionVelocity(std::shared_ptr<const VelocityField> network,
-                                         double clamp)
+CleanActionVelocity::CleanActionVelocity(std::shared_ptr<const VelocityField> network, double clamp)
     : network_(std::move(network)), clamp_(clamp) {
   EFFLOW_CHECK(network_) << "CleanActionVelocity: no network";
   EFFLOW_CHECK(clamp_ > 0 && clamp_ < 1) << "CleanActionVelocity: clamp " << clamp_;

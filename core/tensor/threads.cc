@@ -102,9 +102,8 @@ class Pool {
     {
       std::unique_lock<std::mutex> lock(mutex_);
       open_ = false;  // a helper waking up now finds the job closed
-      finished_.wait(lock, [&] {
-        return done_.load(std::memory_order_acquire) == count && active_ == 0;
-      });
+      finished_.wait(
+          lock, [&] { return done_.load(std::memory_order_acquire) == count && active_ == 0; });
       error = error_;
       error_ = nullptr;
       task_ = nullptr;

@@ -138,8 +138,7 @@ class DemoDataSource : public DataSource {
     if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {
       throw UserError("'" + options.path + "': data.demos is " + std::to_string(options.demos) +
                       " but mask/" + options.mask + " has only " +
-                      std::to_string(windows_->demos().size()) +
-                      " demos");
+                      std::to_string(windows_->demos().size()) + " demos");
     }
     const Shape& action_shape = windows_->step_shape("actions");
     if (action_shape != Shape{kTaskActionDim}) {

@@ -133,8 +133,8 @@ std::string one_step_diagnostics_summary(const OneStepDiagnostics& d) {
   std::string out;
   char text[64];
   if (!d.per_time.empty()) {
-    std::snprintf(text, sizeof text, "1-step mse %.3g", d.per_time.front().bias +
-                                                            d.per_time.front().variance);
+    std::snprintf(text, sizeof text, "1-step mse %.3g",
+                  d.per_time.front().bias + d.per_time.front().variance);
     out = text;
   }
   for (const OneStepSampleError& s : d.per_nfe) {

@@ -370,8 +370,7 @@ std::string diagnose_sim_run(const std::string& run_dir, const Registry& registr
       {"windows", probe.windows()},
       {"draws", options.draws},
       {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))},
-      {"seconds",
-       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}};
+      {"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}};
   return j.dump(2);
 }
 

@@ -156,16 +156,19 @@ void check_policy_options(const Config& config, const Registry& registry) {
   const ConfigNode& block = policy.at("objective");
   const auto objective = create_plugin<Objective>(registry, block);
   const ConfigNode* train = config.find("train");
-  const int64_t steps =
-      experiment_schema().sections().at("train").params(train ? *train : ConfigNode()).get_int(
-          "steps");
+  const int64_t steps = experiment_schema()
+                            .sections()
+                            .at("train")
+                            .params(train ? *train : ConfigNode())
+                            .get_int("steps");
   with_block_context(block, [&] { objective->check_run_length(steps); });
   if (field_prediction(policy).target == PredictionTarget::kCleanAction &&
       !objective->supports_clean_action_prediction()) {
     policy.at("prediction")
-        .fail("clean_action needs a flow-matching objective whose path runs from noise at t = 0 "
-              "to data at t = 1 (cfm, fabo, consistency_fm); objective '" +
-              block.at("type").as_string() + "' is not one");
+        .fail(
+            "clean_action needs a flow-matching objective whose path runs from noise at t = 0 "
+            "to data at t = 1 (cfm, fabo, consistency_fm); objective '" +
+            block.at("type").as_string() + "' is not one");
   }
 }
 
@@ -181,8 +184,9 @@ void validate_experiment(const Config& config, const Registry& registry) {
   if (is_toy_experiment(config, registry)) {
     if (const ConfigNode* every = config.find("train.diagnose_every");
         every && every->as_int() > 0) {
-      every->fail("the one-step diagnostics measure on held-out demonstrations (mask/valid); a "
-                  "toy task has none: set 0");
+      every->fail(
+          "the one-step diagnostics measure on held-out demonstrations (mask/valid); a "
+          "toy task has none: set 0");
     }
     resolve_plugin(registry, ToyTask::kKind, block);  // unknown name or bad parameters fail here
     if (const ConfigNode* variant = block.find("variant")) {

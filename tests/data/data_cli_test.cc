@@ -162,8 +162,9 @@ TEST_F(DataCliTest, CollectWithABadOptionLeavesAnExistingFileAsItWas) {
 TEST_F(DataCliTest, CollectTaskOptionsAreCheckedAndRecorded) {
   const fs::path out = dir_ / "out/demos.hdf5";
   auto collect = [&](const std::string& option) {
-    return std::vector<std::string>{"collect", "--task", "lift", "--variant", "D0", "--episodes",
-                                    "1", "--task-option", option, "--out", out.string()};
+    return std::vector<std::string>{"collect", "--task",     "lift",      "--variant",
+                                    "D0",      "--episodes", "1",         "--task-option",
+                                    option,    "--out",      out.string()};
   };
   expect_refused(collect("expert_modes=sngle"),
                  "--task-option 'expert_modes=sngle': expert_modes: expected one of 'both', "

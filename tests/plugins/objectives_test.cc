@@ -241,14 +241,15 @@ TEST(Objectives, FaboLambdaScheduleScalesTheAccelerationWeight) {
   EXPECT_NEAR(switched->loss(f.field, f.x1, f.cond, after, {.step = 5}).total.item(),
               fabo_reference(f, 3, false, 0.01, 1.0, 1.0), 1e-14);
   Rng plain_rng(3);
-  for (const auto& [name, term] : objective("fabo")->loss(f.field, f.x1, f.cond, plain_rng, {}).terms) {
+  for (const auto& [name, term] :
+       objective("fabo")->loss(f.field, f.x1, f.cond, plain_rng, {}).terms) {
     EXPECT_NE(name, "lambda_factor");
   }
 }
 
 TEST(Objectives, FaboRefusesAWarmUpLongerThanTheRun) {
-  auto o = objective("fabo", {{"lambda_warmup_steps", int64_t{100}},
-                              {"lambda_ramp_steps", int64_t{50}}});
+  auto o = objective("fabo",
+                     {{"lambda_warmup_steps", int64_t{100}}, {"lambda_ramp_steps", int64_t{50}}});
   EXPECT_NO_THROW(o->check_run_length(150));
   EXPECT_NO_THROW(o->check_run_length(0));  // length unknown
   try {
@@ -281,9 +282,8 @@ TEST(Objectives, FaboDetachRDropsTheRBranchGradient) {
   expect_detach_r_drops_the_r_gradient(
       f, 4,
       [&](bool detach) {
-        return objective("fabo", {{"form", std::string("paper")},
-                                  {"delta_t", dt},
-                                  {"detach_r", detach}});
+        return objective("fabo",
+                         {{"form", std::string("paper")}, {"delta_t", dt}, {"detach_r", detach}});
       },
       hand_loss);
   try {
@@ -329,7 +329,9 @@ TEST(FlowTimes, SchedulesDrawWhatTheyDocument) {
             sample_flow_time(64, 0.02, b, DType::kFloat64).to_vector());
 
   FlowTimeDistribution logit{.kind = FlowTimeDistribution::Kind::kLogitNormal,
-                             .eps = 0.01, .logit_mean = -1.0, .logit_std = 0.5};
+                             .eps = 0.01,
+                             .logit_mean = -1.0,
+                             .logit_std = 0.5};
   Rng rng(8);
   double sum_logit = 0, sum_sq = 0;
   for (double t : logit.sample(kN, rng, DType::kFloat64).to_vector()) {
@@ -344,7 +346,9 @@ TEST(FlowTimes, SchedulesDrawWhatTheyDocument) {
   EXPECT_NEAR(std::sqrt(sum_sq / kN - mean_logit * mean_logit), 0.5, 0.01);
 
   FlowTimeDistribution mixture{.kind = FlowTimeDistribution::Kind::kNearEpsMixture,
-                               .eps = 0.01, .near_eps_fraction = 0.3, .near_eps_width = 0.05};
+                               .eps = 0.01,
+                               .near_eps_fraction = 0.3,
+                               .near_eps_width = 0.05};
   int64_t near = 0;
   for (double t : mixture.sample(kN, rng, DType::kFloat64).to_vector()) {
     ASSERT_GE(t, 0.01);
@@ -363,20 +367,19 @@ TEST(CleanActionPrediction, VelocityAndOneStepEstimateFollowTheFormula) {
   const CleanActionVelocity velocity(network, 0.1);
   Rng rng(9);
   const Tensor x = Tensor::randn({kB, kT, kA}, rng, DType::kFloat64);
-  const Tensor t = Tensor::from_vector({kB}, std::span<const double>(std::vector<double>{
-                                                 0.01, 0.5, 0.95}));
-  const std::vector<double> got = velocity.forward(x, t, f.cond).to_vector(),
-                            xs = x.to_vector(), tv = t.to_vector();
+  const Tensor t =
+      Tensor::from_vector({kB}, std::span<const double>(std::vector<double>{0.01, 0.5, 0.95}));
+  const std::vector<double> got = velocity.forward(x, t, f.cond).to_vector(), xs = x.to_vector(),
+                            tv = t.to_vector();
   const std::vector<double> estimate = one_step_estimate(velocity, x, t, f.cond).to_vector();
   for (int64_t b = 0; b < kB; ++b) {
-    const std::vector<double> out =
-        f.field.eval(f.row(x, b, kD), tv[b], f.row(f.cond, b, kC), 0);
+    const std::vector<double> out = f.field.eval(f.row(x, b, kD), tv[b], f.row(f.cond, b, kC), 0);
     const double divisor = std::max(1.0 - tv[b], 0.1);
     for (int64_t i = 0; i < kD; ++i) {
       EXPECT_NEAR(got[b * kD + i], (out[i] - xs[b * kD + i]) / divisor, 1e-12);
       // 1 - t = 0.05 < clamp at t = 0.95: the estimate stops short of F.
-      const double want = b < 2 ? out[i]
-                                : xs[b * kD + i] + (1 - tv[b]) * (out[i] - xs[b * kD + i]) / 0.1;
+      const double want =
+          b < 2 ? out[i] : xs[b * kD + i] + (1 - tv[b]) * (out[i] - xs[b * kD + i]) / 0.1;
       EXPECT_NEAR(estimate[b * kD + i], want, 1e-12);
     }
   }

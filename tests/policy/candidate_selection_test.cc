@@ -10,19 +10,14 @@
 #include <memory>
 #include <set>
 
+#include "../support/no_condition_encoder.h"
+
 namespace efflow {
 namespace {
 
 constexpr int64_t kCandidates = 5, kHorizon = 16, kActionDim = 2;
 
-// An unconditional task: no observations, no condition.
-class NoCondition : public Encoder {
- public:
-  std::string type_name() const override { return "NoCondition"; }
-  void build(const PolicyShapes&, Rng&) override {}
-  ConditionSpec condition_spec() const override { return {0, 1}; }
-  Tensor forward(const TensorDict&) const override { return Tensor(); }
-};
+using test_support::NoCondition;
 
 class UnusedField : public VelocityField {
  public:

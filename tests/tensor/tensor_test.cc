@@ -326,8 +326,8 @@ TEST(Threads, ParallelLoopsCoverEveryIndexOnceAndPropagateErrors) {
 TEST(Threads, SplitProductsEqualTheWholeOneBitForBit) {
   const int original = num_threads();
   for (DType dtype : {DType::kFloat32, DType::kFloat64}) {
-    for (const auto& [rows, inner, cols] : std::vector<std::array<int64_t, 3>>{
-             {256, 256, 256}, {1000, 67, 129}, {301, 512, 40}}) {
+    for (const auto& [rows, inner, cols] :
+         std::vector<std::array<int64_t, 3>>{{256, 256, 256}, {1000, 67, 129}, {301, 512, 40}}) {
       Rng rng(5);
       const Tensor a = Tensor::randn({rows, inner}, rng, dtype);
       const Tensor w = Tensor::randn({cols, inner}, rng, dtype);

@@ -12,9 +12,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 
+#include "../support/no_condition_encoder.h"
 #include "efflow/policy/pose.h"
 #include "efflow/registry/registry.h"
 #include "efflow/tensor/ops.h"
@@ -24,13 +25,7 @@ namespace {
 
 constexpr int64_t kWindows = 6, kHorizon = 4;
 
-class NoCondition : public Encoder {
- public:
-  std::string type_name() const override { return "NoCondition"; }
-  void build(const PolicyShapes&, Rng&) override {}
-  ConditionSpec condition_spec() const override { return {0, 1}; }
-  Tensor forward(const TensorDict&) const override { return Tensor(); }
-};
+using test_support::NoCondition;
 
 // v = (target - x) / (1 - t) with a constant target, or v = 0.
 class KnownField : public VelocityField {

@@ -290,8 +290,8 @@ TEST_F(ReportTest, OneStepDiagnosticsTableAndCurves) {
     EXPECT_TRUE(fs::exists(dir_ / "report" / figure)) << figure;
   }
   const std::string plain = write_run(dir_ / "plain", 0, 64, {0.5}, {0.3}).string();
-  const std::string without = slurp(write_runs_report({plain}, (dir_ / "plain_report").string())
-                                        .markdown);
+  const std::string without =
+      slurp(write_runs_report({plain}, (dir_ / "plain_report").string()).markdown);
   EXPECT_EQ(without.find("One-step diagnostics"), std::string::npos) << without;
 }
 
