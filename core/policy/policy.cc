@@ -85,10 +85,8 @@ Policy::Policy(PolicyComponents components, PolicyShapes shapes, Rng& rng)
   network_ = std::make_shared<PolicyNetwork>(components_.encoder, components_.field, shapes_);
   if (components_.prediction.target == PredictionTarget::kCleanAction) {
     if (!components_.objective->supports_clean_action_prediction()) {
-      throw UserError(
-          "prediction: clean_action needs a flow-matching objective whose path runs from noise "
-          "at t = 0 to data at t = 1 (cfm, fabo, consistency_fm); " +
-          components_.objective_label + " does not declare one");
+      throw UserError("prediction: " + clean_action_requirement() + "; " +
+                      components_.objective_label + " does not declare one");
     }
     velocity_ =
         std::make_shared<CleanActionVelocity>(components_.field, components_.prediction.clamp);

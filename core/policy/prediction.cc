@@ -16,6 +16,11 @@ std::string to_string(PredictionTarget target) {
   return target == PredictionTarget::kCleanAction ? "clean_action" : "velocity";
 }
 
+std::string clean_action_requirement() {
+  return "clean_action needs a flow-matching objective whose path runs from noise at t = 0 to "
+         "data at t = 1 (cfm, fabo, consistency_fm)";
+}
+
 CleanActionVelocity::CleanActionVelocity(std::shared_ptr<const VelocityField> network, double clamp)
     : network_(std::move(network)), clamp_(clamp) {
   EFFLOW_CHECK(network_) << "CleanActionVelocity: no network";

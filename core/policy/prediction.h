@@ -31,6 +31,9 @@ struct FieldPrediction {
 // "velocity" or "clean_action"; throws UserError naming the value otherwise.
 EFFLOW_EXPORT PredictionTarget prediction_target_from_string(const std::string& name);
 EFFLOW_EXPORT std::string to_string(PredictionTarget target);
+// What a clean-action prediction asks of the objective, for the errors that refuse it (the
+// config check and the Policy itself).
+EFFLOW_EXPORT std::string clean_action_requirement();
 
 // The velocity of a network F that predicts clean actions (time in the flow convention:
 // t = 0 noise, t = 1 data). It holds no parameters: the network stays registered where it is

@@ -165,10 +165,8 @@ void check_policy_options(const Config& config, const Registry& registry) {
   if (field_prediction(policy).target == PredictionTarget::kCleanAction &&
       !objective->supports_clean_action_prediction()) {
     policy.at("prediction")
-        .fail(
-            "clean_action needs a flow-matching objective whose path runs from noise at t = 0 "
-            "to data at t = 1 (cfm, fabo, consistency_fm); objective '" +
-            block.at("type").as_string() + "' is not one");
+        .fail(clean_action_requirement() + "; objective '" + block.at("type").as_string() +
+              "' is not one");
   }
 }
 
