@@ -68,6 +68,14 @@ ConfigSchema eval_schema() {
   s.field({"extra_nfe", ParamType::kIntList, std::vector<int64_t>{},
            "simulated tasks: numbers of function evaluations of extra_sampler",
            ParamDomain::between(1, 10000)});
+  s.field({"slow_nfe", ParamType::kInt, int64_t{0},
+           "simulated tasks: NFEs of at least this many (any sampler) are evaluated during "
+           "training only every slow_every steps, and at the end; 0 = none is slow",
+           ParamDomain::between(0, 10000)});
+  s.field({"slow_every", ParamType::kInt, int64_t{0},
+           "simulated tasks: training steps between evaluations of the slow NFEs (a multiple of "
+           "eval.every); 0 = only at the end",
+           ParamDomain::between(0, 1e9)});
   return s;
 }
 EFFLOW_CONFIG_SECTION("eval", eval_schema);
@@ -209,6 +217,30 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   return result;
 }
 
+void check_eval_schedule(const Config& config) {
+  const ConfigNode* section = config.find("eval");
+  if (!section) return;
+  const Params p = experiment_schema().sections().at("eval").params(*section);
+  const int64_t every = p.get_int("every"), slow_every = p.get_int("slow_every");
+  const int slow_nfe = static_cast<int>(p.get_int("slow_nfe"));
+  if (slow_every > 0 && (every == 0 || slow_every % every != 0)) {
+    section->at("slow_every")
+        .fail("expected a multiple of eval.every (" + std::to_string(every) +
+              "), so that the slow NFEs run at evaluations that happen");
+  }
+  if (slow_nfe <= 0 || every == 0) return;
+  bool any_fast = false;
+  for (int64_t n : p.get_int_list("nfe")) any_fast = any_fast || n < slow_nfe;
+  if (section->find("extra_sampler")) {
+    for (int64_t n : p.get_int_list("extra_nfe")) any_fast = any_fast || n < slow_nfe;
+  }
+  if (!any_fast) {
+    section->at("slow_nfe").fail(
+        "every NFE of eval.nfe and eval.extra_nfe is slow at this value, so the evaluations "
+        "between eval.slow_every would run nothing: raise it, or set eval.every to slow_every");
+  }
+}
+
 SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment) {
   EFFLOW_CHECK(!experiment.is_toy()) << "sim_evaluation of a toy experiment";
   const ConfigNode* section = config.find("eval");
@@ -244,6 +276,9 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   } else if (!p.get_int_list("extra_nfe").empty()) {
     section->at("extra_nfe").fail("given without eval.extra_sampler");
   }
+  check_eval_schedule(config);
+  e.slow_nfe = static_cast<int>(p.get_int("slow_nfe"));
+  e.slow_every = p.get_int("slow_every");
   e.features = experiment.data->observation_features();
   // Up to 64 windows spread evenly over the training rows (the same ones at every evaluation),
   // at eval.velocity_nfe steps or along the first evaluated chain when it is longer (DDPM's
@@ -259,11 +294,27 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   return e;
 }
 
-std::vector<RolloutResult> SimEvaluation::run(const Policy& policy) const {
-  std::vector<RolloutResult> results = run_rollouts(policy, features, make_task, options);
-  if (extra_sampler && !extra_nfe.empty()) {
-    RolloutOptions extra = options;
-    extra.nfe = extra_nfe;
+bool SimEvaluation::runs_nfe(int nfe, std::optional<int64_t> step) const {
+  if (!step || slow_nfe <= 0 || nfe < slow_nfe) return true;
+  return slow_every > 0 && *step % slow_every == 0;
+}
+
+std::vector<RolloutResult> SimEvaluation::run(const Policy& policy,
+                                              std::optional<int64_t> step) const {
+  auto due = [&](const std::vector<int>& all) {
+    std::vector<int> kept;
+    for (int n : all) {
+      if (runs_nfe(n, step)) kept.push_back(n);
+    }
+    return kept;
+  };
+  std::vector<RolloutResult> results;
+  RolloutOptions own = options;
+  own.nfe = due(options.nfe);
+  if (!own.nfe.empty()) results = run_rollouts(policy, features, make_task, own);
+  RolloutOptions extra = options;
+  extra.nfe = due(extra_nfe);
+  if (extra_sampler && !extra.nfe.empty()) {
     for (RolloutResult& r : run_rollouts(policy.with_sampler(extra_sampler, extra_sampler_label),
                                          features, make_task, extra)) {
       r.sampler = extra_sampler_type;

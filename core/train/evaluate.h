@@ -59,6 +59,11 @@ struct SimEvaluation {
   std::string extra_sampler_type;
   std::string extra_sampler_label;  // PluginComponent::label(), for its errors
   std::vector<int> extra_nfe;
+  // NFEs of at least `slow_nfe` (any sampler; 0 = none) are evaluated only every `slow_every`
+  // training steps (0 = only at the end) and at the end: a DDPM chain of 100 costs ~100x a
+  // one-step decision, so a sweep can afford it at a few evaluations, not at every one.
+  int slow_nfe = 0;
+  int64_t slow_every = 0;
   std::vector<ObservationFeature> features;
   std::function<std::shared_ptr<Task>()> make_task;
   // The velocity change along the sampling path (policy/metrics.h) at `velocity_nfe` steps of
@@ -67,10 +72,19 @@ struct SimEvaluation {
   // learned paths are, beside the success rate.
   TensorDict velocity_observations;  // [K, To, ...] raw
   int velocity_nfe = 10;
-  EFFLOW_EXPORT std::vector<RolloutResult> run(const Policy& policy) const;
+  // The rollouts of every NFE (the policy's sampler, then the extra one), in that order. With
+  // `step` (an evaluation during training, not the last) the slow NFEs run only when `step` is a
+  // multiple of slow_every.
+  EFFLOW_EXPORT std::vector<RolloutResult> run(const Policy& policy,
+                                               std::optional<int64_t> step = std::nullopt) const;
+  // Whether an evaluation at training step `step` (nullopt: the end) runs `nfe`.
+  EFFLOW_EXPORT bool runs_nfe(int nfe, std::optional<int64_t> step) const;
   // NaN when velocity_nfe < 2 (one step has no change to measure) or there are no windows.
   EFFLOW_EXPORT double velocity_change(const Policy& policy) const;
 };
+// eval.slow_every a multiple of eval.every, and eval.slow_nfe leaving some NFE to run at every
+// evaluation; UserError naming the key. Part of validate_experiment for simulated tasks.
+EFFLOW_EXPORT void check_eval_schedule(const Config& config);
 EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
 // {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.
 EFFLOW_EXPORT std::string rollout_summary_text(const std::vector<RolloutResult>& results);

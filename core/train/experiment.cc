@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "efflow/config/schema.h"
+#include "efflow/train/evaluate.h"
 
 namespace efflow {
 namespace {
@@ -198,6 +199,7 @@ void validate_experiment(const Config& config, const Registry& registry) {
     resolve_plugin(registry, Task::kKind, plugin);
     sim_variant(config, *create_plugin<Task>(registry, plugin));
     demo_options(config);
+    check_eval_schedule(config);
   }
 }
 

@@ -388,10 +388,12 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   TrainOutcome outcome;
   outcome.run_dir = run_dir;
   // Rollouts of the evaluated (EMA) policy: a metrics line, and checkpoints/best.h5 when the
-  // success rate at the first NFE improves.
+  // success rate at the first NFE improves (at the evaluations that run it: eval.slow_nfe).
   auto evaluate_now = [&](int64_t step) {
     const auto start = std::chrono::steady_clock::now();
-    const std::vector<RolloutResult> results = evaluation->run(evaluated);
+    const std::optional<int64_t> during =
+        step == steps ? std::nullopt : std::optional<int64_t>(step);
+    const std::vector<RolloutResult> results = evaluation->run(evaluated, during);
     const double velocity_change = evaluation->velocity_change(evaluated);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -402,6 +404,10 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                            {"eval_s", seconds}};
     if (std::isfinite(velocity_change)) line["velocity_change"] = velocity_change;
     metrics << line.dump() << "\n" << std::flush;
+    const std::vector<int>& first = evaluation->options.nfe;
+    if (results.empty() || (!first.empty() && !evaluation->runs_nfe(first.front(), during))) {
+      return;
+    }
     const double score = results.front().success_rate;
     char text[48];
     std::snprintf(text, sizeof text, " | success %.2f", score);

@@ -16,6 +16,7 @@
 #include "efflow/data/robomimic.h"
 #include "efflow/data/sequence_dataset.h"
 #include "efflow/equi/image_rotation.h"
+#include "efflow/nn/serialize.h"
 #include "efflow/policy/pose.h"
 #include "efflow/train/collect.h"
 #include "efflow/train/evaluate.h"
@@ -643,6 +644,69 @@ TEST_F(DemoDataSourceTest, DiffusionPolicyIsEvaluatedWithItsChainAndWithDdim) {
   ten.nfe = {10};
   EXPECT_THROW(evaluate_sim_run(run.string(), registry, ten), UserError);
   fs::remove_all(run);
+}
+
+// eval.slow_nfe / eval.slow_every: the DDPM chain runs at every second evaluation and at the
+// end, DDIM at every one; a slow_every that no evaluation reaches is refused naming the key.
+TEST_F(DemoDataSourceTest, SlowNfesRunOnlyEverySlowEveryStepsAndAtTheEnd) {
+  const std::string path = write("slow", lift_demos());
+  const fs::path run =
+      fs::temp_directory_path() / ("efflow_sim_slow_" + std::to_string(::getpid()));
+  fs::remove_all(run);
+  const std::vector<std::string> base = {
+      "task=lift_d0",        "policy=dp_c",          "data.path=" + path,
+      "policy.velocity_field.down_dims=[8,16]",      "train.steps=5",
+      "train.warmup_steps=1", "eval.episodes=1",     "eval.max_steps=8",
+      "eval.every=1",        "eval.slow_nfe=50"};
+  const std::string experiment =
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
+  const Registry& registry = Registry::global();
+  std::vector<std::string> overrides = base;
+  overrides.push_back("eval.slow_every=2");
+  const Config config = Config::load(experiment, overrides);
+  validate_experiment(config, registry);
+  train_experiment(config, registry, run.string());
+  std::ifstream metrics(run / "metrics.jsonl");
+  std::vector<int64_t> chain_steps, ddim_steps;
+  for (std::string line; std::getline(metrics, line);) {
+    const auto j = nlohmann::json::parse(line);
+    if (!j.contains("eval")) continue;
+    if (j["eval"].contains("success_nfe100")) chain_steps.push_back(j["step"]);
+    if (j["eval"].contains("success_ddim_nfe10")) ddim_steps.push_back(j["step"]);
+  }
+  EXPECT_EQ(chain_steps, (std::vector<int64_t>{2, 4, 5}));
+  EXPECT_EQ(ddim_steps, (std::vector<int64_t>{1, 2, 3, 4, 5}));
+  // best.h5 follows the first NFE (the chain), so it comes from an evaluation that ran it.
+  EXPECT_EQ(nn::Archive::load((run / "checkpoints" / "best.h5").string()).int_attribute("step") %
+                2,
+            0);
+  // efflow eval is one evaluation at the end: every NFE runs.
+  const auto both = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
+  EXPECT_EQ(both["results"].size(), 2u);
+  fs::remove_all(run);
+
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"eval.every=2", "eval.slow_every=3"}, {"eval.slow_every=0", "eval.slow_nfe=5"}};
+  for (const auto& [other, bad] : cases) {
+    std::vector<std::string> wrong = base;
+    wrong.insert(wrong.end(), {other, bad});
+    const Config config = Config::load(experiment, wrong);
+    try {
+      validate_experiment(config, registry);
+      ADD_FAILURE() << bad << " passed validation";
+    } catch (const UserError& e) {
+      const std::string key = bad.substr(0, bad.find('='));
+      EXPECT_NE(std::string(e.what()).find(key + ": "), std::string::npos) << e.what();
+    }
+    try {
+      train_experiment(config, registry, run.string());
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const UserError& e) {
+      const std::string key = bad.substr(0, bad.find('='));
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(run)) << bad;
+  }
 }
 
 }  // namespace
