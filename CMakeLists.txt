@@ -81,7 +81,7 @@ endif()
 
 # --- install + package config so out-of-tree plugins can find_package(efflow) ---
 include(CMakePackageConfigHelpers)
-install(TARGETS efflow_core EXPORT efflowTargets
+install(TARGETS efflow_core efflow_runtime EXPORT efflowTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}

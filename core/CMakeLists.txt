@@ -15,7 +15,7 @@ target_link_libraries(efflow_core
   PUBLIC Eigen3::Eigen
   PRIVATE ${CMAKE_DL_LIBS} Threads::Threads)
 
-foreach(folder tensor nn equi policy registry config data sim train)
+foreach(folder tensor nn equi policy registry config data sim runtime train)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/CMakeLists.txt)
     add_subdirectory(${folder})
   endif()

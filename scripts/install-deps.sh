@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian package efflow needs to build, test and benchmark (slurm-wlm and munge:
-# the one-node cluster of scripts/local-slurm.sh that the Slurm sweep tests run on).
+# the one-node cluster of scripts/local-slurm.sh that the Slurm sweep tests run on; python3 and
+# numpy: the runtime's Python binding and its test).
 # One list, used by README.md and .ci/run alike. Pass --with-peers to also install
 # python3-torch and python3-h5py (only for benchmarks and regenerating test fixtures).
 set -euo pipefail
@@ -11,6 +12,7 @@ build_packages=(
   libyaml-cpp-dev libhdf5-dev libcli11-dev nlohmann-json3-dev libplplot-dev plplot-driver-cairo
   libgtest-dev libgmock-dev libbenchmark-dev
   slurm-wlm slurm-client munge
+  python3 python3-numpy
 )
 peer_packages=(python3-torch python3-h5py python3-numpy)
 

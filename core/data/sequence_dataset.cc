@@ -147,23 +147,6 @@ TensorDict SequenceDataset::batch(std::span<const int64_t> indices) const {
   return out;
 }
 
-void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top, int64_t left,
-                     int64_t size, float* out) {
-  EFFLOW_CHECK(shape.size() == 3 && top >= 0 && left >= 0 && top + size <= shape[0] &&
-               left + size <= shape[1])
-      << "image_patch_chw: patch " << size << " at (" << top << ", " << left << ") of an image "
-      << shape_string(shape);
-  const int64_t width = shape[1], channels = shape[2];
-  for (int64_t ch = 0; ch < channels; ++ch) {
-    float* plane = out + ch * size * size;
-    for (int64_t y = 0; y < size; ++y) {
-      const uint8_t* from = hwc + ((top + y) * width + left) * channels + ch;
-      float* to = plane + y * size;
-      for (int64_t x = 0; x < size; ++x) to[x] = from[x * channels] * (1.0f / 255.0f);
-    }
-  }
-}
-
 void rotated_image_patch_chw(const uint8_t* hwc, const Shape& shape, double angle_rad, int64_t top,
                              int64_t left, int64_t size, float* out) {
   EFFLOW_CHECK(shape.size() == 3 && top >= 0 && left >= 0 && top + size <= shape[0] &&

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "efflow/data/robomimic.h"
+#include "efflow/policy/observation.h"
 #include "efflow/policy/shapes.h"
 #include "efflow/tensor/tensor.h"
 #include "efflow_export.h"
@@ -37,10 +38,8 @@ struct SequenceOptions {
 // pad_after (none when that range is empty).
 EFFLOW_EXPORT std::vector<int64_t> window_starts(int64_t length, const SequenceOptions& options);
 
-// One image, rows [H, W, C] of bytes (`hwc` of shape {H, W, C}), cut to the size x size patch
-// whose top-left pixel is (top, left), as [C, size, size] floats in [0, 1] at `out`.
-EFFLOW_EXPORT void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64_t top,
-                                   int64_t left, int64_t size, float* out);
+// image_patch_chw (policy/observation.h) cuts the straight patch.
+using efflow::image_patch_chw;
 // The same patch of the image turned by `angle_rad` about its centre: out(p) = in(R^-1 p),
 // bilinear, zeros where the source falls outside.
 EFFLOW_EXPORT void rotated_image_patch_chw(const uint8_t* hwc, const Shape& shape, double angle_rad,

@@ -38,6 +38,9 @@ class EFFLOW_EXPORT CandidateSelectionRuntime {
   // observations: one decision's history [1, To, ...]. Returns the actions to execute
   // [execute, Da] in raw units.
   Tensor act(const TensorDict& observations);
+  // The NFE of the next decisions (the sampler checks it when it samples).
+  void set_nfe(int nfe) { options_.nfe = nfe; }
+  const CandidateSelectionOptions& options() const { return options_; }
   const Tensor& last_prediction() const { return previous_; }  // [Tp, Da]
   int64_t last_choice() const { return last_choice_; }
 

@@ -2,8 +2,9 @@
 // scripted experts collect demonstrations from. Tasks are plugins (kind "task"); the shared
 // machinery of the Bullet tasks (world, Panda, IK, controller, renderer) lives beside this file.
 //
-// Depends on: efflow/tensor/error.h only. Observations are plain float/uint8 arrays so that
-// sim code needs no tensors; the policy side converts them.
+// Depends on: efflow/tensor/error.h and the observation types of policy/observation.h.
+// Observations are plain float/uint8 arrays so that sim code needs no tensors; the policy side
+// converts them.
 #pragma once
 
 #include <cstdint>
@@ -13,20 +14,11 @@
 #include <string>
 #include <vector>
 
+#include "efflow/policy/observation.h"
 #include "efflow/tensor/error.h"
 #include "efflow_export.h"
 
 namespace efflow {
-
-// One named observation: row-major values with a shape. Exactly one of `f32` / `u8` is used
-// (images are uint8 [H, W, 3], everything else float32).
-struct ObservationArray {
-  std::vector<int64_t> shape;
-  std::vector<float> f32;
-  std::vector<uint8_t> u8;
-  bool is_image() const { return !u8.empty(); }
-};
-using ObservationDict = std::map<std::string, ObservationArray>;
 
 // An RGB image, row-major, 3 bytes per pixel.
 struct Image {
@@ -36,23 +28,6 @@ struct Image {
 };
 
 class Task;
-
-// How a low-dim observation turns when the scene turns about the vertical axis (the symmetry
-// of the equivariant policies), so that the policy side can type it:
-//   kPosition      [3]: (x, y) turn as a planar vector, z stays
-//   kQuaternion    [4]: (x, y, z, w) of an orientation; it turns at half the angle, so the
-//                  policy converts it to the first two rows of its matrix (column pairs turn)
-//   kPlanarPoints  [N, 2]: N planar vectors
-//   kInvariant     any shape: unchanged (gripper opening)
-//   kNotEquivariant: changes with the scene in no fixed way (joint angles of the arm, whose
-//                  base does not turn): an equivariant encoder refuses it
-enum class ObservationSymmetry {
-  kPosition,
-  kQuaternion,
-  kPlanarPoints,
-  kInvariant,
-  kNotEquivariant
-};
 
 // A scripted demonstrator. It keeps its own phase between calls and draws its random choices
 // (grasp, approach, timing) from the seed it was made with.

@@ -53,22 +53,6 @@ class ToyDataSource : public DataSource {
   ToyBatch data_;
 };
 
-const char* symmetry_name(ObservationSymmetry s) {
-  switch (s) {
-    case ObservationSymmetry::kPosition:
-      return "position";
-    case ObservationSymmetry::kQuaternion:
-      return "quaternion";
-    case ObservationSymmetry::kPlanarPoints:
-      return "planar points";
-    case ObservationSymmetry::kInvariant:
-      return "invariant";
-    case ObservationSymmetry::kNotEquivariant:
-      return "not equivariant";
-  }
-  return "?";
-}
-
 // The reference's action plan for the 10-D pose: (x, y) one symmetric range, z min-max,
 // rotation rows and gripper as they are.
 NormalizationPlan pose10_plan() { return NormalizationPlan::pose10(); }
@@ -292,73 +276,6 @@ std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& task, Rng& rng) 
 std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
                                                   const Task& task) {
   return std::make_unique<DemoDataSource>(options, task);
-}
-
-ObservationFeature observation_feature(const std::string& key, ObservationSymmetry symmetry,
-                                       const Shape& raw_shape) {
-  ObservationFeature f;
-  f.key = key;
-  f.symmetry = symmetry;
-  f.raw_shape = raw_shape;
-  const int64_t n = shape_numel(raw_shape);
-  auto expect = [&](bool ok, const std::string& what) {
-    if (!ok) {
-      throw UserError("observation '" + key + "' (" + symmetry_name(symmetry) + "): expected " +
-                      what + ", got shape " + shape_string(raw_shape));
-    }
-  };
-  switch (symmetry) {
-    case ObservationSymmetry::kPosition:
-      expect(raw_shape == Shape{3}, "[3]");
-      f.feature_shape = {3};
-      f.layout = PlanarLayout{{{0, 1}}, {2}};
-      f.plan.symmetric_pairs = {{0, 1}};
-      f.plan.min_max = {2};
-      break;
-    case ObservationSymmetry::kQuaternion:
-      expect(raw_shape == Shape{4}, "[4] (x, y, z, w)");
-      f.feature_shape = {kRotation6dDim};
-      // Rows (R00 R01 R02), (R10 R11 R12): the column pairs (R0j, R1j) turn; unchanged by the
-      // normaliser, as the reference leaves rotations.
-      f.layout = PlanarLayout{{{0, 3}, {1, 4}, {2, 5}}, {}};
-      break;
-    case ObservationSymmetry::kPlanarPoints:
-      expect(raw_shape.size() == 2 && raw_shape[1] == 2, "[N, 2]");
-      f.feature_shape = raw_shape;
-      f.layout = PlanarLayout::planar_sequence(raw_shape[0]);
-      f.plan = NormalizationPlan::from_layout(f.layout);
-      break;
-    case ObservationSymmetry::kInvariant:
-    case ObservationSymmetry::kNotEquivariant:
-      f.feature_shape = raw_shape;
-      for (int64_t i = 0; i < n; ++i) f.plan.min_max.push_back(i);
-      if (symmetry == ObservationSymmetry::kInvariant) {
-        for (int64_t i = 0; i < n; ++i) f.layout.scalars.push_back(i);
-      }
-      break;
-  }
-  return f;
-}
-
-void convert_image_observation(const ObservationFeature& f, std::span<const uint8_t> raw,
-                               float* out) {
-  EFFLOW_CHECK(f.image && static_cast<int64_t>(raw.size()) == f.raw_size())
-      << "convert_image_observation: " << f.key << " has " << raw.size() << " bytes";
-  const int64_t crop = f.feature_shape[1];
-  data::image_patch_chw(raw.data(), f.raw_shape, (f.raw_shape[0] - crop) / 2,
-                        (f.raw_shape[1] - crop) / 2, crop, out);
-}
-
-void convert_observation(const ObservationFeature& f, std::span<const float> raw, float* out) {
-  EFFLOW_CHECK(static_cast<int64_t>(raw.size()) == f.raw_size())
-      << "convert_observation: " << f.key << " has " << raw.size() << " values";
-  if (f.symmetry == ObservationSymmetry::kQuaternion) {
-    const double q[4] = {raw[0], raw[1], raw[2], raw[3]};
-    const std::array<double, 6> rows = rotation6d_from_quat_xyzw(q);
-    for (int i = 0; i < kRotation6dDim; ++i) out[i] = static_cast<float>(rows[i]);
-    return;
-  }
-  std::copy(raw.begin(), raw.end(), out);
 }
 
 }  // namespace efflow

@@ -16,26 +16,12 @@
 #include <vector>
 
 #include "efflow/policy/normalizer.h"
+#include "efflow/policy/observation.h"
 #include "efflow/policy/shapes.h"
 #include "efflow/sim/task.h"
 #include "efflow/sim/toy_task.h"
 
 namespace efflow {
-
-// One observation as the policy sees it: the raw key of the task/dataset, its symmetry, and
-// the feature it becomes (quaternions become 6 rotation-row values; a camera's [H, W, 3] bytes
-// become a [3, crop, crop] patch in [0, 1], centred at evaluation).
-struct ObservationFeature {
-  std::string key;
-  ObservationSymmetry symmetry = ObservationSymmetry::kInvariant;
-  Shape raw_shape;      // per step, as stored
-  Shape feature_shape;  // per step, as the policy sees it
-  PlanarLayout layout;  // of the flattened feature (empty for kNotEquivariant and images)
-  NormalizationPlan plan;
-  bool image = false;  // raw rows are uint8 [H, W, 3]; feature_shape is [3, crop, crop]
-  int64_t raw_size() const { return shape_numel(raw_shape); }
-  int64_t feature_size() const { return shape_numel(feature_shape); }
-};
 
 struct TrainingRows {
   TensorDict observations;  // key -> [B, To, ...]
@@ -74,17 +60,6 @@ class EFFLOW_EXPORT DataSource {
 
 // The toy task's training set, drawn once from `rng`.
 EFFLOW_EXPORT std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& task, Rng& rng);
-
-// UserError naming the key when the raw shape does not fit the symmetry.
-EFFLOW_EXPORT ObservationFeature observation_feature(const std::string& key,
-                                                     ObservationSymmetry symmetry,
-                                                     const Shape& raw_shape);
-// raw [raw_size] -> out [feature_size], for a low-dim feature.
-EFFLOW_EXPORT void convert_observation(const ObservationFeature& feature,
-                                       std::span<const float> raw, float* out);
-// A camera feature: `feature.raw_shape` bytes -> the centred [3, crop, crop] patch at `out`.
-EFFLOW_EXPORT void convert_image_observation(const ObservationFeature& feature,
-                                             std::span<const uint8_t> raw, float* out);
 
 struct DemoDataOptions {
   std::string path;                   // robomimic-layout HDF5

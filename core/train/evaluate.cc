@@ -403,6 +403,17 @@ LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
 
 }  // namespace
 
+PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry,
+                            const std::string& checkpoint) {
+  const LoadedSimRun run = load_sim_run(run_dir, registry, checkpoint);
+  const SimEvaluation evaluation = sim_evaluation(run.config, run.experiment);
+  DecisionSpec decision{evaluation.features, evaluation.options.selection};
+  decision.selection.nfe = evaluation.options.nfe.empty() ? 1 : evaluation.options.nfe.front();
+  return make_policy_bundle(*run.experiment.policy, run.config.at("policy"), std::move(decision),
+                            config_hash(run.config),
+                            run_dir + " checkpoints/" + checkpoint + ".h5");
+}
+
 std::string diagnose_sim_run(const std::string& run_dir, const Registry& registry,
                              const std::string& checkpoint, const std::vector<int>& nfe) {
   const auto start = std::chrono::steady_clock::now();
@@ -431,6 +442,16 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   const Config& config = run.config;
   Experiment& e = run.experiment;
   SimEvaluation evaluation = sim_evaluation(config, e);
+  // The rollouts act through the run's policy bundle, as exported (efflow export), so that an
+  // evaluation measures what a deployed bundle does.
+  {
+    DecisionSpec decision{evaluation.features, evaluation.options.selection};
+    LoadedPolicy bundled = load_policy_bundle(
+        make_policy_bundle(*e.policy, config.at("policy"), decision, config_hash(config),
+                           run_dir + " checkpoints/" + overrides.checkpoint + ".h5"),
+        registry);
+    e.policy = std::move(bundled.policy);
+  }
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
   std::optional<Policy> swapped;
   if (!overrides.sampler.empty()) {

@@ -9,6 +9,7 @@
 
 #include "efflow/config/config.h"
 #include "efflow/registry/registry.h"
+#include "efflow/runtime/bundle.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/rollout.h"
 
@@ -105,6 +106,13 @@ struct SimEvalOverrides {
 // atomically and returns its text. UserError naming the path for a missing run or checkpoint.
 EFFLOW_EXPORT std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
                                            const SimEvalOverrides& overrides);
+
+// The policy bundle (runtime/bundle.h) of a simulated run's checkpoint (best, final or latest;
+// the EMA weights when the run kept them): its components, weights, observation features and
+// decision settings (eval.candidates, eval.reset_every, the executed window, and the first
+// eval.nfe as the default NFE). UserError as evaluate_sim_run.
+EFFLOW_EXPORT PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry,
+                                          const std::string& checkpoint);
 
 // The one-step diagnostics (diagnostics.h) of a simulated run's checkpoint (best, final or
 // latest) on the held-out windows of its data file, at `nfe` (empty: the run's eval.nfe), as

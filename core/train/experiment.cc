@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "efflow/config/schema.h"
+#include "efflow/runtime/bundle.h"
 #include "efflow/train/evaluate.h"
 
 namespace efflow {
@@ -105,19 +106,7 @@ std::string sim_variant(const Config& config, const Task& task) {
 
 PolicyComponents policy_components(const Config& config, const Registry& registry) {
   const ConfigNode& policy = config.at("policy");
-  PolicyComponents c;
-  c.encoder = create_plugin<Encoder>(registry, policy.at("encoder"), &c.encoder_label);
-  c.field = create_plugin<VelocityField>(registry, policy.at("velocity_field"), &c.field_label);
-  c.objective = create_plugin<Objective>(registry, policy.at("objective"), &c.objective_label);
-  c.prediction = field_prediction(policy);
-  if (const ConfigNode* sampler = policy.find("sampler")) {
-    c.sampler = create_plugin<Sampler>(registry, *sampler, &c.sampler_label);
-  } else {
-    ConfigNode block = ConfigNode::map();
-    block.set("type", ConfigNode::from_string(c.objective->default_sampler()));
-    c.sampler = create_plugin<Sampler>(registry, block, &c.sampler_label);
-  }
-  return c;
+  return create_policy_components(policy, field_prediction(policy), registry);
 }
 
 DemoDataOptions demo_options(const Config& config) {

@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <deque>
 #include <exception>
 #include <mutex>
 #include <thread>
 
 #include "efflow/policy/pose.h"
+#include "efflow/runtime/decision_runtime.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 
@@ -23,36 +23,6 @@ double percentile(std::vector<double> v, double q) {
 }
 
 }  // namespace
-
-TensorDict observation_history(const std::deque<ObservationDict>& history,
-                               const std::vector<ObservationFeature>& features, int64_t to) {
-  TensorDict out;
-  for (const ObservationFeature& f : features) {
-    Shape shape = {1, to};
-    shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
-    Tensor t = Tensor::empty(shape);
-    float* dst = t.data<float>();
-    for (int64_t j = 0; j < to; ++j) {
-      const size_t from_end = static_cast<size_t>(to - 1 - j);
-      const ObservationDict& obs =
-          history[history.size() - 1 - std::min(from_end, history.size() - 1)];
-      auto it = obs.find(f.key);
-      EFFLOW_CHECK(it != obs.end()) << "rollout: the task gives no observation " << f.key;
-      if (f.image) {
-        if (it->second.shape != f.raw_shape) {
-          throw UserError("rollout: the task's " + f.key + " is " + shape_string(it->second.shape) +
-                          ", the policy was trained on " + shape_string(f.raw_shape) +
-                          " (task.image_size?)");
-        }
-        convert_image_observation(f, it->second.u8, dst + j * f.feature_size());
-      } else {
-        convert_observation(f, it->second.f32, dst + j * f.feature_size());
-      }
-    }
-    out[f.key] = std::move(t);
-  }
-  return out;
-}
 
 std::string rollout_label(const RolloutResult& result) {
   const std::string nfe = "nfe" + std::to_string(result.nfe);
@@ -99,6 +69,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     throw UserError("rollouts: the policy predicts " + std::to_string(policy.shapes().action_dim) +
                     "-D actions; simulated tasks are driven by the 10-D pose");
   }
+  options.selection.check(policy.shapes().horizon);  // before any worker starts
   const int workers = std::max(1, options.workers);
   // Episode workers share the cores: each asks for cores / workers threads for its loops, so
   // that together they do not oversubscribe the machine (restored on return).
@@ -110,7 +81,6 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     ~ThreadShare() { set_num_threads(saved); }
   } share(workers);
   std::vector<RolloutResult> results;
-  const int64_t to = policy.shapes().obs_horizon;
   // Cameras are rendered only for a policy that looks at them.
   const bool with_images = std::any_of(features.begin(), features.end(),
                                        [](const ObservationFeature& f) { return f.image; });
@@ -121,35 +91,33 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     std::vector<std::vector<double>> decision_ms(options.episodes);
     parallel_episodes(options.episodes, workers, make_task, [&](Task& task, int64_t k) {
       const uint64_t seed = kEvalSeedBase + options.seed * 100003ull + static_cast<uint64_t>(k);
-      CandidateSelectionOptions selection = options.selection;
-      selection.nfe = nfe;
+      DecisionSpec spec{features, options.selection};
+      spec.selection.nfe = nfe;
+      DecisionRuntime runtime(policy, std::move(spec));
       // Each episode's sampling noise is its own stream: the outcome does not depend on which
       // worker ran it.
-      CandidateSelectionRuntime runtime(policy, selection, seed ^ 0x9e3779b97f4a7c15ull);
+      runtime.reset(seed ^ 0x9e3779b97f4a7c15ull);
       task.reset(seed, options.variant);
       const int max_steps = options.max_steps > 0 ? options.max_steps : task.horizon();
-      std::deque<ObservationDict> history = {task.observe(with_images)};
+      ObservationDict observation = task.observe(with_images);
       EpisodeOutcome& outcome = result.episodes[k];
       outcome.seed = seed;
       int steps = 0;
       bool success = false;
       while (steps < max_steps && !success) {
+        const bool decides = runtime.decides_next();
         const auto start = std::chrono::steady_clock::now();
-        const Tensor actions = runtime.act(observation_history(history, features, to));  // [Ta, 10]
-        decision_ms[k].push_back(
-            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-                .count());
-        const std::vector<double> flat = actions.to_vector();
-        for (int64_t a = 0; a < actions.size(0) && steps < max_steps && !success; ++a) {
-          const std::array<double, 7> action = task_action_from_pose10(
-              std::span<const double>(flat.data() + a * kPoseActionDim, kPoseActionDim));
-          task.step(action);
-          ++steps;
-          success = task.success();
-          history.push_back(task.observe(with_images));
-          if (static_cast<int64_t>(history.size()) > to) history.pop_front();
-          if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
+        const std::span<const double> action = runtime.act(observation);
+        if (decides) {
+          decision_ms[k].push_back(
+              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                  .count());
         }
+        task.step(action);
+        ++steps;
+        success = task.success();
+        observation = task.observe(with_images);
+        if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
       }
       outcome.success = success;
       outcome.steps = steps;

@@ -60,13 +60,6 @@ EFFLOW_EXPORT std::vector<RolloutResult> run_rollouts(
     const Policy& policy, const std::vector<ObservationFeature>& features,
     const std::function<std::shared_ptr<Task>()>& make_task, const RolloutOptions& options);
 
-// The policy's observation history [1, To, ...] per feature from the last To observations of
-// `history` (oldest first; the first one repeated while there are fewer, as the training
-// windows' padding).
-EFFLOW_EXPORT TensorDict observation_history(const std::deque<ObservationDict>& history,
-                                             const std::vector<ObservationFeature>& features,
-                                             int64_t to);
-
 // Runs `count` episodes on `workers` threads: work(task, index), where each worker drives its own
 // Task from `make_task` (made at its first episode; a Bullet world is not shared between
 // threads, and work resets it per episode). The first exception is rethrown after all threads

@@ -1,0 +1,53 @@
+#include "efflow/runtime/decision_runtime.h"
+
+
+#include "efflow/policy/pose.h"
+
+namespace efflow {
+
+DecisionRuntime::DecisionRuntime(const Policy& policy, DecisionSpec spec)
+    : policy_(policy), spec_(std::move(spec)) {
+  if (policy_.shapes().action_dim != kPoseActionDim) {
+    throw UserError("runtime: the policy predicts " + std::to_string(policy_.shapes().action_dim) +
+                    "-D actions; the runtime drives the 10-D pose");
+  }
+  spec_.selection.check(policy_.shapes().horizon);
+  if (spec_.selection.nfe < 1) throw UserError("nfe: expected >= 1");
+}
+
+void DecisionRuntime::reset(uint64_t seed) {
+  selection_.emplace(policy_, spec_.selection, seed);
+  history_.clear();
+  chunk_.clear();
+  next_ = pending_ = 0;
+}
+
+void DecisionRuntime::set_nfe(int nfe) {
+  if (nfe < 1) throw UserError("nfe: expected >= 1, got " + std::to_string(nfe));
+  spec_.selection.nfe = nfe;
+  if (selection_) selection_->set_nfe(nfe);
+}
+
+std::span<const double> DecisionRuntime::act(const ObservationDict& observation) {
+  if (!selection_) throw UserError("act before reset: reset the runtime with a seed first");
+  check_observation(observation, spec_.features, true);  // before it changes anything
+  const int64_t to = obs_horizon();
+  history_.push_back(observation);
+  if (static_cast<int64_t>(history_.size()) > to) history_.pop_front();
+  if (decides_next()) {
+    const Tensor actions =
+        selection_->act(observation_history(history_, spec_.features, to));  // [execute, 10] raw
+    const std::vector<double> flat = actions.to_vector();
+    pending_ = actions.size(0);
+    chunk_.resize(static_cast<size_t>(pending_ * kActionDim));
+    for (int64_t a = 0; a < pending_; ++a) {
+      const std::array<double, 7> task_action = task_action_from_pose10(
+          std::span<const double>(flat.data() + a * kPoseActionDim, kPoseActionDim));
+      std::copy(task_action.begin(), task_action.end(), chunk_.begin() + a * kActionDim);
+    }
+    next_ = 0;
+  }
+  return std::span<const double>(chunk_.data() + (next_++) * kActionDim, kActionDim);
+}
+
+}  // namespace efflow
