@@ -45,5 +45,7 @@ run_dir=$("$efflow" --threads "$threads" train "$repo/configs/experiments/bullet
 # efflow eval prints one summary line per NFE on stderr and eval.json on stdout.
 "$efflow" --threads "$threads" eval "$run_dir" --episodes "$eval_episodes" \
   --nfe 1,3 --workers "$threads" --video "$run_dir/videos" > /dev/null
-echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/)"
+# The policy as one file for the runtime (README, "Deploy a policy").
+"$efflow" export "$run_dir" --out "$run_dir/policy.efpb" > /dev/null
+echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/, policy.efpb)"
 echo "video: $run_dir/videos/episode_0.mp4"

@@ -414,6 +414,50 @@ PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry
                             run_dir + " checkpoints/" + checkpoint + ".h5");
 }
 
+RuntimeRecording record_runtime_episode(const std::string& run_dir, const Registry& registry,
+                                        const PolicyBundle& bundle, int steps) {
+  if (steps < 1) throw UserError("--recording-steps: expected >= 1, got " + std::to_string(steps));
+  const Config config = Config::load(run_config_path(run_dir));
+  const LoadedPolicy loaded = load_policy_bundle(bundle, registry);
+  DecisionRuntime runtime(*loaded.policy, loaded.decision);
+  std::string inputs;
+  for (const ObservationFeature& f : runtime.features()) {
+    if (f.image) throw UserError("--recording: '" + f.key + "' is a camera; recordings are text");
+    inputs += " " + f.key;
+  }
+  const std::shared_ptr<Task> task = make_sim_task(config, registry);
+  const Params p = experiment_schema().sections().at("eval").params(
+      config.find("eval") ? *config.find("eval") : ConfigNode());
+  const std::string variant = sim_variant(config, *task);
+  const uint64_t seed = kEvalSeedBase + static_cast<uint64_t>(p.get_int("seed")) * 100003ull;
+  task->reset(seed, variant);
+  runtime.reset(0);
+  RuntimeRecording r;
+  char number[32];
+  r.observations = "# " + task->name() + " " + variant + " from seed " + std::to_string(seed) +
+                   ", runtime seed 0; inputs:" + inputs + "\n";
+  for (int step = 0; step < steps; ++step) {
+    const ObservationDict observation = task->observe(false);
+    bool first = true;
+    for (const ObservationFeature& f : runtime.features()) {
+      for (float v : observation.at(f.key).f32) {
+        std::snprintf(number, sizeof number, first ? "%.9g" : " %.9g", static_cast<double>(v));
+        r.observations += number;
+        first = false;
+      }
+    }
+    r.observations += "\n";
+    const std::span<const double> action = runtime.act(observation);
+    for (size_t d = 0; d < action.size(); ++d) {
+      std::snprintf(number, sizeof number, d ? " %.17g" : "%.17g", action[d]);
+      r.actions += number;
+    }
+    r.actions += "\n";
+    task->step(action);
+  }
+  return r;
+}
+
 std::string diagnose_sim_run(const std::string& run_dir, const Registry& registry,
                              const std::string& checkpoint, const std::vector<int>& nfe) {
   const auto start = std::chrono::steady_clock::now();

@@ -114,6 +114,18 @@ EFFLOW_EXPORT std::string evaluate_sim_run(const std::string& run_dir, const Reg
 EFFLOW_EXPORT PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry,
                                           const std::string& checkpoint);
 
+// A recording of `steps` control steps of the bundle acting in the run's task (evaluation
+// episode 0, runtime seed 0), for checking an integration of the runtime: each step's inputs in
+// the bundle's order, one line per step (%.9g, so float32 values read back exactly;
+// runtime/examples/act_from_recording.c reads it), and the actions the runtime took (%.17g).
+// Returns the two texts. UserError for a camera input (images are not recorded as text).
+struct RuntimeRecording {
+  std::string observations, actions;
+};
+EFFLOW_EXPORT RuntimeRecording record_runtime_episode(const std::string& run_dir,
+                                                      const Registry& registry,
+                                                      const PolicyBundle& bundle, int steps);
+
 // The one-step diagnostics (diagnostics.h) of a simulated run's checkpoint (best, final or
 // latest) on the held-out windows of its data file, at `nfe` (empty: the run's eval.nfe), as
 // one JSON object. Writes nothing. UserError as evaluate_sim_run, or naming the data file when

@@ -90,19 +90,6 @@ ConfigNode plugin_block(const ConfigNode& block) {
   return copy;
 }
 
-std::string sim_variant(const Config& config, const Task& task) {
-  const ConfigNode& block = task_block(config);
-  const ConfigNode* v = block.find("variant");
-  const std::vector<std::string> variants = task.variants();
-  std::string all;
-  for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
-  if (!v) block.fail("a simulated task needs `variant:` (one of " + all + ")");
-  if (std::find(variants.begin(), variants.end(), v->as_string()) == variants.end()) {
-    v->fail("task '" + task.name() + "' has no variant '" + v->as_string() + "' (expected one of " +
-            all + ")");
-  }
-  return v->as_string();
-}
 
 PolicyComponents policy_components(const Config& config, const Registry& registry) {
   const ConfigNode& policy = config.at("policy");
@@ -138,6 +125,20 @@ DemoDataOptions demo_options(const Config& config) {
 }
 
 }  // namespace
+
+std::string sim_variant(const Config& config, const Task& task) {
+  const ConfigNode& block = task_block(config);
+  const ConfigNode* v = block.find("variant");
+  const std::vector<std::string> variants = task.variants();
+  std::string all;
+  for (const auto& name : variants) all += (all.empty() ? "" : ", ") + name;
+  if (!v) block.fail("a simulated task needs `variant:` (one of " + all + ")");
+  if (std::find(variants.begin(), variants.end(), v->as_string()) == variants.end()) {
+    v->fail("task '" + task.name() + "' has no variant '" + v->as_string() + "' (expected one of " +
+            all + ")");
+  }
+  return v->as_string();
+}
 
 // What can be known of the policy block without data: the objective's options against the run's
 // length and the prediction target against the objective.

@@ -61,6 +61,8 @@ EFFLOW_EXPORT std::unique_ptr<Policy> build_policy(const Config& config, const R
                                                    const PolicyShapes& shapes, uint64_t seed);
 // A fresh instance of the experiment's simulated task (one per rollout worker).
 EFFLOW_EXPORT std::shared_ptr<Task> make_sim_task(const Config& config, const Registry& registry);
+// The task block's variant, checked against the task's variants (UserError naming the key).
+EFFLOW_EXPORT std::string sim_variant(const Config& config, const Task& task);
 // True when the config's task names a toy_task plugin.
 EFFLOW_EXPORT bool is_toy_experiment(const Config& config, const Registry& registry);
 

@@ -13,7 +13,7 @@ endif()
 
 set(EFFLOW_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
 add_custom_target(efflow_fuzz)
-foreach(name config override robomimic checkpoint)
+foreach(name config override robomimic checkpoint bundle)
   add_executable(fuzz_${name} fuzz_${name}.cc)
   target_link_libraries(fuzz_${name} PRIVATE efflow::core)
   target_compile_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})

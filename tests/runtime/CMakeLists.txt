@@ -1,12 +1,10 @@
-# The runtime: a fixture made by the real commands (collect, train, export, then a recording),
+# The runtime: a fixture made by the real commands (collect, train, export with a recording),
 # the bundle reader and the C API (runtime_test), and the C and Python examples acting from the
 # recording exactly as the runtime did.
 set(fixture ${CMAKE_CURRENT_BINARY_DIR}/fixture)
-add_executable(runtime_make_recording make_recording.cc)
-target_link_libraries(runtime_make_recording PRIVATE efflow::core)
 add_test(NAME runtime_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/make_fixture.sh $<TARGET_FILE:efflow>
-                 $<TARGET_FILE:runtime_make_recording> ${CMAKE_SOURCE_DIR} ${fixture})
+                 ${CMAKE_SOURCE_DIR} ${fixture})
 set_tests_properties(runtime_fixture PROPERTIES FIXTURES_SETUP runtime_bundle TIMEOUT 600)
 
 add_executable(runtime_test runtime_test.cc)
@@ -21,14 +19,14 @@ add_executable(runtime_c_example ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_f
 set_target_properties(runtime_c_example PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
 target_link_libraries(runtime_c_example PRIVATE efflow::runtime)
 add_test(NAME runtime_c_example
-         COMMAND bash -c "$<TARGET_FILE:runtime_c_example> ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/c_actions.txt && cmp ${fixture}/c_actions.txt ${fixture}/actions.txt")
+         COMMAND bash -c "$<TARGET_FILE:runtime_c_example> ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/c_actions.txt && cmp ${fixture}/c_actions.txt ${fixture}/recording.txt.actions")
 set_tests_properties(runtime_c_example PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
 
 # Debian's python3 and numpy (not a user's pyenv in front of it on PATH).
 find_program(EFFLOW_TEST_PYTHON3 NAMES python3 HINTS /usr/bin)
 if(EFFLOW_TEST_PYTHON3)
   add_test(NAME runtime_python
-           COMMAND bash -c "${EFFLOW_TEST_PYTHON3} ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.py ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/py_actions.txt && cmp ${fixture}/py_actions.txt ${fixture}/actions.txt")
+           COMMAND bash -c "${EFFLOW_TEST_PYTHON3} ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.py ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/py_actions.txt && cmp ${fixture}/py_actions.txt ${fixture}/recording.txt.actions")
   set_tests_properties(runtime_python PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120
     ENVIRONMENT "EFFLOW_RUNTIME_LIB=$<TARGET_FILE:efflow_runtime>;PYTHONPATH=${CMAKE_SOURCE_DIR}/core/runtime")
 endif()
