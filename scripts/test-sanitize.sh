@@ -7,8 +7,9 @@
 # optimised build), the three slowest process-level tests (sweeps over Slurm and the local
 # pool, the out-of-tree plugin build), which exercise no efflow code the others do not, and the
 # main job at a tiny scale (MainJob.: its MP4 video, through OpenCV's FFmpeg writer, has not
-# been run under the sanitizers yet), and the runtime's Python binding test (a Python interpreter
-# cannot load a library built with ASan unless the ASan runtime is preloaded).
+# been run under the sanitizers yet), and the runtime's Python binding and install tests (a Python
+# interpreter, or a program built without -fsanitize, cannot load a library built with ASan
+# unless the ASan runtime is preloaded).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -17,7 +18,7 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DEFFLOW_SANITIZE=address,undefined -DEFFLOW_BUILD_BENCHMARKS=OFF
 cmake --build "$build" -j "$(nproc)"
 
-release_only='runtime_python|RendersManyFramesPerSecond|ManyKeysTest\.|SlurmTaskStoppedBySigterm|LocalBackendRunsResumesAndSkipsFinishedJobs|out_of_tree_plugin|MainJob\.'
+release_only='runtime_python|runtime_installed|RendersManyFramesPerSecond|ManyKeysTest\.|SlurmTaskStoppedBySigterm|LocalBackendRunsResumesAndSkipsFinishedJobs|out_of_tree_plugin|MainJob\.'
 # Leaks inside system libraries efflow cannot free are suppressed by name (tests/sanitize/).
 export ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=0
 export LSAN_OPTIONS=suppressions=$root/tests/sanitize/lsan.supp:print_suppressions=0

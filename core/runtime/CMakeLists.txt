@@ -12,6 +12,8 @@ target_include_directories(efflow_runtime PUBLIC
   $<BUILD_INTERFACE:${EFFLOW_GENERATED_INCLUDE}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(efflow_runtime PRIVATE efflow_core)
+file(RELATIVE_PATH EFFLOW_PC_TO_PREFIX ${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig ${CMAKE_INSTALL_PREFIX})
+string(REGEX REPLACE "/$" "" EFFLOW_PC_TO_PREFIX "${EFFLOW_PC_TO_PREFIX}")
 configure_file(efflow-runtime.pc.in ${CMAKE_BINARY_DIR}/efflow-runtime.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/efflow-runtime.pc
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

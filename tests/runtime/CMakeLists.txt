@@ -30,3 +30,10 @@ if(EFFLOW_TEST_PYTHON3)
   set_tests_properties(runtime_python PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120
     ENVIRONMENT "EFFLOW_RUNTIME_LIB=$<TARGET_FILE:efflow_runtime>;PYTHONPATH=${CMAKE_SOURCE_DIR}/core/runtime")
 endif()
+
+# Against an install (pkg-config, find_package, the installed Python binding). It installs the
+# whole build, so it needs everything built (as ctest after a full build has).
+add_test(NAME runtime_installed
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed_test.sh ${CMAKE_BINARY_DIR}
+                 ${CMAKE_SOURCE_DIR} ${fixture} ${CMAKE_CURRENT_BINARY_DIR}/installed_work)
+set_tests_properties(runtime_installed PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 300)
