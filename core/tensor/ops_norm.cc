@@ -19,6 +19,14 @@ namespace efflow {
 namespace {
 
 constexpr int64_t kNormGrain = 1 << 13;  // elements per thread below which loops stay serial
+// Partial-sum blocks of a reduction over `items` rows holding `elements` values in all: one per
+// kNormGrain elements, at most kMaxReductionBlocks and `items`. A function of the sizes alone,
+// so that a sum is bit-identical on every thread count (the threads share out the blocks).
+constexpr int64_t kMaxReductionBlocks = 16;
+int64_t reduction_blocks(int64_t items, int64_t elements) {
+  return std::clamp<int64_t>(elements / kNormGrain, 1,
+                             std::max<int64_t>(1, std::min(kMaxReductionBlocks, items)));
+}
 
 template <class T>
 using ConstArrayMap = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
@@ -130,11 +138,10 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
             const bool want_b = bias.defined() && bias.requires_grad();
             const T inv_n = T(1) / static_cast<T>(segment);
             // dw and db as sums over samples of dy*xhat and dy per (channel, position); each
-            // block of samples (one per thread) keeps its own partial sums.
+            // block of samples keeps its own partial sums. The blocks depend on the sizes only,
+            // not on the thread count, so the sums are the same on any number of threads.
             const int64_t blocks =
-                (want_w || want_b)
-                    ? std::clamp<int64_t>(segments * segment / kNormGrain, 1, num_threads())
-                    : 1;
+                (want_w || want_b) ? reduction_blocks(segments, segments * segment) : 1;
             std::vector<Array> part_w(blocks), part_b(blocks);
             parallel_for(blocks, 1, [&](int64_t k0, int64_t k1) {
               for (int64_t k = k0; k < k1; ++k) {
@@ -242,9 +249,9 @@ Tensor layer_norm(const Tensor& x, int64_t normalized_dims, const Tensor& weight
             const bool want_w = weight.defined() && weight.requires_grad();
             const bool want_b = bias.defined() && bias.requires_grad();
             if (want_w || want_b) {
-              // Column sums over rows, in independent row blocks (one per thread) that are
-              // added at the end.
-              const int64_t blocks = std::clamp<int64_t>(rows * n / kNormGrain, 1, num_threads());
+              // Column sums over rows, in independent row blocks that are added at the end
+              // (blocks by size only, as above).
+              const int64_t blocks = reduction_blocks(rows, rows * n);
               std::vector<Eigen::Array<T, Eigen::Dynamic, 1>> part_w(blocks), part_b(blocks);
               parallel_for(blocks, 1, [&](int64_t k0, int64_t k1) {
                 for (int64_t k = k0; k < k1; ++k) {

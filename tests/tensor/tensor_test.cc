@@ -248,7 +248,8 @@ TEST(Convolution, BatchMatchesSingleSamples) {
   }
 }
 
-// The kernels' results do not depend on the thread count (up to float rounding).
+// The kernels' results do not depend on the thread count, bit for bit (GEMMs by fixed row
+// blocks, GroupNorm's sums by blocks of the sizes alone).
 TEST(Convolution, ThreadCountDoesNotChangeResults) {
   Rng rng(8);
   const Tensor x = Tensor::randn({16, 64, 16}, rng);
@@ -257,16 +258,19 @@ TEST(Convolution, ThreadCountDoesNotChangeResults) {
   auto run = [&](int threads) {
     set_num_threads(threads);
     Tensor xl = x.detach().clone().set_requires_grad();
-    Tensor y = group_norm(conv1d(xl, w, Tensor(), {.padding = 2}), 8, gamma, Tensor());
+    Tensor gl = gamma.detach().clone().set_requires_grad();
+    Tensor y = group_norm(conv1d(xl, w, Tensor(), {.padding = 2}), 8, gl, Tensor());
     sum(mul(y, y)).backward();
-    return std::make_pair(y.detach(), xl.grad());
+    return std::vector<std::vector<double>>{y.detach().to_vector(), xl.grad().to_vector(),
+                                            gl.grad().to_vector()};
   };
   const int original = num_threads();
-  const auto [y1, g1] = run(1);
-  const auto [y2, g2] = run(2);
+  const auto one = run(1);
+  const auto two = run(2);
+  const auto three = run(3);
   set_num_threads(original);
-  EXPECT_LT(max_abs_diff(y1, y2), 1e-4);
-  EXPECT_LT(max_abs_diff(g1, g2), 1e-3);
+  EXPECT_EQ(one, two);
+  EXPECT_EQ(one, three);
 }
 
 // The pool behind parallel_for and parallel_tasks (threads.h): every index exactly once, from

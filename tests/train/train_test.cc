@@ -309,16 +309,18 @@ TEST(Train, MoreDataParallelShardsThanTheBatchAreRefused) {
   EXPECT_FALSE(fs::exists(dir));
 }
 
-// A run with data-parallel shards gives the same weights, bit for bit, on one thread and on two
-// (with train.data_parallel=1 this batch's sums split across two threads, and the weights differ).
-TEST(Train, DataParallelRunIsTheSameOnOneThreadAndOnTwo) {
+// A run gives the same weights, bit for bit, on 1, 2 and 3 threads, with and without
+// data-parallel shards: the GEMMs split by fixed row blocks and the reductions (GroupNorm's
+// weight gradients) by blocks of their sizes alone. A UNet field, so that GroupNorm is in it.
+TEST(Train, WeightsDoNotDependOnTheThreadCount) {
   const int threads_before = num_threads();
-  auto final_weights = [&](int threads) {
-    const Config config =
-        Config::load(experiment("toy_fabo"),
-                     {"train.steps=10", "train.log_every=5", "train.batch_size=2048",
-                      "train.data_parallel=2", "train.threads=" + std::to_string(threads)});
-    const fs::path dir = scratch("data_parallel_" + std::to_string(threads));
+  auto final_weights = [&](int threads, int shards) {
+    const Config config = Config::load(
+        experiment("toy_rotated_fabo_plain"),
+        {"train.steps=6", "train.log_every=3", "train.batch_size=256",
+         "train.data_parallel=" + std::to_string(shards), "train.threads=" + std::to_string(threads)});
+    const fs::path dir =
+        scratch("threads_" + std::to_string(threads) + "_" + std::to_string(shards));
     train_experiment(config, Registry::global(), dir.string());
     const nn::Archive archive = nn::Archive::load((dir / "checkpoints/final.h5").string());
     std::vector<std::vector<double>> weights;
@@ -330,10 +332,15 @@ TEST(Train, DataParallelRunIsTheSameOnOneThreadAndOnTwo) {
     fs::remove_all(dir);
     return weights;
   };
-  const auto one = final_weights(1), two = final_weights(2);
+  for (int shards : {1, 2}) {
+    const auto one = final_weights(1, shards);
+    ASSERT_FALSE(one.empty());
+    for (int threads : {2, 3}) {
+      EXPECT_EQ(one, final_weights(threads, shards)) << threads << " threads, " << shards
+                                                     << " shards";
+    }
+  }
   set_num_threads(threads_before);
-  ASSERT_FALSE(one.empty());
-  EXPECT_EQ(one, two);
 }
 
 TEST(CandidateSelection, PicksTheCandidateThatContinuesThePrevious) {
