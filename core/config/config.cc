@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "efflow/registry/registry.h"
+#include "efflow/tensor/atomic_file.h"
 
 namespace fs = std::filesystem;
 
@@ -1206,10 +1207,7 @@ std::string Config::to_yaml(const std::vector<std::string>& header) const {
 }
 
 void Config::save(const std::string& path, const std::vector<std::string>& header) const {
-  std::ofstream out(path, std::ios::binary);
-  if (!out) throw UserError(path + ": cannot write config file");
-  out << to_yaml(header);
-  if (!out) throw UserError(path + ": error while writing config file");
+  write_file_atomically(path, to_yaml(header));
 }
 
 }  // namespace efflow

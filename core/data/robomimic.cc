@@ -10,7 +10,9 @@
 #include <filesystem>
 #include <limits>
 #include <numeric>
+#include <vector>
 
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/child_process.h"
 #include "efflow/tensor/error.h"
 
@@ -123,7 +125,6 @@ void write_names(H5::Group& group, const std::string& name, const std::vector<st
 
 struct RobomimicWriter::Impl {
   std::string path;
-  std::string temp;  // written until finish(), then renamed to `path`
   std::string env_args;
   // Held by pointer: HDF5 1.10's C++ classes have deprecated implicit copy assignment.
   std::unique_ptr<H5::H5File> file;
@@ -131,15 +132,13 @@ struct RobomimicWriter::Impl {
   std::vector<std::string> names;
   bool finished = false;
 
-  // Closes and deletes the temporary file (a writer that did not finish).
+  // Drops the in-memory file (a writer that did not finish).
   void discard() noexcept {
     try {
       data.reset();
       if (file && file->getId() > 0) file->close();
     } catch (...) {
     }
-    std::error_code ignored;
-    std::filesystem::remove(temp, ignored);
   }
 };
 
@@ -156,23 +155,24 @@ RobomimicWriter::RobomimicWriter(const std::string& path, const std::string& env
                     "' does not exist");
   if (fs::is_directory(target))
     throw UserError("cannot create dataset file '" + path + "': it is a folder");
-  // Visible and plainly temporary, so that one left by a killed process is easy to spot.
-  impl_->temp = path + ".tmp-" + std::to_string(::getpid());
+  // In memory (HDF5's core driver, no backing store) until finish(), which writes the file's
+  // image with write_file_atomically: HDF5 1.10 writing to a full disk itself crashes or leaves
+  // a damaged file, and an existing dataset must never be replaced by one.
   try {
-    impl_->file = std::make_unique<H5::H5File>(impl_->temp, H5F_ACC_TRUNC);
+    H5::FileAccPropList access;
+    access.setCore(size_t{4} << 20, false);
+    impl_->file = std::make_unique<H5::H5File>("efflow-dataset-in-memory", H5F_ACC_TRUNC,
+                                               H5::FileCreatPropList::DEFAULT, access);
     impl_->data = std::make_unique<H5::Group>(impl_->file->createGroup("data"));
   } catch (const H5::Exception&) {
     impl_->discard();
-    throw UserError("cannot create '" + impl_->temp + "' for dataset file '" + path +
-                    "' (is the folder writable?)");
+    throw UserError("cannot create dataset file '" + path + "' (out of memory?)");
   }
 }
 
 RobomimicWriter::~RobomimicWriter() {
   if (impl_ && !impl_->finished) impl_->discard();
 }
-
-const std::string& RobomimicWriter::temp_path() const { return impl_->temp; }
 
 void RobomimicWriter::add_demo(const Demo& demo) {
   EFFLOW_CHECK(!impl_->finished) << "RobomimicWriter::add_demo after finish()";
@@ -215,22 +215,18 @@ void RobomimicWriter::finish(double valid_fraction) {
     write_names(mask, "train", train);
     write_names(mask, "valid", valid);
     impl_->data.reset();
-    impl_->file->close();
+    impl_->file->flush(H5F_SCOPE_GLOBAL);
   } catch (const H5::Exception& e) {
     throw UserError("finishing '" + impl_->path + "' failed: " + e.getDetailMsg());
   }
-  // The data on disk before the rename makes it visible, so that a crash right after it
-  // cannot leave an empty file under the final name.
-  const int fd = ::open(impl_->temp.c_str(), O_RDONLY);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
+  const hid_t id = impl_->file->getId();
+  const ssize_t size = H5Fget_file_image(id, nullptr, 0);
+  std::vector<char> image(size > 0 ? static_cast<size_t>(size) : 0);
+  if (size <= 0 || H5Fget_file_image(id, image.data(), image.size()) != size) {
+    throw UserError("finishing '" + impl_->path + "' failed: cannot take the file's image");
   }
-  std::error_code error;
-  std::filesystem::rename(impl_->temp, impl_->path, error);
-  if (error)
-    throw UserError("cannot move '" + impl_->temp + "' to '" + impl_->path +
-                    "': " + error.message());
+  impl_->file->close();
+  write_file_atomically(impl_->path, std::string_view(image.data(), image.size()));
   impl_->finished = true;
 }
 

@@ -42,11 +42,11 @@ struct EFFLOW_EXPORT Array {
 
 class EFFLOW_EXPORT RobomimicWriter {
  public:
-  // Writes to temp_path() beside `path`, which finish() renames over `path`: until then a file
+  // Builds the file in memory; finish() writes it to `path` whole (write_file_atomically: a
+  // temporary beside it, renamed over it only when every write succeeded). Until then a file
   // already at `path` is untouched, and a writer destroyed before finish() (an error, Ctrl-C)
-  // removes its temporary file. Only a killed process leaves one, named as temporary.
-  // UserError naming `path` when its folder does not exist, it is a folder, or the temporary
-  // file cannot be created.
+  // leaves nothing on disk. UserError naming `path` when its folder does not exist or it is a
+  // folder; finish()'s UserError names it and the reason ("No space left on device").
   RobomimicWriter(const std::string& path, const std::string& env_args_json);
   ~RobomimicWriter();
   void add_demo(const Demo& demo);  // written at once, named demo_<count>
@@ -54,8 +54,6 @@ class EFFLOW_EXPORT RobomimicWriter {
   // one when there are two or more, chosen evenly), closes the file and moves it to `path`.
   void finish(double valid_fraction = 0.1);
   int demo_count() const { return count_; }
-  // "<folder>/<name>.tmp-<pid>", where the demos go until finish().
-  const std::string& temp_path() const;
 
  private:
   struct Impl;

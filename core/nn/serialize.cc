@@ -7,9 +7,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <set>
+#include <vector>
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/child_process.h"
 #include "efflow/tensor/tensor_impl.h"
@@ -347,32 +349,29 @@ void Archive::save(const std::string& file) const {
   const fs::path target(file);
   const fs::path folder = target.has_parent_path() ? target.parent_path() : fs::path(".");
   if (!fs::is_directory(folder)) fail(file, "folder '" + folder.string() + "' does not exist");
-  // Appending (rather than chaining operator+) avoids a GCC 12 -Wrestrict false positive.
-  std::string temp_name = ".";
-  temp_name.append(target.filename().string()).append(".tmp.").append(std::to_string(::getpid()));
-  const fs::path temp = folder / temp_name;
-  try {
-    {
-      Handle h5(H5Fcreate(temp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
-      if (!h5.ok()) fail(file, "cannot create temporary file '" + temp.string() + "'");
-      for (const auto& [path, tensor] : tensors_) write_tensor(h5.get(), file, path, tensor);
-      for (const auto& [key, value] : attributes_) write_attribute(h5.get(), file, key, value);
-      if (H5Fflush(h5.get(), H5F_SCOPE_GLOBAL) < 0) fail(file, "cannot flush");
+  // The file is built in memory (HDF5's core driver, no backing store) and written out by
+  // write_file_atomically, whose every write is checked: HDF5 1.10 writing to a full disk
+  // itself crashes or leaves a damaged file under the final name.
+  std::vector<char> image;
+  {
+    Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    if (!fapl.ok() || H5Pset_fapl_core(fapl.get(), 1 << 20, 0) < 0) {
+      fail(file, "cannot set up the in-memory file");
     }
-    // Data on disk before the rename makes it visible.
-    const int fd = ::open(temp.c_str(), O_RDONLY);
-    if (fd >= 0) {
-      ::fsync(fd);
-      ::close(fd);
+    Handle h5(H5Fcreate("efflow-checkpoint-in-memory", H5F_ACC_TRUNC, H5P_DEFAULT, fapl.get()),
+              H5Fclose);
+    if (!h5.ok()) fail(file, "cannot create the in-memory file");
+    for (const auto& [path, tensor] : tensors_) write_tensor(h5.get(), file, path, tensor);
+    for (const auto& [key, value] : attributes_) write_attribute(h5.get(), file, key, value);
+    if (H5Fflush(h5.get(), H5F_SCOPE_GLOBAL) < 0) fail(file, "cannot flush");
+    const ssize_t size = H5Fget_file_image(h5.get(), nullptr, 0);
+    if (size <= 0) fail(file, "cannot take the in-memory file's image");
+    image.resize(static_cast<size_t>(size));
+    if (H5Fget_file_image(h5.get(), image.data(), image.size()) != size) {
+      fail(file, "cannot take the in-memory file's image");
     }
-    std::error_code error;
-    fs::rename(temp, target, error);
-    if (error) fail(file, "cannot rename temporary file into place: " + error.message());
-  } catch (...) {
-    std::error_code ignored;
-    fs::remove(temp, ignored);
-    throw;
   }
+  write_file_atomically(file, std::string_view(image.data(), image.size()));
 }
 
 Archive Archive::load(const std::string& file) {

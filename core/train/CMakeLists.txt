@@ -1,5 +1,5 @@
 target_sources(efflow_core PRIVATE experiment.cc progress.cc trainer.cc evaluate.cc data_source.cc
-               rollout.cc collect.cc sweep.cc report.cc plot.cc atomic_file.cc
+               rollout.cc collect.cc sweep.cc report.cc plot.cc
                data_parallel.cc diagnostics.cc)
 target_link_libraries(efflow_core PRIVATE nlohmann_json::nlohmann_json)
 # Report figures: PLplot's C library with its cairo PNG driver (Debian libplplot-dev,

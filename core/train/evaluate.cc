@@ -12,7 +12,7 @@
 #include "efflow/policy/metrics.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/tensor/ops.h"
-#include "efflow/train/atomic_file.h"
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"

@@ -16,7 +16,7 @@
 
 #include "efflow/config/config.h"
 #include "efflow/tensor/error.h"
-#include "efflow/train/atomic_file.h"
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 

@@ -20,7 +20,7 @@
 #include <sstream>
 #include <thread>
 
-#include "efflow/train/atomic_file.h"
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"

@@ -14,6 +14,7 @@
 #include "efflow/nn/grad_clip.h"
 #include "efflow/nn/schedule.h"
 #include "efflow/nn/serialize.h"
+#include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/train/data_parallel.h"
@@ -196,26 +197,32 @@ std::string first_difference(const ConfigNode& a, const ConfigNode& b, const std
 }
 
 // metrics.jsonl keeps the lines up to `step` (a killed run may have logged past its last
-// checkpoint), and the trainer appends from there.
+// checkpoint), and the trainer appends from there. Only the last line may be cut (by the
+// kill); a damaged line before it is refused by its number, not silently dropped with all
+// that follows it.
 void truncate_metrics(const fs::path& file, int64_t step) {
-  std::vector<std::string> kept;
+  std::vector<std::string> lines;
   {
     std::ifstream in(file);
-    for (std::string line; std::getline(in, line);) {
-      if (line.empty()) continue;
-      try {
-        if (nlohmann::json::parse(line).at("step").get<int64_t>() <= step) kept.push_back(line);
-      } catch (const nlohmann::json::exception&) {
-        break;  // a line cut by the kill
-      }
+    for (std::string line; std::getline(in, line);) lines.push_back(line);
+  }
+  size_t last = lines.size();
+  while (last > 0 && lines[last - 1].empty()) --last;
+  std::string kept;
+  for (size_t i = 0; i < last; ++i) {
+    if (lines[i].empty()) continue;
+    int64_t line_step = 0;
+    try {
+      line_step = nlohmann::json::parse(lines[i]).at("step").get<int64_t>();
+    } catch (const nlohmann::json::exception&) {
+      if (i + 1 == last) break;  // the line the kill cut
+      throw UserError(file.string() + ":" + std::to_string(i + 1) +
+                      ": not a metrics line (a JSON object with a step); the file was edited or "
+                      "damaged, so the run cannot resume from it");
     }
+    if (line_step <= step) kept += lines[i] + "\n";
   }
-  const fs::path tmp = file.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    for (const std::string& line : kept) out << line << "\n";
-  }
-  fs::rename(tmp, file);
+  write_file_atomically(file.string(), kept);
 }
 
 }  // namespace
@@ -372,8 +379,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this "
                                            "file to repeat it"});
   }
-  std::ofstream metrics(metrics_path, options.resume ? std::ios::app : std::ios::trunc);
-  if (!metrics) throw UserError(metrics_path.string() + ": cannot open for writing");
+  if (!options.resume) write_file_atomically(metrics_path.string(), "");
+  CheckedAppendFile metrics(metrics_path.string());
 
   const int64_t rows = data.size();
   // Passes over the training rows (windows): reports count learning speed in epochs.
@@ -403,7 +410,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                            {"eval", nlohmann::json::parse(rollout_summary_text(results))},
                            {"eval_s", seconds}};
     if (std::isfinite(velocity_change)) line["velocity_change"] = velocity_change;
-    metrics << line.dump() << "\n" << std::flush;
+    metrics.append(line.dump() + "\n");
     const std::vector<int>& first = evaluation->options.nfe;
     if (results.empty() || (!first.empty() && !evaluation->runs_nfe(first.front(), during))) {
       return;
@@ -428,7 +435,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     nlohmann::json line = {{"step", step},
                            {"epoch", epoch_of(step)},
                            {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))}};
-    metrics << line.dump() << "\n" << std::flush;
+    metrics.append(line.dump() + "\n");
     last_diagnostics = " | " + one_step_diagnostics_summary(d);
   };
   auto stop_requested = [&] { return options.stop && options.stop->load(); };
@@ -484,7 +491,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                              {"it_per_s", progress.rate_per_s(step)},
                              {"elapsed_s", progress.elapsed_s()}};
       for (const auto& [name, term] : loss.terms) line[name] = term.item();
-      metrics << line.dump() << "\n" << std::flush;
+      metrics.append(line.dump() + "\n");
       outcome.final_loss = window_loss / window;
       window_loss = 0;
       window = 0;

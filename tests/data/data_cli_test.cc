@@ -187,24 +187,24 @@ TEST_F(DataCliTest, CollectTaskOptionsAreCheckedAndRecorded) {
   EXPECT_NE(env_args.find("\"expert_modes\":\"single\""), std::string::npos) << env_args;
 }
 
-// Starts a collect far too long to finish into an existing --out, sends `signal` once it is
-// writing its temporary file, and returns its exit status.
+// Starts a collect far too long to finish into an existing --out, sends `signal` once it has
+// kept demos (they are in memory until the end), and returns its exit status.
 int interrupted_collect(const fs::path& out, const fs::path& log, int signal) {
+  fs::remove(log);  // the previous run's " kept" must not count
   const pid_t pid =
       spawn({"collect", "--task", "lift", "--episodes", "1000", "--out", out.string()}, log);
-  const fs::path temp = out.string() + ".tmp-" + std::to_string(pid);
   const auto start = std::chrono::steady_clock::now();
-  while (!fs::exists(temp) && std::chrono::steady_clock::now() - start < std::chrono::seconds(30)) {
+  while (slurp(log).find(" kept") == std::string::npos &&
+         std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {
     int status = 0;
     if (waitpid(pid, &status, WNOHANG) == pid) {
-      ADD_FAILURE() << "collect ended before it wrote anything: " << slurp(log);
+      ADD_FAILURE() << "collect ended before it kept a demo: " << slurp(log);
       return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
-  EXPECT_TRUE(fs::exists(temp)) << slurp(log);
-  // Some demos into the file, so that it is interrupted while writing, not before.
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_NE(slurp(log).find(" kept"), std::string::npos) << slurp(log);
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   ::kill(pid, signal);
   return wait_for(pid);
 }
@@ -215,20 +215,18 @@ TEST_F(DataCliTest, AnInterruptedCollectLeavesAnExistingFileByteIdentical) {
   // Appending (rather than chaining operator+) avoids a GCC 12 -Wrestrict false positive.
   std::string not_written = "'";
   not_written.append(out.string()).append("' was not written");
-  // Ctrl-C (SIGINT) and kill (SIGTERM): a clean stop, the temporary file removed.
+  // Ctrl-C (SIGINT) and kill (SIGTERM): a clean stop, nothing written.
   for (int signal : {SIGINT, SIGTERM}) {
     EXPECT_EQ(interrupted_collect(out, log_, signal), 130) << log();
     EXPECT_NE(log().find(not_written), std::string::npos) << log();
     EXPECT_EQ(slurp(out), "demos collected last week");
     EXPECT_EQ(files_in(dir_ / "out"), std::vector<std::string>{"demos.hdf5"});
   }
-  // SIGKILL cannot be caught: --out is still untouched, and what is left is named temporary.
+  // SIGKILL cannot be caught: --out is still untouched, and nothing else is left either (the
+  // demos were in memory).
   EXPECT_EQ(interrupted_collect(out, log_, SIGKILL), -SIGKILL) << log();
   EXPECT_EQ(slurp(out), "demos collected last week");
-  const std::vector<std::string> left = files_in(dir_ / "out");
-  ASSERT_EQ(left.size(), 2u);
-  EXPECT_EQ(left[0], "demos.hdf5");
-  EXPECT_EQ(left[1].rfind("demos.hdf5.tmp-", 0), 0u) << left[1];
+  EXPECT_EQ(files_in(dir_ / "out"), std::vector<std::string>{"demos.hdf5"});
 }
 
 }  // namespace

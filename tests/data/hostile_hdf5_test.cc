@@ -329,8 +329,8 @@ TEST_F(HostileHdf5Test, AWriterThatDoesNotFinishLeavesTheOldFile) {
   {
     RobomimicWriter writer(path_, "{}");
     writer.add_demo(tiny_demo());
-    EXPECT_TRUE(fs::exists(writer.temp_path()));
-    EXPECT_NE(writer.temp_path().find(".tmp-"), std::string::npos) << writer.temp_path();
+    // The demos are in memory until finish(): nothing else is on disk.
+    EXPECT_EQ(files_in(dir_), std::vector<std::string>{"demos.hdf5"});
     EXPECT_EQ(slurp(path_), "the old file");
   }  // destroyed unfinished: an error or Ctrl-C in the caller
   EXPECT_EQ(slurp(path_), "the old file");

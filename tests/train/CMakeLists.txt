@@ -26,3 +26,6 @@ add_dependencies(main_job_test efflow stack encoder_state_equi field_equi_unet1d
 efflow_add_test(train_diagnostics_test diagnostics_test.cc)
 target_link_libraries(train_diagnostics_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_diagnostics_test objective_cfm sampler_euler)
+efflow_add_test(disk_full_test disk_full_test.cc)
+add_dependencies(disk_full_test efflow lift field_unet1d encoder_state_mlp objective_fabo
+                 sampler_euler)
