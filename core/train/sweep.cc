@@ -20,6 +20,7 @@
 #include <sstream>
 #include <thread>
 
+#include "efflow/config/schema.h"
 #include "efflow/tensor/atomic_file.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
@@ -107,7 +108,13 @@ Grid read_grid(const ConfigNode& grid) {
   for (const auto& [key, list] : leaves) {
     if (!list->is_list() || list->size() == 0) list->fail("expected a non-empty list of values");
     std::vector<std::string> values;
-    for (size_t j = 0; j < list->size(); ++j) values.push_back(flow_text((*list)[j]));
+    for (size_t j = 0; j < list->size(); ++j) {
+      values.push_back(flow_text((*list)[j]));
+      if (std::find(values.begin(), values.end() - 1, values.back()) != values.end() - 1) {
+        (*list)[j].fail("'" + values.back() + "' is already a value of " + key +
+                        " (it would train the same jobs twice)");
+      }
+    }
     g.keys.push_back(key);
     g.values.push_back(std::move(values));
   }
@@ -130,7 +137,13 @@ SweepResources read_resources(const ConfigNode& node) {
     const std::string& key = node.key(i);
     const ConfigNode& value = node.at(key);
     const int64_t v = value.as_int();
-    if (v < 0 || (key == "threads" && v < 1)) value.fail("expected a positive integer");
+    // Bounds, so that nothing wraps: threads and max_parallel are ints, and a Slurm array
+    // limit of 0 would mean none.
+    const int64_t most = key == "threads" ? 1024 : key == "max_parallel" ? 100000 : int64_t{1} << 40;
+    const int64_t least = key == "threads" ? 1 : 0;
+    if (v < least || v > most) {
+      value.fail("expected an integer in " + std::to_string(least) + ".." + std::to_string(most));
+    }
     if (key == "threads") {
       r.threads = static_cast<int>(v);
     } else if (key == "memory_mb") {
@@ -235,6 +248,7 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
         }
       }
     }
+    std::vector<bool> exclude_used(excluded.size(), false);
     std::vector<size_t> at(grid.keys.size(), 0);
     for (bool more = true; more;) {
       std::vector<std::pair<std::string, std::string>> job;
@@ -245,6 +259,13 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
           return std::find(job.begin(), job.end(), kv) != job.end();
         });
       });
+      for (size_t r = 0; r < excluded.size(); ++r) {
+        if (std::all_of(excluded[r].begin(), excluded[r].end(), [&](const auto& kv) {
+              return std::find(job.begin(), job.end(), kv) != job.end();
+            })) {
+          exclude_used[r] = true;
+        }
+      }
       if (!drop) labelled.push_back(std::move(job));
       more = false;
       for (size_t k = grid.keys.size(); k-- > 0;) {
@@ -254,6 +275,9 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
         }
         at[k] = 0;
       }
+    }
+    for (size_t r = 0; r < excluded.size(); ++r) {
+      if (!exclude_used[r]) root.at("exclude")[r].fail("matches no job of the grid");
     }
   } else if (root.find("exclude")) {
     root.at("exclude").fail("exclude needs a grid");
@@ -300,17 +324,42 @@ SweepSpec read_sweep_dir(const std::string& dir) {
     spec.name = j.at("name").get<std::string>();
     spec.experiment = j.at("experiment").get<std::string>();
     const auto& r = j.at("resources");
-    spec.resources.threads = r.at("threads").get<int>();
-    spec.resources.memory_mb = r.at("memory_mb").get<int64_t>();
-    spec.resources.time_min = r.at("time_min").get<int64_t>();
-    spec.resources.max_parallel = r.at("max_parallel").get<int>();
+    // Range-checked before they are narrowed, so that nothing wraps (4294967297 threads is not 1).
+    auto resource = [&](const char* key, int64_t most) {
+      const int64_t v = r.at(key).get<int64_t>();
+      if (v < 0 || v > most) {
+        throw UserError(path.string() + ": resources." + key + ": expected 0.." +
+                        std::to_string(most) + ", got " + std::to_string(v));
+      }
+      return v;
+    };
+    spec.resources.threads = static_cast<int>(resource("threads", 1024));
+    spec.resources.memory_mb = resource("memory_mb", int64_t{1} << 40);
+    spec.resources.time_min = resource("time_min", int64_t{1} << 40);
+    spec.resources.max_parallel = static_cast<int>(resource("max_parallel", 100000));
+    std::set<std::string> names;
     for (const auto& job : j.at("jobs")) {
       SweepJob s;
-      s.index = job.at("index").get<int>();
+      const int64_t index = job.at("index").get<int64_t>();
       s.name = job.at("name").get<std::string>();
       s.overrides = job.at("overrides").get<std::vector<std::string>>();
       s.labels = job.at("labels").get<std::vector<std::pair<std::string, std::string>>>();
       s.config_hash = job.at("config_hash").get<std::string>();
+      // The manifest is untrusted (README invites copying archived sweeps): a job's name becomes
+      // a folder that a fresh start removes, so it must be one plain name inside the sweep.
+      const std::string where = path.string() + ": job " + std::to_string(spec.jobs.size());
+      if (index != static_cast<int64_t>(spec.jobs.size())) {
+        throw UserError(where + ": index " + std::to_string(index) + ", expected " +
+                        std::to_string(spec.jobs.size()) + " (jobs are numbered in order)");
+      }
+      s.index = static_cast<int>(index);
+      if (const std::string problem = path_component_problem(ParamValue(s.name));
+          !problem.empty()) {
+        throw UserError(where + ": name '" + s.name + "': expected " + problem);
+      }
+      if (!names.insert(s.name).second) {
+        throw UserError(where + ": name '" + s.name + "' is another job's too");
+      }
       spec.jobs.push_back(std::move(s));
     }
     return spec;
@@ -319,9 +368,51 @@ SweepSpec read_sweep_dir(const std::string& dir) {
   }
 }
 
+namespace {
+
+// An exclusive flock on DIR/.sweep.lock for as long as it lives: two drivers adding jobs to one
+// sweep at once take turns, so neither's jobs are lost from sweep.json.
+class ManifestLock {
+ public:
+  explicit ManifestLock(const std::string& dir) {
+    const fs::path path = fs::path(dir) / ".sweep.lock";
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw UserError(path.string() + ": cannot create: " + std::strerror(errno));
+    while (::flock(fd_, LOCK_EX) != 0) {
+      if (errno != EINTR) {
+        ::close(fd_);
+        throw UserError(path.string() + ": cannot lock: " + std::strerror(errno));
+      }
+    }
+  }
+  ~ManifestLock() { ::close(fd_); }
+  ManifestLock(const ManifestLock&) = delete;
+  ManifestLock& operator=(const ManifestLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+}  // namespace
+
 SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
                             std::vector<std::string>* added) {
   SweepSpec result = spec;
+  std::error_code ec;
+  // A folder that is not this sweep's is never written into (--out pointing at a project).
+  if (fs::exists(dir, ec) && !fs::exists(manifest_path(dir), ec)) {
+    if (!fs::is_directory(dir, ec)) throw UserError(dir + ": not a folder; give another --out");
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (name != ".sweep.lock") {
+        throw UserError(dir + ": not empty and not a sweep directory (no sweep.json); give an "
+                        "empty or new folder as --out");
+      }
+    }
+  }
+  fs::create_directories(dir, ec);
+  if (ec) throw UserError(dir + ": cannot create the sweep directory: " + ec.message());
+  const ManifestLock lock(dir);
   if (fs::exists(manifest_path(dir))) {
     const SweepSpec old = read_sweep_dir(dir);
     result.jobs = old.jobs;
@@ -349,7 +440,6 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
       result.jobs.push_back(std::move(job));
     }
   }
-  std::error_code ec;
   for (const char* sub : {"runs", "jobs", "logs"}) {
     fs::create_directories(fs::path(dir) / sub, ec);
     if (ec) throw UserError(dir + ": cannot create the sweep directory: " + ec.message());

@@ -127,6 +127,20 @@ TEST_F(SweepTest, BadSweepFilesNameTheJobOrTheKey) {
   EXPECT_NE(what.find("train.steps"), std::string::npos) << what;
   what = refusal(sweep_file("empty", "overrides: {train: {steps: 5}}\n"));
   EXPECT_NE(what.find("no jobs"), std::string::npos) << what;
+  // Values repeated in a grid train the same jobs twice; an exclude rule that matches nothing
+  // is a typo; resources that would wrap when narrowed.
+  what = refusal(sweep_file("twice", "grid: {train: {seed: [0, 1, 0]}}\n"));
+  EXPECT_NE(what.find("'0' is already a value of train.seed"), std::string::npos) << what;
+  what = refusal(sweep_file("exclude_nothing",
+                            "grid: {train: {seed: [0, 1]}}\n"
+                            "exclude: [{train: {seed: 7}}]\n"));
+  EXPECT_NE(what.find("matches no job of the grid"), std::string::npos) << what;
+  what = refusal(sweep_file("threads_wrap",
+                            "grid: {train: {seed: [0]}}\nresources: {threads: 4294967297}\n"));
+  EXPECT_NE(what.find("expected an integer in 1..1024"), std::string::npos) << what;
+  what = refusal(sweep_file("parallel_wrap",
+                            "grid: {train: {seed: [0]}}\nresources: {max_parallel: 4294967296}\n"));
+  EXPECT_NE(what.find("max_parallel"), std::string::npos) << what;
   std::ofstream(dir_ / "missing.yaml") << "experiment: nowhere.yaml\ngrid: {train: {seed: [0]}}\n";
   what = refusal((dir_ / "missing.yaml").string());
   EXPECT_NE(what.find("nowhere.yaml"), std::string::npos) << what;
@@ -160,6 +174,61 @@ TEST_F(SweepTest, ASweepDirectoryRefusesAChangedGridAndAddsNewJobs) {
   } catch (const UserError& e) {
     EXPECT_NE(std::string(e.what()).find("no longer in the sweep"), std::string::npos) << e.what();
   }
+}
+
+// Manifests are untrusted (archived sweeps are copied around): a job name that leads out of the
+// sweep, repeats or is out of order is refused before anything is removed; --out never writes
+// into a folder that is not a sweep's.
+TEST_F(SweepTest, HostileManifestsAndForeignFoldersAreRefused) {
+  const Registry& registry = Registry::global();
+  const std::string out = (dir_ / "sweep").string();
+  prepare_sweep_dir(load_sweep(sweep_file("two", "grid: {train: {seed: [0, 1]}}\n"), registry),
+                    out);
+  const fs::path victim = dir_ / "victim";
+  fs::create_directories(victim);
+  std::ofstream(victim / "precious.txt") << "keep me";
+  const std::string manifest = test_process::slurp(fs::path(out) / "sweep.json");
+  auto with_manifest = [&](const std::string& from, const std::string& to) {
+    std::string edited = manifest;
+    const size_t at = edited.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) edited.replace(at, from.size(), to);
+    std::ofstream(fs::path(out) / "sweep.json") << edited;
+  };
+  auto refused = [&](const std::string& expect) {
+    try {
+      read_sweep_dir(out);
+      ADD_FAILURE() << "accepted a manifest that should say: " << expect;
+    } catch (const UserError& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
+    }
+    // Not even a job run removes anything: the manifest is read first.
+    EXPECT_THROW(run_sweep_job(out, 0, registry, nullptr), UserError);
+    EXPECT_TRUE(fs::exists(victim / "precious.txt"));
+  };
+  with_manifest("\"001_seed=1\"", "\"../../victim\"");
+  refused("name '../../victim'");
+  with_manifest("\"001_seed=1\"", "\"000_seed=0\"");
+  refused("is another job's too");
+  with_manifest("\"index\": 1", "\"index\": 7");
+  refused("index 7, expected 1");
+  with_manifest("\"max_parallel\": 0", "\"max_parallel\": 4294967296");
+  refused("resources.max_parallel");
+  std::ofstream(fs::path(out) / "sweep.json") << manifest;
+  EXPECT_NO_THROW(read_sweep_dir(out));
+
+  // A folder with files that is not a sweep: refused, untouched.
+  try {
+    prepare_sweep_dir(load_sweep(sweep_file("into", "grid: {train: {seed: [0]}}\n"), registry),
+                      victim.string());
+    ADD_FAILURE() << "wrote a sweep into a foreign folder";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("not empty and not a sweep directory"), std::string::npos)
+        << e.what();
+  }
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(victim)) left.push_back(e.path().filename());
+  EXPECT_EQ(left, std::vector<std::string>{"precious.txt"});
 }
 
 TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
