@@ -96,8 +96,8 @@ void run_collect(const CollectArgs& args) {
   kwargs["images"] = args.images;
   const nlohmann::json env_args = {
       {"env_name", args.task}, {"env_type", "efflow_bullet"}, {"env_kwargs", kwargs}};
-  // SIGINT and SIGTERM stop collecting (the writer then deletes its temporary file) instead
-  // of killing the process with the file half written.
+  // SIGINT and SIGTERM stop collecting (nothing is written: the demos are in memory until the
+  // end) instead of killing the process.
   options.stop = catch_stop_signals();
   data::RobomimicWriter writer(args.out, env_args.dump());
 
@@ -121,7 +121,7 @@ void run_collect(const CollectArgs& args) {
     std::cerr << "efflow collect: stopped after " << stats.kept << " of " << args.episodes
               << " demos; '" << args.out << "' was not written\n";
     set_exit_code(130);
-    return;  // ~RobomimicWriter deletes the temporary file
+    return;  // ~RobomimicWriter drops the in-memory file
   }
   writer.finish();
   const double seconds =

@@ -47,7 +47,18 @@ void run_eval(const EvalArgs& args) {
     if (args.seed >= 0) o.seed = static_cast<uint64_t>(args.seed);
     o.workers = args.workers;
     o.video_dir = args.video_dir;
-    const std::string text = evaluate_sim_run(args.run_dir, Registry::global(), o);
+    // SIGINT and SIGTERM stop the episodes: nothing is written (the videos are published only
+    // when complete) and the exit status is 130, as train's and collect's.
+    o.stop = catch_stop_signals();
+    std::string text;
+    try {
+      text = evaluate_sim_run(args.run_dir, Registry::global(), o);
+    } catch (const RolloutsStopped&) {
+      std::cerr << "efflow eval: stopped by a signal; " << args.run_dir
+                << "/eval.json and the videos were not written\n";
+      set_exit_code(130);
+      return;
+    }
     std::cout << text << std::endl;
     const nlohmann::json j = nlohmann::json::parse(text);
     for (const auto& r : j["results"]) {

@@ -26,15 +26,6 @@ struct ReplayArgs {
   int video_size = 256;
 };
 
-// Where the video is written until it is complete: beside it, with the same extension
-// (OpenCV picks the container by it), hidden and named as temporary.
-std::string temp_video_path(const std::string& path) {
-  const std::filesystem::path video(path);
-  return (video.parent_path() / ("." + video.stem().string() + ".tmp-" +
-                                 std::to_string(::getpid()) + video.extension().string()))
-      .string();
-}
-
 Image camera_strip(const Task& task, int size) {
   std::vector<Image> views;
   for (const std::string& camera : task.cameras()) views.push_back(task.render(camera, size, size));
@@ -66,17 +57,9 @@ void run_replay(const ReplayArgs& args) {
                       std::to_string(demos.size()) + " demos)");
     demos = {name};
   }
+  // A replay that fails part way (a bad demo further on) leaves no half video behind: the
+  // writer publishes the file only when closed.
   std::unique_ptr<sim::VideoWriter> video;
-  const std::string video_temp = args.video.empty() ? "" : temp_video_path(args.video);
-  // A replay that fails part way (a bad demo further on) leaves no half video behind.
-  struct RemoveUnlessKept {
-    const std::string& path;
-    bool keep = false;
-    ~RemoveUnlessKept() {
-      std::error_code ignored;
-      if (!keep && !path.empty()) std::filesystem::remove(path, ignored);
-    }
-  } temp_guard{video_temp};
   int failures = 0;
   for (const std::string& demo : demos) {
     std::function<void(const Task&)> on_step;
@@ -84,7 +67,7 @@ void run_replay(const ReplayArgs& args) {
       on_step = [&](const Task& t) {
         const Image frame = camera_strip(t, args.video_size);
         if (!video)
-          video = std::make_unique<sim::VideoWriter>(video_temp, frame.width, frame.height,
+          video = std::make_unique<sim::VideoWriter>(args.video, frame.width, frame.height,
                                                      t.control_hz());
         video->write(frame);
       };
@@ -96,12 +79,6 @@ void run_replay(const ReplayArgs& args) {
   }
   if (video) {
     video->close();
-    std::error_code error;
-    std::filesystem::rename(video_temp, args.video, error);
-    if (error)
-      throw UserError("cannot move '" + video_temp + "' to --video '" + args.video +
-                      "': " + error.message());
-    temp_guard.keep = true;
     std::cout << "video: " << args.video << "\n";
   }
   std::cout << (demos.size() - failures) << "/" << demos.size() << " demos succeeded again\n";

@@ -1,5 +1,7 @@
 #include "efflow/sim/renderer.h"
 
+#include <unistd.h>
+#include <filesystem>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -210,22 +212,47 @@ void write_png(const Image& image, const std::string& path) {
 struct VideoWriter::Impl {
   cv::VideoWriter writer;
   int width, height;
+  std::string temp;  // written until close(), then renamed to the video's path
 };
+
+namespace {
+
+// Beside the video, with the same extension (OpenCV picks the container by it), hidden and
+// named as temporary.
+std::string temp_video_path(const std::string& path) {
+  const std::filesystem::path video(path);
+  std::string name = ".";
+  name.append(video.stem().string()).append(".tmp-").append(std::to_string(::getpid()));
+  name.append(video.extension().string());
+  return (video.parent_path() / name).string();
+}
+
+}  // namespace
 
 VideoWriter::VideoWriter(const std::string& path, int width, int height, double fps)
     : impl_(new Impl), path_(path) {
   impl_->width = width;
   impl_->height = height;
-  impl_->writer.open(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps,
+  impl_->temp = temp_video_path(path);
+  impl_->writer.open(impl_->temp, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps,
                      cv::Size(width, height));
   if (!impl_->writer.isOpened()) {
+    std::error_code ignored;
+    std::filesystem::remove(impl_->temp, ignored);
     delete impl_;
     impl_ = nullptr;
     throw UserError("cannot open video '" + path + "' for writing (mp4v)");
   }
 }
 
-VideoWriter::~VideoWriter() { close(); }
+VideoWriter::~VideoWriter() {
+  // Not closed: an error or a signal stopped the work, and a half video must not replace one.
+  if (!impl_) return;
+  impl_->writer.release();
+  std::error_code ignored;
+  std::filesystem::remove(impl_->temp, ignored);
+  delete impl_;
+}
 
 void VideoWriter::write(const Image& frame) {
   EFFLOW_CHECK(impl_) << "video closed";
@@ -237,8 +264,18 @@ void VideoWriter::write(const Image& frame) {
 void VideoWriter::close() {
   if (!impl_) return;
   impl_->writer.release();
+  const std::string temp = impl_->temp;
   delete impl_;
   impl_ = nullptr;
+  std::error_code error;
+  const bool written = std::filesystem::file_size(temp, error) > 0 && !error;
+  if (written) std::filesystem::rename(temp, path_, error);
+  if (!written || error) {
+    std::error_code ignored;
+    std::filesystem::remove(temp, ignored);
+    throw UserError("video '" + path_ + "': cannot write" +
+                    (error ? ": " + error.message() : std::string(" (disk full?)")));
+  }
 }
 
 }  // namespace efflow::sim

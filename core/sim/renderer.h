@@ -53,12 +53,15 @@ EFFLOW_EXPORT Image hconcat(const std::vector<Image>& images);
 // PNG through OpenCV; UserError naming the path when it cannot be written.
 EFFLOW_EXPORT void write_png(const Image& image, const std::string& path);
 
-// MP4 video (OpenCV VideoWriter, mp4v) of equally sized frames.
+// MP4 video (OpenCV VideoWriter, mp4v) of equally sized frames. Written to a temporary file
+// beside `path` that close() renames over it: a writer destroyed without close() (an error, a
+// signal) removes its temporary file and leaves an existing video at `path` as it was.
 class EFFLOW_EXPORT VideoWriter {
  public:
   VideoWriter(const std::string& path, int width, int height, double fps);
   ~VideoWriter();
   void write(const Image& frame);
+  // Finishes the file and moves it to `path`; UserError naming it when it cannot.
   void close();
 
  private:

@@ -514,6 +514,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;
   if (overrides.seed) evaluation.options.seed = *overrides.seed;
   if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
+  evaluation.options.stop = overrides.stop;
 
   // Videos of the first episodes of the first NFE, written by the worker that runs them.
   std::map<int64_t, std::unique_ptr<sim::VideoWriter>> videos;

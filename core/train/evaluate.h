@@ -101,6 +101,9 @@ struct SimEvalOverrides {
   int workers = 0;
   std::string video_dir;  // MP4s of the first episodes ("" = none)
   int videos = 3;
+  // A signal: the rollouts stop, nothing is written (eval.json and the videos stay as they
+  // were) and evaluate_sim_run throws RolloutsStopped.
+  const std::atomic<bool>* stop = nullptr;
 };
 // Loads RUN_DIR's config and checkpoint, runs the rollouts, writes RUN_DIR/eval.json
 // atomically and returns its text. UserError naming the path for a missing run or checkpoint.

@@ -104,7 +104,8 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       outcome.seed = seed;
       int steps = 0;
       bool success = false;
-      while (steps < max_steps && !success) {
+      auto stopped = [&] { return options.stop && options.stop->load(); };
+      while (steps < max_steps && !success && !stopped()) {
         const bool decides = runtime.decides_next();
         const auto start = std::chrono::steady_clock::now();
         const std::span<const double> action = runtime.act(observation);
@@ -122,6 +123,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       outcome.success = success;
       outcome.steps = steps;
     });
+    if (options.stop && options.stop->load()) throw RolloutsStopped();
     std::vector<double> all_ms;
     int64_t successes = 0;
     for (int64_t k = 0; k < options.episodes; ++k) {

@@ -7,7 +7,9 @@
 // (efflow collect uses seed * 1000003 + k with small seeds and k < attempts).
 #pragma once
 
+#include <atomic>
 #include <deque>
+#include <stdexcept>
 #include <functional>
 #include <memory>
 #include <string>
@@ -32,6 +34,15 @@ struct RolloutOptions {
   int max_steps = 0;                    // 0: the task's horizon
   // Called after every step of episode `episode` (for videos); from the worker's thread.
   std::function<void(int64_t episode, const Task& task, bool done)> on_step;
+  // When set (a signal), the episodes stop at their next step and run_rollouts throws
+  // RolloutsStopped: no partial success rate is ever reported.
+  const std::atomic<bool>* stop = nullptr;
+};
+
+// Thrown by run_rollouts when options.stop was set.
+class EFFLOW_EXPORT RolloutsStopped : public std::runtime_error {
+ public:
+  RolloutsStopped() : std::runtime_error("rollouts stopped by a signal") {}
 };
 
 struct EpisodeOutcome {

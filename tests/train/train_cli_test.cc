@@ -177,6 +177,55 @@ void expect_one_line_error(const fs::path& log, const std::vector<std::string>& 
   for (const std::string& name : names) EXPECT_NE(text.find(name), std::string::npos) << text;
 }
 
+// Ctrl-C or SIGTERM during `efflow eval --video`: exit 130 with a message, and the earlier
+// eval.json and videos stay byte for byte (the new ones were never published).
+TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
+  const fs::path data = scratch("eval_signal.hdf5"), run = scratch("eval_signal_run");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("eval_signal_collect.log"))),
+            0);
+  ASSERT_EQ(wait_for(spawn({"train", std::string(EFFLOW_SOURCE_DIR) +
+                                         "/configs/experiments/bullet_state.yaml",
+                            "task=lift_d0", "policy=nonequi", "data.path=" + data.string(),
+                            "train.steps=2", "train.warmup_steps=1", "eval.every=0",
+                            "eval.episodes=1", "eval.max_steps=4", "--out", run.string()},
+                           scratch("eval_signal_train.log"))),
+            0);
+  const fs::path videos = run / "videos";
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "1", "--nfe", "1", "--video",
+                            videos.string()},
+                           scratch("eval_first.log"))),
+            0);
+  const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / "episode_0.mp4");
+  ASSERT_FALSE(video.empty());
+  for (int signal : {SIGINT, SIGTERM}) {
+    const fs::path log = scratch("eval_signal.log");
+    const pid_t pid = spawn({"eval", run.string(), "--episodes", "400", "--nfe", "1", "--video",
+                             videos.string()},
+                            log);
+    // Into the episodes (the video of episode 0 is being written).
+    const auto start = std::chrono::steady_clock::now();
+    bool writing = false;
+    while (!writing && std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {
+      for (const auto& e : fs::directory_iterator(videos)) {
+        writing = writing || e.path().filename().string().find(".tmp-") != std::string::npos;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    EXPECT_TRUE(writing) << slurp(log);
+    ::kill(pid, signal);
+    EXPECT_EQ(wait_for(pid), 130) << slurp(log);
+    EXPECT_NE(slurp(log).find("stopped by a signal"), std::string::npos) << slurp(log);
+    EXPECT_EQ(slurp(run / "eval.json"), eval_json);
+    std::vector<std::string> files;
+    for (const auto& e : fs::directory_iterator(videos)) files.push_back(e.path().filename());
+    EXPECT_EQ(files, std::vector<std::string>{"episode_0.mp4"});
+    EXPECT_EQ(slurp(videos / "episode_0.mp4"), video);
+  }
+  fs::remove_all(run);
+}
+
 TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {
   const fs::path data = scratch("lift.hdf5"), run = scratch("missing_key_run");
   ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
