@@ -1,6 +1,9 @@
 // `efflow config FILE [KEY=VALUE...]`: prints the resolved config (defaults composed,
 // overrides applied) as YAML that loads again on its own, the same text every run directory
-// keeps as config.yaml. --check also validates it against the experiment schema and plugins.
+// keeps as config.yaml. It is validated first, by the checks `efflow train` runs before it
+// starts (validate_experiment: every section, plugin block, task, policy option and the
+// evaluation schedule), so a typo'd key is exit 2 here too; --no-check prints a fragment (a
+// policy file, base/train) that is not a whole experiment.
 #include "efflow/config/config.h"
 
 #include <iostream>
@@ -9,6 +12,7 @@
 #include "command.h"
 #include "efflow/config/schema.h"
 #include "efflow/registry/registry.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow::app {
 namespace {
@@ -16,16 +20,18 @@ namespace {
 struct ConfigOptions {
   std::string file;
   std::vector<std::string> overrides;
-  bool check = false;
+  bool check = false;  // accepted for older scripts: checking is the default
+  bool no_check = false;
 };
 
 void run_config(const ConfigOptions& options) {
   Config config = Config::load(options.file, options.overrides);
-  if (options.check) {
+  if (options.check && options.no_check) throw UserError("--check and --no-check: give one");
+  if (!options.no_check) {
     if (experiment_schema().empty()) {
-      throw UserError("--check: no config sections are registered in this build of efflow");
+      throw UserError("config: no config sections are registered in this build of efflow");
     }
-    experiment_schema().validate(config.root(), &Registry::global());
+    validate_experiment(config, Registry::global());
   }
   std::vector<std::string> header = {"efflow resolved config of " + options.file};
   for (const std::string& o : options.overrides) header.push_back("override: " + o);
@@ -41,7 +47,9 @@ void setup_config(CLI::App& parent) {
                       "KEY=VALUE overrides, VALUE in YAML (train.steps=2000, "
                       "eval.nfe=[1,3,5] task=stack_d1)");
   command->add_flag("--check", options->check,
-                    "Also validate every section and plugin block (unknown keys, types, names)");
+                    "Validate it as train would (the default; kept for older scripts)");
+  command->add_flag("--no-check", options->no_check,
+                    "Print without validating (a fragment such as a policy file)");
   command->callback([options] { run_config(*options); });
 }
 

@@ -221,6 +221,9 @@ void check_eval_schedule(const Config& config) {
   const ConfigNode* section = config.find("eval");
   if (!section) return;
   const Params p = experiment_schema().sections().at("eval").params(*section);
+  // Rollouts need an NFE to run at (the first also picks best.h5); an empty list would only
+  // fail in the final evaluation, after the whole training.
+  if (p.get_int_list("nfe").empty()) section->at("nfe").fail("expected at least one NFE");
   const int64_t every = p.get_int("every"), slow_every = p.get_int("slow_every");
   const int slow_nfe = static_cast<int>(p.get_int("slow_nfe"));
   if (slow_every > 0 && (every == 0 || slow_every % every != 0)) {

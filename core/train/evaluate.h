@@ -83,8 +83,9 @@ struct SimEvaluation {
   // NaN when velocity_nfe < 2 (one step has no change to measure) or there are no windows.
   EFFLOW_EXPORT double velocity_change(const Policy& policy) const;
 };
-// eval.slow_every a multiple of eval.every, and eval.slow_nfe leaving some NFE to run at every
-// evaluation; UserError naming the key. Part of validate_experiment for simulated tasks.
+// eval.nfe not empty, eval.slow_every a multiple of eval.every, and eval.slow_nfe leaving some
+// NFE to run at every evaluation; UserError naming the key. Part of validate_experiment for
+// simulated tasks.
 EFFLOW_EXPORT void check_eval_schedule(const Config& config);
 EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
 // {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.

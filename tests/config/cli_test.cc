@@ -121,7 +121,9 @@ TEST_F(CliTest, DescribeUnknownNameFailsWithHintAndExitCode2) {
 }
 
 TEST_F(CliTest, ConfigPrintsResolvedYamlThatLoadsAgain) {
-  CommandResult run = efflow("config configs/base/default.yaml train.steps=2000 eval.nfe=[1,3]");
+  // A fragment (no task or policy): printed as it is with --no-check.
+  CommandResult run =
+      efflow("config configs/base/default.yaml train.steps=2000 eval.nfe=[1,3] --no-check");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_EQ(run.out.rfind("# efflow resolved config of configs/base/default.yaml\n", 0), 0u)
       << run.out;
@@ -132,10 +134,33 @@ TEST_F(CliTest, ConfigPrintsResolvedYamlThatLoadsAgain) {
 
   // The printed config is complete: printing it again gives the same text (bar the header).
   std::ofstream(dir_ / "resolved.yaml") << run.out;
-  CommandResult again = efflow("config " + (dir_ / "resolved.yaml").string());
+  CommandResult again = efflow("config " + (dir_ / "resolved.yaml").string() + " --no-check");
   ASSERT_EQ(again.exit_code, 0) << again.err;
   auto body = [](const std::string& s) { return s.substr(s.find("\ntrain:")); };
   EXPECT_EQ(body(again.out), body(run.out));
+}
+
+// `efflow config` validates as train does before printing: a typo'd key, an empty eval.nfe
+// and an unknown task are exit 2 naming the key; --no-check prints a fragment as it is.
+TEST_F(CliTest, ConfigValidatesAsTrainDoes) {
+  const std::string toy = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_cfm.yaml";
+  const std::string sim = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
+  CommandResult run = efflow("config " + toy + " train.setps=100");
+  EXPECT_EQ(run.exit_code, 2) << run.out;
+  EXPECT_NE(run.err.find("train.setps"), std::string::npos) << run.err;
+  run = efflow("config " + toy + " train.setps=100 --no-check");
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("setps: 100"), std::string::npos) << run.out;
+  run = efflow("config " + sim + " 'eval.nfe=[]'");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("eval.nfe: expected at least one NFE"), std::string::npos) << run.err;
+  run = efflow("config " + sim + " 'task={type: nosuch}'");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("nosuch"), std::string::npos) << run.err;
+  run = efflow("config " + std::string(EFFLOW_SOURCE_DIR) + "/configs/base/train.yaml");
+  EXPECT_EQ(run.exit_code, 2);
+  run = efflow("config " + std::string(EFFLOW_SOURCE_DIR) + "/configs/base/train.yaml --no-check");
+  EXPECT_EQ(run.exit_code, 0) << run.err;
 }
 
 TEST_F(CliTest, ConfigErrorsAreOneLineWithExitCode2) {

@@ -60,12 +60,12 @@ set(elsewhere ${WORK_DIR}/elsewhere)
 file(COPY ${installed_configs}/experiments/toy_cfm.yaml DESTINATION ${elsewhere})
 file(WRITE ${installed_configs}/base/only_installed.yaml "name: from_the_install\n")
 file(WRITE ${elsewhere}/marked.yaml "defaults: [base/default, base/only_installed]\n")
-run(${efflow_env} ${prefix}/bin/efflow config ${elsewhere}/marked.yaml)
+run(${efflow_env} ${prefix}/bin/efflow config ${elsewhere}/marked.yaml --no-check)
 if(NOT out MATCHES "name: from_the_install" OR NOT out MATCHES "batch_size:")
   message(FATAL_ERROR "the installed efflow did not compose from ${installed_configs}:\n${out}")
 endif()
 file(WRITE ${elsewhere}/missing.yaml "defaults: [base/not_there]\n")
-execute_process(COMMAND ${efflow_env} ${prefix}/bin/efflow config ${elsewhere}/missing.yaml
+execute_process(COMMAND ${efflow_env} ${prefix}/bin/efflow config ${elsewhere}/missing.yaml --no-check
                 WORKING_DIRECTORY ${WORK_DIR} RESULT_VARIABLE rc ERROR_VARIABLE err
                 OUTPUT_QUIET)
 string(FIND "${err}" "share/efflow/configs" installed_at)
