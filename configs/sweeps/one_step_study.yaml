@@ -47,4 +47,10 @@ include:
   # preset's 3 seeds, so it gets seeds 1 and 2 too.
   - {policy: {objective: {time_embedding_scale: 1.0}}, train: {seed: 1}}
   - {policy: {objective: {time_embedding_scale: 1.0}}, train: {seed: 2}}
+  # Added in the session of 2026-12-21 (second): the lift pair's other seeds (the CPU recipe's
+  # lift seeds 0-2 are the v2 ablation's efficientflow_cpu jobs), and twice the width of the
+  # paper's network ([16, 32, 64] -> [32, 64, 128]), one change from the paper's recipe.
+  - {task: lift_d1, policy: efficientflow, train: {seed: 1}}
+  - {task: lift_d1, policy: efficientflow, train: {seed: 2}}
+  - {policy: {velocity_field: {down_dims: [32, 64, 128]}}, train: {seed: 0}}
 resources: {threads: 1, memory_mb: 4000, time_min: 90}
