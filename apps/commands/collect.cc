@@ -31,7 +31,7 @@ struct CollectArgs {
   int episodes = 10;
   std::string out;
   bool images = false;
-  uint64_t seed = 0;
+  int64_t seed = 0;
   int workers = 1;
   std::vector<std::string> task_options;  // KEY=VALUE
 };
@@ -80,7 +80,7 @@ void run_collect(const CollectArgs& args) {
   CollectOptions options;
   options.variant = args.variant;
   options.episodes = args.episodes;
-  options.seed = args.seed;
+  options.seed = static_cast<uint64_t>(args.seed);
   options.with_images = args.images;
   options.workers = args.workers;
   check_collect_options(options);
@@ -88,7 +88,7 @@ void run_collect(const CollectArgs& args) {
   // The task and variant.
   const Config block = task_block(args);
   std::shared_ptr<Task> probe = make_task(block);
-  probe->reset(args.seed, args.variant, 0.0);
+  probe->reset(static_cast<uint64_t>(args.seed), args.variant, 0.0);
   nlohmann::json kwargs = nlohmann::json::parse(probe->env_kwargs_json());
   kwargs["variant"] = args.variant;
   kwargs["seed"] = args.seed;
@@ -145,7 +145,7 @@ void setup_collect(CLI::App& parent) {
   add_int_option(cmd, "--episodes", args->episodes, "Successful episodes to keep", 1, kMaxEpisodes);
   cmd->add_option("--out", args->out, "Output .hdf5 file")->required();
   cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
-  cmd->add_option("--seed", args->seed, "Collection seed");
+  add_int_option(cmd, "--seed", args->seed, "Collection seed (episode k uses seed * 1000003 + k)", 0, 1000000000000);
   add_int_option(cmd, "--workers", args->workers, "Parallel episode workers", 1, kMaxWorkers);
   cmd->add_option(
       "--task-option", args->task_options,

@@ -1,5 +1,6 @@
 // `efflow render --task T --variant V --seed S --out frame.png`: the initial scene from every
 // camera, side by side in one image.
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 
@@ -14,7 +15,7 @@ namespace {
 struct RenderArgs {
   std::string task;
   std::string variant = "D0";
-  uint64_t seed = 0;
+  int64_t seed = 0;
   std::string out;
   int size = 256;
   double rotation = 0.0;
@@ -25,7 +26,11 @@ void run_render(const RenderArgs& args) {
   check_output_file("--out", args.out, ".png");
   std::shared_ptr<Task> task =
       Registry::global().create<Task>(args.task, std::map<std::string, ParamValue>{}, "--task");
-  task->reset(args.seed, args.variant, args.rotation);
+  if (!std::isfinite(args.rotation)) {
+    throw UserError("--rotation: expected a finite angle in radians, got " +
+                    std::to_string(args.rotation));
+  }
+  task->reset(static_cast<uint64_t>(args.seed), args.variant, args.rotation);
   if (args.steps > 0) {
     std::unique_ptr<Expert> expert = task->make_expert(args.seed);
     for (int i = 0; i < args.steps; ++i) task->step(expert->act(*task));
@@ -46,7 +51,7 @@ void setup_render(CLI::App& parent) {
   CLI::App* cmd = parent.add_subcommand("render", "Draw a task scene from every camera (PNG)");
   cmd->add_option("--task", args->task, "Task plugin name")->required();
   cmd->add_option("--variant", args->variant, "Task variant");
-  cmd->add_option("--seed", args->seed, "Episode seed");
+  add_int_option(cmd, "--seed", args->seed, "Episode seed", 0, 9007199254740992);
   cmd->add_option("--out", args->out, "Output PNG")->required();
   add_int_option(cmd, "--size", args->size, "Pixels per camera view", 1, kMaxImageSize);
   cmd->add_option("--rotation", args->rotation, "Scene rotation about the vertical (rad)");

@@ -27,9 +27,13 @@ int cores_available() {
 
 int initial_threads() {
   if (const char* env = std::getenv("EFFLOW_NUM_THREADS")) {
-    int n = std::atoi(env);
-    if (n > 0) return n;
-    throw UserError(std::string("EFFLOW_NUM_THREADS: expected a positive integer, got '") + env +
+    // The whole value, digits only ("2abc" is not 2), at most 1024.
+    const std::string text = env;
+    const bool digits = !text.empty() && text.size() <= 4 &&
+                        text.find_first_not_of("0123456789") == std::string::npos;
+    const int n = digits ? std::stoi(text) : 0;
+    if (n > 0 && n <= 1024) return n;
+    throw UserError(std::string("EFFLOW_NUM_THREADS: expected an integer 1..1024, got '") + env +
                     "'");
   }
   return cores_available();

@@ -50,10 +50,16 @@ ConfigSchema train_schema() {
            "learning rate still above 0, as if stopped early in a longer run",
            ParamDomain::between(0, kMaxCount)});
   s.field({"ema", ParamType::kBool, true, "keep an EMA of the weights (evaluation uses it)"});
-  s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power"});
-  s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap"});
-  s.field({"grad_clip_norm", ParamType::kDouble, 0.0, "global-norm clipping; 0 = off (reference)"});
-  s.field({"seed", ParamType::kInt, int64_t{0}, "seed of the run (weights, data, noise)"});
+  // Out of range is refused, never wrapped or read as "off": a non-positive ema_max or a
+  // negative ema_power would make the EMA a copy, a negative clip norm would turn clipping off.
+  s.field({"ema_power", ParamType::kDouble, 0.75, "EMA decay 1 - (1 + step)^-power",
+           ParamDomain::above(0.0).and_at_most(100)});
+  s.field({"ema_max", ParamType::kDouble, 0.9999, "EMA decay cap",
+           ParamDomain::above(0.0).and_at_most(1.0)});
+  s.field({"grad_clip_norm", ParamType::kDouble, 0.0, "global-norm clipping; 0 = off (reference)",
+           ParamDomain::at_least(0)});
+  s.field({"seed", ParamType::kInt, int64_t{0}, "seed of the run (weights, data, noise)",
+           ParamDomain::between(0, 4294967295.0)});
   s.field({"log_every", ParamType::kInt, int64_t{100}, "steps between metrics.jsonl lines",
            ParamDomain::between(1, kMaxCount)});
   s.field({"checkpoint_every", ParamType::kInt, int64_t{0}, "steps between checkpoints; 0 = end",
@@ -368,6 +374,19 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       throw UserError(saved_path + ": " + changed +
                       ": differs from the config given; a run resumes only with the config it "
                       "started with");
+    }
+    // The checkpoints carry the hash of the config they were trained with: a config.yaml
+    // edited after them (the config given equals it, so the check above passes) is refused
+    // rather than resumed under the old weights or restarted over them.
+    for (const char* tag : {"latest", "final"}) {
+      const std::string checkpoint = run_checkpoint_path(run_dir, tag);
+      if (!fs::exists(checkpoint)) continue;
+      const nn::Archive archive = nn::Archive::load(checkpoint);
+      if (archive.has_attribute("config_hash") && archive.string_attribute("config_hash") != hash) {
+        throw UserError(checkpoint + ": trained with another config than " + saved_path +
+                        " (was it edited after training?); a run resumes only with the config "
+                        "it started with");
+      }
     }
     const std::string latest = run_checkpoint_path(run_dir, "latest");
     if (fs::exists(latest)) {

@@ -18,8 +18,10 @@ namespace efflow::test_process {
 inline const std::string kEfflow = std::string(EFFLOW_BUILD_DIR) + "/apps/efflow";
 
 // Starts efflow with `args` (stdout and stderr to `log`, from `cwd` when given); returns its pid.
+// `env`: variables set in the child after EFFLOW_NUM_THREADS=1 (which they may replace).
 inline pid_t spawn(const std::vector<std::string>& args, const std::filesystem::path& log,
-                   const std::filesystem::path& cwd = {}) {
+                   const std::filesystem::path& cwd = {},
+                   const std::vector<std::pair<std::string, std::string>>& env = {}) {
   const pid_t pid = fork();
   if (pid == 0) {
     const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -27,6 +29,7 @@ inline pid_t spawn(const std::vector<std::string>& args, const std::filesystem::
     dup2(fd, 2);
     if (!cwd.empty() && chdir(cwd.c_str()) != 0) _exit(126);
     setenv("EFFLOW_NUM_THREADS", "1", 1);
+    for (const auto& [name, value] : env) setenv(name.c_str(), value.c_str(), 1);
     std::vector<char*> argv = {const_cast<char*>(kEfflow.c_str())};
     for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);

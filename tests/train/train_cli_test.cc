@@ -165,6 +165,21 @@ TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   EXPECT_NE(slurp(schedule_log).find("policy.objective.lambda_warmup_steps: differs"),
             std::string::npos)
       << slurp(schedule_log);
+  // config.yaml edited after training, then resumed with the edited file itself (so the config
+  // given equals config.yaml): the checkpoints' hash refuses it, and final.h5 stays as it was.
+  const std::string final_before = slurp(run / "checkpoints/final.h5");
+  {
+    std::string edited = slurp(run / "config.yaml");
+    const size_t at = edited.find("steps: 30");
+    ASSERT_NE(at, std::string::npos) << edited;
+    edited.replace(at, 9, "steps: 40");
+    std::ofstream(run / "config.yaml") << edited;
+  }
+  const fs::path edited_log = scratch("edited_resume.log");
+  EXPECT_EQ(wait_for(spawn({"train", "--resume", run.string()}, edited_log)), 2);
+  EXPECT_NE(slurp(edited_log).find("trained with another config"), std::string::npos)
+      << slurp(edited_log);
+  EXPECT_EQ(slurp(run / "checkpoints/final.h5"), final_before);
   fs::remove_all(run);
 }
 
@@ -285,6 +300,11 @@ TEST(TrainErrors, RecipeOptionsOutsideTheirDomainsNameTheKey) {
       {{kConfig, "policy.prediction=x0"}, "policy.prediction"},
       {{ddpm, "policy.prediction=clean_action"}, "policy.prediction"},
       {{kConfig, "policy.objective.t_schedule=cosine"}, "policy.objective.t_schedule"},
+      // Out of range is refused, never wrapped or read as "off".
+      {{kConfig, "train.seed=-1"}, "train.seed"},
+      {{kConfig, "train.ema_max=0"}, "train.ema_max"},
+      {{kConfig, "train.ema_power=-1"}, "train.ema_power"},
+      {{kConfig, "train.grad_clip_norm=-1"}, "train.grad_clip_norm"},
   };
   for (const auto& [overrides, key] : cases) {
     std::vector<std::string> args = {"train"};
@@ -295,6 +315,31 @@ TEST(TrainErrors, RecipeOptionsOutsideTheirDomainsNameTheKey) {
     expect_one_line_error(log, {key + ": "});
     EXPECT_FALSE(fs::exists(run)) << overrides.back();
   }
+}
+
+// Command-line numbers and the thread setting: refused whole, never wrapped or cut short.
+TEST(TrainErrors, BentNumbersOnTheCommandLineAreRefused) {
+  const fs::path log = scratch("bent.log");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"collect", "--task", "lift", "--seed", "-1", "--out", scratch("x.hdf5").string()},
+       "--seed"},
+      {{"collect", "--task", "lift", "--seed", "99999999999999999999", "--out",
+        scratch("x.hdf5").string()},
+       "--seed"},
+      {{"render", "--task", "lift", "--rotation", "nan", "--out", scratch("x.png").string()},
+       "--rotation"},
+  };
+  for (const auto& [args, key] : cases) {
+    EXPECT_EQ(wait_for(spawn(args, log)), 2) << args[0];
+    expect_one_line_error(log, {key + ": "});
+  }
+  EXPECT_FALSE(fs::exists(scratch("x.hdf5")));
+  EXPECT_FALSE(fs::exists(scratch("x.png")));
+  EXPECT_EQ(wait_for(spawn(train_args(scratch("bent_run")), log, {},
+                           {{"EFFLOW_NUM_THREADS", "2abc"}})),
+            2);
+  expect_one_line_error(log, {"EFFLOW_NUM_THREADS: expected an integer 1..1024, got '2abc'"});
+  EXPECT_FALSE(fs::exists(scratch("bent_run")));
 }
 
 TEST(TrainErrors, CheckpointFromAnotherConfigIsRefusedWithoutWritingEval) {
