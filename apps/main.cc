@@ -9,6 +9,7 @@
 #include "efflow/registry/registry.h"
 #include "efflow/tensor/error.h"
 #include "efflow/tensor/threads.h"
+#include "efflow/tensor/version.h"
 
 namespace {
 
@@ -46,6 +47,9 @@ void check_subcommand_name(const CLI::App& app, int argc, char** argv) {
 int main(int argc, char** argv) {
   CLI::App app{"efflow: fast equivariant flow-matching policies for robot manipulation"};
   app.require_subcommand(1);
+  // `efflow --version`: the release and the commit it was built from (run.json records both).
+  app.set_version_flag("--version", "efflow " + efflow::efflow_version() + " (commit " +
+                                        efflow::efflow_git_commit() + ")");
   int threads = 0;
   efflow::app::add_int_option(
       &app, "--threads", threads,

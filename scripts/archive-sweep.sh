@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Copies the small files of a sweep directory (manifest, job states, each finished run's config,
-# metrics and eval.json; no checkpoints, logs or unfinished runs) to OUT, so that a sweep's
+# metrics, eval.json and run.json; no checkpoints, logs or unfinished runs) to OUT, so that a sweep's
 # results can be committed and outlive the machine:
 #   bash scripts/archive-sweep.sh runs/sweeps/ablation_state benchmarks/results/ablation_state/sweep
 # `efflow report OUT` reads the copy as it reads the sweep. To take the sweep up again on
@@ -29,7 +29,7 @@ for done_marker in "$dir"/jobs/*.done; do
   job=$(basename "$done_marker" .done)
   cp "$done_marker" "$tmp/jobs/"
   mkdir -p "$tmp/runs/$job"
-  for f in config.yaml metrics.jsonl eval.json; do
+  for f in config.yaml metrics.jsonl eval.json run.json; do
     if [[ -f "$dir/runs/$job/$f" ]]; then cp "$dir/runs/$job/$f" "$tmp/runs/$job/"; fi
   done
   count=$((count + 1))

@@ -1,5 +1,7 @@
 #include "efflow/train/trainer.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <ctime>
@@ -17,6 +19,7 @@
 #include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
+#include "efflow/tensor/version.h"
 #include "efflow/train/data_parallel.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/evaluate.h"
@@ -231,6 +234,61 @@ void truncate_metrics(const fs::path& file, int64_t step) {
   write_file_atomically(file.string(), kept);
 }
 
+// run.json: who made the run, beside config.yaml (what it trained): efflow's version and
+// commit, the host, the thread and shard counts, the files and overrides the config came from,
+// and the library, version and path of every plugin the config names. A resume appends the
+// same facts under "resumes", so a run trained over several sessions says so.
+void write_run_record(const std::string& run_dir, const Config& config, const Registry& registry,
+                      int64_t data_parallel, bool resumed, int64_t from_step) {
+  char host[256] = "unknown";
+  ::gethostname(host, sizeof host - 1);
+  const std::time_t now = std::time(nullptr);
+  char when[32];
+  std::strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  nlohmann::json session = {{"efflow_version", efflow_version()},
+                            {"git_commit", efflow_git_commit()},
+                            {"host", host},
+                            {"started", when},
+                            {"threads", num_threads()},
+                            {"data_parallel", data_parallel}};
+  const fs::path path = fs::path(run_dir) / "run.json";
+  nlohmann::json record;
+  if (resumed) {
+    try {
+      std::ifstream in(path);
+      if (in) record = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception&) {
+      record = nlohmann::json::object();  // an unreadable record is replaced, not trusted
+    }
+    session["from_step"] = from_step;
+    record["resumes"].push_back(session);
+  } else {
+    record = session;
+    record["config_sources"] = config.sources();
+    nlohmann::json plugins = nlohmann::json::array();
+    auto add = [&](const char* kind, const ConfigNode* block) {
+      if (!block || !block->is_map() || !block->has("type")) return;
+      const std::string name = block->at("type").as_string();
+      if (!registry.has(kind, name)) return;
+      const PluginComponent& c = registry.find(kind, name, "");
+      plugins.push_back({{"kind", kind},
+                         {"name", name},
+                         {"library", c.library_name},
+                         {"version", c.library_version},
+                         {"path", c.library_path}});
+    };
+    add(Encoder::kKind, config.find("policy.encoder"));
+    add(VelocityField::kKind, config.find("policy.velocity_field"));
+    add(Objective::kKind, config.find("policy.objective"));
+    add(Sampler::kKind, config.find("policy.sampler"));
+    add(Task::kKind, config.find("task"));
+    add(ToyTask::kKind, config.find("task"));
+    add(Sampler::kKind, config.find("eval.extra_sampler"));
+    record["plugins"] = plugins;
+  }
+  write_file_atomically(path.string(), record.dump(2) + "\n");
+}
+
 }  // namespace
 
 std::string default_run_dir(const Config& config) {
@@ -399,6 +457,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                                            "file to repeat it"});
   }
   if (!options.resume) write_file_atomically(metrics_path.string(), "");
+  write_run_record(run_dir, config, registry, data_parallel, options.resume, state.step);
   CheckedAppendFile metrics(metrics_path.string());
 
   const int64_t rows = data.size();

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -180,6 +181,37 @@ TEST(Resume, RefusesAChangedConfigNamingTheKey) {
   EXPECT_NE(slurp(edited_log).find("trained with another config"), std::string::npos)
       << slurp(edited_log);
   EXPECT_EQ(slurp(run / "checkpoints/final.h5"), final_before);
+  fs::remove_all(run);
+}
+
+// `efflow --version`, and run.json: who made a run (version, commit, host, threads, shards, the
+// config's sources and each plugin's library), with a resume appended under "resumes".
+TEST(RunRecord, VersionAndRunJsonSayWhatMadeTheRun) {
+  const fs::path version_log = scratch("version.log");
+  ASSERT_EQ(wait_for(spawn({"--version"}, version_log)), 0);
+  EXPECT_EQ(slurp(version_log).rfind("efflow 0.1.0 (commit ", 0), 0u) << slurp(version_log);
+  const fs::path run = scratch("record");
+  std::vector<std::string> args = train_args(run);
+  args[2] = "train.steps=30";
+  ASSERT_EQ(wait_for(spawn(args, scratch("record.log"))), 0) << slurp(scratch("record.log"));
+  auto record = nlohmann::json::parse(slurp(run / "run.json"));
+  EXPECT_EQ(record["efflow_version"], "0.1.0");
+  EXPECT_FALSE(record["git_commit"].get<std::string>().empty());
+  EXPECT_EQ(record["threads"], 1);
+  EXPECT_EQ(record["data_parallel"], 1);
+  bool fabo = false;
+  for (const auto& p : record["plugins"]) {
+    fabo = fabo || (p["kind"] == "objective" && p["name"] == "fabo" &&
+                    p["path"].get<std::string>().find("fabo") != std::string::npos);
+  }
+  EXPECT_TRUE(fabo) << record.dump();
+  EXPECT_NE(record["config_sources"].dump().find("train.steps=30"), std::string::npos);
+  // Resumed (a finished run resumes as a no-op): the session is appended.
+  ASSERT_EQ(wait_for(spawn({"train", "--resume", run.string()}, scratch("record_resume.log"))), 0)
+      << slurp(scratch("record_resume.log"));
+  record = nlohmann::json::parse(slurp(run / "run.json"));
+  ASSERT_EQ(record["resumes"].size(), 1u) << record.dump();
+  EXPECT_EQ(record["resumes"][0]["from_step"], 30);
   fs::remove_all(run);
 }
 
