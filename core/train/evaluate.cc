@@ -15,6 +15,7 @@
 #include "efflow/tensor/atomic_file.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/experiment.h"
+#include "efflow/train/progress.h"
 #include "efflow/train/trainer.h"
 
 namespace efflow {
@@ -551,7 +552,21 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   auto run_one = [&](const Policy& p, int nfe, const std::string& sampler_type) {
     RolloutOptions one = evaluation.options;
     one.nfe = {nfe};
+    // Episodes done of this NFE, with the running success rate and an ETA.
+    ProgressBar progress("eval " + e.task_name + " " + e.variant + " " +
+                             (sampler_type.empty() ? "" : sampler_type + " ") + "NFE " +
+                             std::to_string(nfe),
+                         one.episodes, std::max<int64_t>(1, one.episodes / 5));
+    one.on_episode = [&](int64_t finished, int64_t successes) {
+      char status[64];
+      std::snprintf(status, sizeof status, "episodes, success %.2f",
+                    static_cast<double>(successes) / static_cast<double>(finished));
+      progress.update(finished, status);
+    };
     RolloutResult r = run_rollouts(p, evaluation.features, evaluation.make_task, one).front();
+    char done[64];
+    std::snprintf(done, sizeof done, "success %.2f", r.success_rate);
+    progress.finish(done);
     r.sampler = sampler_type;
     results.push_back(std::move(r));
     first_nfe = false;

@@ -89,6 +89,8 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     result.nfe = nfe;
     result.episodes.resize(options.episodes);
     std::vector<std::vector<double>> decision_ms(options.episodes);
+    std::mutex progress_mutex;
+    int64_t finished = 0, succeeded = 0;
     parallel_episodes(options.episodes, workers, make_task, [&](Task& task, int64_t k) {
       const uint64_t seed = kEvalSeedBase + options.seed * 100003ull + static_cast<uint64_t>(k);
       DecisionSpec spec{features, options.selection};
@@ -122,6 +124,12 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       }
       outcome.success = success;
       outcome.steps = steps;
+      if (options.on_episode) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        ++finished;
+        succeeded += success ? 1 : 0;
+        options.on_episode(finished, succeeded);
+      }
     });
     if (options.stop && options.stop->load()) throw RolloutsStopped();
     std::vector<double> all_ms;

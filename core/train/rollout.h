@@ -34,6 +34,9 @@ struct RolloutOptions {
   int max_steps = 0;                    // 0: the task's horizon
   // Called after every step of episode `episode` (for videos); from the worker's thread.
   std::function<void(int64_t episode, const Task& task, bool done)> on_step;
+  // Called after each finished episode with the episodes finished so far and their successes
+  // (for a progress bar); one call at a time, from whichever worker finished.
+  std::function<void(int64_t finished, int64_t successes)> on_episode;
   // When set (a signal), the episodes stop at their next step and run_rollouts throws
   // RolloutsStopped: no partial success rate is ever reported.
   const std::atomic<bool>* stop = nullptr;
