@@ -145,7 +145,8 @@ void setup_collect(CLI::App& parent) {
   add_int_option(cmd, "--episodes", args->episodes, "Successful episodes to keep", 1, kMaxEpisodes);
   cmd->add_option("--out", args->out, "Output .hdf5 file")->required();
   cmd->add_flag("--images", args->images, "Also store 84x84 camera images");
-  add_int_option(cmd, "--seed", args->seed, "Collection seed (episode k uses seed * 1000003 + k)", 0, 1000000000000);
+  add_int_option(cmd, "--seed", args->seed, "Collection seed (episode k uses seed * 1000003 + k)",
+                 0, 1000000000000);
   add_int_option(cmd, "--workers", args->workers, "Parallel episode workers", 1, kMaxWorkers);
   cmd->add_option(
       "--task-option", args->task_options,

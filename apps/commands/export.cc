@@ -42,8 +42,8 @@ void setup_export(CLI::App& parent) {
     const std::string bytes = serialize_policy_bundle(bundle);
     RuntimeRecording recording;
     if (!args->recording.empty()) {
-      recording = record_runtime_episode(args->run_dir, Registry::global(), bundle,
-                                         args->recording_steps);
+      recording =
+          record_runtime_episode(args->run_dir, Registry::global(), bundle, args->recording_steps);
     }
     write_file_atomically(args->out, bytes);
     if (!args->recording.empty()) {

@@ -76,8 +76,8 @@ void convert_image_observation(const ObservationFeature& f, std::span<const uint
   EFFLOW_CHECK(f.image && static_cast<int64_t>(raw.size()) == f.raw_size())
       << "convert_image_observation: " << f.key << " has " << raw.size() << " bytes";
   const int64_t crop = f.feature_shape[1];
-  image_patch_chw(raw.data(), f.raw_shape, (f.raw_shape[0] - crop) / 2,
-                        (f.raw_shape[1] - crop) / 2, crop, out);
+  image_patch_chw(raw.data(), f.raw_shape, (f.raw_shape[0] - crop) / 2, (f.raw_shape[1] - crop) / 2,
+                  crop, out);
 }
 
 void convert_observation(const ObservationFeature& f, std::span<const float> raw, float* out) {

@@ -82,8 +82,7 @@ EFFLOW_EXPORT void image_patch_chw(const uint8_t* hwc, const Shape& shape, int64
 // UserError "observation 'KEY': ..." unless every feature's key is in `observation` with the
 // raw shape and size the policy was trained on (and, with `finite`, only finite values).
 EFFLOW_EXPORT void check_observation(const ObservationDict& observation,
-                                     const std::vector<ObservationFeature>& features,
-                                     bool finite);
+                                     const std::vector<ObservationFeature>& features, bool finite);
 
 // The policy's observation history [1, To, ...] per feature from the last To observations of
 // `history` (oldest first; the first one repeated while there are fewer, as the training

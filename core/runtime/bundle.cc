@@ -130,12 +130,9 @@ Json shapes_json(const PolicyShapes& s) {
                          {"is_image", spec.is_image},
                          {"turns_with_scene", spec.turns_with_scene}};
   }
-  return {{"action_dim", s.action_dim},
-          {"horizon", s.horizon},
-          {"obs_horizon", s.obs_horizon},
-          {"action_layout", layout_json(s.action_layout)},
-          {"observations", observations},
-          {"time_embedding_scale", s.time_embedding_scale},
+  return {{"action_dim", s.action_dim},   {"horizon", s.horizon},
+          {"obs_horizon", s.obs_horizon}, {"action_layout", layout_json(s.action_layout)},
+          {"observations", observations}, {"time_embedding_scale", s.time_embedding_scale},
           {"second_time", s.second_time}};
 }
 
@@ -151,14 +148,10 @@ Json decision_json(const DecisionSpec& d) {
                         {"image", f.image}});
   }
   const CandidateSelectionOptions& c = d.selection;
-  return {{"observations", features},
-          {"candidates", c.candidates},
-          {"reset_every", c.reset_every},
-          {"overlap_from", c.overlap_from},
-          {"overlap", c.overlap},
-          {"execute_from", c.execute_from},
-          {"execute", c.execute},
-          {"nfe", c.nfe}};
+  return {{"observations", features},     {"candidates", c.candidates},
+          {"reset_every", c.reset_every}, {"overlap_from", c.overlap_from},
+          {"overlap", c.overlap},         {"execute_from", c.execute_from},
+          {"execute", c.execute},         {"nfe", c.nfe}};
 }
 
 // Reads the header with messages that name the bundle and the field.
@@ -272,10 +265,9 @@ class HeaderReader {
 
 ObservationSymmetry symmetry_from_key(const HeaderReader& r, const std::string& key,
                                       const std::string& where) {
-  for (ObservationSymmetry s :
-       {ObservationSymmetry::kPosition, ObservationSymmetry::kQuaternion,
-        ObservationSymmetry::kPlanarPoints, ObservationSymmetry::kInvariant,
-        ObservationSymmetry::kNotEquivariant}) {
+  for (ObservationSymmetry s : {ObservationSymmetry::kPosition, ObservationSymmetry::kQuaternion,
+                                ObservationSymmetry::kPlanarPoints, ObservationSymmetry::kInvariant,
+                                ObservationSymmetry::kNotEquivariant}) {
     if (key == symmetry_key(s)) return s;
   }
   r.fail(where, "unknown symmetry '" + key + "'");
@@ -294,7 +286,8 @@ PolicyShapes read_shapes(const HeaderReader& r, const Json& j) {
     ObservationSpec spec;
     spec.shape = r.shape(it.value(), "shape", where);
     spec.is_image = r.boolean(it.value(), "is_image", where);
-    spec.layout = r.layout(it.value(), "layout", where, spec.is_image ? -1 : shape_numel(spec.shape));
+    spec.layout =
+        r.layout(it.value(), "layout", where, spec.is_image ? -1 : shape_numel(spec.shape));
     spec.turns_with_scene = r.boolean(it.value(), "turns_with_scene", where);
     s.observations[it.key()] = spec;
   }
@@ -380,8 +373,8 @@ class ByteReader {
   ByteReader(std::span<const uint8_t> bytes, const std::string& name) : b_(bytes), name_(name) {}
   void need(uint64_t n, const char* what) const {
     if (n > b_.size() - pos_) {
-      throw UserError(name_ + ": truncated (" + what + " needs " + std::to_string(n) +
-                      " bytes, " + std::to_string(b_.size() - pos_) + " left)");
+      throw UserError(name_ + ": truncated (" + what + " needs " + std::to_string(n) + " bytes, " +
+                      std::to_string(b_.size() - pos_) + " left)");
     }
   }
   uint64_t uint(int bytes, const char* what) {
@@ -468,21 +461,21 @@ std::string serialize_policy_bundle(const PolicyBundle& b) {
                           : reinterpret_cast<const char*>(t.data<double>());
     data.append(raw, bytes);
   }
-  Json header = {{"format", "efflow policy bundle"},
-                 {"efflow_version", b.efflow_version},
-                 {"config_hash", b.config_hash},
-                 {"source", b.source},
-                 {"components",
-                  {{"encoder", node_to_json(b.encoder)},
-                   {"velocity_field", node_to_json(b.velocity_field)},
-                   {"objective", node_to_json(b.objective)},
-                   {"sampler", node_to_json(b.sampler)}}},
-                 {"prediction",
-                  {{"target", to_string(b.prediction.target)}, {"clamp", b.prediction.clamp}}},
-                 {"shapes", shapes_json(b.shapes)},
-                 {"decision", decision_json(b.decision)},
-                 {"action", {{"conversion", "pose10_to_task7"}, {"dim", 7}}},
-                 {"tensors", table}};
+  Json header = {
+      {"format", "efflow policy bundle"},
+      {"efflow_version", b.efflow_version},
+      {"config_hash", b.config_hash},
+      {"source", b.source},
+      {"components",
+       {{"encoder", node_to_json(b.encoder)},
+        {"velocity_field", node_to_json(b.velocity_field)},
+        {"objective", node_to_json(b.objective)},
+        {"sampler", node_to_json(b.sampler)}}},
+      {"prediction", {{"target", to_string(b.prediction.target)}, {"clamp", b.prediction.clamp}}},
+      {"shapes", shapes_json(b.shapes)},
+      {"decision", decision_json(b.decision)},
+      {"action", {{"conversion", "pose10_to_task7"}, {"dim", 7}}},
+      {"tensors", table}};
   const std::string text = header.dump(1);
   std::string out(kMagic, sizeof kMagic);
   put_u32(out, b.format_version);
@@ -524,8 +517,8 @@ PolicyBundle parse_policy_bundle(std::span<const uint8_t> bytes, const std::stri
   }
   const std::span<const uint8_t> header_text = in.take(header_bytes, "the header");
   const uint64_t data_bytes = in.uint(8, "the data size");
-  if (data_bytes > kMaxDataBytes) throw UserError(name + ": data of " +
-                                                  std::to_string(data_bytes) + " bytes");
+  if (data_bytes > kMaxDataBytes)
+    throw UserError(name + ": data of " + std::to_string(data_bytes) + " bytes");
   const std::span<const uint8_t> data = in.take(data_bytes, "the tensor data");
   if (in.pos() != body) throw UserError(name + ": bytes after the tensor data");
 
@@ -579,11 +572,12 @@ PolicyBundle parse_policy_bundle(std::span<const uint8_t> bytes, const std::stri
     const std::string tensor_name = r.text(t, "name", where);
     if (!names.insert(tensor_name).second) r.fail(where, "'" + tensor_name + "' twice");
     const std::string dtype = r.text(t, "dtype", where);
-    if (dtype != "float32" && dtype != "float64") r.fail(where + ".dtype", "expected float32 or float64");
+    if (dtype != "float32" && dtype != "float64")
+      r.fail(where + ".dtype", "expected float32 or float64");
     const DType type = dtype == "float32" ? DType::kFloat32 : DType::kFloat64;
     const Shape shape = r.shape(t, "shape", where);
-    const uint64_t offset = static_cast<uint64_t>(
-        r.integer(t, "offset", where, 0, static_cast<int64_t>(data_bytes)));
+    const uint64_t offset =
+        static_cast<uint64_t>(r.integer(t, "offset", where, 0, static_cast<int64_t>(data_bytes)));
     const uint64_t size = static_cast<uint64_t>(shape_numel(shape)) * dtype_size(type);
     if (size > data_bytes - offset) {
       r.fail(where, "'" + tensor_name + "' runs past the end of the data");
@@ -605,8 +599,7 @@ PolicyBundle read_policy_bundle(const std::string& path) {
   if (file.bad()) throw UserError(path + ": cannot read the policy bundle");
   const std::string bytes = text.str();
   return parse_policy_bundle(
-      std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()),
-      path);
+      std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()), path);
 }
 
 LoadedPolicy load_policy_bundle(const PolicyBundle& b, const Registry& registry) {

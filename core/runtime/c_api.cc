@@ -5,11 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <memory>
-#include <type_traits>
 #include <exception>
+#include <memory>
 #include <new>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "efflow/runtime/bundle.h"
@@ -17,9 +17,9 @@
 struct efflow_policy {
   efflow::LoadedPolicy loaded;
   std::unique_ptr<efflow::DecisionRuntime> runtime;
-  efflow::ObservationDict staged;       // this step's inputs, allocated at open
-  std::vector<bool> given;              // per input, since reset
-  std::vector<int64_t> counts;          // values per input
+  efflow::ObservationDict staged;  // this step's inputs, allocated at open
+  std::vector<bool> given;         // per input, since reset
+  std::vector<int64_t> counts;     // values per input
   std::string error;
   bool reset = false;
 };
@@ -120,10 +120,9 @@ efflow_status efflow_policy_open(const char* path, efflow_policy** out, char* er
   if (!path) return report(EFFLOW_ERROR_ARGUMENT, "efflow_policy_open: path is NULL");
   try {
     auto p = std::make_unique<efflow_policy>();
-    p->loaded = efflow::load_policy_bundle(efflow::read_policy_bundle(path),
-                                           efflow::Registry::global());
-    p->runtime =
-        std::make_unique<efflow::DecisionRuntime>(*p->loaded.policy, p->loaded.decision);
+    p->loaded =
+        efflow::load_policy_bundle(efflow::read_policy_bundle(path), efflow::Registry::global());
+    p->runtime = std::make_unique<efflow::DecisionRuntime>(*p->loaded.policy, p->loaded.decision);
     for (const efflow::ObservationFeature& f : p->runtime->features()) {
       efflow::ObservationArray& slot = p->staged[f.key];
       slot.shape = f.raw_shape;

@@ -1,6 +1,5 @@
 #include "efflow/runtime/decision_runtime.h"
 
-
 #include "efflow/policy/pose.h"
 
 namespace efflow {

@@ -1,9 +1,10 @@
 #include "efflow/sim/renderer.h"
 
 #include <unistd.h>
-#include <filesystem>
+
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>

@@ -11,8 +11,8 @@
 #include "efflow/config/schema.h"
 #include "efflow/policy/metrics.h"
 #include "efflow/sim/renderer.h"
-#include "efflow/tensor/ops.h"
 #include "efflow/tensor/atomic_file.h"
+#include "efflow/tensor/ops.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/progress.h"
@@ -239,9 +239,10 @@ void check_eval_schedule(const Config& config) {
     for (int64_t n : p.get_int_list("extra_nfe")) any_fast = any_fast || n < slow_nfe;
   }
   if (!any_fast) {
-    section->at("slow_nfe").fail(
-        "every NFE of eval.nfe and eval.extra_nfe is slow at this value, so the evaluations "
-        "between eval.slow_every would run nothing: raise it, or set eval.every to slow_every");
+    section->at("slow_nfe")
+        .fail(
+            "every NFE of eval.nfe and eval.extra_nfe is slow at this value, so the evaluations "
+            "between eval.slow_every would run nothing: raise it, or set eval.every to slow_every");
   }
 }
 

@@ -90,7 +90,6 @@ ConfigNode plugin_block(const ConfigNode& block) {
   return copy;
 }
 
-
 PolicyComponents policy_components(const Config& config, const Registry& registry) {
   const ConfigNode& policy = config.at("policy");
   return create_policy_components(policy, field_prediction(policy), registry);

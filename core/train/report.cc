@@ -15,8 +15,8 @@
 #include <sstream>
 
 #include "efflow/config/config.h"
-#include "efflow/tensor/error.h"
 #include "efflow/tensor/atomic_file.h"
+#include "efflow/tensor/error.h"
 #include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 

@@ -9,9 +9,9 @@
 
 #include <atomic>
 #include <deque>
-#include <stdexcept>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 

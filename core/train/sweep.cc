@@ -139,7 +139,9 @@ SweepResources read_resources(const ConfigNode& node) {
     const int64_t v = value.as_int();
     // Bounds, so that nothing wraps: threads and max_parallel are ints, and a Slurm array
     // limit of 0 would mean none.
-    const int64_t most = key == "threads" ? 1024 : key == "max_parallel" ? 100000 : int64_t{1} << 40;
+    const int64_t most = key == "threads"        ? 1024
+                         : key == "max_parallel" ? 100000
+                                                 : int64_t{1} << 40;
     const int64_t least = key == "threads" ? 1 : 0;
     if (v < least || v > most) {
       value.fail("expected an integer in " + std::to_string(least) + ".." + std::to_string(most));
@@ -405,7 +407,8 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
     for (const auto& entry : fs::directory_iterator(dir, ec)) {
       const std::string name = entry.path().filename().string();
       if (name != ".sweep.lock") {
-        throw UserError(dir + ": not empty and not a sweep directory (no sweep.json); give an "
+        throw UserError(dir +
+                        ": not empty and not a sweep directory (no sweep.json); give an "
                         "empty or new folder as --out");
       }
     }

@@ -34,9 +34,9 @@ std::string slurp(const fs::path& path) {
 
 std::string parse_error(const std::string& bytes) {
   try {
-    parse_policy_bundle(std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes.data()),
-                                                 bytes.size()),
-                        "b.efpb");
+    parse_policy_bundle(
+        std::span<const uint8_t>(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()),
+        "b.efpb");
   } catch (const UserError& e) {
     return e.what();
   }
@@ -45,7 +45,8 @@ std::string parse_error(const std::string& bytes) {
 
 // The file with its header replaced by `edit(header)` and the checksum made right again, so
 // that the reader's checks of the content (not the checksum) are what refuse it.
-std::string with_header(const std::string& bytes, const std::function<void(nlohmann::ordered_json&)>& edit) {
+std::string with_header(const std::string& bytes,
+                        const std::function<void(nlohmann::ordered_json&)>& edit) {
   uint64_t n = 0;
   std::memcpy(&n, bytes.data() + 16, 8);
   auto header = nlohmann::ordered_json::parse(bytes.substr(24, n));
@@ -99,10 +100,11 @@ TEST(PolicyBundle, DamagedTruncatedNewerAndInconsistentFilesAreOneMessage) {
   EXPECT_NE(parse_error(with_header(bytes, [](auto& h) { h["tensors"][0]["offset"] = 1 << 30; }))
                 .find("header tensors[0].offset"),
             std::string::npos);
-  EXPECT_NE(parse_error(with_header(bytes,
-                                    [](auto& h) { h["decision"]["observations"][0]["raw_shape"] = {7}; }))
-                .find("header decision.observations[0]"),
-            std::string::npos);
+  EXPECT_NE(
+      parse_error(
+          with_header(bytes, [](auto& h) { h["decision"]["observations"][0]["raw_shape"] = {7}; }))
+          .find("header decision.observations[0]"),
+      std::string::npos);
   EXPECT_NE(parse_error(with_header(bytes, [](auto& h) { h.erase("shapes"); }))
                 .find("header shapes: missing"),
             std::string::npos);
@@ -124,9 +126,8 @@ TEST(PolicyBundle, DamagedTruncatedNewerAndInconsistentFilesAreOneMessage) {
 // in memory): the same actions, bit for bit, along 40 steps of lift D0 and a second episode.
 TEST(CApi, ActsBitForBitAsEvalsDecisionPath) {
   fs::current_path(kFixture);  // the run's data.path is relative to where it was trained
-  const LoadedPolicy eval_policy =
-      load_policy_bundle(export_sim_run((kFixture / "run").string(), Registry::global(), "final"),
-                         Registry::global());
+  const LoadedPolicy eval_policy = load_policy_bundle(
+      export_sim_run((kFixture / "run").string(), Registry::global(), "final"), Registry::global());
   DecisionRuntime reference(*eval_policy.policy, eval_policy.decision);
   efflow_policy* policy = nullptr;
   char error[512];
@@ -147,8 +148,7 @@ TEST(CApi, ActsBitForBitAsEvalsDecisionPath) {
       const std::span<const double> expected = reference.act(observation);
       for (const ObservationFeature& f : reference.features()) {
         const std::vector<float>& v = observation.at(f.key).f32;
-        ASSERT_EQ(efflow_policy_set_input_f32(policy, f.key.c_str(), v.data(), v.size()),
-                  EFFLOW_OK)
+        ASSERT_EQ(efflow_policy_set_input_f32(policy, f.key.c_str(), v.data(), v.size()), EFFLOW_OK)
             << efflow_policy_error(policy);
       }
       double action[7];

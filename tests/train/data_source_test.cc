@@ -654,10 +654,11 @@ TEST_F(DemoDataSourceTest, SlowNfesRunOnlyEverySlowEveryStepsAndAtTheEnd) {
       fs::temp_directory_path() / ("efflow_sim_slow_" + std::to_string(::getpid()));
   fs::remove_all(run);
   const std::vector<std::string> base = {
-      "task=lift_d0",        "policy=dp_c",          "data.path=" + path,
-      "policy.velocity_field.down_dims=[8,16]",      "train.steps=5",
-      "train.warmup_steps=1", "eval.episodes=1",     "eval.max_steps=8",
-      "eval.every=1",        "eval.slow_nfe=50"};
+      "task=lift_d0",      "policy=dp_c",
+      "data.path=" + path, "policy.velocity_field.down_dims=[8,16]",
+      "train.steps=5",     "train.warmup_steps=1",
+      "eval.episodes=1",   "eval.max_steps=8",
+      "eval.every=1",      "eval.slow_nfe=50"};
   const std::string experiment =
       std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
   const Registry& registry = Registry::global();
@@ -677,8 +678,7 @@ TEST_F(DemoDataSourceTest, SlowNfesRunOnlyEverySlowEveryStepsAndAtTheEnd) {
   EXPECT_EQ(chain_steps, (std::vector<int64_t>{2, 4, 5}));
   EXPECT_EQ(ddim_steps, (std::vector<int64_t>{1, 2, 3, 4, 5}));
   // best.h5 follows the first NFE (the chain), so it comes from an evaluation that ran it.
-  EXPECT_EQ(nn::Archive::load((run / "checkpoints" / "best.h5").string()).int_attribute("step") %
-                2,
+  EXPECT_EQ(nn::Archive::load((run / "checkpoints" / "best.h5").string()).int_attribute("step") % 2,
             0);
   // efflow eval is one evaluation at the end: every NFE runs.
   const auto both = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));

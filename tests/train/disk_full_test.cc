@@ -58,9 +58,8 @@ class DiskFullTest : public ::testing::Test {
     const fs::path log = work_ / "log.txt";
     EXPECT_EQ(wait_for(spawn(args, log)), 2) << args[0];
     const std::string text = slurp(log);
-    const std::string last = text.substr(text.rfind("efflow: error: ") == std::string::npos
-                                             ? 0
-                                             : text.rfind("efflow: error: "));
+    const std::string last = text.substr(
+        text.rfind("efflow: error: ") == std::string::npos ? 0 : text.rfind("efflow: error: "));
     EXPECT_NE(last.find(path), std::string::npos) << text;
     EXPECT_NE(last.find("No space left on device"), std::string::npos) << text;
     EXPECT_EQ(std::count(last.begin(), last.end(), '\n'), 1) << text;
@@ -74,9 +73,9 @@ TEST_F(DiskFullTest, CollectKeepsTheOldDatasetAndNamesTheFullDisk) {
   const fs::path data = disk() / "lift.hdf5";
   { std::ofstream(data, std::ios::binary) << "the old dataset"; }
   fill(16 << 10);
-  expect_disk_full({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2", "--out",
-                    data.string()},
-                   data.string());
+  expect_disk_full(
+      {"collect", "--task", "lift", "--variant", "D0", "--episodes", "2", "--out", data.string()},
+      data.string());
   EXPECT_EQ(slurp(data), "the old dataset");
   EXPECT_EQ(disk_files(), (std::vector<std::string>{"filler", "lift.hdf5"}));
 }
@@ -88,11 +87,18 @@ TEST_F(DiskFullTest, TrainingAndExportNameTheFileThatDidNotFit) {
                             "--out", data.string()},
                            work_ / "collect.log")),
             0);
-  const std::string config = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
-  const std::vector<std::string> train = {
-      "train", config, "task=lift_d0", "policy=nonequi", "data.path=" + data.string(),
-      "train.steps=2", "train.warmup_steps=1", "eval.every=0", "eval.episodes=1",
-      "eval.max_steps=2"};
+  const std::string config =
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
+  const std::vector<std::string> train = {"train",
+                                          config,
+                                          "task=lift_d0",
+                                          "policy=nonequi",
+                                          "data.path=" + data.string(),
+                                          "train.steps=2",
+                                          "train.warmup_steps=1",
+                                          "eval.every=0",
+                                          "eval.episodes=1",
+                                          "eval.max_steps=2"};
   const fs::path run = disk() / "run";
   fill(24 << 10);  // room for config.yaml and metrics, not for a checkpoint
   std::vector<std::string> args = train;

@@ -135,8 +135,8 @@ TEST_F(SweepTest, BadSweepFilesNameTheJobOrTheKey) {
                             "grid: {train: {seed: [0, 1]}}\n"
                             "exclude: [{train: {seed: 7}}]\n"));
   EXPECT_NE(what.find("matches no job of the grid"), std::string::npos) << what;
-  what = refusal(sweep_file("threads_wrap",
-                            "grid: {train: {seed: [0]}}\nresources: {threads: 4294967297}\n"));
+  what = refusal(
+      sweep_file("threads_wrap", "grid: {train: {seed: [0]}}\nresources: {threads: 4294967297}\n"));
   EXPECT_NE(what.find("expected an integer in 1..1024"), std::string::npos) << what;
   what = refusal(sweep_file("parallel_wrap",
                             "grid: {train: {seed: [0]}}\nresources: {max_parallel: 4294967296}\n"));

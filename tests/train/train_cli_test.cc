@@ -232,25 +232,24 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
                             "--out", data.string()},
                            scratch("eval_signal_collect.log"))),
             0);
-  ASSERT_EQ(wait_for(spawn({"train", std::string(EFFLOW_SOURCE_DIR) +
-                                         "/configs/experiments/bullet_state.yaml",
-                            "task=lift_d0", "policy=nonequi", "data.path=" + data.string(),
-                            "train.steps=2", "train.warmup_steps=1", "eval.every=0",
-                            "eval.episodes=1", "eval.max_steps=4", "--out", run.string()},
-                           scratch("eval_signal_train.log"))),
+  ASSERT_EQ(wait_for(spawn(
+                {"train", std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+                 "task=lift_d0", "policy=nonequi", "data.path=" + data.string(), "train.steps=2",
+                 "train.warmup_steps=1", "eval.every=0", "eval.episodes=1", "eval.max_steps=4",
+                 "--out", run.string()},
+                scratch("eval_signal_train.log"))),
             0);
   const fs::path videos = run / "videos";
-  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "1", "--nfe", "1", "--video",
-                            videos.string()},
-                           scratch("eval_first.log"))),
+  ASSERT_EQ(wait_for(spawn(
+                {"eval", run.string(), "--episodes", "1", "--nfe", "1", "--video", videos.string()},
+                scratch("eval_first.log"))),
             0);
   const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / "episode_0.mp4");
   ASSERT_FALSE(video.empty());
   for (int signal : {SIGINT, SIGTERM}) {
     const fs::path log = scratch("eval_signal.log");
-    const pid_t pid = spawn({"eval", run.string(), "--episodes", "400", "--nfe", "1", "--video",
-                             videos.string()},
-                            log);
+    const pid_t pid = spawn(
+        {"eval", run.string(), "--episodes", "400", "--nfe", "1", "--video", videos.string()}, log);
     // Into the episodes (the video of episode 0 is being written).
     const auto start = std::chrono::steady_clock::now();
     bool writing = false;
@@ -367,9 +366,9 @@ TEST(TrainErrors, BentNumbersOnTheCommandLineAreRefused) {
   }
   EXPECT_FALSE(fs::exists(scratch("x.hdf5")));
   EXPECT_FALSE(fs::exists(scratch("x.png")));
-  EXPECT_EQ(wait_for(spawn(train_args(scratch("bent_run")), log, {},
-                           {{"EFFLOW_NUM_THREADS", "2abc"}})),
-            2);
+  EXPECT_EQ(
+      wait_for(spawn(train_args(scratch("bent_run")), log, {}, {{"EFFLOW_NUM_THREADS", "2abc"}})),
+      2);
   expect_one_line_error(log, {"EFFLOW_NUM_THREADS: expected an integer 1..1024, got '2abc'"});
   EXPECT_FALSE(fs::exists(scratch("bent_run")));
 }

@@ -315,10 +315,11 @@ TEST(Train, MoreDataParallelShardsThanTheBatchAreRefused) {
 TEST(Train, WeightsDoNotDependOnTheThreadCount) {
   const int threads_before = num_threads();
   auto final_weights = [&](int threads, int shards) {
-    const Config config = Config::load(
-        experiment("toy_rotated_fabo_plain"),
-        {"train.steps=6", "train.log_every=3", "train.batch_size=256",
-         "train.data_parallel=" + std::to_string(shards), "train.threads=" + std::to_string(threads)});
+    const Config config =
+        Config::load(experiment("toy_rotated_fabo_plain"),
+                     {"train.steps=6", "train.log_every=3", "train.batch_size=256",
+                      "train.data_parallel=" + std::to_string(shards),
+                      "train.threads=" + std::to_string(threads)});
     const fs::path dir =
         scratch("threads_" + std::to_string(threads) + "_" + std::to_string(shards));
     train_experiment(config, Registry::global(), dir.string());
@@ -336,8 +337,8 @@ TEST(Train, WeightsDoNotDependOnTheThreadCount) {
     const auto one = final_weights(1, shards);
     ASSERT_FALSE(one.empty());
     for (int threads : {2, 3}) {
-      EXPECT_EQ(one, final_weights(threads, shards)) << threads << " threads, " << shards
-                                                     << " shards";
+      EXPECT_EQ(one, final_weights(threads, shards))
+          << threads << " threads, " << shards << " shards";
     }
   }
   set_num_threads(threads_before);
