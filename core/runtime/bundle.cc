@@ -106,22 +106,6 @@ Json layout_json(const PlanarLayout& layout) {
   return {{"vectors", vectors}, {"scalars", layout.scalars}};
 }
 
-const char* symmetry_key(ObservationSymmetry s) {
-  switch (s) {
-    case ObservationSymmetry::kPosition:
-      return "position";
-    case ObservationSymmetry::kQuaternion:
-      return "quaternion";
-    case ObservationSymmetry::kPlanarPoints:
-      return "planar_points";
-    case ObservationSymmetry::kInvariant:
-      return "invariant";
-    case ObservationSymmetry::kNotEquivariant:
-      return "not_equivariant";
-  }
-  return "?";
-}
-
 Json shapes_json(const PolicyShapes& s) {
   Json observations = Json::object();
   for (const auto& [key, spec] : s.observations) {
@@ -140,7 +124,7 @@ Json decision_json(const DecisionSpec& d) {
   Json features = Json::array();
   for (const ObservationFeature& f : d.features) {
     features.push_back({{"key", f.key},
-                        {"symmetry", symmetry_key(f.symmetry)},
+                        {"symmetry", symmetry_name(f.symmetry)},
                         {"dtype", f.image ? "uint8" : "float32"},
                         {"raw_shape", f.raw_shape},
                         {"feature_shape", f.feature_shape},
@@ -268,7 +252,7 @@ ObservationSymmetry symmetry_from_key(const HeaderReader& r, const std::string& 
   for (ObservationSymmetry s : {ObservationSymmetry::kPosition, ObservationSymmetry::kQuaternion,
                                 ObservationSymmetry::kPlanarPoints, ObservationSymmetry::kInvariant,
                                 ObservationSymmetry::kNotEquivariant}) {
-    if (key == symmetry_key(s)) return s;
+    if (key == symmetry_name(s)) return s;
   }
   r.fail(where, "unknown symmetry '" + key + "'");
 }

@@ -137,7 +137,7 @@ class RunDirectoryClaim {
       fs::remove_all(dir_, ec);
       return;
     }
-    for (const char* created : {"config.yaml", "metrics.jsonl", "checkpoints"})
+    for (const char* created : {"config.yaml", "metrics.jsonl", "run.json", "checkpoints"})
       fs::remove_all(fs::path(dir_) / created, ec);
   }
 
