@@ -5,6 +5,7 @@
 #include "efflow/config/schema.h"
 #include "efflow/runtime/bundle.h"
 #include "efflow/train/evaluate.h"
+#include "efflow/train/trainer.h"
 
 namespace efflow {
 namespace {
@@ -167,6 +168,7 @@ bool is_toy_experiment(const Config& config, const Registry& registry) {
 
 void validate_experiment(const Config& config, const Registry& registry) {
   experiment_schema().validate(config.root(), &registry);
+  check_train_options(config);
   check_policy_options(config, registry);
   const ConfigNode& block = task_block(config);
   if (is_toy_experiment(config, registry)) {

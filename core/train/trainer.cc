@@ -347,18 +347,13 @@ std::string run_checkpoint_path(const std::string& run_dir, const std::string& t
   return (fs::path(run_dir) / "checkpoints" / (tag + ".h5")).string();
 }
 
-TrainOutcome train_experiment(const Config& config, const Registry& registry,
-                              const std::string& run_dir_given, const TrainOptions& options) {
+void check_train_options(const Config& config) {
   const Params train = experiment_schema().sections().at("train").params(
       config.find("train") ? *config.find("train") : ConfigNode());
   const int64_t steps = train.get_int("steps"), batch = train.get_int("batch_size");
-  const int64_t log_every = std::max<int64_t>(1, train.get_int("log_every"));
-  const int64_t checkpoint_every = train.get_int("checkpoint_every");
-  const uint64_t seed = static_cast<uint64_t>(train.get_int("seed"));
   if (steps < 1) config.at("train.steps").fail("expected >= 1");
   if (batch < 1) config.at("train.batch_size").fail("expected >= 1");
-  const int64_t data_parallel = train.get_int("data_parallel");
-  if (data_parallel > batch) {
+  if (train.get_int("data_parallel") > batch) {
     config.at("train.data_parallel")
         .fail("expected at most train.batch_size (" + std::to_string(batch) + ") shards");
   }
@@ -369,6 +364,19 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
         .fail("expected 0 (the run's train.steps) or at least train.steps (" +
               std::to_string(steps) + ")");
   }
+}
+
+TrainOutcome train_experiment(const Config& config, const Registry& registry,
+                              const std::string& run_dir_given, const TrainOptions& options) {
+  const Params train = experiment_schema().sections().at("train").params(
+      config.find("train") ? *config.find("train") : ConfigNode());
+  const int64_t steps = train.get_int("steps"), batch = train.get_int("batch_size");
+  const int64_t log_every = std::max<int64_t>(1, train.get_int("log_every"));
+  const int64_t checkpoint_every = train.get_int("checkpoint_every");
+  const uint64_t seed = static_cast<uint64_t>(train.get_int("seed"));
+  check_train_options(config);
+  const int64_t data_parallel = train.get_int("data_parallel");
+  const int64_t schedule_steps = train.get_int("schedule_steps");
   if (train.get_int("threads") > 0) set_num_threads(static_cast<int>(train.get_int("threads")));
   (void)num_threads();  // a bad EFFLOW_NUM_THREADS fails here, before a run directory exists
 

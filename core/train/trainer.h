@@ -40,6 +40,11 @@ struct TrainOptions {
   const std::atomic<bool>* stop = nullptr;
 };
 
+// The train section's checks across keys (train.data_parallel at most the batch,
+// train.schedule_steps 0 or at least train.steps): UserError naming the key. Part of
+// validate_experiment, so `efflow config` and `sweep --dry-run` refuse what train would.
+EFFLOW_EXPORT void check_train_options(const Config& config);
+
 // Trains the experiment into `run_dir` (created; must not exist or be empty unless resuming;
 // empty: a new default_run_dir, claimed once the experiment has been built). A fresh run that
 // fails before its first checkpoint removes what it created. TrainOutcome::run_dir names the

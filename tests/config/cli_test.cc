@@ -157,6 +157,13 @@ TEST_F(CliTest, ConfigValidatesAsTrainDoes) {
   run = efflow("config " + sim + " 'task={type: nosuch}'");
   EXPECT_EQ(run.exit_code, 2);
   EXPECT_NE(run.err.find("nosuch"), std::string::npos) << run.err;
+  // Checks across keys of the train section, which used to surface only when training began.
+  run = efflow("config " + toy + " train.batch_size=4 train.data_parallel=5");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("train.data_parallel: expected at most"), std::string::npos) << run.err;
+  run = efflow("config " + toy + " train.steps=100 train.schedule_steps=50");
+  EXPECT_EQ(run.exit_code, 2);
+  EXPECT_NE(run.err.find("train.schedule_steps"), std::string::npos) << run.err;
   run = efflow("config " + std::string(EFFLOW_SOURCE_DIR) + "/configs/base/train.yaml");
   EXPECT_EQ(run.exit_code, 2);
   run = efflow("config " + std::string(EFFLOW_SOURCE_DIR) + "/configs/base/train.yaml --no-check");
