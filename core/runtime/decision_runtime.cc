@@ -29,7 +29,10 @@ void DecisionRuntime::set_nfe(int nfe) {
 
 std::span<const double> DecisionRuntime::act(const ObservationDict& observation) {
   if (!selection_) throw UserError("act before reset: reset the runtime with a seed first");
-  check_observation(observation, spec_.features, true);  // before it changes anything
+  // Shapes before anything changes. Values are not checked here: a simulated episode whose
+  // physics went non-finite fails as an episode, not as the whole evaluation; the C API
+  // refuses non-finite inputs when they are given.
+  check_observation(observation, spec_.features, false);
   const int64_t to = obs_horizon();
   history_.push_back(observation);
   if (static_cast<int64_t>(history_.size()) > to) history_.pop_front();

@@ -48,10 +48,11 @@ class EFFLOW_EXPORT DecisionRuntime {
   int nfe() const { return spec_.selection.nfe; }
   // True when the next act() samples a new prediction (its executed window has run out).
   bool decides_next() const { return next_ >= pending_; }
-  // One control step: `observation` is what the robot sees now (every key of features(), raw,
-  // finite); returns the action to apply now, in the task's units (kActionDim values, valid
-  // until the next call). UserError for act before reset, or a missing, mis-shaped or
-  // non-finite observation (nothing changes then).
+  // One control step: `observation` is what the robot sees now (every key of features(), raw);
+  // returns the action to apply now, in the task's units (kActionDim values, valid until the
+  // next call). UserError for act before reset, or a missing or mis-shaped observation
+  // (nothing changes then). Values are the caller's to check (the C API refuses non-finite
+  // ones).
   std::span<const double> act(const ObservationDict& observation);
 
   const std::vector<ObservationFeature>& features() const { return spec_.features; }
