@@ -126,6 +126,15 @@ std::string options_text(const ReportOptions& options) {
   return text;
 }
 
+// "nfe5" or "ddim_nfe10": "nfe" then digits, after an optional SAMPLER_ prefix.
+bool valid_label(const std::string& label) {
+  const size_t at = label.rfind("nfe");
+  if (at == std::string::npos || (at != 0 && (at < 2 || label[at - 1] != '_'))) return false;
+  const std::string digits = label.substr(at + 3);
+  return !digits.empty() && digits.size() <= 6 &&
+         digits.find_first_not_of("0123456789") == std::string::npos;
+}
+
 // "nfe5" -> 5, "ddim_nfe10" -> 10.
 int label_nfe(const std::string& label) { return std::stoi(label.substr(label.rfind("nfe") + 3)); }
 // "nfe5" -> "", "ddim_nfe10" -> "ddim".
@@ -171,55 +180,79 @@ RunData read_run(const std::string& run_dir) {
       throw UserError(metrics_path.string() + ":" + std::to_string(line_number) +
                       ": not a JSON line (" + e.what() + ")");
     }
-    if (j.contains("eval")) {
-      const double seconds = j.value("eval_s", 0.0);
-      pending += seconds;
-      r.eval_s += seconds;
-      const bool timed = j["step"].get<int64_t>() == last_logged_step;
-      for (const auto& [key, value] : j["eval"].items()) {
-        if (key.rfind("success_", 0) != 0) continue;
-        const std::string label = key.substr(8);
-        EvalPoint p;
-        p.step = j["step"].get<int64_t>();
-        // Runs from before metrics carried epochs have none: their epochs read n/a.
-        p.epoch = j.value("epoch", std::nan(""));
-        p.success = value.get<double>();
-        p.ms = j["eval"].value("decision_ms_" + label, 0.0);
-        if (timed) p.minutes = (offset + previous + seconds) / 60.0;
-        r.evals[label].push_back(p);
+    // A metrics line efflow did not write (edited, truncated by hand, from another tool) is one
+    // message naming the file and line, never an internal error or a wrapped number.
+    auto where = [&] { return metrics_path.string() + ":" + std::to_string(line_number); };
+    auto step_of = [&](const nlohmann::json& line_json) {
+      const auto it = line_json.find("step");
+      if (it == line_json.end() || !it->is_number_integer() || it->get<int64_t>() < 0 ||
+          it->get<int64_t>() > (int64_t{1} << 50)) {
+        throw UserError(where() + ": expected a step (a non-negative integer)");
       }
-      if (j.contains("velocity_change")) r.velocity_change = j["velocity_change"].get<double>();
-    } else if (j.contains("diagnostics")) {
-      DiagnosticsPoint d;
-      d.step = j["step"].get<int64_t>();
-      const nlohmann::json& m = j["diagnostics"];
-      if (m.contains("t")) {
-        for (const auto& [t, e] : m["t"].items()) {
-          d.per_t.push_back({std::stod(t), {e["bias"].get<double>(), e["variance"].get<double>()}});
+      return it->get<int64_t>();
+    };
+    try {
+      if (!j.is_object()) throw UserError(where() + ": expected a JSON object");
+      if (j.contains("eval")) {
+        const double seconds = j.value("eval_s", 0.0);
+        pending += seconds;
+        r.eval_s += seconds;
+        const bool timed = step_of(j) == last_logged_step;
+        for (const auto& [key, value] : j["eval"].items()) {
+          if (key.rfind("success_", 0) != 0) continue;
+          const std::string label = key.substr(8);
+          if (!value.is_number() || !valid_label(label)) {
+            throw UserError(where() + ": " + key +
+                            ": expected the success rate of a label nfeN or SAMPLER_nfeN");
+          }
+          EvalPoint p;
+          p.step = step_of(j);
+          // Runs from before metrics carried epochs have none: their epochs read n/a.
+          p.epoch = j.value("epoch", std::nan(""));
+          p.success = value.get<double>();
+          p.ms = j["eval"].value("decision_ms_" + label, 0.0);
+          if (timed) p.minutes = (offset + previous + seconds) / 60.0;
+          r.evals[label].push_back(p);
         }
-        std::sort(d.per_t.begin(), d.per_t.end());
-      }
-      for (const auto& [nfe, e] : m["nfe"].items()) {
-        d.per_nfe[std::stoi(nfe)] = {e["error"].get<double>(), e["spread"].get<double>(),
-                                     e.value("gripper_error", std::nan(""))};
-      }
-      r.diagnostics.push_back(std::move(d));
-    } else if (j.contains("loss")) {
-      const double elapsed = j.value("elapsed_s", 0.0);
-      if (elapsed < previous) {
-        r.train_s += previous - included;
-        offset += previous;
-        previous = included = pending = 0;
-      }
-      included += pending;
-      pending = 0;
-      previous = elapsed;
-      r.steps = last_logged_step = j["step"].get<int64_t>();
-      for (const auto& [key, value] : j.items()) {
-        if (value.is_number() && is_loss_term(key)) {
-          r.terms[key].emplace_back(r.steps, value.get<double>());
+        if (j.contains("velocity_change")) r.velocity_change = j["velocity_change"].get<double>();
+      } else if (j.contains("diagnostics")) {
+        DiagnosticsPoint d;
+        d.step = step_of(j);
+        const nlohmann::json& m = j["diagnostics"];
+        if (m.contains("t")) {
+          for (const auto& [t, e] : m["t"].items()) {
+            d.per_t.push_back(
+                {std::stod(t), {e["bias"].get<double>(), e["variance"].get<double>()}});
+          }
+          std::sort(d.per_t.begin(), d.per_t.end());
+        }
+        for (const auto& [nfe, e] : m["nfe"].items()) {
+          d.per_nfe[std::stoi(nfe)] = {e["error"].get<double>(), e["spread"].get<double>(),
+                                       e.value("gripper_error", std::nan(""))};
+        }
+        r.diagnostics.push_back(std::move(d));
+      } else if (j.contains("loss")) {
+        if (!j["loss"].is_number()) throw UserError(where() + ": loss: expected a number");
+        const double elapsed = j.value("elapsed_s", 0.0);
+        if (elapsed < previous) {
+          r.train_s += previous - included;
+          offset += previous;
+          previous = included = pending = 0;
+        }
+        included += pending;
+        pending = 0;
+        previous = elapsed;
+        r.steps = last_logged_step = step_of(j);
+        for (const auto& [key, value] : j.items()) {
+          if (value.is_number() && is_loss_term(key)) {
+            r.terms[key].emplace_back(r.steps, value.get<double>());
+          }
         }
       }
+    } catch (const nlohmann::json::exception& e) {
+      throw UserError(where() + ": not a metrics line efflow writes (" + e.what() + ")");
+    } catch (const std::logic_error& e) {  // stoi / stod of a label or a time
+      throw UserError(where() + ": not a metrics line efflow writes (" + e.what() + ")");
     }
   }
   r.train_s += previous - included;
@@ -229,12 +262,26 @@ RunData read_run(const std::string& run_dir) {
            std::make_pair(!label_sampler(b).empty(), label_nfe(b));
   });
   if (fs::exists(eval_json)) {
+    if (!fs::is_regular_file(eval_json)) throw UserError(eval_json.string() + ": not a file");
     std::ifstream f(eval_json);
-    const nlohmann::json j = nlohmann::json::parse(f);
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(f);
+    } catch (const nlohmann::json::exception& e) {
+      throw UserError(eval_json.string() + ": not an eval.json efflow writes (" + e.what() + ")");
+    }
+    if (!j.is_object()) throw UserError(eval_json.string() + ": expected a JSON object");
     if (j.contains("sliced_wasserstein")) {
       r.toy = true;
-      r.nfe = j["nfe"].get<std::vector<int>>();
-      r.sw = j["sliced_wasserstein"].get<std::vector<double>>();
+      try {
+        r.nfe = j.at("nfe").get<std::vector<int>>();
+        r.sw = j["sliced_wasserstein"].get<std::vector<double>>();
+      } catch (const nlohmann::json::exception& e) {
+        throw UserError(eval_json.string() + ": not an eval.json efflow writes (" + e.what() + ")");
+      }
+      if (r.nfe.size() != r.sw.size()) {
+        throw UserError(eval_json.string() + ": nfe and sliced_wasserstein differ in length");
+      }
     }
     const bool measured_in_training = !r.toy && std::isfinite(r.velocity_change);
     if (!measured_in_training && j.contains("velocity_change") && j["velocity_change"].is_number())

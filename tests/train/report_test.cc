@@ -327,6 +327,30 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
       << partial;
   std::ofstream(broken / "metrics.jsonl", std::ios::app) << "\n";
   refused({broken.string()}, {}, (broken / "metrics.jsonl").string() + ":5: not a JSON line");
+  // JSON that efflow did not write: a line without a step, a string where a number belongs, a
+  // label that is not nfeN, a step past any run: each named by file and line, never "internal
+  // error" or a wrapped number.
+  int case_number = 0;
+  for (const std::string& line :
+       {std::string(R"({"loss": 0.1})"), std::string(R"({"step": 10, "loss": "low"})"),
+        std::string(R"({"step": 10, "eval": {"success_nfeX": 0.5}})"),
+        std::string(R"({"step": 1e30, "loss": 0.1})"),
+        std::string(R"({"step": 10, "eval": {"success_nfe1": "half"}})"), std::string("[1, 2]")}) {
+    const fs::path bad =
+        write_run(dir_ / ("bad" + std::to_string(++case_number)), 0, 64, {0.5}, {0.3});
+    std::ofstream(bad / "metrics.jsonl", std::ios::app) << line << "\n";
+    refused({bad.string()}, {}, (bad / "metrics.jsonl").string() + ":3: ");
+  }
+  // eval.json: truncated, null, a folder.
+  for (const std::string& text : {std::string(R"({"nfe": [1)"), std::string("null")}) {
+    const fs::path bad =
+        write_run(dir_ / ("bad_eval" + std::to_string(++case_number)), 0, 64, {0.5}, {0.3});
+    std::ofstream(bad / "eval.json") << text;
+    refused({bad.string()}, {}, (bad / "eval.json").string() + ": ");
+  }
+  const fs::path folder = write_run(dir_ / "eval_folder", 0, 64, {0.5}, {0.3});
+  fs::create_directories(folder / "eval.json");
+  refused({folder.string()}, {}, (folder / "eval.json").string() + ": not a file");
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
