@@ -277,9 +277,17 @@ const PluginComponent& Registry::find(const std::string& kind, const std::string
   } else {
     message += "; known: ";
     for (size_t i = 0; i < same_kind.size(); ++i) message += (i ? ", " : "") + same_kind[i];
+    message += " (a plugin of your own: add its folder to EFFLOW_PLUGIN_PATH)";
   }
   for (const std::string& other : other_kinds) {
     message += "; note: '" + name + "' is a " + other;
+  }
+  // A folder of EFFLOW_PLUGIN_PATH that is not there is the likeliest reason for a missing one.
+  for (const std::string& dir : search_path()) {
+    std::error_code error;
+    if (dir != tree_plugin_dir() && !fs::is_directory(dir, error)) {
+      message += "; EFFLOW_PLUGIN_PATH folder '" + dir + "' does not exist";
+    }
   }
   throw UserError(message);
 }

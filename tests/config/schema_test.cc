@@ -98,7 +98,8 @@ TEST(PluginBlockTest, CreatesFromConfigWithFileAndPathInErrors) {
   Config name = Config::parse("policy:\n  widget:\n    type: addr\n", "exp.yaml");
   EXPECT_EQ(user_error([&] { create_plugin<TestWidget>(widgets(), name.at("policy.widget")); }),
             "exp.yaml:3: policy.widget.type: unknown test_widget 'addr' (did you mean adder?); "
-            "known: adder, multiplier");
+            "known: adder, multiplier (a plugin of your own: add its folder to "
+            "EFFLOW_PLUGIN_PATH)");
   Config type = Config::parse("policy:\n  widget: {type: adder, repeat: 1.5}\n", "exp.yaml");
   EXPECT_EQ(user_error([&] { create_plugin<TestWidget>(widgets(), type.at("policy.widget")); }),
             "exp.yaml:2: policy.widget.repeat: expected int, got double 1.5");

@@ -81,7 +81,14 @@ TEST(RegistryTest, UnknownNameSuggestsNearest) {
   });
   EXPECT_EQ(message,
             "policy.widget: unknown test_widget 'addr' (did you mean adder?); known: adder, "
-            "multiplier");
+            "multiplier (a plugin of your own: add its folder to EFFLOW_PLUGIN_PATH)");
+  // A folder of EFFLOW_PLUGIN_PATH that is not there is named.
+  ::setenv("EFFLOW_PLUGIN_PATH", "/nonexistent/efflow-plugins", 1);
+  message = user_error([&] { registry.find("test_widget", "addr", ""); });
+  ::unsetenv("EFFLOW_PLUGIN_PATH");
+  EXPECT_NE(message.find("EFFLOW_PLUGIN_PATH folder '/nonexistent/efflow-plugins' does not exist"),
+            std::string::npos)
+      << message;
   message = user_error([&] { registry.find("test_widget", "zzzzzzzz", ""); });
   EXPECT_EQ(message.find("did you mean"), std::string::npos) << message;
   EXPECT_NE(message.find("known: adder, multiplier"), std::string::npos) << message;
