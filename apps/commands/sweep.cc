@@ -45,14 +45,14 @@ struct SweepArgs {
 
 void print_status(const std::string& dir, const SweepSpec& spec) {
   std::vector<JobState> states;
-  int counts[4] = {0, 0, 0, 0};
+  int counts[5] = {0, 0, 0, 0, 0};
   for (const SweepJob& job : spec.jobs) {
     states.push_back(job_state(dir, job));
     ++counts[static_cast<int>(states.back())];
   }
-  std::printf("sweep %s (%s): %zu jobs: %d done, %d running, %d failed, %d pending\n",
-              spec.name.c_str(), dir.c_str(), spec.jobs.size(), counts[2], counts[1], counts[3],
-              counts[0]);
+  std::printf("sweep %s (%s): %zu jobs: %d done, %d running, %d stopped, %d failed, %d pending\n",
+              spec.name.c_str(), dir.c_str(), spec.jobs.size(), counts[2], counts[1], counts[4],
+              counts[3], counts[0]);
   for (size_t i = 0; i < spec.jobs.size(); ++i) {
     const SweepJob& job = spec.jobs[i];
     const JobState state = states[i];
@@ -184,7 +184,7 @@ void setup_sweep(CLI::App& parent) {
   });
 
   CLI::App* status =
-      cmd->add_subcommand("status", "Each job's state: pending, running, done, failed");
+      cmd->add_subcommand("status", "Each job's state: pending, running, stopped, done, failed");
   status->add_option("dir", args->dir, "Sweep directory")->required();
   status->callback([args] { print_status(args->dir, read_sweep_dir(args->dir)); });
 

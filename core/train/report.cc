@@ -449,13 +449,13 @@ struct ReportWriter {
 
 void write_header(ReportWriter& w, const SweepSpec& spec, const std::vector<Cell>& cells,
                   const ReportOptions& options) {
-  int counts[4] = {0, 0, 0, 0};
+  int counts[5] = {0, 0, 0, 0, 0};
   for (const SweepJob& job : spec.jobs) ++counts[static_cast<int>(job_state(w.dir, job))];
   w.md << "# Sweep report: " << spec.name << "\n\n"
        << "Sweep directory `" << w.dir << "` (`efflow report " << w.dir << options_text(options)
        << "`, " << now_text() << "). " << spec.jobs.size() << " jobs: " << counts[2] << " done, "
-       << counts[3] << " failed, " << counts[1] << " running, " << counts[0]
-       << " pending. Each cell is mean ± sample std "
+       << counts[3] << " failed, " << counts[1] << " running, " << counts[4] << " stopped, "
+       << counts[0] << " pending. Each cell is mean ± sample std "
        << "over its finished seeds (`" << kSeedKey << "`); seeds = finished/jobs.\n";
   for (const Cell& c : cells) {
     if (!c.complete()) ++w.summary.incomplete_cells;

@@ -465,6 +465,8 @@ const char* job_state_name(JobState state) {
       return "done";
     case JobState::kFailed:
       return "failed";
+    case JobState::kStopped:
+      return "stopped";
   }
   return "?";
 }
@@ -473,6 +475,7 @@ JobState job_state(const std::string& dir, const SweepJob& job) {
   if (fs::exists(marker(dir, job, ".done"))) return JobState::kDone;
   if (lock_held(marker(dir, job, ".lock"))) return JobState::kRunning;
   if (fs::exists(marker(dir, job, ".failed"))) return JobState::kFailed;
+  if (fs::exists(run_checkpoint_path(job_run_dir(dir, job), "latest"))) return JobState::kStopped;
   return JobState::kPending;
 }
 
@@ -577,7 +580,7 @@ int run_sweep_local(const std::string& dir, const LocalSweepOptions& options,
   for (const SweepJob& job : spec.jobs) {
     const JobState state = job_state(dir, job);
     if (state == JobState::kDone) ++done;
-    if (state == JobState::kPending) queue.push_back(&job);
+    if (state == JobState::kPending || state == JobState::kStopped) queue.push_back(&job);
   }
   const int total = static_cast<int>(spec.jobs.size());
   const int workers = std::max(1, options.jobs);
@@ -657,7 +660,10 @@ SlurmArray write_slurm_array(const std::string& dir, const std::string& efflow) 
   const SweepSpec spec = read_sweep_dir(dir);
   SlurmArray array;
   for (const SweepJob& job : spec.jobs) {
-    if (job_state(dir, job) == JobState::kPending) array.indices.push_back(job.index);
+    const JobState state = job_state(dir, job);
+    if (state == JobState::kPending || state == JobState::kStopped) {
+      array.indices.push_back(job.index);
+    }
   }
   if (array.indices.empty()) return array;
   std::string list;

@@ -65,7 +65,9 @@ EFFLOW_EXPORT SweepSpec read_sweep_dir(const std::string& dir);
 // True when `dir` holds a sweep's manifest (sweep.json), as opposed to, e.g., one run.
 EFFLOW_EXPORT bool is_sweep_dir(const std::string& dir);
 
-enum class JobState { kPending, kRunning, kDone, kFailed };
+// kStopped: not running and not done, with a checkpoint to resume from (interrupted by a signal
+// or a session's end); it runs again like a pending job, from where it stopped.
+enum class JobState { kPending, kRunning, kDone, kFailed, kStopped };
 EFFLOW_EXPORT const char* job_state_name(JobState state);
 EFFLOW_EXPORT JobState job_state(const std::string& dir, const SweepJob& job);
 EFFLOW_EXPORT std::string job_run_dir(const std::string& dir, const SweepJob& job);

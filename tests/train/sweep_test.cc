@@ -231,6 +231,19 @@ TEST_F(SweepTest, HostileManifestsAndForeignFoldersAreRefused) {
   EXPECT_EQ(left, std::vector<std::string>{"precious.txt"});
 }
 
+// A job interrupted with a checkpoint reads "stopped", not "pending", and runs again like one.
+TEST_F(SweepTest, AnInterruptedJobIsStopped) {
+  const std::string out = (dir_ / "sweep").string();
+  const SweepSpec spec = prepare_sweep_dir(
+      load_sweep(sweep_file("stop", "grid: {train: {seed: [0, 1]}}\n"), Registry::global()), out);
+  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kPending);
+  fs::create_directories(fs::path(job_run_dir(out, spec.jobs[0])) / "checkpoints");
+  std::ofstream(fs::path(job_run_dir(out, spec.jobs[0])) / "checkpoints" / "latest.h5") << "x";
+  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kStopped);
+  EXPECT_STREQ(job_state_name(JobState::kStopped), "stopped");
+  EXPECT_EQ(job_state(out, spec.jobs[1]), JobState::kPending);
+}
+
 TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
   const std::string file = sweep_file("local",
                                       "overrides: {train: {steps: 1500, log_every: 50, "
@@ -249,7 +262,7 @@ TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
   ::kill(pid, SIGINT);
   EXPECT_EQ(wait_for(pid), 130) << slurp(dir_ / "first.log");
   const SweepSpec spec = read_sweep_dir(out);
-  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kPending);
+  EXPECT_EQ(job_state(out, spec.jobs[0]), JobState::kStopped);  // it has a checkpoint
   EXPECT_EQ(job_state(out, spec.jobs[1]), JobState::kPending);
   EXPECT_NE(slurp(fs::path(out) / "logs" / "000_seed=0.log").find("stopped at step"),
             std::string::npos);
