@@ -1,7 +1,6 @@
 // `efflow replay FILE [--demo N] [--video out.mp4]`: re-runs demos of a dataset from their
 // initial state and actions and reports whether each succeeds again (exit code 0 if all do,
 // 1 if not). Physics is deterministic, so every stored demo must.
-#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>

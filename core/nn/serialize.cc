@@ -1,8 +1,6 @@
 #include "efflow/nn/serialize.h"
 
-#include <fcntl.h>
 #include <hdf5.h>
-#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>

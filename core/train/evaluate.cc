@@ -406,17 +406,22 @@ LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
   return run;
 }
 
-}  // namespace
-
-PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry,
-                            const std::string& checkpoint) {
-  const LoadedSimRun run = load_sim_run(run_dir, registry, checkpoint);
-  const SimEvaluation evaluation = sim_evaluation(run.config, run.experiment);
+// The bundle of a loaded run: what efflow export writes and what efflow eval acts through.
+PolicyBundle run_bundle(const LoadedSimRun& run, const SimEvaluation& evaluation,
+                        const std::string& run_dir, const std::string& checkpoint) {
   DecisionSpec decision{evaluation.features, evaluation.options.selection};
   decision.selection.nfe = evaluation.options.nfe.empty() ? 1 : evaluation.options.nfe.front();
   return make_policy_bundle(*run.experiment.policy, run.config.at("policy"), std::move(decision),
                             config_hash(run.config),
                             run_dir + " checkpoints/" + checkpoint + ".h5");
+}
+
+}  // namespace
+
+PolicyBundle export_sim_run(const std::string& run_dir, const Registry& registry,
+                            const std::string& checkpoint) {
+  const LoadedSimRun run = load_sim_run(run_dir, registry, checkpoint);
+  return run_bundle(run, sim_evaluation(run.config, run.experiment), run_dir, checkpoint);
 }
 
 RuntimeRecording record_runtime_episode(const std::string& run_dir, const Registry& registry,
@@ -493,14 +498,9 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   SimEvaluation evaluation = sim_evaluation(config, e);
   // The rollouts act through the run's policy bundle, as exported (efflow export), so that an
   // evaluation measures what a deployed bundle does.
-  {
-    DecisionSpec decision{evaluation.features, evaluation.options.selection};
-    LoadedPolicy bundled = load_policy_bundle(
-        make_policy_bundle(*e.policy, config.at("policy"), decision, config_hash(config),
-                           run_dir + " checkpoints/" + overrides.checkpoint + ".h5"),
-        registry);
-    e.policy = std::move(bundled.policy);
-  }
+  e.policy =
+      load_policy_bundle(run_bundle(run, evaluation, run_dir, overrides.checkpoint), registry)
+          .policy;
   if (overrides.episodes > 0) evaluation.options.episodes = overrides.episodes;
   std::optional<Policy> swapped;
   if (!overrides.sampler.empty()) {
