@@ -37,8 +37,10 @@ std::string expected_integer(int64_t min, int64_t max) {
   return "expected an integer " + range_words(min, max);
 }
 
-// "" when `text` is an integer in [min, max], else what was expected and what was given.
-std::string integer_problem(const std::string& text, int64_t min, int64_t max) {
+// "" when `text` is a decimal integer in [min, max] (stored in *value), else what was expected
+// and what was given.
+std::string integer_problem(const std::string& text, int64_t min, int64_t max,
+                            int64_t* parsed = nullptr) {
   int64_t value = 0;
   const char* begin = text.data() + (text.rfind('+', 0) == 0 ? 1 : 0);
   const char* end = text.data() + text.size();
@@ -46,6 +48,7 @@ std::string integer_problem(const std::string& text, int64_t min, int64_t max) {
   if (text.empty() || error != std::errc() || stop != end || value < min || value > max) {
     return expected_integer(min, max) + ", got '" + text + "'";
   }
+  if (parsed) *parsed = value;
   return "";
 }
 
@@ -55,15 +58,23 @@ std::string range_brackets(int64_t min, int64_t max) {
   return "[" + std::to_string(min) + ", " + std::to_string(max) + "]";
 }
 
+// Checks the text and rewrites it in canonical decimal, because CLI11's own conversion reads a
+// leading 0 as octal: `--index 010` (as `sweep status` prints job 10) would otherwise be job 8.
 CLI::Validator integer_in(int64_t min, int64_t max) {
-  return CLI::Validator([min, max](std::string& text) { return integer_problem(text, min, max); },
-                        range_brackets(min, max), "");
+  return CLI::Validator(
+      [min, max](std::string& text) {
+        int64_t value = 0;
+        std::string problem = integer_problem(text, min, max, &value);
+        if (problem.empty()) text = std::to_string(value);
+        return problem;
+      },
+      range_brackets(min, max), "");
 }
 
 template <class T>
 CLI::Option* add_integer(CLI::App* cmd, const std::string& name, T& value, const std::string& doc,
                          int64_t min, int64_t max) {
-  return cmd->add_option(name, value, doc)->check(integer_in(min, max));
+  return cmd->add_option(name, value, doc)->transform(integer_in(min, max));
 }
 
 }  // namespace

@@ -525,7 +525,10 @@ int run_sweep_job(const std::string& dir, int index, const Registry& registry,
                   const std::atomic<bool>* stop) {
   const SweepSpec spec = read_sweep_dir(dir);
   const SweepJob& job = sweep_job_at(spec, index);
-  if (fs::exists(marker(dir, job, ".done"))) return kJobDone;
+  if (fs::exists(marker(dir, job, ".done"))) {
+    std::fprintf(stderr, "sweep: job %s is done already; nothing to run\n", job.name.c_str());
+    return kJobDone;
+  }
   const fs::path lock_path = marker(dir, job, ".lock");
   const int lock = ::open(lock_path.c_str(), O_RDWR | O_CREAT, 0644);
   if (lock < 0) throw UserError(lock_path.string() + ": cannot create the job's lock");

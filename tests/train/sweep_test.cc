@@ -244,6 +244,20 @@ TEST_F(SweepTest, AnInterruptedJobIsStopped) {
   EXPECT_EQ(job_state(out, spec.jobs[1]), JobState::kPending);
 }
 
+TEST_F(SweepTest, JobIndicesAreDecimalAndADoneJobSaysSo) {
+  const std::string out = (dir_ / "sweep").string();
+  const SweepSpec spec = prepare_sweep_dir(
+      load_sweep(sweep_file("index", "grid: {train: {seed: [0, 1]}}\n"), Registry::global()), out);
+  std::ofstream(fs::path(out) / "jobs" / (spec.jobs[0].name + ".done"));
+  // Job names start with a zero-padded index; typed as printed it is decimal, not octal (8).
+  EXPECT_EQ(wait_for(spawn({"sweep", "run-job", out, "--index", "010"}, dir_ / "ten.log")), 2);
+  EXPECT_NE(slurp(dir_ / "ten.log").find("--index: expected 0..1, got 10"), std::string::npos)
+      << slurp(dir_ / "ten.log");
+  EXPECT_EQ(wait_for(spawn({"sweep", "run-job", out, "--index", "000"}, dir_ / "done.log")), 0);
+  EXPECT_NE(slurp(dir_ / "done.log").find("job 000_seed=0 is done already"), std::string::npos)
+      << slurp(dir_ / "done.log");
+}
+
 TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
   const std::string file = sweep_file("local",
                                       "overrides: {train: {steps: 1500, log_every: 50, "
