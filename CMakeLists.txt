@@ -13,6 +13,20 @@ set(EFFLOW_SANITIZE "" CACHE STRING "Sanitizers for every target (e.g. address,u
 # binary that must run on other machines.
 set(EFFLOW_ARCH "native" CACHE STRING "Value passed to -march (native, x86-64-v3, ...)")
 
+# ccache, when installed, for every compile (-DEFFLOW_CCACHE=OFF leaves it out). Paths are
+# hashed relative to the source tree and without the build folder, so a fresh clone or another
+# build tree of this machine compiles unchanged sources from the cache.
+option(EFFLOW_CCACHE "Compile through ccache when it is installed" ON)
+if(EFFLOW_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(EFFLOW_CCACHE_PROGRAM ccache)
+  if(EFFLOW_CCACHE_PROGRAM)
+    set(launcher ${CMAKE_COMMAND} -E env CCACHE_BASEDIR=${CMAKE_SOURCE_DIR} CCACHE_NOHASHDIR=1
+                 ${EFFLOW_CCACHE_PROGRAM})
+    set(CMAKE_C_COMPILER_LAUNCHER ${launcher})
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${launcher})
+  endif()
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()

@@ -1,8 +1,20 @@
 # Every plugin lives in plugins/<kind>/<name>/ with its own CMakeLists.txt calling
-# efflow_add_plugin(). They are found here, so adding a folder is all it takes: CONFIGURE_DEPENDS
-# makes a plain `cmake --build build` re-run CMake when a plugin's CMakeLists.txt appears or goes
-# away. The files are globbed rather than the folders so that a CMakeLists.txt written into a
-# folder that already existed at the last configure counts too.
+# efflow_add_plugin() (a task: efflow_add_task(), below). They are found here, so adding a folder
+# is all it takes: CONFIGURE_DEPENDS makes a plain `cmake --build build` re-run CMake when a
+# plugin's CMakeLists.txt appears or goes away. The files are globbed rather than the folders so
+# that a CMakeLists.txt written into a folder that already existed at the last configure counts
+# too.
+
+# efflow_add_task(NAME SOURCES...): a simulated task's plugin, NAME's register.cc plus SOURCES.
+# SOURCES are the object library NAME_code as well, which tests/ links to drive the task
+# directly: the task compiles once for its plugin and every test.
+function(efflow_add_task name)
+  add_library(${name}_code OBJECT ${ARGN})
+  target_link_libraries(${name}_code PRIVATE efflow::core)
+  efflow_add_plugin(${name} register.cc)
+  target_link_libraries(${name} PRIVATE ${name}_code)
+endfunction()
+
 file(GLOB plugin_lists CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*/CMakeLists.txt)
 list(SORT plugin_lists)
 foreach(list_file ${plugin_lists})

@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Installs every Debian package efflow needs to build, test and benchmark (slurm-wlm and munge:
 # the one-node cluster of scripts/local-slurm.sh that the Slurm sweep tests run on; python3 and
-# numpy: the runtime's Python binding and its test).
+# numpy: the runtime's Python binding and its test; ccache: rebuilds from its cache).
 # One list, used by README.md and .ci/run alike. Pass --with-peers to also install
 # python3-torch and python3-h5py (only for benchmarks and regenerating test fixtures).
 set -euo pipefail
 
 build_packages=(
-  build-essential cmake ninja-build pkg-config git
+  build-essential cmake ninja-build pkg-config git ccache
   libeigen3-dev libopencv-dev libbullet-dev libbullet-extras-dev libceres-dev
   libyaml-cpp-dev libhdf5-dev libcli11-dev nlohmann-json3-dev libplplot-dev plplot-driver-cairo
   libgtest-dev libgmock-dev libbenchmark-dev

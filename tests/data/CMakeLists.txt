@@ -9,7 +9,7 @@ efflow_add_test(data_hostile_hdf5_test hostile_hdf5_test.cc)
 target_include_directories(data_hostile_hdf5_test PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(data_hostile_hdf5_test PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 # collect, replay and render run as processes (tests/train/efflow_process.h) on hostile input.
-efflow_add_test(data_cli_test data_cli_test.cc)
+efflow_add_test(data_cli_test data_cli_test.cc LABELS process slow)
 target_include_directories(data_cli_test PRIVATE ${CMAKE_SOURCE_DIR} ${HDF5_INCLUDE_DIRS})
 target_link_libraries(data_cli_test PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})
 add_dependencies(data_cli_test efflow lift)

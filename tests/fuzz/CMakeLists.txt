@@ -2,6 +2,21 @@
 # -DEFFLOW_FUZZ=ON with clang only; build libefflow_core instrumented too, e.g.
 #   CMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined"
 # (scripts/fuzz.sh configures build-fuzz/ that way).
+set(EFFLOW_FUZZ_TARGETS config override robomimic checkpoint bundle)
+
+# In every build with tests: each target's seeds replayed once through a plain main()
+# (replay_main.cc), a unit test, so the sanitizer suite runs them too.
+if(EFFLOW_BUILD_TESTS)
+  foreach(name ${EFFLOW_FUZZ_TARGETS})
+    add_executable(fuzz_${name}_replay fuzz_${name}.cc replay_main.cc)
+    target_link_libraries(fuzz_${name}_replay PRIVATE efflow::core)
+    add_test(NAME fuzz_replay_${name}
+             COMMAND fuzz_${name}_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
+    set_tests_properties(fuzz_replay_${name} PROPERTIES TIMEOUT 300)
+    efflow_label_test(fuzz_replay_${name} TARGET fuzz_${name}_replay LABELS unit)
+  endforeach()
+endif()
+
 if(NOT EFFLOW_FUZZ)
   return()
 endif()
@@ -13,7 +28,7 @@ endif()
 
 set(EFFLOW_FUZZ_FLAGS -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
 add_custom_target(efflow_fuzz)
-foreach(name config override robomimic checkpoint bundle)
+foreach(name ${EFFLOW_FUZZ_TARGETS})
   add_executable(fuzz_${name} fuzz_${name}.cc)
   target_link_libraries(fuzz_${name} PRIVATE efflow::core)
   target_compile_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})

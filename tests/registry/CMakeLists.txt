@@ -12,3 +12,4 @@ add_test(NAME out_of_tree_plugin
           -DWORK_DIR=${CMAKE_BINARY_DIR}/tests/out_of_tree_work
           -P ${CMAKE_CURRENT_SOURCE_DIR}/out_of_tree_test.cmake)
 set_tests_properties(out_of_tree_plugin PROPERTIES TIMEOUT 300)
+efflow_label_test(out_of_tree_plugin LABELS process slow)

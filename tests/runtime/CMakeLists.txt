@@ -6,13 +6,15 @@ add_test(NAME runtime_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/make_fixture.sh $<TARGET_FILE:efflow>
                  ${CMAKE_SOURCE_DIR} ${fixture})
 set_tests_properties(runtime_fixture PROPERTIES FIXTURES_SETUP runtime_bundle TIMEOUT 600)
+efflow_label_test(runtime_fixture LABELS process)
 
-add_executable(runtime_test runtime_test.cc)
-target_link_libraries(runtime_test PRIVATE efflow::core efflow::runtime GTest::gtest
-                      GTest::gtest_main nlohmann_json::nlohmann_json)
+# A unit test of the bundle reader and the C API, on the fixture (which ctest makes first even
+# when only unit tests are asked for): the fixture's program and plugins join efflow_unit_tests.
+efflow_add_test(runtime_test runtime_test.cc PROPERTIES FIXTURES_REQUIRED runtime_bundle)
+target_link_libraries(runtime_test PRIVATE efflow::runtime nlohmann_json::nlohmann_json)
 target_compile_definitions(runtime_test PRIVATE EFFLOW_RUNTIME_FIXTURE="${fixture}")
-gtest_discover_tests(runtime_test DISCOVERY_TIMEOUT 60
-                     PROPERTIES TIMEOUT 600 FIXTURES_REQUIRED runtime_bundle)
+add_dependencies(efflow_unit_tests efflow lift encoder_state_equi field_equi_unet1d
+                 objective_fabo sampler_euler)
 
 # The C example links the runtime alone, as a robot's program would.
 add_executable(runtime_c_example ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.c)
@@ -21,6 +23,7 @@ target_link_libraries(runtime_c_example PRIVATE efflow::runtime)
 add_test(NAME runtime_c_example
          COMMAND bash -c "$<TARGET_FILE:runtime_c_example> ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/c_actions.txt && cmp ${fixture}/c_actions.txt ${fixture}/recording.txt.actions")
 set_tests_properties(runtime_c_example PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
+efflow_label_test(runtime_c_example LABELS process)
 
 # Debian's python3 and numpy (not a user's pyenv in front of it on PATH).
 find_program(EFFLOW_TEST_PYTHON3 NAMES python3 HINTS /usr/bin)
@@ -29,6 +32,7 @@ if(EFFLOW_TEST_PYTHON3)
            COMMAND bash -c "${EFFLOW_TEST_PYTHON3} ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.py ${fixture}/policy.efpb ${fixture}/recording.txt > ${fixture}/py_actions.txt && cmp ${fixture}/py_actions.txt ${fixture}/recording.txt.actions")
   set_tests_properties(runtime_python PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120
     ENVIRONMENT "EFFLOW_RUNTIME_LIB=$<TARGET_FILE:efflow_runtime>;PYTHONPATH=${CMAKE_SOURCE_DIR}/core/runtime")
+  efflow_label_test(runtime_python LABELS process)
 endif()
 
 # Against an install (pkg-config, find_package, the installed Python binding). It installs the
@@ -37,3 +41,4 @@ add_test(NAME runtime_installed
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed_test.sh ${CMAKE_BINARY_DIR}
                  ${CMAKE_SOURCE_DIR} ${fixture} ${CMAKE_CURRENT_BINARY_DIR}/installed_work)
 set_tests_properties(runtime_installed PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 300)
+efflow_label_test(runtime_installed LABELS process slow)

@@ -1,8 +1,7 @@
-// The rasteriser: the bird's-eye view of a rotated scene is the rotated image, cameras see
-// the scene, and 84x84 frames are fast.
+// The rasteriser: the bird's-eye view of a rotated scene is the rotated image, and cameras see
+// the scene (renderer_speed_test.cc: 84x84 frames are fast).
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <set>
 
 #include "plugins/tasks/stack/stack_task.h"
@@ -53,18 +52,6 @@ TEST(Renderer, CamerasSeeTheSceneAndUnknownCamerasAreErrors) {
   EXPECT_EQ(obs.at("agentview_image").shape, (std::vector<int64_t>{84, 84, 3}));
   EXPECT_TRUE(obs.count("robot0_eye_in_hand_image"));
   EXPECT_TRUE(obs.count("birdview_image"));
-}
-
-TEST(Renderer, RendersManyFramesPerSecond) {
-  tasks::StackTask task;
-  task.reset(0, "D0", 0.0);
-  const int frames = 300;
-  const auto start = std::chrono::steady_clock::now();
-  for (int i = 0; i < frames; ++i) task.render("agentview", 84, 84);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("agentview 84x84: %.0f frames/s\n", frames / s);
-  // Lenient (shared CI machines); sim_bench measures the real rate.
-  EXPECT_GT(frames / s, 100.0);
 }
 
 }  // namespace

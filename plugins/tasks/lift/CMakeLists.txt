@@ -1,1 +1,1 @@
-efflow_add_plugin(lift register.cc lift_task.cc)
+efflow_add_task(lift lift_task.cc)

@@ -1,1 +1,1 @@
-efflow_add_plugin(pick_place register.cc pick_place_task.cc)
+efflow_add_task(pick_place pick_place_task.cc)

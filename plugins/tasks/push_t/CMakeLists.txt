@@ -1,1 +1,1 @@
-efflow_add_plugin(push_t register.cc push_t_task.cc push_t_expert.cc)
+efflow_add_task(push_t push_t_task.cc push_t_expert.cc)

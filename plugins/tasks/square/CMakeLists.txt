@@ -1,1 +1,1 @@
-efflow_add_plugin(square register.cc square_task.cc)
+efflow_add_task(square square_task.cc)

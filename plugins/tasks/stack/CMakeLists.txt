@@ -1,1 +1,1 @@
-efflow_add_plugin(stack register.cc stack_task.cc)
+efflow_add_task(stack stack_task.cc)

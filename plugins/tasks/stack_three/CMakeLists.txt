@@ -1,1 +1,1 @@
-efflow_add_plugin(stack_three register.cc stack_three_task.cc)
+efflow_add_task(stack_three stack_three_task.cc)
