@@ -1,5 +1,6 @@
 // The `efflow` command line: one binary, subcommands registered from apps/commands/.
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <new>
 #include <string>
@@ -79,6 +80,13 @@ int main(int argc, char** argv) {
     // than through a bug, so it is reported as bad input; validation should have caught it.
     std::cerr << "efflow: error: out of memory: a size in the config or on the command line "
                  "(batch_size, hidden_dims, --samples, ...) is too large for this machine\n";
+    return 2;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // A folder or file the machine refuses (read-only, permissions, a name too long, ...): the
+    // user's to fix, so one line naming the path and why, as for other bad input.
+    std::cerr << "efflow: error: '" << e.path1().string() << "'";
+    if (!e.path2().empty()) std::cerr << " -> '" << e.path2().string() << "'";
+    std::cerr << ": " << e.code().message() << "\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "efflow: internal error: " << e.what() << "\n";

@@ -8,3 +8,5 @@ foreach(src ${bench_sources})
   target_link_libraries(${name} PRIVATE efflow::core CLI11::CLI11 nlohmann_json::nlohmann_json
                                         benchmark::benchmark)
 endforeach()
+# runtime_bench drives a bundle through the C API, as a robot's program does.
+target_link_libraries(runtime_bench PRIVATE efflow::runtime)

@@ -11,5 +11,6 @@ function(efflow_add_plugin name)
     set_property(GLOBAL APPEND PROPERTY EFFLOW_BUILD_PLUGIN_FILES
                  efflow_plugin_${name}${CMAKE_SHARED_MODULE_SUFFIX})
     install(TARGETS ${name} LIBRARY DESTINATION ${EFFLOW_INSTALL_PLUGIN_DIR})
+    add_dependencies(efflow_plugins ${name})
   endif()
 endfunction()

@@ -5,6 +5,10 @@
 # that a CMakeLists.txt written into a folder that already existed at the last configure counts
 # too.
 
+# Every plugin of this tree, for builds of a part (the tests load plugins by name, so
+# efflow_unit_tests depends on this).
+add_custom_target(efflow_plugins)
+
 # efflow_add_task(NAME SOURCES...): a simulated task's plugin, NAME's register.cc plus SOURCES.
 # SOURCES are the object library NAME_code as well, which tests/ links to drive the task
 # directly: the task compiles once for its plugin and every test.

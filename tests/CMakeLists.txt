@@ -11,7 +11,9 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 set(EFFLOW_TEST_DATA_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+# Tests load plugins by name (the shipped configs name every one), so all of them come along.
 add_custom_target(efflow_unit_tests)
+add_dependencies(efflow_unit_tests efflow_plugins)
 
 # efflow_add_test(name sources... [LABELS label...] [PROPERTIES prop value...])
 function(efflow_add_test name)

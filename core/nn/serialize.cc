@@ -5,12 +5,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <set>
+#include <string_view>
 #include <vector>
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
 #include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/autograd.h"
+#include "efflow/tensor/checksum.h"
 #include "efflow/tensor/child_process.h"
 #include "efflow/tensor/tensor_impl.h"
 
@@ -74,6 +76,18 @@ hid_t open_group(hid_t file, const std::string& path, bool create) {
   return H5Gcreate2(file, path.c_str(), lcpl.get(), H5P_DEFAULT, H5P_DEFAULT);
 }
 
+// Each dataset carries the FNV-1a of its values (their float32 or float64 bytes in memory),
+// checked when it is read: a flipped bit in the weights is refused, not evaluated.
+// Files written before the checksum was stored have none and load as before.
+constexpr const char* kChecksumAttribute = "efflow_fnv1a64";
+
+uint64_t tensor_checksum(const Tensor& tensor) {
+  const size_t bytes = static_cast<size_t>(tensor.numel()) *
+                       (tensor.dtype() == DType::kFloat32 ? sizeof(float) : sizeof(double));
+  return tensor.dtype() == DType::kFloat32 ? fnv1a64(tensor.data<float>(), bytes)
+                                           : fnv1a64(tensor.data<double>(), bytes);
+}
+
 void write_tensor(hid_t file, const std::string& file_name, const std::string& path,
                   const Tensor& tensor) {
   std::vector<hsize_t> dims(tensor.shape().begin(), tensor.shape().end());
@@ -92,6 +106,14 @@ void write_tensor(hid_t file, const std::string& file_name, const std::string& p
                            : H5Dwrite(dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
                                       H5P_DEFAULT, tensor.data<double>());
   if (status < 0) fail(file_name, "cannot write dataset '/" + path + "'");
+  const uint64_t checksum = tensor_checksum(tensor);
+  Handle scalar(H5Screate(H5S_SCALAR), H5Sclose);
+  Handle attr(H5Acreate2(dataset.get(), kChecksumAttribute, H5T_STD_U64LE, scalar.get(),
+                         H5P_DEFAULT, H5P_DEFAULT),
+              H5Aclose);
+  if (!attr.ok() || H5Awrite(attr.get(), H5T_NATIVE_UINT64, &checksum) < 0) {
+    fail(file_name, "cannot write the checksum of dataset '/" + path + "'");
+  }
 }
 
 void write_attribute(hid_t file, const std::string& file_name, const std::string& key,
@@ -141,6 +163,7 @@ struct LoadState {
 herr_t visit_attribute(hid_t location, const char* name, const H5A_info_t*, void* data) {
   auto& state = *static_cast<std::pair<LoadState*, std::string>*>(data);
   LoadState& s = *state.first;
+  if (std::string_view(name) == kChecksumAttribute) return 0;  // read with its dataset
   const std::string key = state.second.empty() ? name : state.second + "/" + name;
   const auto refuse = [&](const std::string& why) {
     s.error = "cannot read attribute '" + key + "'" + why;
@@ -252,6 +275,21 @@ herr_t visit_link(hid_t root, const char* name, const H5L_info_t* info, void* da
                             : H5Dread(object.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL,
                                       H5P_DEFAULT, tensor.data<double>());
   if (status < 0) return refuse("cannot read dataset '/" + path + "' (damaged data?)");
+  const htri_t has_checksum = H5Aexists(object.get(), kChecksumAttribute);
+  if (has_checksum < 0) return refuse("cannot read the attributes of dataset '/" + path + "'");
+  if (has_checksum > 0) {
+    uint64_t stored = 0;
+    Handle attr(H5Aopen(object.get(), kChecksumAttribute, H5P_DEFAULT), H5Aclose);
+    if (!attr.ok() || H5Aread(attr.get(), H5T_NATIVE_UINT64, &stored) < 0)
+      return refuse("cannot read the checksum of dataset '/" + path + "'");
+    // Only the dtype the values were written in has the stored bytes (integer datasets are
+    // not efflow's and carry none).
+    const bool as_written = type_class == H5T_FLOAT;
+    if (as_written && tensor_checksum(tensor) != stored) {
+      return refuse("dataset '/" + path +
+                    "' does not match its checksum: the file is damaged (a changed byte)");
+    }
+  }
   (*s.tensors)[path] = tensor;
   return 0;
 }

@@ -11,6 +11,7 @@
 #include "efflow/config/schema.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/policy/pose.h"
+#include "efflow/tensor/checksum.h"
 
 #ifndef EFFLOW_VERSION_STRING
 #define EFFLOW_VERSION_STRING "unknown"
@@ -27,15 +28,6 @@ constexpr char kMagic[8] = {'E', 'F', 'F', 'L', 'O', 'W', 'P', 'B'};
 constexpr uint64_t kMaxHeaderBytes = 64ull << 20;
 constexpr uint64_t kMaxDataBytes = 4ull << 30;
 constexpr size_t kMaxTensors = 100000;
-
-uint64_t fnv1a64(const uint8_t* data, size_t n) {
-  uint64_t h = 0xcbf29ce484222325ull;
-  for (size_t i = 0; i < n; ++i) {
-    h ^= data[i];
-    h *= 0x100000001b3ull;
-  }
-  return h;
-}
 
 void put_u32(std::string& out, uint32_t v) {
   for (int i = 0; i < 4; ++i) out.push_back(static_cast<char>((v >> (8 * i)) & 0xff));

@@ -17,6 +17,7 @@
 #include "efflow/nn/schedule.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/tensor/atomic_file.h"
+#include "efflow/tensor/checksum.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/tensor/version.h"
@@ -306,9 +307,7 @@ std::string default_run_dir(const Config& config) {
 }
 
 std::string config_hash(const Config& config) {
-  const std::string text = config.to_yaml();
-  uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
-  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
+  const uint64_t h = fnv1a64(config.to_yaml());
   char out[17];
   std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(h));
   return out;

@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <string>
 
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
@@ -119,6 +122,35 @@ TEST_F(SerializeTest, BadFilesAreUserErrors) {
   { std::ofstream(path("text.h5")) << "not hdf5"; }
   EXPECT_THROW(load_module(*net, path("text.h5")), UserError);
   EXPECT_THROW(save_module(*net, path("no/such/folder/net.h5")), UserError);
+}
+
+TEST_F(SerializeTest, AFlippedBitInTheWeightsIsRefusedByItsChecksum) {
+  // A tensor of one distinctive value, so that its bytes can be found in the file.
+  const float marker = 1234.5678f;
+  Archive archive;
+  archive.put("params/w", Tensor::full({64}, marker));
+  archive.put("params/b", Tensor::full({3}, 0.5f));
+  archive.save(path("ok.h5"));
+  EXPECT_EQ(Archive::load(path("ok.h5")).get("params/w").to_vector()[7], marker);
+  // The checksum is not an attribute of the archive's.
+  EXPECT_FALSE(Archive::load(path("ok.h5")).has_attribute("params/w/efflow_fnv1a64"));
+
+  std::ifstream in(path("ok.h5"), std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string pattern(sizeof marker, '\0');
+  std::memcpy(pattern.data(), &marker, sizeof marker);
+  const size_t at = bytes.find(pattern + pattern);
+  ASSERT_NE(at, std::string::npos);
+  bytes[at + 2 * sizeof marker] ^= 0x01;  // the lowest mantissa bit of one value
+  std::ofstream(path("flipped.h5"), std::ios::binary) << bytes;
+  try {
+    Archive::load(path("flipped.h5"));
+    ADD_FAILURE() << "a flipped bit loaded";
+  } catch (const UserError& e) {
+    EXPECT_EQ(std::string(e.what()), path("flipped.h5") +
+                                         ": dataset '/params/w' does not match its checksum: the "
+                                         "file is damaged (a changed byte)");
+  }
 }
 
 TEST_F(SerializeTest, OptimizerStateAndAttributesRoundTrip) {
