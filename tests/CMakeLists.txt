@@ -20,6 +20,10 @@ function(efflow_add_test name)
   cmake_parse_arguments(PARSE_ARGV 1 arg "" "" "LABELS;PROPERTIES")
   add_executable(${name} ${arg_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE efflow::core GTest::gtest GTest::gtest_main)
+  # -O1 in Release: a test's own code (assertions, fixtures, reference loops) is not what is
+  # measured, the libraries and plugins it calls stay at -O3, and -O1 compiles the test
+  # programs in about two thirds of the time (CI builds them on every run).
+  target_compile_options(${name} PRIVATE $<$<CONFIG:Release>:-O1>)
   target_compile_definitions(${name} PRIVATE
     EFFLOW_TEST_DATA_DIR="${EFFLOW_TEST_DATA_DIR}"
     EFFLOW_BUILD_DIR="${CMAKE_BINARY_DIR}"

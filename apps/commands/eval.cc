@@ -63,13 +63,14 @@ void run_eval(const EvalArgs& args) {
     const nlohmann::json j = nlohmann::json::parse(text);
     for (const auto& r : j["results"]) {
       std::fprintf(stderr,
-                   "%s %s, %s, %s NFE %d: success %.2f over %d episodes, %.1f ms per decision "
-                   "(median; p99 %.1f)\n",
+                   "%s %s, %s, %s NFE %d: success %.2f (score %.2f) over %d episodes, %.1f ms "
+                   "per decision (median; p99 %.1f)\n",
                    j["task"].get<std::string>().c_str(), j["variant"].get<std::string>().c_str(),
                    j["objective"].get<std::string>().c_str(),
                    r["sampler"].get<std::string>().c_str(), r["nfe"].get<int>(),
-                   r["success_rate"].get<double>(), j["episodes"].get<int>(),
-                   r["decision_ms_median"].get<double>(), r["decision_ms_p99"].get<double>());
+                   r["success_rate"].get<double>(), r["score"].get<double>(),
+                   j["episodes"].get<int>(), r["decision_ms_median"].get<double>(),
+                   r["decision_ms_p99"].get<double>());
     }
     return;
   }

@@ -343,6 +343,7 @@ std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
   nlohmann::json j = nlohmann::json::object();
   for (const RolloutResult& r : results) {
     j["success_" + rollout_label(r)] = r.success_rate;
+    j["score_" + rollout_label(r)] = r.score;
     j["decision_ms_" + rollout_label(r)] = r.decision_ms_median;
   }
   return j.dump();
@@ -589,12 +590,16 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   for (const RolloutResult& r : results) {
     nlohmann::json episodes = nlohmann::json::array();
     for (const EpisodeOutcome& o : r.episodes) {
-      episodes.push_back({{"seed", o.seed}, {"success", o.success}, {"steps", o.steps}});
+      episodes.push_back({{"seed", o.seed},
+                          {"success", o.success},
+                          {"steps", o.steps},
+                          {"best_reward", o.best_reward}});
     }
     per_nfe.push_back({{"nfe", r.nfe},
                        {"sampler", r.sampler.empty() ? e.sampler_name : r.sampler},
                        {"label", rollout_label(r)},
                        {"success_rate", r.success_rate},
+                       {"score", r.score},
                        {"decision_ms_mean", r.decision_ms_mean},
                        {"decision_ms_median", r.decision_ms_median},
                        {"decision_ms_p99", r.decision_ms_p99},

@@ -106,6 +106,7 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
       outcome.seed = seed;
       int steps = 0;
       bool success = false;
+      double best_reward = 0;
       auto stopped = [&] { return options.stop && options.stop->load(); };
       while (steps < max_steps && !success && !stopped()) {
         const bool decides = runtime.decides_next();
@@ -119,11 +120,13 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
         task.step(action);
         ++steps;
         success = task.success();
+        best_reward = std::max(best_reward, task.reward());
         observation = task.observe(with_images);
         if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
       }
       outcome.success = success;
       outcome.steps = steps;
+      outcome.best_reward = best_reward;
       if (options.on_episode) {
         std::lock_guard<std::mutex> lock(progress_mutex);
         ++finished;
@@ -134,11 +137,14 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     if (options.stop && options.stop->load()) throw RolloutsStopped();
     std::vector<double> all_ms;
     int64_t successes = 0;
+    double best_rewards = 0;
     for (int64_t k = 0; k < options.episodes; ++k) {
       all_ms.insert(all_ms.end(), decision_ms[k].begin(), decision_ms[k].end());
       successes += result.episodes[k].success ? 1 : 0;
+      best_rewards += result.episodes[k].best_reward;
     }
     result.success_rate = static_cast<double>(successes) / static_cast<double>(options.episodes);
+    result.score = best_rewards / static_cast<double>(options.episodes);
     double sum = 0;
     for (double m : all_ms) sum += m;
     result.decision_ms_mean = all_ms.empty() ? 0 : sum / static_cast<double>(all_ms.size());

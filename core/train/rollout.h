@@ -52,6 +52,9 @@ struct EpisodeOutcome {
   uint64_t seed = 0;
   bool success = false;
   int steps = 0;
+  // The highest task reward after any step of the episode (Task::reward: push_t's is
+  // clip(coverage / 0.95), a binary task's is its success).
+  double best_reward = 0;
 };
 
 struct RolloutResult {
@@ -60,6 +63,11 @@ struct RolloutResult {
   // efflow eval --sampler); empty for the policy's own.
   std::string sampler;
   double success_rate = 0;
+  // The mean over episodes of each one's best reward: Diffusion Policy's "mean score". For a
+  // task whose reward is its success it equals success_rate; for push_t it says how close the
+  // episodes that fail came (a policy that always covers 86% of the goal scores 0.9 and succeeds
+  // 0.00).
+  double score = 0;
   double decision_ms_mean = 0, decision_ms_median = 0, decision_ms_p99 = 0;
   std::vector<EpisodeOutcome> episodes;
 };

@@ -561,6 +561,8 @@ TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts
     if (j.contains("eval")) {
       ++evaluations;
       EXPECT_TRUE(j["eval"].contains("success_nfe1")) << line;
+      // Lift's reward is its success, so its score (mean best reward) is its success rate.
+      EXPECT_EQ(j["eval"]["score_nfe1"], j["eval"]["success_nfe1"]) << line;
       // Along 10 Euler steps (eval.velocity_nfe) on fixed training windows: a path that is not
       // straight yet, so a positive number.
       ASSERT_TRUE(j.contains("velocity_change")) << line;
@@ -578,7 +580,11 @@ TEST_F(DemoDataSourceTest, TrainerTrainsFromDemonstrationsAndEvaluatesByRollouts
     ASSERT_EQ(r["episodes"].size(), 2u);
     EXPECT_GE(r["decision_ms_median"].get<double>(), 0.0);
     // Evaluation seeds are disjoint from the demonstrations' (collect: seed * 1000003 + k).
-    for (const auto& e : r["episodes"]) EXPECT_GE(e["seed"].get<uint64_t>(), kEvalSeedBase);
+    for (const auto& e : r["episodes"]) {
+      EXPECT_GE(e["seed"].get<uint64_t>(), kEvalSeedBase);
+      EXPECT_EQ(e["best_reward"].get<double>(), e["success"].get<bool>() ? 1.0 : 0.0);
+    }
+    EXPECT_EQ(r["score"], r["success_rate"]);
   }
   EXPECT_TRUE(fs::exists(run / "eval.json"));
   EXPECT_EQ(j["velocity_nfe"], 10);
