@@ -121,5 +121,33 @@ TEST_F(DiskFullTest, TrainingAndExportNameTheFileThatDidNotFit) {
   EXPECT_EQ(disk_files(), (std::vector<std::string>{"filler", "policy.efpb"}));
 }
 
+// A folder the machine will not write (a read-only mount, which root cannot write either):
+// resuming and evaluating a run there are one line naming the file, exit 2, never "internal
+// error".
+TEST_F(DiskFullTest, AReadOnlyRunFolderIsOneLineNamingTheFile) {
+  const std::string toy = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_cfm.yaml";
+  const fs::path run = disk() / "run";
+  const fs::path log = work_ / "log.txt";
+  // Room for the run's checkpoints first (the fixture's disk is small to fill fast).
+  ASSERT_EQ(::mount(nullptr, disk().c_str(), nullptr, MS_REMOUNT, "size=64m"), 0);
+  ASSERT_EQ(wait_for(spawn({"train", toy, "train.steps=20", "train.checkpoint_every=10",
+                            "eval.samples=200", "--out", run.string()},
+                           log)),
+            0)
+      << slurp(log);
+  ASSERT_EQ(::mount(nullptr, disk().c_str(), nullptr, MS_REMOUNT | MS_RDONLY, nullptr), 0);
+  const auto expect_refused = [&](const std::vector<std::string>& args, const fs::path& file) {
+    EXPECT_EQ(wait_for(spawn(args, log)), 2) << args[0];
+    const std::string text = slurp(log);
+    EXPECT_EQ(text.rfind("efflow: error: ", 0), 0u) << text;
+    EXPECT_NE(text.find(file.string()), std::string::npos) << text;
+    EXPECT_NE(text.find("Read-only file system"), std::string::npos) << text;
+    EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+  };
+  expect_refused({"train", (run / "config.yaml").string(), "--resume", run.string()},
+                 run / "metrics.jsonl");
+  expect_refused({"eval", run.string()}, run / "eval.json");
+}
+
 }  // namespace
 }  // namespace efflow
