@@ -27,7 +27,25 @@ struct EvalArgs {
   int workers = 0;
   std::string video_dir;
   std::string sampler;
+  // The flags that apply to one kind of run only, with the kind: given for the other kind
+  // they are refused, not ignored.
+  std::vector<CLI::Option*> toy_only, simulated_only;
 };
+
+// UserError naming the first flag given that does not apply to this kind of run.
+void check_flags_apply(const EvalArgs& args, bool toy) {
+  const std::vector<CLI::Option*>& wrong = toy ? args.simulated_only : args.toy_only;
+  const std::vector<CLI::Option*>& right = toy ? args.toy_only : args.simulated_only;
+  for (const CLI::Option* option : wrong) {
+    if (option->count() == 0) continue;
+    std::string flags = "--nfe";
+    for (const CLI::Option* o : right) flags += ", " + o->get_name();
+    throw UserError(option->get_name() + ": applies to " +
+                    (toy ? "runs of a simulated task" : "toy runs") + "; " + args.run_dir +
+                    " is a " + (toy ? "toy" : "simulated-task") + " run (its flags: " + flags +
+                    ")");
+  }
+}
 
 bool is_toy_run(const std::string& run_dir) {
   const std::string path = run_config_path(run_dir);
@@ -38,7 +56,9 @@ bool is_toy_run(const std::string& run_dir) {
 }
 
 void run_eval(const EvalArgs& args) {
-  if (!is_toy_run(args.run_dir)) {
+  const bool toy = is_toy_run(args.run_dir);
+  check_flags_apply(args, toy);
+  if (!toy) {
     SimEvalOverrides o;
     o.checkpoint = args.checkpoint;
     o.episodes = args.episodes;
@@ -88,20 +108,23 @@ void setup_eval(CLI::App& parent) {
   CLI::App* cmd = parent.add_subcommand("eval", "Evaluate a trained run; writes RUN_DIR/eval.json");
   cmd->add_option("run_dir", args->run_dir, "Run directory printed by efflow train")->required();
   add_int_list_option(cmd, "--nfe", args->nfe, "Numbers of function evaluations", 1, kMaxNfe);
-  add_int_option(cmd, "--samples", args->samples, "Toy: samples per NFE (>= 4000 for the report)",
-                 1, kMaxSamples);
-  add_int_option(cmd, "--projections", args->projections, "Toy: sliced Wasserstein directions", 1,
-                 kMaxProjections);
-  cmd->add_flag("--raw-weights", args->raw_weights, "Toy: use the trained weights, not the EMA");
-  cmd->add_option("--sampler", args->sampler,
-                  "Simulated: sample with this sampler type (e.g. ddim) instead of the run's");
-  cmd->add_option("--checkpoint", args->checkpoint, "Simulated: best, final or latest");
-  add_int_option(cmd, "--episodes", args->episodes, "Simulated: episodes per NFE", 1, kMaxEpisodes);
-  add_int_option(cmd, "--seed", args->seed, "Simulated: evaluation seed (episode seeds follow it)",
-                 0, kMaxSeed);
-  add_int_option(cmd, "--workers", args->workers, "Simulated: episode worker threads", 1,
-                 kMaxWorkers);
-  cmd->add_option("--video", args->video_dir, "Simulated: MP4s of the first episodes here");
+  args->toy_only = {add_int_option(cmd, "--samples", args->samples,
+                                   "Toy: samples per NFE (>= 4000 for the report)", 1, kMaxSamples),
+                    add_int_option(cmd, "--projections", args->projections,
+                                   "Toy: sliced Wasserstein directions", 1, kMaxProjections),
+                    cmd->add_flag("--raw-weights", args->raw_weights,
+                                  "Toy: use the trained weights, not the EMA")};
+  args->simulated_only = {
+      cmd->add_option("--sampler", args->sampler,
+                      "Simulated: sample with this sampler type (e.g. ddim) instead of the run's"),
+      cmd->add_option("--checkpoint", args->checkpoint, "Simulated: best, final or latest"),
+      add_int_option(cmd, "--episodes", args->episodes, "Simulated: episodes per NFE", 1,
+                     kMaxEpisodes),
+      add_int_option(cmd, "--seed", args->seed,
+                     "Simulated: evaluation seed (episode seeds follow it)", 0, kMaxSeed),
+      add_int_option(cmd, "--workers", args->workers, "Simulated: episode worker threads", 1,
+                     kMaxWorkers),
+      cmd->add_option("--video", args->video_dir, "Simulated: MP4s of the first episodes here")};
   cmd->callback([args] { run_eval(*args); });
 }
 

@@ -246,6 +246,12 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
             0);
   const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / "episode_0.mp4");
   ASSERT_FALSE(video.empty());
+  // A toy run's flag is refused for a simulated task's run, not ignored; nothing is written.
+  const fs::path toy_log = scratch("eval_toy.log");
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--samples", "100"}, toy_log)), 2);
+  expect_one_line_error(toy_log,
+                        {"--samples: applies to toy runs; ", "is a simulated-task run"});
+  EXPECT_EQ(slurp(run / "eval.json"), eval_json);
   for (int signal : {SIGINT, SIGTERM}) {
     const fs::path log = scratch("eval_signal.log");
     const pid_t pid = spawn(
@@ -444,6 +450,13 @@ TEST(TrainErrors, EditedConfigAndNonFiniteWeightsAreRefusedByEval) {
   const fs::path log = scratch("edited_eval.log");
   ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 0) << slurp(log);
   fs::remove(run / "eval.json");
+  // The flags of simulated-task runs are refused for a toy run, not ignored.
+  for (const char* flag : {"--video", "--checkpoint", "--sampler"}) {
+    EXPECT_EQ(wait_for(spawn({"eval", run.string(), flag, "x"}, log)), 2) << flag;
+    expect_one_line_error(log, {std::string(flag) + ": applies to runs of a simulated task; ",
+                                run.string() + " is a toy run (its flags: --nfe, --samples"});
+  }
+  EXPECT_FALSE(fs::exists(run / "eval.json"));
 
   const fs::path config = run / "config.yaml";
   const std::string original = slurp(config);
