@@ -307,7 +307,11 @@ std::string default_run_dir(const Config& config) {
 }
 
 std::string config_hash(const Config& config) {
-  const uint64_t h = fnv1a64(config.to_yaml());
+  // FNV-1a from 1469598103934665603, a digit short of FNV's offset basis: the basis this hash
+  // has always had. Checkpoints, bundles and sweep manifests store these hashes, so it stays.
+  constexpr uint64_t kConfigHashBasis = 1469598103934665603ull;
+  const std::string text = config.to_yaml();
+  const uint64_t h = fnv1a64(text.data(), text.size(), kConfigHashBasis);
   char out[17];
   std::snprintf(out, sizeof out, "%016llx", static_cast<unsigned long long>(h));
   return out;

@@ -34,6 +34,15 @@ fs::path scratch(const std::string& name) {
   return dir;
 }
 
+// The config hash is stored in checkpoints, bundles and sweep manifests: its value for a given
+// config must never change, or every earlier run is refused as "trained with another config".
+// The literal is what efflow has always computed for this config.
+TEST(Train, TheConfigHashOfAConfigNeverChanges) {
+  const Config config = Config::parse("train:\n  steps: 5\n  lr: 0.001\n", "x.yaml");
+  EXPECT_EQ(config.to_yaml(), "train:\n  steps: 5\n  lr: 0.001\n");
+  EXPECT_EQ(config_hash(config), "7f90604a9c5b425e");
+}
+
 TEST(Train, ToyFaboTrainsAndEvaluates) {
   const Config config = Config::load(
       experiment("toy_fabo"), {"train.steps=30", "train.log_every=10", "train.batch_size=64"});
