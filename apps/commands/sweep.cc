@@ -41,6 +41,9 @@ struct SweepArgs {
   int index = -1;
   bool log = false;
   bool requeue = false;
+  // efflow's own --threads, when given: the threads of each local job (else cores / --jobs,
+  // at most resources.threads).
+  int threads = 0;
 };
 
 void print_status(const std::string& dir, const SweepSpec& spec) {
@@ -127,6 +130,7 @@ void run_sweep(const SweepArgs& args) {
   const std::atomic<bool>* stop = catch_stop_signals();
   LocalSweepOptions options;
   options.jobs = args.jobs;
+  options.threads = args.threads;
   options.efflow = self_executable();
   const int left = run_sweep_local(dir, options, stop);
   print_status(dir, read_sweep_dir(dir));
@@ -171,12 +175,15 @@ void setup_sweep(CLI::App& parent) {
       "sweep", "Run a sweep file's grid of jobs locally or on Slurm (resumable)");
   cmd->add_option("sweep", args->target, "Sweep file (YAML), or a sweep directory to take up");
   cmd->add_option("--backend", args->backend, "local (worker processes) or slurm (a job array)");
-  add_int_option(cmd, "--jobs", args->jobs, "Local: worker processes (threads per job: cores / N)",
-                 1, kMaxWorkers);
+  add_int_option(cmd, "--jobs", args->jobs,
+                 "Local: worker processes (threads per job: efflow --threads, else cores / N)", 1,
+                 kMaxWorkers);
   cmd->add_option("--out", args->out, "Sweep directory (default runs/sweeps/<name>)");
   cmd->add_flag("--dry-run", args->dry_run, "List the jobs (each validated); write nothing");
   cmd->add_flag("--retry-failed", args->retry_failed, "Run failed jobs again");
-  cmd->callback([cmd, args] {
+  const CLI::Option* global_threads = parent.get_option("--threads");
+  cmd->callback([cmd, args, global_threads] {
+    if (global_threads->count() > 0) args->threads = global_threads->as<int>();
     if (cmd->get_subcommands().empty()) {
       if (args->target.empty()) throw UserError("sweep: give a sweep file or directory");
       run_sweep(*args);

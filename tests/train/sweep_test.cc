@@ -320,10 +320,13 @@ TEST_F(SweepTest, AFailedJobStaysFailedUntilRetried) {
   // A plain rerun leaves it failed; --retry-failed runs it again (and it fails again).
   EXPECT_EQ(wait_for(spawn({"sweep", out}, dir_ / "rerun.log")), 1);
   EXPECT_NE(slurp(dir_ / "rerun.log").find("0 to run"), std::string::npos);
-  EXPECT_EQ(wait_for(spawn({"sweep", out, "--retry-failed"}, dir_ / "retry.log")), 1);
+  // efflow's own --threads sets each job's threads.
+  EXPECT_EQ(wait_for(spawn({"--threads", "3", "sweep", out, "--retry-failed"}, dir_ / "retry.log")),
+            1);
   EXPECT_NE(slurp(dir_ / "retry.log").find("1 failed jobs will run again"), std::string::npos)
       << slurp(dir_ / "retry.log");
-  EXPECT_NE(slurp(dir_ / "retry.log").find("1 to run"), std::string::npos);
+  EXPECT_NE(slurp(dir_ / "retry.log").find("1 to run on 1 workers x 3 threads"), std::string::npos)
+      << slurp(dir_ / "retry.log");
 }
 
 bool slurm_up() {
