@@ -1013,8 +1013,19 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
     std::map<std::string, std::string> config;
   };
   std::vector<Run> runs;
+  // One run given twice (or by two paths) would count as two seeds of its cell.
+  std::map<std::string, std::string> seen;  // canonical path -> the path as given
   for (const std::string& dir : run_dirs) {
     const fs::path config = fs::path(dir) / "config.yaml";
+    std::error_code ec;
+    const std::string canonical = fs::weakly_canonical(dir, ec).string();
+    if (!ec) {
+      const auto [it, added] = seen.emplace(canonical, dir);
+      if (!added) {
+        throw UserError("'" + dir + "': the same run as '" + it->second +
+                        "' (each run counts once: give it once)");
+      }
+    }
     if (is_sweep_dir(dir)) {
       throw UserError("'" + dir + "': a sweep directory is reported on its own (efflow report " +
                       dir + "), not beside other directories");

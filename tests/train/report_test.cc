@@ -314,6 +314,9 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
   fs::create_directories(dir_ / "sweep");
   std::ofstream(dir_ / "sweep" / "sweep.json") << "{}\n";
   refused({run, (dir_ / "sweep").string()}, {}, "': a sweep directory is reported on its own");
+  // The same run twice, or by another path, is not two seeds.
+  refused({run, run}, {}, "'" + run + "': the same run as '" + run + "'");
+  refused({run, run + "/."}, {}, "'" + run + "/.': the same run as '" + run + "'");
   ReportOptions options;
   options.loss_below = {{"acceleration", 0.1}};
   refused({run}, options, "no run logged a loss term 'acceleration' (logged: data, loss)");
