@@ -8,8 +8,9 @@
 // an EMA under "<group>/params/..." with its step count as an attribute.
 // Saving writes a temporary file in the target's folder and renames it over the target, so a
 // crash never leaves a half-written checkpoint. Each dataset carries the FNV-1a of its values
-// (attribute efflow_fnv1a64), checked on load: a damaged value is a UserError naming it. Loading a module is strict: a missing, extra or
-// mis-shaped tensor is a UserError naming it (and both shapes), and nothing is changed.
+// (attribute efflow_fnv1a64), checked on load: a damaged value is a UserError naming it. Loading a
+// module is strict: a missing, extra or mis-shaped tensor is a UserError naming it (and both
+// shapes), and nothing is changed.
 #pragma once
 
 #include <cstdint>

@@ -249,8 +249,7 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
   // A toy run's flag is refused for a simulated task's run, not ignored; nothing is written.
   const fs::path toy_log = scratch("eval_toy.log");
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--samples", "100"}, toy_log)), 2);
-  expect_one_line_error(toy_log,
-                        {"--samples: applies to toy runs; ", "is a simulated-task run"});
+  expect_one_line_error(toy_log, {"--samples: applies to toy runs; ", "is a simulated-task run"});
   EXPECT_EQ(slurp(run / "eval.json"), eval_json);
   for (int signal : {SIGINT, SIGTERM}) {
     const fs::path log = scratch("eval_signal.log");
