@@ -460,7 +460,7 @@ std::string serialize_policy_bundle(const PolicyBundle& b) {
   out += text;
   put_u64(out, data.size());
   out += data;
-  put_u64(out, fnv1a64(reinterpret_cast<const uint8_t*>(out.data()), out.size()));
+  put_u64(out, fnv1a64(out.data(), out.size()));
   return out;
 }
 

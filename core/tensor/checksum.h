@@ -5,7 +5,6 @@
 
 #include <cstddef>
 #include <cstdint>
-#include <string_view>
 
 namespace efflow {
 
@@ -20,6 +19,5 @@ inline uint64_t fnv1a64(const void* bytes, size_t size, uint64_t hash = kFnv1a64
   }
   return hash;
 }
-inline uint64_t fnv1a64(std::string_view text) { return fnv1a64(text.data(), text.size()); }
 
 }  // namespace efflow

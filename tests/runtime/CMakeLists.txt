@@ -9,12 +9,12 @@ set_tests_properties(runtime_fixture PROPERTIES FIXTURES_SETUP runtime_bundle TI
 efflow_label_test(runtime_fixture LABELS process)
 
 # A unit test of the bundle reader and the C API, on the fixture (which ctest makes first even
-# when only unit tests are asked for): the fixture's program and plugins join efflow_unit_tests.
+# when only unit tests are asked for): the fixture's program joins efflow_unit_tests (every
+# plugin is there already).
 efflow_add_test(runtime_test runtime_test.cc PROPERTIES FIXTURES_REQUIRED runtime_bundle)
 target_link_libraries(runtime_test PRIVATE efflow::runtime nlohmann_json::nlohmann_json)
 target_compile_definitions(runtime_test PRIVATE EFFLOW_RUNTIME_FIXTURE="${fixture}")
-add_dependencies(efflow_unit_tests efflow lift encoder_state_equi field_equi_unet1d
-                 objective_fabo sampler_euler)
+add_dependencies(efflow_unit_tests efflow)
 
 # The C example links the runtime alone, as a robot's program would.
 add_executable(runtime_c_example ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.c)
