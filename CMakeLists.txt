@@ -48,7 +48,7 @@ if(EFFLOW_SANITIZE)
 endif()
 
 include(GNUInstallDirs)
-# The installed `efflow` finds libefflow_core beside it without LD_LIBRARY_PATH. After
+# The installed `efflow` finds the core libraries beside it without LD_LIBRARY_PATH. After
 # GNUInstallDirs: before it CMAKE_INSTALL_LIBDIR is empty on a fresh configure.
 set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 include(GenerateExportHeader)
@@ -95,7 +95,8 @@ endif()
 
 # --- install + package config so out-of-tree plugins can find_package(efflow) ---
 include(CMakePackageConfigHelpers)
-install(TARGETS efflow_core efflow_runtime EXPORT efflowTargets
+get_property(efflow_layers GLOBAL PROPERTY EFFLOW_LAYERS)
+install(TARGETS ${efflow_layers} efflow_core efflow_runtime EXPORT efflowTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}

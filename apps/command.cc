@@ -8,7 +8,7 @@
 #include <filesystem>
 #include <string>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::app {
 namespace {

@@ -7,10 +7,10 @@
 #include <vector>
 
 #include "command.h"
+#include "efflow/base/error.h"
+#include "efflow/base/version.h"
 #include "efflow/registry/registry.h"
-#include "efflow/tensor/error.h"
 #include "efflow/tensor/threads.h"
-#include "efflow/tensor/version.h"
 
 namespace {
 

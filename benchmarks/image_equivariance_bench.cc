@@ -21,13 +21,13 @@
 #include <nlohmann/json.hpp>
 #include <vector>
 
+#include "efflow/base/error.h"
 #include "efflow/data/sequence_dataset.h"
 #include "efflow/equi/image_rotation.h"
 #include "efflow/equi/resnet.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/task.h"
 #include "efflow/tensor/autograd.h"
-#include "efflow/tensor/error.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 

@@ -14,17 +14,27 @@ add_custom_target(efflow_plugins)
 # directly: the task compiles once for its plugin and every test.
 function(efflow_add_task name)
   add_library(${name}_code OBJECT ${ARGN})
-  target_link_libraries(${name}_code PRIVATE efflow::core)
-  efflow_add_plugin(${name} register.cc)
+  target_link_libraries(${name}_code PRIVATE efflow::sim)
+  efflow_add_plugin(${name} register.cc LAYER sim)
   target_link_libraries(${name} PRIVATE ${name}_code)
 endfunction()
 
 file(GLOB plugin_lists CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*/*/CMakeLists.txt)
 list(SORT plugin_lists)
+# The components of a policy link only up to the policy layer (a deployed policy loads them);
+# tasks link the simulator (efflow_add_task, or LAYER sim).
 foreach(list_file ${plugin_lists})
   get_filename_component(dir ${list_file} DIRECTORY)
+  get_filename_component(kind_dir ${dir} DIRECTORY)
+  get_filename_component(kind ${kind_dir} NAME)
+  if(kind MATCHES "^(encoders|fields|objectives|samplers)$")
+    set(EFFLOW_PLUGIN_LAYER policy)
+  else()
+    unset(EFFLOW_PLUGIN_LAYER)
+  endif()
   add_subdirectory(${dir})
 endforeach()
+unset(EFFLOW_PLUGIN_LAYER)
 
 # A removed (or renamed) plugin leaves its library in build/plugins/, where efflow would still
 # load it; drop every plugin library there that no folder builds any more.

@@ -16,9 +16,9 @@
 
 #include "command.h"
 #include "efflow/config/config.h"
-#include "efflow/config/schema.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/registry/registry.h"
+#include "efflow/registry/schema.h"
 #include "efflow/sim/task.h"
 #include "efflow/train/progress.h"
 

@@ -10,8 +10,8 @@
 #include <memory>
 
 #include "command.h"
-#include "efflow/config/schema.h"
 #include "efflow/registry/registry.h"
+#include "efflow/registry/schema.h"
 #include "efflow/train/experiment.h"
 
 namespace efflow::app {

@@ -8,7 +8,7 @@
 #include <iostream>
 
 #include "command.h"
-#include "efflow/tensor/atomic_file.h"
+#include "efflow/base/atomic_file.h"
 #include "efflow/train/evaluate.h"
 
 namespace efflow::app {

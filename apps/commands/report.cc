@@ -4,13 +4,13 @@
 //   --threshold X        time to success >= X (default 0.9)
 //   --loss-below T=X     also the first step each loss term T fell below X (repeatable)
 //   --ignore KEY         run directories: a config key left out when grouping (repeatable)
-#include "efflow/train/report.h"
+#include "efflow/lab/report.h"
 
 #include <cstdio>
 #include <filesystem>
 
 #include "command.h"
-#include "efflow/train/sweep.h"
+#include "efflow/lab/sweep.h"
 
 namespace efflow::app {
 namespace {

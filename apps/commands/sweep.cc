@@ -3,7 +3,7 @@
 // up the sweep directory, and works through the pending jobs on local worker processes or
 // submits them as a Slurm job array. `efflow sweep status DIR` tells each job's state;
 // `efflow sweep run-job DIR --index I` runs one job (what the workers and array tasks run).
-#include "efflow/train/sweep.h"
+#include "efflow/lab/sweep.h"
 
 #include <fcntl.h>
 #include <unistd.h>

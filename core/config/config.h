@@ -7,7 +7,7 @@
 // is another config file (".yaml" may be left out), found in the including file's folder,
 // then in the nearest enclosing folder named `configs`, then in every folder of
 // EFFLOW_CONFIG_PATH, then in efflow's own configs/ folder (the source tree's for a build-tree
-// libefflow_core, <datadir>/efflow/configs for an installed one); "./" and "../" entries are
+// libefflow_config, <datadir>/efflow/configs for an installed one); "./" and "../" entries are
 // relative to the including file only. Later entries override earlier ones and the file
 // itself overrides its defaults. Maps merge key by key; anything else is replaced, and a map
 // whose `type:` differs from the one it overrides replaces it whole (a different plugin does
@@ -17,7 +17,8 @@
 // `[1,3,5]` a list, `{type: fabo}` a map, `"5"` a string) and merges like a file would.
 // Setting `a.b.type` to a different value drops the other keys of a.b, for the same reason.
 //
-// Depends on: tensor/error.h, registry/params.h.
+// Depends on: base/config_node.h (the tree), base/error.h, base/params.h; yaml-cpp in config.cc
+// only.
 #pragma once
 
 #include <cstdint>
@@ -25,116 +26,16 @@
 #include <unordered_map>
 #include <vector>
 
-#include "efflow/nn/params.h"
-#include "efflow/tensor/error.h"
+#include "efflow/base/config_node.h"
+#include "efflow/base/error.h"
+#include "efflow/base/params.h"
 #include "efflow_export.h"
 
 namespace efflow {
 
-// A UserError whose message already names its file, line and key path (ConfigNode::fail and
-// with_block_context in schema.h throw it), so that an enclosing block context passes it on
-// unchanged instead of prefixing a second location.
-class EFFLOW_EXPORT ConfigError : public UserError {
- public:
-  using UserError::UserError;
-};
-
-class ConfigNode;
 // Deep merge: keys of `over` replace or (maps into maps) merge into `base`, except that a map
 // with a different `type:` replaces the map it overrides.
 EFFLOW_EXPORT void merge_config(ConfigNode& base, const ConfigNode& over);
-
-class EFFLOW_EXPORT ConfigNode {
- public:
-  enum class Kind { kNull, kBool, kInt, kDouble, kString, kList, kMap };
-
-  ConfigNode() = default;  // null
-  static ConfigNode map();
-  static ConfigNode list();
-  static ConfigNode from_bool(bool value);
-  static ConfigNode from_int(int64_t value);
-  static ConfigNode from_double(double value);
-  static ConfigNode from_string(std::string value);
-  static ConfigNode from_param(const ParamValue& value);
-
-  Kind kind() const { return kind_; }
-  bool is_null() const { return kind_ == Kind::kNull; }
-  bool is_map() const { return kind_ == Kind::kMap; }
-  bool is_list() const { return kind_ == Kind::kList; }
-  bool is_scalar() const { return !is_null() && !is_map() && !is_list(); }
-
-  // Where the node is: full key path ("policy.sampler.nfe[1]", "" for the root), the file (or
-  // command-line override) that set it and its line there (0 when unknown).
-  const std::string& path() const { return path_; }
-  const std::string& origin() const { return origin_; }
-  int line() const { return line_; }
-  // "file:line: path" (parts left out when unknown), the prefix of every message about it.
-  std::string where() const;
-  // Throws ConfigError (a UserError) "<where>: <message>".
-  [[noreturn]] void fail(const std::string& message) const;
-
-  // Maps (in file order) and lists. size() is 0 for null and scalars.
-  size_t size() const { return children_.size(); }
-  const ConfigNode& operator[](size_t index) const;  // list item or map value
-  const std::string& key(size_t index) const;        // map key
-  std::vector<std::string> keys() const;
-  bool has(const std::string& key) const { return find(key) != nullptr; }
-  // nullptr when absent (or when this node is null); fail()s when this is a list or scalar.
-  const ConfigNode* find(const std::string& key) const;
-  // The value at `key`; fail()s "missing key" when absent.
-  const ConfigNode& at(const std::string& key) const;
-  // Dotted path below this node ("policy.objective"); nullptr when any part is absent.
-  const ConfigNode* find_path(const std::string& dotted) const;
-
-  // Scalars, with messages naming where() and what was expected. as_double accepts ints.
-  bool as_bool() const;
-  int64_t as_int() const;
-  double as_double() const;
-  const std::string& as_string() const;
-  const std::string& text() const { return text_; }  // a scalar as written ("" for others)
-  std::vector<int64_t> as_int_list() const;
-  std::vector<double> as_double_list() const;
-  std::vector<std::string> as_string_list() const;
-  ParamValue as_param(ParamType type) const;
-  // Words for error messages: "int 3", "string 'abc'", "a map", "null".
-  std::string describe() const;
-  static const char* kind_name(Kind kind);
-
-  // Editing. Children get their path from their parent; origin and line stay.
-  ConfigNode& set(const std::string& key, ConfigNode value);  // adds or replaces
-  bool erase(const std::string& key);
-  void push_back(ConfigNode value);
-  ConfigNode* mutable_find(const std::string& key);
-  void set_origin(const std::string& origin, int line);  // this node only
-
-  // Deep equality of values (ignores origin, line and path).
-  bool same_value(const ConfigNode& other) const;
-
- private:
-  friend class Config;
-  friend class ConfigBuilder;
-  friend void merge_config(ConfigNode& base, const ConfigNode& over);
-  void assign_path(const std::string& path);
-  // Adds a key the map does not have yet (callers check), keeping index_ in step.
-  ConfigNode& append(const std::string& key, ConfigNode value);
-  void reindex();
-  // Drops every key but `key` in one pass (erase() per key would be quadratic).
-  void keep_only(const std::string& key);
-
-  Kind kind_ = Kind::kNull;
-  std::string text_;
-  bool bool_ = false;
-  int64_t int_ = 0;
-  double double_ = 0.0;
-  std::vector<std::string> keys_;  // maps: keys_[i] names children_[i]
-  std::vector<ConfigNode> children_;
-  // Maps: key -> position in keys_, so that lookups, merges and the duplicate check stay
-  // linear in the number of keys (configs come from users, and some are machine-made).
-  std::unordered_map<std::string, size_t> index_;
-  std::string path_;
-  std::string origin_;
-  int line_ = 0;
-};
 
 struct ConfigLoadOptions {
   // Searched for `defaults:` entries after the including file's folder and the enclosing

@@ -12,9 +12,9 @@
 #include <numeric>
 #include <vector>
 
-#include "efflow/tensor/atomic_file.h"
-#include "efflow/tensor/child_process.h"
-#include "efflow/tensor/error.h"
+#include "efflow/base/atomic_file.h"
+#include "efflow/base/child_process.h"
+#include "efflow/base/error.h"
 
 namespace efflow::data {
 

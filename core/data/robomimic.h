@@ -6,7 +6,7 @@
 //   mask/train, mask/valid  demo names (fixed-length byte strings)
 // That is what RobomimicWriter writes; RobomimicReader needs less (see below).
 //
-// Depends on: efflow/sim/task.h (ObservationDict), HDF5 C++ API (in robomimic.cc only).
+// Depends on: policy/observation.h (ObservationDict), HDF5 C++ API (in robomimic.cc only).
 #pragma once
 
 #include <cstdint>
@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/sim/task.h"
+#include "efflow/policy/observation.h"
 #include "efflow_export.h"
 
 namespace efflow::data {

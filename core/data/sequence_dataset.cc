@@ -6,7 +6,7 @@
 #include <sstream>
 #include <utility>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::data {
 

@@ -1,5 +1,5 @@
-# core/equi: cyclic group C_N, representations, field types, equivariant layers, checks.
-target_sources(efflow_core PRIVATE
+# core/equi (engine layer): cyclic group C_N, representations, field types, equivariant layers, checks.
+target_sources(efflow_engine PRIVATE
   action_layout.cc
   check.cc
   conv2d.cc

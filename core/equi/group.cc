@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::equi {
 

@@ -1,17 +1,18 @@
-# core/nn: layers, initialisation, optimisers and checkpoints. HDF5 stays private
-# (serialize.cc only) so that users of efflow::core do not need its headers.
-target_sources(efflow_core PRIVATE
+# core/nn (engine layer): layers, initialisation, optimisers, checkpoints in memory. Their HDF5
+# file form is data/checkpoint_file.h: the engine links no file format library.
+target_sources(efflow_engine PRIVATE
   activation.cc
-  params.cc
+  adamw.cc
   conditional_unet1d.cc
   conv.cc
+  ema.cc
   embedding.cc
+  grad_clip.cc
   init.cc
   linear.cc
   module.cc
   normalization.cc
-  sequential.cc)
-target_sources(efflow_core PRIVATE adamw.cc ema.cc grad_clip.cc resnet_encoder.cc schedule.cc
+  resnet_encoder.cc
+  schedule.cc
+  sequential.cc
   serialize.cc)
-target_include_directories(efflow_core PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(efflow_core PRIVATE ${HDF5_LIBRARIES})

@@ -1,21 +1,22 @@
-// Checkpoints: modules and optimiser state in HDF5 files that h5py reads directly.
+// Checkpoints in memory: modules and optimiser state as an Archive, which data/checkpoint_file.h
+// saves to and loads from one HDF5 file that h5py reads directly. The file form lives in the
+// data layer, the one library that links HDF5, so that the engine (and the runtime of policy
+// bundles, which fills an Archive from a bundle) does not.
 //
 // An Archive is an in-memory set of tensors keyed by slash-separated paths plus scalar
-// attributes, saved to and loaded from one HDF5 file. A module's tensors go under
+// attributes. A module's tensors go under
 // "<group>/params/<dotted name>" and "<group>/buffers/<dotted name>" (one dataset each, named
 // with the PyTorch state_dict name), so save_module() writes "/params/final_conv.1.weight".
 // AdamW state goes under "<group>/exp_avg/<name>", ".../exp_avg_sq/<name>", ".../step/<name>";
 // an EMA under "<group>/params/..." with its step count as an attribute.
-// Saving writes a temporary file in the target's folder and renames it over the target, so a
-// crash never leaves a half-written checkpoint. Each dataset carries the FNV-1a of its values
-// (attribute efflow_fnv1a64), checked on load: a damaged value is a UserError naming it. Loading a
-// module is strict: a missing, extra or mis-shaped tensor is a UserError naming it (and both
-// shapes), and nothing is changed.
+// Reading a module is strict: a missing, extra or mis-shaped tensor is a UserError naming it (and
+// both shapes), and nothing is changed.
 #pragma once
 
 #include <cstdint>
 #include <map>
 #include <string>
+#include <utility>
 #include <variant>
 #include <vector>
 
@@ -29,6 +30,14 @@ class EmaModel;
 class EFFLOW_EXPORT Archive {
  public:
   using Attribute = std::variant<int64_t, double, std::string>;
+
+  Archive() = default;
+  // An archive read from `source` (a file, named in messages), as the file readers build one.
+  Archive(std::string source, std::map<std::string, Tensor> tensors,
+          std::map<std::string, Attribute> attributes)
+      : tensors_(std::move(tensors)),
+        attributes_(std::move(attributes)),
+        source_(std::move(source)) {}
 
   // path: "a/b/name"; the last component is the dataset name (dots allowed), the others are
   // groups. Stores the handle: the data is read when saving.
@@ -47,19 +56,13 @@ class EFFLOW_EXPORT Archive {
   double double_attribute(const std::string& key) const;  // ints convert
   std::string string_attribute(const std::string& key) const;
 
-  // Atomic: temp file beside `file`, then rename. UserError naming the file on failure.
-  void save(const std::string& file) const;
-  // Reads every dataset (float32 / float64 stay so; integer datasets become float64) and
-  // every scalar or string attribute. UserError naming the file when it cannot be read. The
-  // file is read first in a child process (run_in_child_process), as datasets are: HDF5 1.10.8
-  // can crash or loop on a damaged file, and such a file is then refused with one UserError.
-  static Archive load(const std::string& file);
+  // Everything, for the file writers: paths without a leading '/', attributes by "group/name".
+  const std::map<std::string, Tensor>& tensors() const { return tensors_; }
+  const std::map<std::string, Attribute>& attributes() const { return attributes_; }
   // The file this archive was loaded from (for messages); "" when built in memory.
   const std::string& source() const { return source_; }
 
  private:
-  static Archive load_in_this_process(const std::string& file);
-
   std::map<std::string, Tensor> tensors_;
   std::map<std::string, Attribute> attributes_;
   std::string source_;
@@ -81,9 +84,5 @@ EFFLOW_EXPORT void read_optimizer(const Archive& archive, const std::string& gro
 // "<group>/optimization_step", so that the decay schedule resumes where it stopped.
 EFFLOW_EXPORT void write_ema(Archive& archive, const std::string& group, const EmaModel& ema);
 EFFLOW_EXPORT void read_ema(const Archive& archive, const std::string& group, EmaModel& ema);
-
-// One module per file, at the root ("/params/<name>", "/buffers/<name>").
-EFFLOW_EXPORT void save_module(const Module& module, const std::string& file);
-EFFLOW_EXPORT void load_module(Module& module, const std::string& file);
 
 }  // namespace efflow::nn

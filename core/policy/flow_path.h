@@ -5,7 +5,7 @@
 
 #include <vector>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 #include "efflow/policy/velocity_field.h"
 #include "efflow/tensor/tensor.h"
 

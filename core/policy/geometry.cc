@@ -2,7 +2,7 @@
 
 #include <sstream>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 

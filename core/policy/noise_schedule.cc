@@ -4,7 +4,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 #include "efflow_export.h"
 
 namespace efflow {

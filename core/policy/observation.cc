@@ -4,8 +4,8 @@
 #include <array>
 #include <cmath>
 
+#include "efflow/base/error.h"
 #include "efflow/policy/pose.h"
-#include "efflow/tensor/error.h"
 
 namespace efflow {
 

@@ -19,7 +19,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 
 extern "C" {
 

@@ -2,10 +2,14 @@
 #include "efflow/registry/registry.h"
 
 #include <dlfcn.h>
+#include <elf.h>
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <mutex>
 #include <optional>
 #include <set>
@@ -41,10 +45,94 @@ std::string canonical_or_same(const std::string& path) {
   return error ? path : canonical.string();
 }
 
-// The folder libefflow_core.so was loaded from, or "" when it cannot be told.
+// The DT_NEEDED entries of an ELF64 shared object (the libraries it was linked against), or
+// nullopt when `path` is not one this reader understands (dlopen then has the last word). Every
+// offset is checked against the file's size: a damaged file is "not understood", never a crash.
+std::optional<std::vector<std::string>> elf_needed(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return std::nullopt;
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  auto fits = [&](uint64_t offset, uint64_t size) {
+    return offset <= bytes.size() && size <= bytes.size() - offset;
+  };
+  auto read = [&]<class T>(uint64_t offset, T& out) {
+    if (!fits(offset, sizeof(T))) return false;
+    std::memcpy(&out, bytes.data() + offset, sizeof(T));
+    return true;
+  };
+  Elf64_Ehdr header{};
+  if (!read(0, header) || std::memcmp(header.e_ident, ELFMAG, SELFMAG) != 0 ||
+      header.e_ident[EI_CLASS] != ELFCLASS64 || header.e_phentsize != sizeof(Elf64_Phdr)) {
+    return std::nullopt;
+  }
+  std::vector<Elf64_Phdr> loads;
+  std::optional<Elf64_Phdr> dynamic;
+  for (uint16_t i = 0; i < header.e_phnum; ++i) {
+    Elf64_Phdr ph{};
+    if (!read(header.e_phoff + uint64_t{i} * sizeof(Elf64_Phdr), ph)) return std::nullopt;
+    if (ph.p_type == PT_LOAD) loads.push_back(ph);
+    if (ph.p_type == PT_DYNAMIC) dynamic = ph;
+  }
+  if (!dynamic) return std::vector<std::string>{};  // links nothing
+  // DT_STRTAB is an address; the file offset is found through the segment that maps it.
+  auto file_offset = [&](uint64_t address) -> std::optional<uint64_t> {
+    for (const Elf64_Phdr& ph : loads) {
+      if (address >= ph.p_vaddr && address - ph.p_vaddr < ph.p_filesz) {
+        return ph.p_offset + (address - ph.p_vaddr);
+      }
+    }
+    return std::nullopt;
+  };
+  std::vector<uint64_t> needed_offsets;
+  std::optional<uint64_t> strtab;
+  for (uint64_t at = dynamic->p_offset;
+       at + sizeof(Elf64_Dyn) <= dynamic->p_offset + dynamic->p_filesz; at += sizeof(Elf64_Dyn)) {
+    Elf64_Dyn entry{};
+    if (!read(at, entry)) return std::nullopt;
+    if (entry.d_tag == DT_NULL) break;
+    if (entry.d_tag == DT_NEEDED) needed_offsets.push_back(entry.d_un.d_val);
+    if (entry.d_tag == DT_STRTAB) strtab = file_offset(entry.d_un.d_ptr);
+  }
+  if (!strtab)
+    return needed_offsets.empty() ? std::optional(std::vector<std::string>{}) : std::nullopt;
+  std::vector<std::string> names;
+  for (uint64_t offset : needed_offsets) {
+    if (!fits(*strtab, offset)) return std::nullopt;
+    const uint64_t start = *strtab + offset;
+    const size_t end = bytes.find('\0', start);
+    if (start >= bytes.size() || end == std::string::npos) return std::nullopt;
+    names.push_back(bytes.substr(start, end - start));
+  }
+  return names;
+}
+
+// The layers of efflow (libefflow_<layer>.so) that the library at `path` links and this process
+// has not loaded: "" for none. A program that links only some layers (a robot's controller
+// linking libefflow_runtime: base, engine, policy) then leaves out the plugins of the layers it
+// lacks (tasks need libefflow_sim) instead of loading the simulator and its libraries for
+// nothing, or failing.
+std::string missing_layers(const std::string& path) {
+  const std::optional<std::vector<std::string>> needed = elf_needed(path);
+  if (!needed) return "";
+  std::string missing;
+  for (const std::string& name : *needed) {
+    if (name.rfind("libefflow_", 0) != 0) continue;
+    void* loaded = dlopen(name.c_str(), RTLD_LAZY | RTLD_NOLOAD);
+    if (loaded != nullptr) {
+      dlclose(loaded);  // RTLD_NOLOAD still counts a reference
+      continue;
+    }
+    missing += (missing.empty() ? "" : ", ") + name;
+  }
+  return missing;
+}
+
+// The folder the core libraries (libefflow_policy.so, this code's, and the other layers) were
+// loaded from, or "" when it cannot be told.
 std::string core_library_dir() {
   Dl_info info{};
-  if (dladdr(reinterpret_cast<void*>(&nearest_name), &info) == 0 || info.dli_fname == nullptr) {
+  if (dladdr(reinterpret_cast<void*>(&canonical_or_same), &info) == 0 ||
+      info.dli_fname == nullptr) {
     return "";
   }
   return canonical_or_same(fs::path(info.dli_fname).parent_path().string());
@@ -54,7 +142,7 @@ std::string tree_plugin_dir() {
   std::string lib_dir = core_library_dir();
   if (lib_dir.empty()) return EFFLOW_INSTALL_PLUGIN_DIR;
   if (lib_dir == canonical_or_same(EFFLOW_CORE_BUILD_LIB_DIR)) return EFFLOW_BUILD_PLUGIN_DIR;
-  // Installed layout: <libdir>/libefflow_core.so and <libdir>/efflow/plugins/.
+  // Installed layout: <libdir>/libefflow_policy.so and <libdir>/efflow/plugins/.
   return (fs::path(lib_dir) / "efflow" / "plugins").string();
 }
 
@@ -129,7 +217,13 @@ void Registry::load_search_path() {
       }
     }
     std::sort(files.begin(), files.end());
-    for (const std::string& file : files) load_library(file);
+    for (const std::string& file : files) {
+      if (std::string missing = missing_layers(file); !missing.empty()) {
+        left_out_.push_back({canonical_or_same(file), missing});
+        continue;
+      }
+      load_library(file);
+    }
   }
 }
 
@@ -282,6 +376,11 @@ const PluginComponent& Registry::find(const std::string& kind, const std::string
   for (const std::string& other : other_kinds) {
     message += "; note: '" + name + "' is a " + other;
   }
+  for (const LeftOut& library : left_out_) {
+    message += "; not loaded: " + library.path + ", which needs " + library.missing +
+               " (this program links fewer layers of efflow; a policy's components must link "
+               "only up to the policy layer: efflow_add_plugin(... LAYER policy))";
+  }
   // A folder of EFFLOW_PLUGIN_PATH that is not there is the likeliest reason for a missing one.
   for (const std::string& dir : search_path()) {
     std::error_code error;
@@ -307,46 +406,6 @@ std::shared_ptr<void> Registry::instantiate(const PluginComponent& component, co
   }
   if (object == nullptr) throw UserError(prefix + plugin + ": its factory returned null");
   return object;
-}
-
-namespace {
-// Optimal string alignment distance (Levenshtein plus swaps of neighbours, the commonest
-// typo: "stpes"), case-insensitive.
-size_t edit_distance(const std::string& a, const std::string& b) {
-  auto same = [&](size_t i, size_t j) {
-    return std::tolower(static_cast<unsigned char>(a[i])) ==
-           std::tolower(static_cast<unsigned char>(b[j]));
-  };
-  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1));
-  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
-  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    for (size_t j = 1; j <= b.size(); ++j) {
-      d[i][j] = std::min(
-          {d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (same(i - 1, j - 1) ? 0 : 1)});
-      if (i > 1 && j > 1 && same(i - 1, j - 2) && same(i - 2, j - 1)) {
-        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
-      }
-    }
-  }
-  return d[a.size()][b.size()];
-}
-}  // namespace
-
-std::string nearest_name(const std::string& given, const std::vector<std::string>& candidates) {
-  // A third of the length, at least 1 and at most 3 edits: close enough to be a typo, far
-  // enough apart not to suggest unrelated names.
-  const size_t limit = std::clamp<size_t>(given.size() / 3, 1, 3);
-  std::string best;
-  size_t best_distance = limit + 1;
-  for (const std::string& candidate : candidates) {
-    size_t distance = edit_distance(given, candidate);
-    if (distance < best_distance) {
-      best_distance = distance;
-      best = candidate;
-    }
-  }
-  return best;
 }
 
 }  // namespace efflow

@@ -1,7 +1,7 @@
 // The plugin registry: loads plugin libraries (dlopen), indexes their components by
 // (kind, name) and creates them from validated parameters.
 //
-// Search path, in order: the plugin folder of the tree this libefflow_core was loaded from (the
+// Search path, in order: the plugin folder of the tree this libefflow_policy was loaded from (the
 // build tree's plugins/ folder, or <libdir>/efflow/plugins next to an installed library, so an
 // install that was moved still finds its plugins), then every folder of EFFLOW_PLUGIN_PATH
 // (colon-separated). Only one tree is searched because the build tree and an install of it
@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 #include "efflow/registry/plugin_abi.h"
 
 namespace efflow {
@@ -55,8 +55,17 @@ class EFFLOW_EXPORT Registry {
   static std::vector<std::string> known_kinds();
   // For a program (or test) that defines an interface of its own; call before loading.
   static void add_kind(const std::string& kind);
-  // Loads every efflow_plugin_*.so in the search path (missing folders are skipped).
+  // Loads every efflow_plugin_*.so in the search path (missing folders are skipped), but for
+  // libraries that link a layer of efflow this process has not loaded (a task plugin needs
+  // libefflow_sim; libefflow_runtime has only base, engine and policy): those are left out and
+  // named when a component is not found.
   void load_search_path();
+  // The libraries load_search_path() left out, with the layers each lacks.
+  struct LeftOut {
+    std::string path;
+    std::string missing;  // "libefflow_sim.so, ..."
+  };
+  const std::vector<LeftOut>& left_out() const { return left_out_; }
   // Loads one library; UserError naming the file on dlopen failure, ABI mismatch, an entry
   // point that throws, an unknown kind or a duplicate (kind, name).
   void load_library(const std::string& path);
@@ -93,10 +102,7 @@ class EFFLOW_EXPORT Registry {
   struct Library;
   std::vector<std::unique_ptr<Library>> libraries_;
   std::map<std::pair<std::string, std::string>, PluginComponent> components_;
+  std::vector<LeftOut> left_out_;
 };
-
-// Levenshtein-nearest candidate within a small distance, or "" (for "did you mean" hints).
-EFFLOW_EXPORT std::string nearest_name(const std::string& given,
-                                       const std::vector<std::string>& candidates);
 
 }  // namespace efflow

@@ -8,10 +8,10 @@
 #include <set>
 #include <sstream>
 
-#include "efflow/config/schema.h"
+#include "efflow/base/checksum.h"
 #include "efflow/nn/serialize.h"
 #include "efflow/policy/pose.h"
-#include "efflow/tensor/checksum.h"
+#include "efflow/registry/schema.h"
 
 #ifndef EFFLOW_VERSION_STRING
 #define EFFLOW_VERSION_STRING "unknown"

@@ -15,8 +15,9 @@
 // Not HDF5: the runtime must not need the dataset library (and HDF5 1.10 can crash on a
 // damaged file), and a flat file is read with one bounded pass that a fuzzer can cover.
 //
-// Depends on: policy, config (ConfigNode only; the blocks are JSON in the file), registry (the
-// components are plugins, created by name).
+// Depends on: policy, base (ConfigNode: the blocks are JSON in the file), registry (the
+// components are plugins, created by name). Not on config/ (yaml-cpp), data/ (HDF5) or sim/:
+// libefflow_runtime links only the layers up to policy (core/CMakeLists.txt).
 #pragma once
 
 #include <cstdint>
@@ -26,7 +27,7 @@
 #include <utility>
 #include <vector>
 
-#include "efflow/config/config.h"
+#include "efflow/base/config_node.h"
 #include "efflow/policy/policy.h"
 #include "efflow/registry/registry.h"
 #include "efflow/runtime/decision_runtime.h"

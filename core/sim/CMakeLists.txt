@@ -1,5 +1,5 @@
-# core/sim: Bullet world, Panda, Ceres IK, controller, renderer and the Task interface.
-target_sources(efflow_core PRIVATE
+# core/sim (sim layer): Bullet world, Panda, Ceres IK, controller, renderer and the Task interface.
+target_sources(efflow_sim PRIVATE
   controller.cc
   ik.cc
   panda.cc
@@ -9,6 +9,6 @@ target_sources(efflow_core PRIVATE
   toy_task.cc
   tabletop_task.cc
   world.cc)
-target_include_directories(efflow_core PRIVATE ${BULLET_INCLUDE_DIRS})
-target_link_libraries(efflow_core PRIVATE ${BULLET_LIBRARIES} Ceres::ceres ${OpenCV_LIBS}
-                                          nlohmann_json::nlohmann_json)
+target_include_directories(efflow_sim PRIVATE ${BULLET_INCLUDE_DIRS})
+target_link_libraries(efflow_sim PRIVATE ${BULLET_LIBRARIES} Ceres::ceres ${OpenCV_LIBS}
+                                         nlohmann_json::nlohmann_json)

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::sim {
 

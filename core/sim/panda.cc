@@ -8,7 +8,7 @@
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 #include <btBulletDynamicsCommon.h>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::sim {
 

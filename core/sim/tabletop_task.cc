@@ -4,10 +4,10 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include "efflow/base/error.h"
 #include "efflow/sim/ik.h"
 #include "efflow/sim/panda.h"
 #include "efflow/sim/staged_expert.h"
-#include "efflow/tensor/error.h"
 
 namespace efflow::sim {
 

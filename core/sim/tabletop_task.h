@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 #include "efflow/sim/controller.h"
 #include "efflow/sim/renderer.h"
 #include "efflow/sim/task.h"

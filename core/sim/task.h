@@ -2,7 +2,7 @@
 // scripted experts collect demonstrations from. Tasks are plugins (kind "task"); the shared
 // machinery of the Bullet tasks (world, Panda, IK, controller, renderer) lives beside this file.
 //
-// Depends on: efflow/tensor/error.h and the observation types of policy/observation.h.
+// Depends on: efflow/base/error.h and the observation types of policy/observation.h.
 // Observations are plain float/uint8 arrays so that sim code needs no tensors; the policy side
 // converts them.
 #pragma once
@@ -14,8 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "efflow/base/error.h"
 #include "efflow/policy/observation.h"
-#include "efflow/tensor/error.h"
 #include "efflow_export.h"
 
 namespace efflow {

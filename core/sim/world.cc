@@ -5,8 +5,8 @@
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
 #include <btBulletDynamicsCommon.h>
 
+#include "efflow/base/error.h"
 #include "efflow/sim/panda.h"
-#include "efflow/tensor/error.h"
 
 extern btScalar gContactBreakingThreshold;
 

@@ -3,7 +3,7 @@
 // compounds), and the render shapes that the rasteriser draws for every body and arm link.
 //
 // Depends on: Bullet (this header exposes Bullet types; plugins link Bullet through
-// efflow_core), Eigen, efflow/tensor/error.h.
+// efflow_core), Eigen, efflow/base/error.h.
 #pragma once
 
 #include <Eigen/Geometry>

@@ -17,7 +17,7 @@
 #include <string>
 #include <vector>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 #include "efflow_export.h"
 
 namespace efflow {

@@ -13,7 +13,7 @@
 #include <thread>
 #include <vector>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 namespace {

@@ -6,7 +6,7 @@
 #include <map>
 #include <mutex>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 #include "efflow/train/rollout.h"
 
 namespace efflow {

@@ -4,8 +4,8 @@
 #include <exception>
 #include <vector>
 
+#include "efflow/base/error.h"
 #include "efflow/tensor/autograd.h"
-#include "efflow/tensor/error.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
 

@@ -3,7 +3,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 #include "efflow/policy/flow_path.h"
 #include "efflow/policy/pose.h"
 #include "efflow/tensor/autograd.h"

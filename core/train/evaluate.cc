@@ -8,10 +8,10 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
-#include "efflow/config/schema.h"
+#include "efflow/base/atomic_file.h"
 #include "efflow/policy/metrics.h"
+#include "efflow/registry/schema.h"
 #include "efflow/sim/renderer.h"
-#include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/experiment.h"

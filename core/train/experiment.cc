@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 #include "efflow/runtime/bundle.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/trainer.h"

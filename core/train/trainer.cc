@@ -10,17 +10,17 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 
-#include "efflow/config/schema.h"
+#include "efflow/base/atomic_file.h"
+#include "efflow/base/checksum.h"
+#include "efflow/base/version.h"
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
 #include "efflow/nn/grad_clip.h"
 #include "efflow/nn/schedule.h"
-#include "efflow/nn/serialize.h"
-#include "efflow/tensor/atomic_file.h"
-#include "efflow/tensor/checksum.h"
+#include "efflow/registry/schema.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
-#include "efflow/tensor/version.h"
 #include "efflow/train/data_parallel.h"
 #include "efflow/train/diagnostics.h"
 #include "efflow/train/evaluate.h"
@@ -170,12 +170,12 @@ void save_checkpoint(const std::string& path, const std::string& hash, const Pol
   archive.set_attribute("window_loss", state.window_loss);
   archive.set_attribute("window", state.window);
   archive.set_attribute("best_score", state.best_score);
-  archive.save(path);
+  save_archive(archive, path);
 }
 
 LoopState load_checkpoint(const std::string& path, PolicyNetwork& model, nn::EmaModel* ema,
                           nn::AdamW& optimizer, Rng& rng) {
-  const nn::Archive archive = nn::Archive::load(path);
+  const nn::Archive archive = nn::load_archive(path);
   nn::read_module(archive, "model", model);
   if (ema) nn::read_ema(archive, "ema", *ema);
   nn::read_optimizer(archive, "optimizer", optimizer);
@@ -319,7 +319,7 @@ std::string config_hash(const Config& config) {
 
 void load_policy_weights(const std::string& checkpoint, const Config& config,
                          PolicyNetwork& network, bool use_ema) {
-  const nn::Archive archive = nn::Archive::load(checkpoint);
+  const nn::Archive archive = nn::load_archive(checkpoint);
   // Checkpoints written before the hash was stored have none; they are checked by shape only.
   if (archive.has_attribute("config_hash") &&
       archive.string_attribute("config_hash") != config_hash(config)) {
@@ -450,7 +450,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     for (const char* tag : {"latest", "final"}) {
       const std::string checkpoint = run_checkpoint_path(run_dir, tag);
       if (!fs::exists(checkpoint)) continue;
-      const nn::Archive archive = nn::Archive::load(checkpoint);
+      const nn::Archive archive = nn::load_archive(checkpoint);
       if (archive.has_attribute("config_hash") && archive.string_attribute("config_hash") != hash) {
         throw UserError(checkpoint + ": trained with another config than " + saved_path +
                         " (was it edited after training?); a run resumes only with the config "

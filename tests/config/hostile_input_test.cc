@@ -13,7 +13,7 @@
 
 #include "../support/user_error.h"
 #include "efflow/config/config.h"
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 
 namespace efflow {
 namespace {

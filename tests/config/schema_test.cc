@@ -1,5 +1,6 @@
 // Config validation: sections, plugin blocks against the registry, the experiment schema.
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
+#include "efflow/config/config.h"
 
 #include <gtest/gtest.h>
 

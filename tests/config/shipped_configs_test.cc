@@ -11,10 +11,10 @@
 #include <set>
 
 #include "efflow/config/config.h"
-#include "efflow/config/schema.h"
+#include "efflow/lab/sweep.h"
 #include "efflow/registry/registry.h"
+#include "efflow/registry/schema.h"
 #include "efflow/train/experiment.h"
-#include "efflow/train/sweep.h"
 
 namespace efflow {
 namespace {

@@ -16,11 +16,11 @@
 #include <limits>
 #include <sstream>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/data/sequence_dataset.h"
 #include "efflow/nn/linear.h"
 #include "efflow/nn/sequential.h"
-#include "efflow/nn/serialize.h"
 
 namespace efflow::data {
 namespace {

@@ -1,5 +1,5 @@
 # libFuzzer targets for efflow's parsers of untrusted input (tests/fuzz/README.md). Added by
-# -DEFFLOW_FUZZ=ON with clang only; build libefflow_core instrumented too, e.g.
+# -DEFFLOW_FUZZ=ON with clang only; build the core libraries instrumented too, e.g.
 #   CMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined"
 # (scripts/fuzz.sh configures build-fuzz/ that way).
 set(EFFLOW_FUZZ_TARGETS config override robomimic checkpoint bundle)

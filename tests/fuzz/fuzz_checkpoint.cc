@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <string>
 
-#include "efflow/nn/serialize.h"
+#include "efflow/data/checkpoint_file.h"
 #include "fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -14,7 +14,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   fuzz::write_file(path, data, size);
 
   nn::Archive archive;
-  if (!fuzz::attempt([&] { archive = nn::Archive::load(path); })) return 0;
+  if (!fuzz::attempt([&] { archive = nn::load_archive(path); })) return 0;
   for (const char* group : {"", "params", "policy/params", "ema/params", "optimizer/exp_avg"}) {
     fuzz::attempt([&] {
       for (const std::string& name : archive.names_in(group)) {

@@ -1,5 +1,5 @@
 // libFuzzer target: one YAML config document (Config::parse, no `defaults:` resolution, so no
-// file is read), validated against the experiment schema of libefflow_core (plugin blocks:
+// file is read), validated against the experiment schema of the core libraries (plugin blocks:
 // only their `type:`, no plugins are loaded), plus the documented round trip of the dump:
 // Config::to_yaml must load again on its own and give the same config.
 #include <cstddef>
@@ -7,7 +7,7 @@
 #include <string>
 
 #include "efflow/config/config.h"
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 #include "fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "efflow/config/config.h"
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 #include "fuzz_util.h"
 
 namespace {

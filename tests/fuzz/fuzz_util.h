@@ -10,7 +10,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::fuzz {
 

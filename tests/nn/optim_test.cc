@@ -4,12 +4,12 @@
 
 #include <cmath>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
 #include "efflow/nn/grad_clip.h"
 #include "efflow/nn/linear.h"
 #include "efflow/nn/schedule.h"
-#include "efflow/nn/serialize.h"
 
 namespace efflow::nn {
 namespace {
@@ -31,7 +31,7 @@ class AdamWGolden : public ::testing::TestWithParam<DType> {};
 
 TEST_P(AdamWGolden, ThreeStepsMatchPyTorch) {
   const DType dtype = GetParam();
-  Archive golden = Archive::load(kFixture);
+  Archive golden = load_archive(kFixture);
   Rng rng(0);
   Linear lin(5, 3, rng);
   lin.to(dtype);

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/nn/init.h"
-#include "efflow/nn/serialize.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 
@@ -74,7 +74,7 @@ double rel_error(const Tensor& actual, const Tensor& expected, double floor = 1e
 // ~6e-10 (worst gradient), looser than the UNet's 1e-14; the tolerances leave 10x margin.
 TEST(ResNet18Encoder, MatchesPyTorchInFloat64) {
   Archive golden =
-      Archive::load(std::string(EFFLOW_TEST_DATA_DIR) + "/golden/nn/resnet18_encoder.h5");
+      load_archive(std::string(EFFLOW_TEST_DATA_DIR) + "/golden/nn/resnet18_encoder.h5");
   Rng rng(2);
   ResNet18Encoder encoder(ResNet18EncoderOptions{}, rng);
   // torchvision's resnet18 without fc: 11,176,512 (GroupNorm has BatchNorm's parameter count);

@@ -1,5 +1,3 @@
-#include "efflow/nn/serialize.h"
-
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -8,6 +6,7 @@
 #include <iterator>
 #include <string>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/nn/adamw.h"
 #include "efflow/nn/ema.h"
 #include "efflow/nn/linear.h"
@@ -55,7 +54,7 @@ TEST_F(SerializeTest, ModuleRoundTripsAndLeavesNoTemporaryFile) {
   }
   EXPECT_EQ(files, 1);
   // Datasets are named by the dotted parameter names under /params.
-  Archive archive = Archive::load(path("net.h5"));
+  Archive archive = load_archive(path("net.h5"));
   EXPECT_TRUE(archive.contains("/params/1.bias"));
   EXPECT_EQ(archive.names_in("params").size(), 4u);
   EXPECT_EQ(archive.string_attribute("module"), "Sequential");
@@ -130,10 +129,10 @@ TEST_F(SerializeTest, AFlippedBitInTheWeightsIsRefusedByItsChecksum) {
   Archive archive;
   archive.put("params/w", Tensor::full({64}, marker));
   archive.put("params/b", Tensor::full({3}, 0.5f));
-  archive.save(path("ok.h5"));
-  EXPECT_EQ(Archive::load(path("ok.h5")).get("params/w").to_vector()[7], marker);
+  save_archive(archive, path("ok.h5"));
+  EXPECT_EQ(load_archive(path("ok.h5")).get("params/w").to_vector()[7], marker);
   // The checksum is not an attribute of the archive's.
-  EXPECT_FALSE(Archive::load(path("ok.h5")).has_attribute("params/w/efflow_fnv1a64"));
+  EXPECT_FALSE(load_archive(path("ok.h5")).has_attribute("params/w/efflow_fnv1a64"));
 
   std::ifstream in(path("ok.h5"), std::ios::binary);
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -144,7 +143,7 @@ TEST_F(SerializeTest, AFlippedBitInTheWeightsIsRefusedByItsChecksum) {
   bytes[at + 2 * sizeof marker] ^= 0x01;  // the lowest mantissa bit of one value
   std::ofstream(path("flipped.h5"), std::ios::binary) << bytes;
   try {
-    Archive::load(path("flipped.h5"));
+    load_archive(path("flipped.h5"));
     ADD_FAILURE() << "a flipped bit loaded";
   } catch (const UserError& e) {
     EXPECT_EQ(std::string(e.what()), path("flipped.h5") +
@@ -165,9 +164,9 @@ TEST_F(SerializeTest, OptimizerStateAndAttributesRoundTrip) {
   write_optimizer(out, "optimizer", adamw);
   out.set_attribute("train/step", int64_t{2});
   out.set_attribute("train/note", std::string("hello"));
-  out.save(path("ckpt.h5"));
+  save_archive(out, path("ckpt.h5"));
 
-  Archive in = Archive::load(path("ckpt.h5"));
+  Archive in = load_archive(path("ckpt.h5"));
   EXPECT_EQ(in.int_attribute("train/step"), 2);
   EXPECT_EQ(in.string_attribute("train/note"), "hello");
   EXPECT_THROW(in.int_attribute("train/note"), UserError);
@@ -198,9 +197,9 @@ TEST_F(SerializeTest, EmaRoundTripsWithItsStepCount) {
   for (int i = 0; i < 4; ++i) ema.update(*model);
   Archive out;
   write_ema(out, "ema", ema);
-  out.save(path("ema.h5"));
+  save_archive(out, path("ema.h5"));
   EmaModel restored(make_net(rng), *make_net(rng));
-  read_ema(Archive::load(path("ema.h5")), "ema", restored);
+  read_ema(load_archive(path("ema.h5")), "ema", restored);
   EXPECT_EQ(restored.optimization_step(), 4);
   EXPECT_EQ(restored.averaged().find_tensor("1.weight").to_vector(),
             ema.averaged().find_tensor("1.weight").to_vector());

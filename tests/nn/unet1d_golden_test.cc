@@ -7,8 +7,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/nn/conditional_unet1d.h"
-#include "efflow/nn/serialize.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
 
@@ -46,7 +46,7 @@ class UnetGolden : public ::testing::TestWithParam<DType> {};
 TEST_P(UnetGolden, ForwardAndBackwardMatchPyTorch) {
   const DType dtype = GetParam();
   const double tolerance = dtype == DType::kFloat64 ? 1e-12 : 1e-4;
-  Archive golden = Archive::load(kFixture);
+  Archive golden = load_archive(kFixture);
   Rng rng(42);
   ConditionalUnet1D unet(fixture_options(golden), rng);
   EXPECT_EQ(unet.parameter_count(), golden.int_attribute("num_parameters"));
@@ -88,7 +88,7 @@ TEST_P(UnetGolden, ForwardAndBackwardMatchPyTorch) {
 
 TEST_P(UnetGolden, NoGradForwardEqualsGradForward) {
   const DType dtype = GetParam();
-  Archive golden = Archive::load(kFixture);
+  Archive golden = load_archive(kFixture);
   Rng rng(42);
   ConditionalUnet1D unet(fixture_options(golden), rng);
   unet.to(dtype);

@@ -38,7 +38,7 @@ if(NOT EXISTS ${library})
   message(FATAL_ERROR "the out-of-tree build did not produce ${library}")
 endif()
 
-# No LD_LIBRARY_PATH: the installed efflow finds its libefflow_core by its RPATH, as README's
+# No LD_LIBRARY_PATH: the installed efflow finds its core libraries by its RPATH, as README's
 # walkthrough relies on. A config path from the caller's environment would hide which configs/
 # folder was used.
 # test_widget (the scaler's kind) is a kind of the tests' own, so efflow is told to accept it.

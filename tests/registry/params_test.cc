@@ -1,6 +1,6 @@
 // Params: validation against ParamSpecs (types and declared ranges or choices), coercions,
 // defaults and typed reads.
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 
 #include <gtest/gtest.h>
 

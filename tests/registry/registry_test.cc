@@ -236,7 +236,7 @@ TEST(RegistryTest, SearchPathIsTreeThenPluginPathFolders) {
   ::setenv("EFFLOW_PLUGIN_PATH", (good + "::/nonexistent/folder").c_str(), 1);
   std::vector<std::string> path = Registry::search_path();
   ASSERT_EQ(path.size(), 3u);
-  // This test links the build tree's libefflow_core, so the tree folder is the build tree's.
+  // This test links the build tree's core libraries, so the tree folder is the build tree's.
   EXPECT_EQ(path[0], EFFLOW_BUILD_DIR "/plugins");
   EXPECT_EQ(path[1], good);
   EXPECT_EQ(path[2], "/nonexistent/folder");

@@ -25,6 +25,17 @@ add_test(NAME runtime_c_example
 set_tests_properties(runtime_c_example PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
 efflow_label_test(runtime_c_example LABELS process)
 
+# A program linking the runtime alone loads no simulator, dataset, config or plot library when
+# it opens a bundle (the registry leaves out the task plugins, which need libefflow_sim).
+add_executable(runtime_loads_no_simulator runtime_loads_no_simulator.c)
+set_target_properties(runtime_loads_no_simulator PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+target_link_libraries(runtime_loads_no_simulator PRIVATE efflow::runtime)
+add_test(NAME runtime_loads_no_simulator
+         COMMAND runtime_loads_no_simulator ${fixture}/policy.efpb)
+set_tests_properties(runtime_loads_no_simulator PROPERTIES FIXTURES_REQUIRED runtime_bundle
+                     TIMEOUT 120)
+efflow_label_test(runtime_loads_no_simulator LABELS process)
+
 # Debian's python3 and numpy (not a user's pyenv in front of it on PATH).
 find_program(EFFLOW_TEST_PYTHON3 NAMES python3 HINTS /usr/bin)
 if(EFFLOW_TEST_PYTHON3)

@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 #include "efflow/runtime/bundle.h"
 #include "efflow/runtime/c_api.h"
 #include "efflow/sim/task.h"

@@ -6,7 +6,7 @@
 
 #include <string>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow::test_support {
 

@@ -1,7 +1,7 @@
 // run_in_child_process: the body runs in another process; its UserError comes back with its
 // message, a crash, a CPU-limit overrun or an interruption becomes a UserError that says so, its
 // stderr is not efflow's, and it does not outlive a killed parent.
-#include "efflow/tensor/child_process.h"
+#include "efflow/base/child_process.h"
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -17,7 +17,7 @@
 #include <thread>
 
 #include "../support/user_error.h"
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 namespace {

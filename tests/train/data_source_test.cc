@@ -13,10 +13,10 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/data/sequence_dataset.h"
 #include "efflow/equi/image_rotation.h"
-#include "efflow/nn/serialize.h"
 #include "efflow/policy/pose.h"
 #include "efflow/train/collect.h"
 #include "efflow/train/evaluate.h"
@@ -684,7 +684,7 @@ TEST_F(DemoDataSourceTest, SlowNfesRunOnlyEverySlowEveryStepsAndAtTheEnd) {
   EXPECT_EQ(chain_steps, (std::vector<int64_t>{2, 4, 5}));
   EXPECT_EQ(ddim_steps, (std::vector<int64_t>{1, 2, 3, 4, 5}));
   // best.h5 follows the first NFE (the chain), so it comes from an evaluation that ran it.
-  EXPECT_EQ(nn::Archive::load((run / "checkpoints" / "best.h5").string()).int_attribute("step") % 2,
+  EXPECT_EQ(nn::load_archive((run / "checkpoints" / "best.h5").string()).int_attribute("step") % 2,
             0);
   // efflow eval is one evaluation at the end: every NFE runs.
   const auto both = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));

@@ -3,7 +3,7 @@
 // arithmetic: max over evaluations, mean of the last 3, epochs to half the maximum, mean +- std
 // over seeds, an incomplete cell marked as such, the method x task table, the time to a success
 // threshold (a resumed run's clocks added up), loss milestones, the CSV rows and the PNG figures.
-#include "efflow/train/report.h"
+#include "efflow/lab/report.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -12,9 +12,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "efflow/tensor/error.h"
-#include "efflow/train/plot.h"
-#include "efflow/train/sweep.h"
+#include "efflow/base/error.h"
+#include "efflow/lab/plot.h"
+#include "efflow/lab/sweep.h"
 
 namespace efflow {
 namespace {

@@ -5,7 +5,7 @@
 // on a real cluster (scripts/local-slurm.sh up; skipped without one unless EFFLOW_REQUIRE_SLURM
 // is set, as in CI): every job of a sweep runs as an array task, and a task stopped by SIGTERM
 // checkpoints, requeues itself and finishes.
-#include "efflow/train/sweep.h"
+#include "efflow/lab/sweep.h"
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -19,7 +19,7 @@
 #include <functional>
 #include <thread>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 #include "efflow_process.h"
 
 namespace efflow {

@@ -22,7 +22,7 @@
 #include <sstream>
 #include <thread>
 
-#include "efflow/nn/serialize.h"
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/tensor/tensor.h"
 #include "efflow_process.h"
 
@@ -57,7 +57,7 @@ std::vector<std::string> train_args(const fs::path& out,
 
 // Every tensor and attribute of two checkpoints, compared bit for bit.
 void expect_identical(const std::string& a_file, const std::string& b_file) {
-  const nn::Archive a = nn::Archive::load(a_file), b = nn::Archive::load(b_file);
+  const nn::Archive a = nn::load_archive(a_file), b = nn::load_archive(b_file);
   for (const char* group_name : {"model/params", "model/buffers", "ema/params", "ema/buffers"}) {
     const std::string group = group_name;
     const std::vector<std::string> names = a.names_in(group);
@@ -470,12 +470,12 @@ TEST(TrainErrors, EditedConfigAndNonFiniteWeightsAreRefusedByEval) {
   std::ofstream(config) << original;
 
   const std::string final_h5 = (run / "checkpoints" / "final.h5").string();
-  nn::Archive archive = nn::Archive::load(final_h5);
+  nn::Archive archive = nn::load_archive(final_h5);
   const std::string name = archive.names_in("ema/params").front();
   Tensor poisoned = archive.get("ema/params/" + name).clone();
   poisoned.data<float>()[0] = std::numeric_limits<float>::quiet_NaN();
   archive.put("ema/params/" + name, poisoned);
-  archive.save(final_h5);
+  save_archive(archive, final_h5);
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
   expect_one_line_error(log, {final_h5, name, "non-finite"});
   EXPECT_FALSE(fs::exists(run / "eval.json"));

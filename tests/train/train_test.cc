@@ -8,9 +8,9 @@
 #include <numbers>
 
 #include "../support/user_error.h"
-#include "efflow/config/schema.h"
-#include "efflow/nn/serialize.h"
+#include "efflow/data/checkpoint_file.h"
 #include "efflow/policy/candidate_selection.h"
+#include "efflow/registry/schema.h"
 #include "efflow/sim/toy_task.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/threads.h"
@@ -332,7 +332,7 @@ TEST(Train, WeightsDoNotDependOnTheThreadCount) {
     const fs::path dir =
         scratch("threads_" + std::to_string(threads) + "_" + std::to_string(shards));
     train_experiment(config, Registry::global(), dir.string());
-    const nn::Archive archive = nn::Archive::load((dir / "checkpoints/final.h5").string());
+    const nn::Archive archive = nn::load_archive((dir / "checkpoints/final.h5").string());
     std::vector<std::vector<double>> weights;
     for (const char* group : {"model/params", "ema/params"}) {
       for (const std::string& name : archive.names_in(group)) {

@@ -1,1 +1,1 @@
-efflow_add_plugin(task_toy_mixture toy_mixture.cc)
+efflow_add_plugin(task_toy_mixture toy_mixture.cc LAYER sim)

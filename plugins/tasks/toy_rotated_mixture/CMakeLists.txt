@@ -1,1 +1,1 @@
-efflow_add_plugin(task_toy_rotated_mixture toy_rotated_mixture.cc)
+efflow_add_plugin(task_toy_rotated_mixture toy_rotated_mixture.cc LAYER sim)

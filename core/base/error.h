@@ -1,4 +1,4 @@
-// Errors and checks shared by all of efflow (this is the lowest layer, so it lives here).
+// Errors and checks shared by all of efflow (base/ is the lowest layer, so they live here).
 //
 // - UserError: bad user input (config, file, CLI, plugin). Its message names the file, key or
 //   path and what was expected; the CLI prints it as one line and exits with code 2.

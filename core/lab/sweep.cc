@@ -1,4 +1,4 @@
-#include "efflow/train/sweep.h"
+#include "efflow/lab/sweep.h"
 
 #include <fcntl.h>
 #include <signal.h>
@@ -20,8 +20,8 @@
 #include <sstream>
 #include <thread>
 
-#include "efflow/config/schema.h"
-#include "efflow/tensor/atomic_file.h"
+#include "efflow/base/atomic_file.h"
+#include "efflow/registry/schema.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/trainer.h"

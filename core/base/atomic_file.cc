@@ -1,4 +1,4 @@
-#include "efflow/tensor/atomic_file.h"
+#include "efflow/base/atomic_file.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -7,7 +7,7 @@
 #include <cstring>
 #include <filesystem>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 namespace {

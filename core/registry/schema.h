@@ -6,7 +6,7 @@
 //   configs/experiments/toy_fabo.yaml:14: policy.objective.delta_tt: unknown key (did you mean
 //   delta_t?)
 //
-// Depends on: config/config.h, registry/registry.h.
+// Depends on: base/config_node.h, registry/registry.h.
 #pragma once
 
 #include <functional>
@@ -17,8 +17,8 @@
 #include <utility>
 #include <vector>
 
-#include "efflow/config/config.h"
-#include "efflow/nn/params.h"
+#include "efflow/base/config_node.h"
+#include "efflow/base/params.h"
 #include "efflow/registry/registry.h"
 #include "efflow_export.h"
 

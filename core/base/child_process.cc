@@ -1,4 +1,4 @@
-#include "efflow/tensor/child_process.h"
+#include "efflow/base/child_process.h"
 
 #include <fcntl.h>
 #include <sys/prctl.h>
@@ -12,7 +12,7 @@
 #include <cstring>
 #include <filesystem>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 // Present only in sanitizer builds. libFuzzer registers a death callback that writes a crash
 // artifact for the input being fuzzed; a child that dies must not run it (the input is refused

@@ -1,4 +1,4 @@
-#include "efflow/tensor/version.h"
+#include "efflow/base/version.h"
 
 #ifndef EFFLOW_VERSION_STRING
 #define EFFLOW_VERSION_STRING "unknown"

@@ -1,4 +1,4 @@
-#include "efflow/train/plot.h"
+#include "efflow/lab/plot.h"
 
 #include <plplot/plplot.h>
 
@@ -8,7 +8,7 @@
 #include <limits>
 #include <mutex>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 
 namespace efflow {
 namespace {

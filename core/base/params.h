@@ -3,8 +3,8 @@
 // core/config turns YAML into Params, rejecting unknown keys, wrong types and values outside
 // the declared domain with the key's full path.
 //
-// It sits in nn/, below policy/, so that the policy components (noise schedules, candidate
-// selection options) can declare parameters without policy/ depending on registry/.
+// It sits in base/, the floor of every layer, so that the policy components (noise schedules,
+// candidate selection options), the registry and config all share one notion of a parameter.
 #pragma once
 
 #include <cstdint>
@@ -15,7 +15,7 @@
 #include <variant>
 #include <vector>
 
-#include "efflow/tensor/error.h"
+#include "efflow/base/error.h"
 #include "efflow_export.h"
 
 namespace efflow {
@@ -108,6 +108,10 @@ EFFLOW_EXPORT std::string param_spec_problem(const ParamSpec& spec);
 EFFLOW_EXPORT std::string unknown_key_hint(const std::string& key,
                                            const std::vector<ParamSpec>& specs,
                                            const std::vector<std::string>& extra_keys);
+
+// Levenshtein-nearest candidate within a small distance, or "" (for "did you mean" hints).
+EFFLOW_EXPORT std::string nearest_name(const std::string& given,
+                                       const std::vector<std::string>& candidates);
 
 // Parameter values after validation: every declared parameter is present (defaults filled in).
 class EFFLOW_EXPORT Params {

@@ -1,13 +1,13 @@
 // Typed plugin parameters: type names, value printing, coercion and validation.
-#include "efflow/nn/params.h"
+#include "efflow/base/params.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <set>
 #include <sstream>
-
-#include "efflow/registry/registry.h"
+#include <vector>
 
 namespace efflow {
 
@@ -341,6 +341,46 @@ std::vector<double> Params::get_double_list(const std::string& name) const {
 }
 std::vector<std::string> Params::get_string_list(const std::string& name) const {
   return typed<std::vector<std::string>>(at(name), name, ParamType::kStringList);
+}
+
+namespace {
+// Optimal string alignment distance (Levenshtein plus swaps of neighbours, the commonest
+// typo: "stpes"), case-insensitive.
+size_t edit_distance(const std::string& a, const std::string& b) {
+  auto same = [&](size_t i, size_t j) {
+    return std::tolower(static_cast<unsigned char>(a[i])) ==
+           std::tolower(static_cast<unsigned char>(b[j]));
+  };
+  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1));
+  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    for (size_t j = 1; j <= b.size(); ++j) {
+      d[i][j] = std::min(
+          {d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (same(i - 1, j - 1) ? 0 : 1)});
+      if (i > 1 && j > 1 && same(i - 1, j - 2) && same(i - 2, j - 1)) {
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      }
+    }
+  }
+  return d[a.size()][b.size()];
+}
+}  // namespace
+
+std::string nearest_name(const std::string& given, const std::vector<std::string>& candidates) {
+  // A third of the length, at least 1 and at most 3 edits: close enough to be a typo, far
+  // enough apart not to suggest unrelated names.
+  const size_t limit = std::clamp<size_t>(given.size() / 3, 1, 3);
+  std::string best;
+  size_t best_distance = limit + 1;
+  for (const std::string& candidate : candidates) {
+    size_t distance = edit_distance(given, candidate);
+    if (distance < best_distance) {
+      best_distance = distance;
+      best = candidate;
+    }
+  }
+  return best;
 }
 
 }  // namespace efflow

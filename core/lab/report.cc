@@ -1,4 +1,4 @@
-#include "efflow/train/report.h"
+#include "efflow/lab/report.h"
 
 #include <algorithm>
 #include <array>
@@ -14,11 +14,11 @@
 #include <set>
 #include <sstream>
 
+#include "efflow/base/atomic_file.h"
+#include "efflow/base/error.h"
 #include "efflow/config/config.h"
-#include "efflow/tensor/atomic_file.h"
-#include "efflow/tensor/error.h"
-#include "efflow/train/plot.h"
-#include "efflow/train/sweep.h"
+#include "efflow/lab/plot.h"
+#include "efflow/lab/sweep.h"
 
 namespace efflow {
 namespace {

@@ -1,5 +1,5 @@
 // Config validation: section fields, plugin blocks and the experiment schema.
-#include "efflow/config/schema.h"
+#include "efflow/registry/schema.h"
 
 #include <algorithm>
 #include <cctype>
