@@ -69,11 +69,14 @@ struct RunData {
 
 // Cells: the runs of one setting over its seeds.
 struct Cell {
-  std::string name;        // "policy=noacc, task=lift_d1"
-  std::string short_name;  // "noacc, lift_d1": legends
+  // "policy=noacc, task=lift_d1" (labels_text), or a plain run's experiment name when that
+  // alone tells the cells apart: tables, CSV and legends.
+  std::string name;
   std::vector<std::pair<std::string, std::string>> labels;
   int jobs = 0;
   std::vector<RunData> runs;  // finished ones
+  // When `name` is shorter than its labels (a plain run's experiment name): every label.
+  std::string details;
   bool complete() const { return static_cast<int>(runs.size()) == jobs; }
 };
 
@@ -147,9 +150,13 @@ std::string label_text(const std::string& label) {
   return (sampler.empty() ? "" : sampler + " ") + "NFE " + std::to_string(label_nfe(label));
 }
 
-// Keys of a loss line that are bookkeeping, not loss terms.
+// Keys of a metrics line that are bookkeeping, not loss terms. Every other number of a line
+// that is not an evaluation's or a diagnostics' is a term ("loss", "data", a validation loss
+// "val_loss" on a line of its own), so that a term the trainer starts to log is plotted
+// without code here.
 bool is_loss_term(const std::string& key) {
-  for (const char* other : {"step", "epoch", "lr", "it_per_s", "elapsed_s"}) {
+  for (const char* other :
+       {"step", "epoch", "lr", "it_per_s", "elapsed_s", "eval_s", "velocity_change"}) {
     if (key == other) return false;
   }
   return true;
@@ -243,10 +250,13 @@ RunData read_run(const std::string& run_dir) {
         pending = 0;
         previous = elapsed;
         r.steps = last_logged_step = step_of(j);
+      }
+      if (!j.contains("diagnostics")) {
+        int64_t step = -1;
         for (const auto& [key, value] : j.items()) {
-          if (value.is_number() && is_loss_term(key)) {
-            r.terms[key].emplace_back(r.steps, value.get<double>());
-          }
+          if (!value.is_number() || !is_loss_term(key)) continue;
+          if (step < 0) step = step_of(j);
+          r.terms[key].emplace_back(step, value.get<double>());
         }
       }
     } catch (const nlohmann::json::exception& e) {
@@ -345,6 +355,30 @@ std::string cell_value(const Cell& c, const std::string& key) {
   return "";
 }
 
+// The name of a config key in cell names and legends: its last part, or the block's name for a
+// plugin type ("train.batch_size" -> "batch_size", "policy.objective.type" -> "objective"), so
+// that a name stays short and still says which key it is.
+std::string short_config_key(std::string key) {
+  if (key.size() > 5 && key.compare(key.size() - 5, 5, ".type") == 0) key.resize(key.size() - 5);
+  const size_t dot = key.rfind('.');
+  return dot == std::string::npos ? key : key.substr(dot + 1);
+}
+
+// "batch_size=64, objective=fabo": each label as short key = value, the full key where two
+// keys would get one short key (eval.nfe, policy.sampler.nfe); `skip` is left out.
+std::string labels_text(const std::vector<std::pair<std::string, std::string>>& labels,
+                        const std::string& skip = "") {
+  std::map<std::string, int> uses;
+  for (const auto& [k, v] : labels) ++uses[short_config_key(k)];
+  std::string text;
+  for (const auto& [k, v] : labels) {
+    if (k == skip) continue;
+    const std::string key = uses[short_config_key(k)] > 1 ? k : short_config_key(k);
+    text += (text.empty() ? "" : ", ") + key + "=" + v;
+  }
+  return text;
+}
+
 // The cell of `labels`, added (named by them; "all" without labels) when it is not there yet.
 Cell& cell_for(std::vector<Cell>& cells,
                const std::vector<std::pair<std::string, std::string>>& labels) {
@@ -353,11 +387,8 @@ Cell& cell_for(std::vector<Cell>& cells,
   }
   Cell c;
   c.labels = labels;
-  for (const auto& [k, v] : labels) {
-    c.name += (c.name.empty() ? "" : ", ") + k + "=" + v;
-    c.short_name += (c.short_name.empty() ? "" : ", ") + v;
-  }
-  if (c.name.empty()) c.name = c.short_name = "all";
+  c.name = labels_text(labels);
+  if (c.name.empty()) c.name = "all";
   cells.push_back(std::move(c));
   return cells.back();
 }
@@ -425,19 +456,39 @@ std::string slug(const std::string& text) {
   return s;
 }
 
+// A cell in the legend of a figure of one task: its name without the task, which the title says.
+std::string legend_name(const Cell& c, const std::string& task) {
+  if (task.empty()) return c.name;
+  const std::string text = labels_text(c.labels, "task");
+  return text.empty() ? "all" : text;
+}
+
 // The standard deviation as a band's half width (0 for a single seed).
 double spread(const Stat& s) { return std::isnan(s.std) ? 0 : s.std; }
 
+// Simulated: evaluated in training. A toy run without eval.json (plain `efflow train`, no
+// `efflow eval` yet) is neither: it has only loss curves, never empty success figures.
 bool has_sim_runs(const Cell& c) {
-  return std::any_of(c.runs.begin(), c.runs.end(), [](const RunData& r) { return !r.toy; });
+  return std::any_of(c.runs.begin(), c.runs.end(),
+                     [](const RunData& r) { return !r.toy && !r.evals.empty(); });
 }
 bool has_toy_runs(const Cell& c) { return !c.runs.empty() && c.runs.front().toy; }
+
+// The y label of the velocity-change bars, in words and plain text (PLplot draws TeX as is).
+constexpr const char* kVelocityChangeLabel = "mean |v(i+1) - v(i)| per step";
 
 // The files of one report while they are written.
 struct ReportWriter {
   std::string dir, out_dir;
   std::ostringstream md, tex, csv;
   ReportSummary summary;
+
+  // What was run ("sweep ablation_v2", "3 runs of toy_cfm, toy_fabo"): every figure's title
+  // ends with it, so that a figure taken out of the report still says what it shows.
+  std::string subject;
+  std::string title(const std::string& what) const {
+    return subject.empty() ? what : what + " - " + subject;
+  }
 
   void figure(const Figure& f, const std::string& file, const std::string& title) {
     const std::string path = (fs::path(out_dir) / (file + ".png")).string();
@@ -613,9 +664,12 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
   }
   const std::string suffix = task.empty() ? "" : "_" + slug(task);
   const std::string where = task.empty() ? "" : " (" + task + ")";
-  Figure nfe("Success vs NFE" + where, "NFE", "success (mean of last 3)");
-  Figure curves("Learning curves" + where + ", first NFE", "training step", "success");
-  Figure speed("Success vs decision time" + where, "ms per decision", "success (last 3)");
+  Figure nfe(w.title("Success vs NFE" + where), "NFE (function evaluations per action)",
+             "success rate (mean of the last 3 evaluations)");
+  Figure curves(w.title("Learning curves" + where + ", each cell's first NFE"), "training step",
+                "success rate (mean ± std over seeds)");
+  Figure speed(w.title("Success vs decision time" + where), "milliseconds per policy decision",
+               "success rate (mean of the last 3)");
   std::vector<std::string> bar_names;
   std::vector<double> bar_values, bar_errors;
   std::string velocity_values;
@@ -626,13 +680,7 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
     if (!task.empty() && cell_value(c, "task") != task) continue;
     const std::vector<std::string> labels = cell_labels(c);
     if (labels.empty()) continue;
-    std::string name = c.short_name;
-    if (!task.empty()) {
-      name.clear();
-      for (const auto& [k, v] : c.labels) {
-        if (k != "task") name += (name.empty() ? "" : ", ") + v;
-      }
-    }
+    const std::string name = legend_name(c, task);
     std::map<std::string, PlotSeries> by_sampler;
     PlotSeries points{name, {}, {}, {}, {}, false, {}};
     for (const std::string& label : labels) {
@@ -683,7 +731,8 @@ void write_sim_figures(ReportWriter& w, const std::vector<Cell>& cells, const st
   w.figure(speed, "success_vs_ms" + suffix, "success_vs_ms" + where);
   if (!bar_names.empty()) {
     // At the end of training, on the same training windows for every method (evaluate.h).
-    Figure velocity("Velocity change along the sampling path" + where, "", "mean |v_{i+1} - v_i|");
+    Figure velocity(w.title("Velocity change along the sampling path" + where), "cell",
+                    kVelocityChangeLabel);
     velocity.bars(bar_names, bar_values, bar_errors);
     // A stochastic chain (DDPM) changes direction at every step, by orders of magnitude more
     // than a flow: on a log axis the flows stay apart.
@@ -727,9 +776,9 @@ void write_diagnostics_section(ReportWriter& w, const std::vector<Cell>& cells,
   for (size_t i = 0; i < nfes.size(); ++i) w.md << "---|---|";
   w.md << "---|\n";
   const std::string first_nfe = nfes.empty() ? "" : std::to_string(nfes.front());
-  Figure error("NFE-" + first_nfe + " action error on held-out windows" + where, "training step",
-               "MSE to the demonstration (normalised)");
-  Figure bias("One-step estimate bias at the first t" + where, "training step",
+  Figure error(w.title("NFE-" + first_nfe + " action error on held-out windows" + where),
+               "training step", "MSE to the demonstration (normalised)");
+  Figure bias(w.title("One-step estimate bias at the first t" + where), "training step",
               "bias |E[D] - x1|^2 (normalised)");
   for (const Cell& c : cells) {
     if (!measured(c)) continue;
@@ -759,13 +808,7 @@ void write_diagnostics_section(ReportWriter& w, const std::vector<Cell>& cells,
     }
     w.md << " " << seeds_text(c) << " |\n";
     // Curves over the measurements the seeds share, mean +- std.
-    std::string name = c.short_name;
-    if (!task.empty()) {
-      name.clear();
-      for (const auto& [k, v] : c.labels) {
-        if (k != "task") name += (name.empty() ? "" : ", ") + v;
-      }
-    }
+    const std::string name = legend_name(c, task);
     auto curve = [&](const std::function<double(const DiagnosticsPoint&)>& f) {
       PlotSeries line{name, {}, {}, {}, {}, true, {}};
       size_t points = c.runs.front().diagnostics.size();
@@ -806,14 +849,16 @@ void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
   w.md << " velocity change | seeds |\n|---|";
   for (size_t i = 0; i < nfes.size() + 2; ++i) w.md << "---|";
   w.md << "\n";
-  Figure sw("Sliced Wasserstein vs NFE", "NFE", "sliced Wasserstein");
+  Figure sw(w.title("Sliced Wasserstein to the ground truth vs NFE"),
+            "NFE (function evaluations per sample)",
+            "sliced Wasserstein-2 (mean ± std over seeds)");
   sw.log_x();
   std::vector<std::string> bar_names;
   std::vector<double> bar_values, bar_errors;
   for (const Cell& c : cells) {
     if (!has_toy_runs(c)) continue;
     w.md << "| " << c.name;
-    PlotSeries line{c.short_name, {}, {}, {}, {}, true, {}};
+    PlotSeries line{c.name, {}, {}, {}, {}, true, {}};
     for (int n : nfes) {
       std::vector<double> v;
       for (const RunData& r : c.runs) {
@@ -835,14 +880,60 @@ void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
     const Stat v = stat_of(vc);
     w.md << " | " << fmt(v, "%.3f") << " | " << seeds_text(c) << " |\n";
     sw.add(line);
-    bar_names.push_back(c.short_name);
+    bar_names.push_back(c.name);
     bar_values.push_back(v.mean);
     bar_errors.push_back(spread(v));
   }
-  Figure velocity("Velocity change along the sampling path", "", "mean |v_{i+1} - v_i|");
+  Figure velocity(w.title("Velocity change along the sampling path"), "cell", kVelocityChangeLabel);
   velocity.bars(bar_names, bar_values, bar_errors);
   w.figure(sw, "toy_sw_vs_nfe", "toy_sw_vs_nfe");
   w.figure(velocity, "toy_velocity_change", "toy_velocity_change");
+}
+
+// Loss curves: one figure per logged term (every numeric key of the loss lines, and of lines
+// of their own such as a validation loss), a line per cell: the mean over its seeds at each
+// logged step with a band of +- one std, on a log axis (the terms fall by decades).
+void write_loss_curves(ReportWriter& w, const std::vector<Cell>& cells) {
+  std::set<std::string> names;
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      for (const auto& [term, values] : r.terms) names.insert(term);
+    }
+  }
+  if (names.empty()) return;
+  // The total first, then the terms in name order.
+  std::vector<std::string> terms(names.begin(), names.end());
+  std::stable_partition(terms.begin(), terms.end(),
+                        [](const std::string& t) { return t == "loss"; });
+  w.md << "\n## Loss curves\n\nEach logged term of metrics.jsonl over training: mean over a cell's "
+          "seeds at each logged step, the band ± one std; log axis where every value is "
+          "positive.\n";
+  for (const std::string& term : terms) {
+    Figure f(w.title("Training term '" + term + "'"), "training step",
+             term + " (mean ± std over seeds)");
+    f.log_y();
+    for (const Cell& c : cells) {
+      std::map<int64_t, std::vector<double>> at;
+      for (const RunData& r : c.runs) {
+        const auto it = r.terms.find(term);
+        if (it == r.terms.end()) continue;
+        for (const auto& [step, value] : it->second) {
+          if (std::isfinite(value)) at[step].push_back(value);
+        }
+      }
+      if (at.empty()) continue;
+      PlotSeries line{c.name, {}, {}, {}, {}, true, {}};
+      for (const auto& [step, values] : at) {
+        const Stat st = stat_of(values);
+        line.x.push_back(static_cast<double>(step));
+        line.y.push_back(st.mean);
+        line.low.push_back(st.mean - spread(st));
+        line.high.push_back(st.mean + spread(st));
+      }
+      f.add(line);
+    }
+    w.figure(f, "loss_" + slug(term), "loss curve: " + term);
+  }
 }
 
 // Time to policy: per cell and label, the first evaluation at or above the threshold.
@@ -936,6 +1027,121 @@ void write_csv(ReportWriter& w, const std::vector<Cell>& cells, double threshold
   }
 }
 
+// HTML-escaped text, with the report's inline markdown: `code` and **bold**.
+std::string html_inline(const std::string& text) {
+  std::string out;
+  bool code = false, bold = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (c == '`') {
+      out += code ? "</code>" : "<code>";
+      code = !code;
+    } else if (!code && c == '*' && i + 1 < text.size() && text[i + 1] == '*') {
+      out += bold ? "</strong>" : "<strong>";
+      bold = !bold;
+      ++i;
+    } else if (c == '<') {
+      out += "&lt;";
+    } else if (c == '>') {
+      out += "&gt;";
+    } else if (c == '&') {
+      out += "&amp;";
+    } else if (c == '"') {
+      out += "&quot;";
+    } else {
+      out += c;
+    }
+  }
+  if (code) out += "</code>";
+  if (bold) out += "</strong>";
+  return out;
+}
+
+// report.html: report.md as one page (headings, paragraphs, lists, tables, figures), made from
+// the markdown so that the two never say different things. Everything it links (figures, the
+// CSV, the LaTeX tables) is a relative path inside the report folder, so the folder can be
+// moved or archived whole.
+std::string report_html(const std::string& markdown, bool with_tex) {
+  std::ostringstream h;
+  std::string title = "efflow report";
+  if (markdown.rfind("# ", 0) == 0) title = markdown.substr(2, markdown.find('\n') - 2);
+  h << "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>"
+    << html_inline(title) << "</title>\n<style>\n"
+    << "body{font-family:sans-serif;margin:2em auto;max-width:1100px;padding:0 1em;"
+       "color:#222;background:#fff;line-height:1.4}\n"
+       "table{border-collapse:collapse;margin:1em 0;font-size:0.9em}\n"
+       "th,td{border:1px solid #bbb;padding:0.25em 0.6em;text-align:left}\n"
+       "th{background:#eee}\nimg{max-width:100%;border:1px solid #ddd}\n"
+       "code{background:#f3f3f3;padding:0 0.2em}\n</style>\n</head>\n<body>\n"
+    << "<p>Files: <a href=\"report.md\">report.md</a> · <a href=\"results.csv\">results.csv</a>"
+    << (with_tex ? " · <a href=\"tables.tex\">tables.tex</a>" : "") << "</p>\n";
+  std::istringstream in(markdown);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  auto cells_of = [](const std::string& row) {
+    std::vector<std::string> cells;
+    std::string inner = row.substr(1, row.size() >= 2 && row.back() == '|' ? row.size() - 2 : 1);
+    std::stringstream stream(inner);
+    for (std::string cell; std::getline(stream, cell, '|');) {
+      const size_t a = cell.find_first_not_of(' '), b = cell.find_last_not_of(' ');
+      cells.push_back(a == std::string::npos ? "" : cell.substr(a, b - a + 1));
+    }
+    return cells;
+  };
+  std::string paragraph;
+  auto flush = [&] {
+    if (!paragraph.empty()) h << "<p>" << html_inline(paragraph) << "</p>\n";
+    paragraph.clear();
+  };
+  for (size_t i = 0; i < lines.size(); ++i) {
+    const std::string& line = lines[i];
+    if (line.empty()) {
+      flush();
+    } else if (line[0] == '#') {
+      flush();
+      const size_t level = std::min<size_t>(line.find_first_not_of('#'), 6);
+      h << "<h" << level << ">" << html_inline(line.substr(std::min(line.size(), level + 1)))
+        << "</h" << level << ">\n";
+    } else if (line.rfind("![", 0) == 0 && line.find("](") != std::string::npos) {
+      flush();
+      const size_t mid = line.find("](");
+      const std::string alt = line.substr(2, mid - 2);
+      const std::string src = line.substr(mid + 2, line.rfind(')') - mid - 2);
+      h << "<figure><a href=\"" << html_inline(src) << "\"><img src=\"" << html_inline(src)
+        << "\" alt=\"" << html_inline(alt) << "\"></a></figure>\n";
+    } else if (line[0] == '|') {
+      flush();
+      h << "<table>\n";
+      bool header = i + 1 < lines.size() && lines[i + 1].rfind("|---", 0) == 0;
+      for (; i < lines.size() && !lines[i].empty() && lines[i][0] == '|'; ++i) {
+        if (lines[i].rfind("|---", 0) == 0) continue;
+        const char* tag = header ? "th" : "td";
+        h << "<tr>";
+        for (const std::string& cell : cells_of(lines[i])) {
+          h << "<" << tag << ">" << html_inline(cell) << "</" << tag << ">";
+        }
+        h << "</tr>\n";
+        header = false;
+      }
+      --i;
+      h << "</table>\n";
+    } else if (line.rfind("- ", 0) == 0) {
+      flush();
+      h << "<ul>\n";
+      for (; i < lines.size() && lines[i].rfind("- ", 0) == 0; ++i) {
+        h << "<li>" << html_inline(lines[i].substr(2)) << "</li>\n";
+      }
+      --i;
+      h << "</ul>\n";
+    } else {
+      paragraph += (paragraph.empty() ? "" : " ") + line;
+    }
+  }
+  flush();
+  h << "</body>\n</html>\n";
+  return h.str();
+}
+
 // Every section after the header, and the files.
 ReportSummary write_report(ReportWriter& w, const std::vector<Cell>& cells,
                            const ReportOptions& options) {
@@ -961,6 +1167,12 @@ ReportSummary write_report(ReportWriter& w, const std::vector<Cell>& cells,
     }
   }
   if (std::any_of(cells.begin(), cells.end(), has_toy_runs)) write_toy_section(w, cells);
+  if (std::none_of(cells.begin(), cells.end(), has_sim_runs) &&
+      std::none_of(cells.begin(), cells.end(), has_toy_runs)) {
+    w.md << "\nNo evaluations yet: no run evaluated during training and none has an eval.json "
+            "(a toy run gets one from `efflow eval RUN_DIR`), so there are loss curves only.\n";
+  }
+  write_loss_curves(w, cells);
   if (!options.loss_below.empty()) write_loss_milestones(w, cells, options.loss_below);
 
   write_csv(w, cells, options.threshold);
@@ -970,6 +1182,8 @@ ReportSummary write_report(ReportWriter& w, const std::vector<Cell>& cells,
   }
   w.summary.markdown = (fs::path(w.out_dir) / "report.md").string();
   write_file_atomically(w.summary.markdown, w.md.str());
+  w.summary.html = (fs::path(w.out_dir) / "report.html").string();
+  write_file_atomically(w.summary.html, report_html(w.md.str(), !w.tex.str().empty()));
   return w.summary;
 }
 
@@ -1006,8 +1220,13 @@ void flatten_config(const ConfigNode& node, std::map<std::string, std::string>& 
 
 // Plain runs, grouped by their configs without train.seed and the ignored keys; each cell is
 // labelled by the keys whose values differ between cells.
+// Cell names longer than this (in characters) are replaced by the experiment's name where it
+// tells the cells apart: a legend entry or table cell stays on one short line.
+constexpr size_t kLongCellName = 40;
+
+// `subject` is set to what was run, for the figures' titles: the runs' experiment names.
 std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
-                                    const ReportOptions& options) {
+                                    const ReportOptions& options, std::string* subject) {
   struct Run {
     std::string dir, seed, steps;
     std::map<std::string, std::string> config;
@@ -1074,6 +1293,26 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
     data.planned_steps = std::strtoll(run.steps.c_str(), nullptr, 10);  // 0 when not a number
     cell.runs.push_back(std::move(data));
   }
+  // Runs of different experiments differ in many keys (the objective's parameters, the
+  // sampler's, ...): when the experiment names alone tell the cells apart, a cell is named by
+  // its experiment, and the keys are listed once in the report's header (Cell::details).
+  std::set<std::string> names;
+  for (const Run& run : runs) {
+    const auto it = run.config.find("name");
+    names.insert(it == run.config.end() ? "(unset)" : it->second);
+  }
+  const bool long_names = std::any_of(cells.begin(), cells.end(),
+                                      [](const Cell& c) { return c.name.size() > kLongCellName; });
+  if (differing.count("name") && long_names && names.size() == cells.size()) {
+    for (Cell& cell : cells) {
+      cell.details = cell.name;
+      cell.name = cell_value(cell, "name");
+    }
+  }
+  std::string text;
+  for (const std::string& n : names) text += (text.empty() ? "" : ", ") + n;
+  *subject = std::to_string(runs.size()) + (runs.size() == 1 ? " run of " : " runs of ") +
+             shorten_label(text, 48);
   return cells;
 }
 
@@ -1087,6 +1326,7 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
   ReportWriter w;
   w.dir = dir;
   w.out_dir = out_dir;
+  w.subject = "sweep " + spec.name;
   w.summary.cells = static_cast<int>(cells.size());
   write_header(w, spec, cells, options);
   return write_report(w, cells, options);
@@ -1095,10 +1335,12 @@ ReportSummary write_sweep_report(const std::string& dir, const std::string& out_
 ReportSummary write_runs_report(const std::vector<std::string>& run_dirs,
                                 const std::string& out_dir, const ReportOptions& options) {
   if (run_dirs.empty()) throw UserError("report: no run directories given");
-  const std::vector<Cell> cells = collect_run_cells(run_dirs, options);
+  std::string subject;
+  const std::vector<Cell> cells = collect_run_cells(run_dirs, options, &subject);
   create_report_folder(out_dir, cells, options);
   ReportWriter w;
   w.out_dir = out_dir;
+  w.subject = subject;
   w.summary.cells = static_cast<int>(cells.size());
   w.md << "# Report of " << run_dirs.size() << " training runs\n\n(`efflow report";
   for (const std::string& d : run_dirs) w.md << " " << d;
@@ -1113,6 +1355,11 @@ ReportSummary write_runs_report(const std::vector<std::string>& run_dirs,
            << r.planned_steps << (r.steps < r.planned_steps ? " (stopped or still running)" : "")
            << " |\n";
     }
+  }
+  if (std::any_of(cells.begin(), cells.end(), [](const Cell& c) { return !c.details.empty(); })) {
+    w.md << "\nCells are named by their experiment; the config keys in which they differ:\n\n"
+         << "| cell | keys |\n|---|---|\n";
+    for (const Cell& c : cells) w.md << "| " << c.name << " | " << c.details << " |\n";
   }
   return write_report(w, cells, options);
 }

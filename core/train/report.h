@@ -10,9 +10,10 @@
 //     in-training evaluations and the mean of the last 3; ms per decision; epochs until the
 //     success first reaches 50% of the run's maximum; training and evaluation seconds.
 //   toy tasks (eval.json): sliced Wasserstein per NFE and the velocity change.
-// Written to OUT_DIR: report.md, results.csv (one row per run and sampler/NFE), tables.tex
+// Written to OUT_DIR (each file atomically): report.md, report.html (the same as one page with
+// the figures, relative links only), results.csv (one row per run and sampler/NFE), tables.tex
 // (method x task), and PNG figures (success vs NFE, learning curves with seed bands, success vs
-// ms per decision; toy: SW vs NFE, velocity change).
+// ms per decision; toy: SW vs NFE, velocity change; every logged loss term over training).
 #pragma once
 
 #include <string>
@@ -36,6 +37,7 @@ struct ReportOptions {
 
 struct ReportSummary {
   std::string markdown;              // path of report.md
+  std::string html;                  // path of report.html (report.md as one page)
   std::vector<std::string> figures;  // paths of the PNGs
   int cells = 0, incomplete_cells = 0;
 };

@@ -130,10 +130,13 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
             std::string::npos)
       << csv;
   // Success vs NFE, learning curves, success vs ms, and the velocity change of the cells.
-  EXPECT_NE(md.find("a 0.300 ± 0.141 (2 of 2 runs); b 0.500 (1 of 1 runs)."), std::string::npos)
+  EXPECT_NE(md.find("policy=a 0.300 ± 0.141 (2 of 2 runs); policy=b 0.500 (1 of 1 runs)."),
+            std::string::npos)
       << md;
-  ASSERT_EQ(s.figures.size(), 4u);
+  // Then the loss curves: the one term these runs logged.
+  ASSERT_EQ(s.figures.size(), 5u);
   EXPECT_EQ(fs::path(s.figures[3]).filename(), "velocity_change_x.png");
+  EXPECT_EQ(fs::path(s.figures[4]).filename(), "loss_loss.png");
   for (const std::string& f : s.figures) {
     EXPECT_GT(fs::file_size(f), 1000u) << f;
     EXPECT_NE(md.find(fs::path(f).filename().string()), std::string::npos) << f;
@@ -229,27 +232,23 @@ TEST_F(ReportTest, RunDirectoriesGroupedByConfigWithTimeToThreshold) {
   EXPECT_EQ(s.cells, 2);
   EXPECT_EQ(s.incomplete_cells, 0);
   const std::string md = slurp(s.markdown);
-  EXPECT_NE(md.find("| " + a1 + " | train.batch_size=64 | 1 | 400 / 400 |"), std::string::npos)
-      << md;
-  EXPECT_NE(md.find("| train.batch_size=64 | NFE 1 | 0.95 ± 0.07 | 0.80 ± 0.09 | "),
-            std::string::npos)
+  EXPECT_NE(md.find("| " + a1 + " | batch_size=64 | 1 | 400 / 400 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| batch_size=64 | NFE 1 | 0.95 ± 0.07 | 0.80 ± 0.09 | "), std::string::npos)
       << md;
   // Steps 200 and 300, epochs 20 and 30, minutes 21/60 and 31/60.
-  EXPECT_NE(md.find("| train.batch_size=64 | NFE 1 | 2/2 | 250 ± 71 | 25.0 ± 7.1 | 0.4 ± 0.1 |"),
+  EXPECT_NE(md.find("| batch_size=64 | NFE 1 | 2/2 | 250 ± 71 | 25.0 ± 7.1 | 0.4 ± 0.1 |"),
             std::string::npos)
       << md;
-  EXPECT_NE(md.find("| train.batch_size=32 | NFE 1 | 0/1 | n/a | n/a | n/a |"), std::string::npos)
-      << md;
-  EXPECT_NE(md.find("| train.batch_size=64 | data < 0.08 | 2/2 | 400 ± 0 |"), std::string::npos)
-      << md;
-  EXPECT_NE(md.find("| train.batch_size=32 | data < 0.08 | 0/1 | n/a |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| batch_size=32 | NFE 1 | 0/1 | n/a | n/a | n/a |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| batch_size=64 | data < 0.08 | 2/2 | 400 ± 0 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| batch_size=32 | data < 0.08 | 0/1 | n/a |"), std::string::npos) << md;
   // Training seconds: the clocks without the evaluations inside them, added over segments.
   const std::string csv = slurp(dir_ / "report" / "results.csv");
-  EXPECT_NE(csv.find(a1 + ",\"train.batch_size=64\",1,nfe1,0.9000,0.7333,2.000,20.00,,38.0,0.9,"
+  EXPECT_NE(csv.find(a1 + ",\"batch_size=64\",1,nfe1,0.9000,0.7333,2.000,20.00,,38.0,0.9,"
                           "300,0.52\n"),
             std::string::npos)
       << csv;
-  EXPECT_NE(csv.find(a0 + ",\"train.batch_size=64\",0,nfe1,1.0000,0.8667,2.000,10.00,,37.0,0.9,"
+  EXPECT_NE(csv.find(a0 + ",\"batch_size=64\",0,nfe1,1.0000,0.8667,2.000,10.00,,37.0,0.9,"
                           "200,0.35\n"),
             std::string::npos)
       << csv;
@@ -354,6 +353,85 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
   const fs::path folder = write_run(dir_ / "eval_folder", 0, 64, {0.5}, {0.3});
   fs::create_directories(folder / "eval.json");
   refused({folder.string()}, {}, (folder / "eval.json").string() + ": not a file");
+}
+
+// Plain toy runs that nobody evaluated yet: no empty success figures or tables, but one loss
+// figure per logged term, a term on a line of its own (a validation loss) included; runs of
+// two experiments whose configs differ in many keys are named by their experiments.
+TEST_F(ReportTest, UnevaluatedRunsGetLossCurvesOfEveryTermAndShortCellNames) {
+  auto toy_run = [&](const std::string& name, const std::string& objective, int seed) {
+    const fs::path run = dir_ / (name + std::to_string(seed));
+    fs::create_directories(run);
+    std::ofstream(run / "config.yaml")
+        << "name: " << name << "\ntrain: {seed: " << seed
+        << ", steps: 300}\npolicy:\n  objective: {type: " << objective
+        << ", lambda_scale_of_a_long_name: " << seed * 0 + (objective == "fabo" ? 1 : 0)
+        << "}\n  sampler: {type: euler, a_long_sampler_parameter: " << objective.size() << "}\n";
+    std::ofstream m(run / "metrics.jsonl");
+    for (int step : {100, 200, 300}) {
+      m << "{\"step\":" << step << ",\"loss\":" << 1.0 / step << ",\"data\":" << 2.0 / step
+        << ",\"bias\":" << -0.5 + seed << ",\"lr\":0.001,\"elapsed_s\":" << step << "}\n";
+      m << "{\"step\":" << step << ",\"val_loss\":" << 1.5 / step << "}\n";
+    }
+    return run.string();
+  };
+  const ReportSummary s = write_runs_report(
+      {toy_run("toy_a", "cfm", 0), toy_run("toy_a", "cfm", 1), toy_run("toy_b", "fabo", 0)},
+      (dir_ / "report").string());
+  const std::string md = slurp(s.markdown);
+  EXPECT_EQ(md.find("Success in simulation"), std::string::npos) << md;
+  EXPECT_EQ(md.find("success_vs_nfe"), std::string::npos) << md;
+  EXPECT_NE(md.find("No evaluations yet"), std::string::npos) << md;
+  std::vector<std::string> files;
+  for (const std::string& f : s.figures) files.push_back(fs::path(f).filename().string());
+  EXPECT_EQ(files, (std::vector<std::string>{"loss_loss.png", "loss_bias.png", "loss_data.png",
+                                             "loss_val_loss.png"}));
+  for (const std::string& f : s.figures) EXPECT_GT(fs::file_size(f), 1000u) << f;
+  // Named by the experiment; the keys that differ listed once.
+  EXPECT_NE(md.find("| " + (dir_ / "toy_a1").string() + " | toy_a | 1 | 300 / 300 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| toy_b | name=toy_b, lambda_scale_of_a_long_name=1, objective=fabo, "
+                    "a_long_sampler_parameter=4 |"),
+            std::string::npos)
+      << md;
+  // A term that is not positive everywhere stays on a linear axis.
+  Figure bias("bias", "step", "bias");
+  bias.log_y().add({"a", {1, 2}, {-0.5, 0.5}, {}, {}, true, {}});
+  EXPECT_FALSE(bias.y_is_log());
+  Figure loss("loss", "step", "loss");
+  loss.log_y().add({"a", {1, 2}, {0.5, 0.01}, {}, {}, true, {}});
+  EXPECT_TRUE(loss.y_is_log());
+
+  // report.html: the same tables and figures, every link relative to the report folder.
+  const std::string html = slurp(s.html);
+  EXPECT_EQ(fs::path(s.html).filename(), "report.html");
+  EXPECT_NE(html.find("<h1>Report of 3 training runs</h1>"), std::string::npos) << html;
+  EXPECT_NE(html.find("<td>toy_b</td>"), std::string::npos) << html;
+  for (const std::string& f : files) {
+    EXPECT_NE(html.find("<img src=\"" + f + "\""), std::string::npos) << f;
+  }
+  for (const std::string attribute : {"src=\"", "href=\""}) {
+    for (size_t at = html.find(attribute); at != std::string::npos;
+         at = html.find(attribute, at + 1)) {
+      const std::string link = html.substr(at + attribute.size(), 40);
+      EXPECT_NE(link[0], '/') << link;
+      EXPECT_EQ(link.find("://"), std::string::npos) << link;
+    }
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "report" / "results.csv"));
+}
+
+// Log axes get labels inside a decade too; legend entries are cut, never run off the image.
+TEST(PlotTest, LogTicksAndShortLabels) {
+  EXPECT_EQ(log_axis_ticks(1, 1000), (std::vector<double>{1, 10, 100, 1000}));
+  EXPECT_EQ(log_axis_ticks(1, 10), (std::vector<double>{1, 2, 5, 10}));
+  const std::vector<double> inside = log_axis_ticks(0.35, 0.95);
+  EXPECT_EQ(inside, (std::vector<double>{0.4, 0.5, 0.6, 0.7, 0.8, 0.9}));
+  EXPECT_TRUE(log_axis_ticks(0, 1).empty());
+  EXPECT_EQ(shorten_label("policy=noacc", 20), "policy=noacc");
+  EXPECT_EQ(shorten_label("policy=noacc", 9), "policy...");
+  EXPECT_EQ(shorten_label("±±±±±±", 5), "±±...");
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
