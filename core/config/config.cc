@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <regex>
 #include <set>
@@ -477,19 +478,6 @@ bool ConfigNode::erase(const std::string& key) {
   return true;
 }
 
-void ConfigNode::keep_only(const std::string& key) {
-  std::vector<std::string> keys;
-  std::vector<ConfigNode> children;
-  for (size_t i = 0; i < keys_.size(); ++i) {
-    if (keys_[i] != key) continue;
-    keys.push_back(std::move(keys_[i]));
-    children.push_back(std::move(children_[i]));
-  }
-  keys_ = std::move(keys);
-  children_ = std::move(children);
-  reindex();
-}
-
 void ConfigNode::push_back(ConfigNode value) {
   if (is_null()) kind_ = Kind::kList;
   EFFLOW_CHECK(is_list()) << "push_back on a " << kind_name(kind_) << " at '" << path_ << "'";
@@ -826,6 +814,58 @@ class Composer {
     groups_[folder] = std::move(entry);
   }
 
+  // The group choices of the whole composition, before anything is merged (hydra's group
+  // defaults): every file's `defaults:` entries in a group folder ("tasks/lift_d1") choose that
+  // group, a file's choice wins over those of the files it includes, a later entry over an
+  // earlier one, and the command line over all. So a user's file with `defaults:
+  // [experiments/bullet_state, tasks/lift_d1]` gets bullet_state's obs/state for `${obs}` and
+  // its own task in place of bullet_state's.
+  void choose_defaults(const fs::path& top, const std::string& display) {
+    std::map<std::string, size_t> depth_of;  // group folder -> depth of the choosing file
+    std::vector<std::string> visiting;
+    std::function<void(const fs::path&, const std::string&, size_t)> scan =
+        [&](const fs::path& file, const std::string& shown, size_t depth) {
+          std::error_code error;
+          const std::string key = fs::weakly_canonical(file, error).string();
+          // A cycle is reported by load(), with the files in it.
+          if (std::find(visiting.begin(), visiting.end(), key) != visiting.end()) return;
+          // Kept for load(), so that every file is read and parsed once (a machine-made config can
+          // have hundreds of thousands of keys).
+          auto [at, added] = parsed_.try_emplace(key);
+          if (added) at->second = parse_document(read_text_file(file), shown);
+          const ConfigNode& own = at->second;
+          const ConfigNode* defaults = own.find("defaults");
+          if (defaults == nullptr || !defaults->is_list()) return;
+          visiting.push_back(key);
+          for (size_t i = 0; i < defaults->size(); ++i) {
+            ConfigNode entry = (*defaults)[i];
+            if (!entry.is_scalar()) entry.fail("expected a config file name");
+            // Entries named by a choice are resolved once the choices are known.
+            if (entry.as_string().find("${") != std::string::npos) continue;
+            const std::string folder = group_of(entry.as_string());
+            if (!folder.empty()) {
+              const auto chosen = groups_.find(folder);
+              if (chosen != groups_.end()) entry = group_entry(folder, chosen->second);
+              const auto known = depth_of.find(folder);
+              if (known == depth_of.end() || depth <= known->second) {
+                depth_of[folder] = depth;
+                chosen_[folder] = entry.as_string().substr(folder.size() + 1);
+              }
+            }
+            const fs::path found = resolve(entry, entry.as_string(), file);
+            scan(found, display_path(found), depth + 1);
+          }
+          visiting.pop_back();
+        };
+    scan(top, display, 0);
+    for (const auto& [folder, choice] : groups_) chosen_[folder] = choice.as_string();
+    for (const auto& [folder, name] : chosen_) {
+      for (const char* key : {"task", "policy", "obs"}) {
+        if (config_group_folder(key) == folder) choices_[key] = name;
+      }
+    }
+  }
+
   ConfigNode load(const fs::path& file, const std::string& display) {
     std::error_code error;
     const std::string key = fs::weakly_canonical(file, error).string();
@@ -834,35 +874,47 @@ class Composer {
       for (const std::string& s : stack_display_) cycle += s + " -> ";
       throw UserError(display + ": config files include each other in a cycle: " + cycle + display);
     }
-    ConfigNode own = parse_document(read_text_file(file), display);
+    ConfigNode own;
+    if (auto cached = parsed_.find(key); cached != parsed_.end()) {
+      own = std::move(cached->second);
+      parsed_.erase(cached);
+    } else {
+      own = parse_document(read_text_file(file), display);
+    }
     stack_.push_back(key);
     stack_display_.push_back(display);
     ConfigNode result = ConfigNode::map();
+    std::vector<ConfigNode> entries;
     if (const ConfigNode* defaults = own.find("defaults")) {
       if (!defaults->is_list()) {
         defaults->fail("expected a list of config files such as [base/train], got " +
                        defaults->describe());
       }
-      std::vector<ConfigNode> entries;
       for (size_t i = 0; i < defaults->size(); ++i) entries.push_back((*defaults)[i]);
-      if (stack_.size() == 1) {
-        apply_groups(entries);
-        record_choices(entries);
-      }
-      for (const ConfigNode& entry : entries) {
-        const std::string name = interpolate_groups(entry);
-        fs::path found = resolve(entry, name, file);
-        merge_config(result, load(found, display_path(found)));
-      }
       own.erase("defaults");
-    } else if (stack_.size() == 1 && !groups_.empty()) {
-      std::vector<ConfigNode> entries;
-      apply_groups(entries);
-      record_choices(entries);
-      for (const ConfigNode& entry : entries) {
-        fs::path found = resolve(entry, entry.as_string(), file);
-        merge_config(result, load(found, display_path(found)));
+    }
+    if (stack_.size() == 1) {
+      // A command-line choice of a group that no file of the composition names is added last.
+      for (const auto& [folder, choice] : groups_) {
+        if (!group_named_.count(folder)) entries.push_back(group_entry(folder, choice));
       }
+    }
+    for (ConfigNode& entry : entries) {
+      const std::string folder = group_of(entry.as_string());
+      if (!folder.empty()) {
+        // One file per group, the composition's choice, where the group is first named.
+        if (!loaded_groups_.insert(folder).second) continue;
+        const auto cli = groups_.find(folder);
+        const auto composed = chosen_.find(folder);
+        if (cli != groups_.end()) {
+          entry = group_entry(folder, cli->second);
+        } else if (composed != chosen_.end()) {
+          entry = group_entry(folder, ConfigNode::from_string(composed->second), &entry);
+        }
+      }
+      const std::string name = interpolate_groups(entry);
+      fs::path found = resolve(entry, name, file);
+      merge_config(result, load(found, display_path(found)));
     }
     stack_.pop_back();
     stack_display_.pop_back();
@@ -872,40 +924,33 @@ class Composer {
     return result;
   }
 
- private:
-  void apply_groups(std::vector<ConfigNode>& entries) const {
-    for (const auto& [folder, choice] : groups_) {
-      const std::string wanted = folder + "/" + choice.as_string();
-      bool replaced = false;
-      for (ConfigNode& entry : entries) {
-        const std::string& name = entry.as_string();
-        if (name.rfind(folder + "/", 0) == 0) {
-          ConfigNode chosen = ConfigNode::from_string(wanted);
-          chosen.set_origin(choice.origin(), choice.line());
-          entry = chosen;
-          replaced = true;
-        }
-      }
-      if (!replaced) {
-        ConfigNode chosen = ConfigNode::from_string(wanted);
-        chosen.set_origin(choice.origin(), choice.line());
-        entries.push_back(chosen);
-      }
-    }
+  fs::path find(const ConfigNode& entry, const fs::path& including) {
+    return resolve(entry, entry.as_string(), including);
   }
 
-  // The group choices of the composition, folder -> name ("obs" -> "image"): the top-level
-  // file's defaults entries in a group folder, after the command line replaced them.
-  void record_choices(const std::vector<ConfigNode>& entries) {
-    for (const ConfigNode& entry : entries) {
-      const std::string& name = entry.as_string();
-      const size_t slash = name.find('/');
-      if (slash == std::string::npos || name.find('/', slash + 1) != std::string::npos) continue;
-      const std::string folder = name.substr(0, slash);
-      for (const char* key : {"task", "policy", "obs"}) {
-        if (config_group_folder(key) == folder) choices_[key] = name.substr(slash + 1);
+  // A `defaults:` entry such as "tasks/lift_d1" that names a group's choice: the group's folder
+  // ("tasks"); "" for other entries (base/train, ../networks/x, a path).
+  std::string group_of(const std::string& name) {
+    const size_t slash = name.find('/');
+    if (slash == std::string::npos || name.find('/', slash + 1) != std::string::npos) return "";
+    const std::string folder = name.substr(0, slash);
+    for (const char* key : {"task", "policy", "obs"}) {
+      if (config_group_folder(key) == folder) {
+        group_named_.insert(folder);
+        return folder;
       }
     }
+    return "";
+  }
+
+ private:
+  // The entry "FOLDER/NAME" for a choice, where `at` (else the choice) was written.
+  static ConfigNode group_entry(const std::string& folder, const ConfigNode& choice,
+                                const ConfigNode* at = nullptr) {
+    ConfigNode entry = ConfigNode::from_string(folder + "/" + choice.as_string());
+    const ConfigNode& where = at != nullptr && choice.origin().empty() ? *at : choice;
+    entry.set_origin(where.origin(), where.line());
+    return entry;
   }
 
   // A defaults entry with `${GROUP}` in it names a file by a group's choice (hydra's
@@ -925,7 +970,7 @@ class Composer {
       if (it == choices_.end()) {
         entry.fail("'" + entry.as_string() + "' needs a choice of the config group '" + key +
                    "': give " + key + "=NAME on the command line, or " + config_group_folder(key) +
-                   "/NAME in the experiment's defaults");
+                   "/NAME in the defaults of the experiment or of a file it includes");
       }
       name.replace(open, close - open + 1, it->second);
       open += it->second.size();
@@ -1015,8 +1060,12 @@ class Composer {
   std::vector<std::string>& sources_;
   std::vector<std::string> stack_;
   std::vector<std::string> stack_display_;
-  std::map<std::string, ConfigNode> groups_;    // config-group folder -> chosen name
+  std::map<std::string, ConfigNode> groups_;    // folder -> the command line's choice
+  std::map<std::string, std::string> chosen_;   // folder -> the composition's choice
   std::map<std::string, std::string> choices_;  // group key -> chosen name, for ${key}
+  std::set<std::string> group_named_;           // folders some defaults entry names
+  std::set<std::string> loaded_groups_;         // folders whose choice was merged
+  std::map<std::string, ConfigNode> parsed_;    // canonical path -> document, read by the scan
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -1095,6 +1144,13 @@ std::string config_group_folder(const std::string& key) {
   return it == groups.end() ? "" : it->second;
 }
 
+std::string find_config_file(const ConfigNode& name, const std::string& including_file,
+                             const ConfigLoadOptions& options) {
+  std::vector<std::string> sources;
+  Composer composer(options, sources);
+  return composer.find(name, including_file).string();
+}
+
 Config Config::load(const std::string& path, const std::vector<std::string>& overrides,
                     const ConfigLoadOptions& options) {
   std::error_code error;
@@ -1121,6 +1177,7 @@ Config Config::load(const std::string& path, const std::vector<std::string>& ove
       values.push_back(assignment);
     }
   }
+  composer.choose_defaults(path, path);
   config.root_ = composer.load(path, path);
   for (const std::string& assignment : values) config.apply_override(assignment);
   return config;
@@ -1180,10 +1237,6 @@ void Config::apply_override(const std::string& assignment) {
   }
   const std::string& last = parts.back();
   ConfigNode* existing = node->mutable_find(last);
-  if (last == "type" && existing != nullptr && !existing->same_value(value)) {
-    node->keep_only("type");
-    existing = node->mutable_find(last);
-  }
   if (existing != nullptr && existing->is_map() && value.is_map()) {
     merge_config(*existing, value);
   } else {

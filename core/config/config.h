@@ -15,7 +15,9 @@
 //
 // Overrides `a.b.c=VALUE` are applied after composition; VALUE is YAML (`2000` is an int,
 // `[1,3,5]` a list, `{type: fabo}` a map, `"5"` a string) and merges like a file would.
-// Setting `a.b.type` to a different value drops the other keys of a.b, for the same reason.
+// Setting `a.b.type` alone (`policy.velocity_field.type=mlp`) keeps the other keys of a.b:
+// validation then checks them against the new plugin and refuses, by name, any it does not
+// declare, so that nothing set for the old plugin is dropped without a word.
 //
 // Depends on: tensor/error.h, registry/params.h.
 #pragma once
@@ -118,8 +120,6 @@ class EFFLOW_EXPORT ConfigNode {
   // Adds a key the map does not have yet (callers check), keeping index_ in step.
   ConfigNode& append(const std::string& key, ConfigNode value);
   void reindex();
-  // Drops every key but `key` in one pass (erase() per key would be quadratic).
-  void keep_only(const std::string& key);
 
   Kind kind_ = Kind::kNull;
   std::string text_;
@@ -142,14 +142,26 @@ struct ConfigLoadOptions {
   std::vector<std::string> search_dirs;
 };
 
-// Config groups (hydra's convention): an override `task=NAME` (a bare name, no dots) selects
-// configs/tasks/NAME.yaml in place of the experiment's `defaults:` entry under tasks/;
-// `policy=NAME` likewise for policies/ and `obs=NAME` for obs/ (the observation kind: state,
-// image). A `defaults:` entry of any file may name a group's choice as `${task}`, `${policy}`
-// or `${obs}` (`defaults: ["../networks/equi_${obs}"]`, quoted in a flow list, where braces
-// are YAML's), so that one policy file picks the network that fits the observations. Returns the
-// folder of a group key, "" for other keys.
+// Config groups (hydra's convention). The rule for names: a group is singular on the command
+// line and its folder is the plural (`task=` -> configs/tasks/, `policy=` -> configs/policies/;
+// `obs=` -> configs/obs/, the observation kind, has one form). An override `task=NAME` (a bare
+// name, no dots) selects tasks/NAME.yaml in place of the `defaults:` entry under tasks/.
+// Group defaults: a `defaults:` entry "tasks/NAME" of any file of the composition chooses the
+// group, a file's choice wins over those of the files it includes (so a user's file may list
+// `defaults: [experiments/bullet_state, tasks/lift_d1]` and inherit obs/state), the command line
+// over all; the chosen file is merged once, where the group is first named. A `defaults:`
+// entry may name a group's choice as `${task}`, `${policy}` or `${obs}` (`defaults:
+// ["../networks/equi_${obs}"]`, quoted in a flow list, where braces are YAML's), so that one
+// policy file picks the network that fits the observations. Returns the folder of a group key,
+// "" for other keys.
 EFFLOW_EXPORT std::string config_group_folder(const std::string& key);
+
+// The config file `name` names (a string node: its where() is the message's prefix), found as
+// a `defaults:` entry of `including_file` would be (see the top of this file); ConfigError
+// listing the folders looked in, with a near name, when there is none.
+EFFLOW_EXPORT std::string find_config_file(const ConfigNode& name,
+                                           const std::string& including_file,
+                                           const ConfigLoadOptions& options = {});
 
 class EFFLOW_EXPORT Config {
  public:

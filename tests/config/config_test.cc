@@ -123,18 +123,22 @@ TEST(ConfigOverrideTest, ValuesAreYamlTyped) {
             "2000 (quote it to make it a string)");
 }
 
-TEST(ConfigOverrideTest, MapValuesMergeAndTypeChangeReplaces) {
+// Setting a block's type keeps its other keys: they are validated against the new plugin
+// (shipped_configs_test), never dropped without a word. A whole map with another type still
+// replaces the block, as in a file.
+TEST(ConfigOverrideTest, MapValuesMergeAndTypeChangeKeepsTheOtherKeys) {
   Config c = Config::parse("policy:\n  objective: {type: cfm, sigma: 0.1}\n", "base.yaml");
   c.apply_override("policy.objective={sigma: 0.2}");
   EXPECT_EQ(c.at("policy.objective.type").as_string(), "cfm");
   EXPECT_DOUBLE_EQ(c.at("policy.objective.sigma").as_double(), 0.2);
-  c.apply_override("policy.objective.type=fabo");  // another plugin: cfm's sigma is dropped
+  c.apply_override("policy.objective.type=fabo");
   c.apply_override("policy.objective.delta_t=0.02");
   EXPECT_EQ(c.at("policy.objective.type").as_string(), "fabo");
-  EXPECT_FALSE(c.at("policy.objective").has("sigma"));
+  EXPECT_DOUBLE_EQ(c.at("policy.objective.sigma").as_double(), 0.2);
   EXPECT_DOUBLE_EQ(c.at("policy.objective.delta_t").as_double(), 0.02);
-  c.apply_override("policy.objective.type=fabo");  // same type: parameters stay
-  EXPECT_TRUE(c.at("policy.objective").has("delta_t"));
+  c.apply_override("policy.objective={type: ddpm}");
+  EXPECT_EQ(c.at("policy.objective").size(), 1u);
+  EXPECT_EQ(c.at("policy.objective.type").as_string(), "ddpm");
 }
 
 TEST(ConfigOverrideTest, RejectsMalformedOverrides) {
@@ -244,6 +248,28 @@ TEST_F(ConfigFilesTest, ConfigGroupsReplaceTheExperimentsDefaultForTheirFolder) 
   EXPECT_NE(message.find("did you mean tasks/stack?"), std::string::npos) << message;
 }
 
+// Group defaults: every file of the composition may choose a group; the including file's
+// choice wins over an included file's, the command line over both, and each group's file is
+// merged once.
+TEST_F(ConfigFilesTest, GroupChoicesOfIncludedFilesAreDefaults) {
+  write("configs/tasks/a.yaml", "task: {type: a}\nonly_a: 1\n");
+  write("configs/tasks/b.yaml", "task: {type: b}\n");
+  write("configs/tasks/c.yaml", "task: {type: c}\n");
+  write("configs/obs/state.yaml", "obs_kind: state\n");
+  write("configs/networks/net_state.yaml", "net: state\n");
+  write("configs/policies/p.yaml", "defaults: [\"../networks/net_${obs}\"]\n");
+  write("configs/experiments/inner.yaml", "defaults: [tasks/a, obs/state, policies/p]\n");
+  write("configs/experiments/outer.yaml", "defaults: [experiments/inner, tasks/b]\n");
+  const Config outer = Config::load("configs/experiments/outer.yaml");
+  EXPECT_EQ(outer.at("task.type").as_string(), "b");
+  EXPECT_EQ(outer.find("only_a"), nullptr);  // a was never merged
+  EXPECT_EQ(outer.at("net").as_string(), "state");
+  EXPECT_EQ(outer.at("obs_kind").as_string(), "state");
+  EXPECT_EQ(Config::load("configs/experiments/outer.yaml", {"task=c"}).at("task.type").as_string(),
+            "c");
+  EXPECT_EQ(Config::load("configs/experiments/inner.yaml").at("task.type").as_string(), "a");
+}
+
 // `${obs}` in a defaults entry is the obs group's choice: the experiment's default, or the
 // command line's; without a choice, or for a name that is no group, the entry's line says so.
 TEST_F(ConfigFilesTest, DefaultsEntriesNameAGroupsChoice) {
@@ -265,7 +291,7 @@ TEST_F(ConfigFilesTest, DefaultsEntriesNameAGroupsChoice) {
   EXPECT_EQ(user_error([] { Config::load("configs/experiments/no_obs.yaml"); }),
             "configs/policies/flow.yaml:1: defaults[0]: '../networks/equi_${obs}' needs a "
             "choice of the config group 'obs': give obs=NAME on the command line, or obs/NAME "
-            "in the experiment's defaults");
+            "in the defaults of the experiment or of a file it includes");
   EXPECT_EQ(Config::load("configs/experiments/no_obs.yaml", {"obs=state"})
                 .at("policy.encoder.type")
                 .as_string(),

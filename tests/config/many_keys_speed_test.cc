@@ -65,8 +65,9 @@ TEST(ManyKeysTest, AHugeMapIsComposedOverriddenAndRefusedByValidationQuickly) {
   EXPECT_NE(message.find("train.k0: unknown key"), std::string::npos) << message;
 
   c.mutable_root().mutable_find("train")->set("type", ConfigNode::from_string("a"));
-  c.apply_override("train.type=b");  // another type drops the other keys, in one pass
-  EXPECT_EQ(c.at("train").size(), 1u);
+  c.apply_override("train.type=b");  // another type keeps the other keys
+  EXPECT_EQ(c.at("train").size(), static_cast<size_t>(kManyKeys) + 1);
+  EXPECT_EQ(c.at("train.type").as_string(), "b");
   EXPECT_LT(seconds_since(start), kManyKeysSeconds);
   fs::remove_all(dir);
 }

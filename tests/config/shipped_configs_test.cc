@@ -144,5 +144,64 @@ TEST(ShippedConfigsTest, ObsImageGivesEveryPolicyItsImageEncoder) {
   }
 }
 
+// A user's file outside the tree reuses a shipped experiment and swaps its task: the
+// experiment's own group choices (obs/state, the policy) are its defaults, so `${obs}` resolves;
+// the task is merged once, the user's one; the command line still overrides every group.
+TEST(ShippedConfigsTest, AUsersFileReusesAnExperimentWithItsGroupDefaults) {
+  const fs::path dir = fs::temp_directory_path() / ("efflow_users_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "mine.yaml") << "defaults: [experiments/bullet_state, tasks/lift_d1]\n"
+                                      "name: mine\n";
+  const Config mine = Config::load((dir / "mine.yaml").string());
+  EXPECT_EQ(mine.at("task.type").as_string(), "lift");
+  EXPECT_EQ(mine.at("data.path").as_string(), "data/lift_d1.hdf5");
+  EXPECT_EQ(mine.at("policy.encoder.type").as_string(), "state_equi");
+  EXPECT_EQ(mine.at("name").as_string(), "mine");
+  // Only lift_d1 was merged, not bullet_state's stack_d1 under it.
+  for (const std::string& source : mine.sources()) {
+    EXPECT_EQ(source.find("stack_d1"), std::string::npos) << source;
+  }
+  if (!Registry::global().components().empty()) validate_experiment(mine, Registry::global());
+  const Config image =
+      Config::load((dir / "mine.yaml").string(), {"task=stack_d1", "obs=image", "policy=nonequi"});
+  EXPECT_EQ(image.at("task.type").as_string(), "stack");
+  EXPECT_EQ(image.at("policy.encoder.type").as_string(), "image_cnn");
+
+  // A sweep file there names the installed experiment by its config name, found on the same
+  // search path as a `defaults:` entry.
+  std::ofstream(dir / "sweep.yaml") << "experiment: experiments/toy_cfm\n"
+                                       "grid: {train: {seed: [0, 1]}}\n";
+  if (!Registry::global().components().empty()) {
+    const SweepSpec spec = load_sweep((dir / "sweep.yaml").string(), Registry::global());
+    EXPECT_EQ(fs::path(spec.experiment),
+              fs::path(EFFLOW_SOURCE_DIR "/configs/experiments/toy_cfm.yaml").lexically_normal());
+    EXPECT_EQ(spec.jobs.size(), 2u);
+  }
+  fs::remove_all(dir);
+}
+
+// Setting only a plugin block's type keeps its other keys and checks them against the new
+// plugin: those it declares are used, one it does not is refused by name and where it was set.
+TEST(ShippedConfigsTest, ATypeOverrideKeepsTheBlocksKeysForTheNewPlugin) {
+  const Registry& registry = Registry::global();
+  if (registry.components().empty()) GTEST_SKIP() << "no plugins built";
+  const std::string experiment = EFFLOW_SOURCE_DIR "/configs/experiments/bullet_state.yaml";
+  const Config plain = Config::load(experiment, {"policy=nonequi"});
+  const Config swapped =
+      Config::load(experiment, {"policy=nonequi", "policy.velocity_field.type=equi_unet1d"});
+  EXPECT_EQ(swapped.at("policy.velocity_field.type").as_string(), "equi_unet1d");
+  EXPECT_EQ(swapped.at("policy.velocity_field.down_dims").as_int_list(),
+            plain.at("policy.velocity_field.down_dims").as_int_list());
+  try {
+    validate_experiment(Config::load(experiment, {"policy.velocity_field.type=unet1d"}), registry);
+    ADD_FAILURE() << "equi_unet1d's group_order was accepted for unet1d";
+  } catch (const UserError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("policy.velocity_field.group_order: unknown key"), std::string::npos)
+        << what;
+    EXPECT_NE(what.find("configs/networks/equi_state.yaml"), std::string::npos) << what;
+  }
+}
+
 }  // namespace
 }  // namespace efflow
