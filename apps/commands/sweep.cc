@@ -1,8 +1,11 @@
 // `efflow sweep FILE|DIR [--backend local|slurm] [--jobs N] [--out DIR] [--dry-run]
 // [--retry-failed]`: expands a sweep file into its jobs (each validated first), writes or takes
 // up the sweep directory, and works through the pending jobs on local worker processes or
-// submits them as a Slurm job array. `efflow sweep status DIR` tells each job's state;
-// `efflow sweep run-job DIR --index I` runs one job (what the workers and array tasks run).
+// submits them as a Slurm job array. `efflow sweep --grid KEY=V1,V2 ... EXPERIMENT` is the same
+// over a grid given on the command line (a multirun): the grid becomes a sweep file's text in
+// memory (grid_sweep_yaml), so it is one code path and one sweep directory format. `efflow sweep
+// status DIR` tells each job's state; `efflow sweep run-job DIR --index I` runs one job (what the
+// workers and array tasks run).
 #include "efflow/train/sweep.h"
 
 #include <fcntl.h>
@@ -30,7 +33,8 @@ std::string self_executable() {
 }
 
 struct SweepArgs {
-  std::string target;
+  std::vector<std::string> targets;  // FILE|DIR, or with --grid the axes and the experiment
+  bool grid = false;
   std::string backend = "local";
   int jobs = 1;
   std::string out;
@@ -74,12 +78,32 @@ void run_sweep(const SweepArgs& args) {
   const Registry& registry = Registry::global();
   std::string dir;
   SweepSpec spec;
-  if (fs::is_directory(args.target)) {
-    if (!args.out.empty()) throw UserError("--out: the sweep directory is " + args.target);
-    dir = args.target;
+  std::vector<std::string> axes, named;
+  for (const std::string& t : args.targets) {
+    (args.grid && t.find('=') != std::string::npos ? axes : named).push_back(t);
+  }
+  if (named.size() != 1) {
+    throw UserError(args.grid ? "sweep --grid: give KEY=V1,V2 ... and one experiment config"
+                              : "sweep: give one sweep file or directory (a grid of KEY=V1,V2 "
+                                "over an experiment: --grid)");
+  }
+  const std::string& target = named.front();
+  if (args.grid) {
+    if (!fs::is_regular_file(target)) throw UserError(target + ": no such experiment config");
+    // Named after the experiment; the file it "is" sits in the sweep directory, where its text
+    // is written (sweep.yaml).
+    const std::string name = fs::path(target).stem().string() + "_grid";
+    const std::string out =
+        args.out.empty() ? (fs::path("runs") / "sweeps" / name).string() : args.out;
+    spec = load_sweep_text(grid_sweep_yaml(target, axes),
+                           (fs::path(out) / (name + ".yaml")).string(), registry);
+  }
+  if (!args.grid && fs::is_directory(target)) {
+    if (!args.out.empty()) throw UserError("--out: the sweep directory is " + target);
+    dir = target;
     spec = read_sweep_dir(dir);
   } else {
-    spec = load_sweep(args.target, registry);
+    if (!args.grid) spec = load_sweep(target, registry);
     dir = args.out.empty() ? (fs::path("runs") / "sweeps" / spec.name).string() : args.out;
     if (args.dry_run) {
       std::printf("sweep %s: %zu jobs, each validated; would write %s\n", spec.name.c_str(),
@@ -173,7 +197,12 @@ void setup_sweep(CLI::App& parent) {
   auto args = std::make_shared<SweepArgs>();
   CLI::App* cmd = parent.add_subcommand(
       "sweep", "Run a sweep file's grid of jobs locally or on Slurm (resumable)");
-  cmd->add_option("sweep", args->target, "Sweep file (YAML), or a sweep directory to take up");
+  cmd->add_option("sweep", args->targets,
+                  "Sweep file (YAML) or a sweep directory to take up; with --grid: KEY=V1,V2 "
+                  "... and an experiment config");
+  cmd->add_flag("--grid", args->grid,
+                "A grid over an experiment from the command line: efflow sweep --grid "
+                "policy=noacc,nonequi train.seed=0,1 EXPERIMENT.yaml");
   cmd->add_option("--backend", args->backend, "local (worker processes) or slurm (a job array)");
   add_int_option(cmd, "--jobs", args->jobs,
                  "Local: worker processes (threads per job: efflow --threads, else cores / N)", 1,
@@ -185,7 +214,7 @@ void setup_sweep(CLI::App& parent) {
   cmd->callback([cmd, args, global_threads] {
     if (global_threads->count() > 0) args->threads = global_threads->as<int>();
     if (cmd->get_subcommands().empty()) {
-      if (args->target.empty()) throw UserError("sweep: give a sweep file or directory");
+      if (args->targets.empty()) throw UserError("sweep: give a sweep file or directory");
       run_sweep(*args);
     }
   });

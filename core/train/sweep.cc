@@ -210,7 +210,15 @@ bool lock_held(const fs::path& lock) {
 
 SweepSpec load_sweep(const std::string& file, const Registry& registry) {
   if (!fs::is_regular_file(file)) throw UserError(file + ": no such sweep file");
-  const Config sweep = Config::load(file);
+  std::ifstream source(file);
+  std::stringstream text;
+  text << source.rdbuf();
+  return load_sweep_text(text.str(), file, registry);
+}
+
+SweepSpec load_sweep_text(const std::string& yaml, const std::string& file,
+                          const Registry& registry) {
+  const Config sweep = Config::parse(yaml, file);
   const ConfigNode& root = sweep.root();
   static const std::set<std::string> known = {"experiment", "overrides", "grid",
                                               "include",    "exclude",   "resources"};
@@ -224,12 +232,16 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
   SweepSpec spec;
   spec.file = fs::absolute(file).lexically_normal().string();
   spec.name = fs::path(file).stem().string();
+  spec.text = yaml;
+  // Found as a config's `defaults:` entry is ("../experiments/x.yaml" beside the sweep file,
+  // "experiments/x" also in the nearest configs/ folder, EFFLOW_CONFIG_PATH and efflow's own
+  // configs), so that a sweep file anywhere can name an installed experiment.
   const ConfigNode& experiment = root.at("experiment");
-  spec.experiment =
-      (fs::path(spec.file).parent_path() / experiment.as_string()).lexically_normal().string();
-  if (!fs::is_regular_file(spec.experiment)) {
-    experiment.fail("no experiment file " + spec.experiment);
+  if (!experiment.is_scalar() || experiment.as_string().empty()) {
+    experiment.fail("expected the experiment config's path or name");
   }
+  spec.experiment =
+      fs::absolute(find_config_file(experiment, spec.file)).lexically_normal().string();
   const auto fixed = root.find("overrides") ? read_assignments(root.at("overrides"))
                                             : std::vector<std::pair<std::string, std::string>>{};
   if (const ConfigNode* r = root.find("resources")) spec.resources = read_resources(*r);
@@ -310,6 +322,79 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
     spec.jobs.push_back(std::move(job));
   }
   return spec;
+}
+
+namespace {
+
+// "a,b,[1, 2],{x: 1}" -> "a", "b", "[1, 2]", "{x: 1}": commas inside brackets, braces or quotes
+// belong to a value.
+std::vector<std::string> split_values(const std::string& text) {
+  std::vector<std::string> values(1);
+  int depth = 0;
+  char quote = 0;
+  for (char c : text) {
+    if (quote) {
+      if (c == quote) quote = 0;
+    } else if (c == '"' || c == '\'') {
+      quote = c;
+    } else if (c == '[' || c == '{') {
+      ++depth;
+    } else if (c == ']' || c == '}') {
+      --depth;
+    } else if (c == ',' && depth == 0) {
+      values.emplace_back();
+      continue;
+    }
+    values.back() += c;
+  }
+  return values;
+}
+
+}  // namespace
+
+std::string grid_sweep_yaml(const std::string& experiment, const std::vector<std::string>& axes) {
+  if (axes.empty()) throw UserError("--grid: expected KEY=V1,V2,... (e.g. train.seed=0,1)");
+  // Nested as in a sweep file (train.seed -> train: {seed: [...]}), each key once, in order.
+  ConfigNode grid = ConfigNode::map();
+  for (const std::string& axis : axes) {
+    const size_t equals = axis.find('=');
+    const std::string key = axis.substr(0, equals);
+    if (equals == std::string::npos || equals == 0 || equals + 1 == axis.size()) {
+      throw UserError("--grid: '" + axis + "': expected KEY=V1,V2,... (e.g. train.seed=0,1)");
+    }
+    ConfigNode* node = &grid;
+    std::vector<std::string> parts;
+    std::stringstream stream(key);
+    for (std::string part; std::getline(stream, part, '.');) parts.push_back(part);
+    if (key.back() == '.') parts.push_back("");
+    for (size_t i = 0; i < parts.size(); ++i) {
+      if (parts[i].empty()) throw UserError("--grid: '" + axis + "': empty part in '" + key + "'");
+      ConfigNode* child = node->mutable_find(parts[i]);
+      if (i + 1 == parts.size()) {
+        if (child != nullptr) throw UserError("--grid: '" + key + "' is given twice");
+        break;
+      }
+      if (child == nullptr) child = &node->set(parts[i], ConfigNode::map());
+      if (!child->is_map()) {
+        throw UserError("--grid: '" + key + "': " + child->path() + " is already a grid key");
+      }
+      node = child;
+    }
+    // The values as YAML, read as a sweep file's list is: `0,1` are ints, `[16, 32]` a list.
+    std::string list = "[";
+    for (const std::string& v : split_values(axis.substr(equals + 1))) {
+      if (v.empty()) throw UserError("--grid: '" + axis + "': an empty value");
+      list += (list.size() > 1 ? ", " : "") + v;
+    }
+    const Config values = Config::parse("values: " + list + "]", "--grid '" + axis + "'");
+    node->set(parts.back(), values.at("values"));
+  }
+  ConfigNode root = ConfigNode::map();
+  root.set("experiment",
+           ConfigNode::from_string(fs::absolute(experiment).lexically_normal().string()));
+  root.set("grid", grid);
+  return "# efflow sweep --grid: the grid of the command line over one experiment\n" +
+         config_node_to_yaml(root);
 }
 
 bool is_sweep_dir(const std::string& dir) { return fs::is_regular_file(manifest_path(dir)); }
@@ -447,10 +532,14 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
     fs::create_directories(fs::path(dir) / sub, ec);
     if (ec) throw UserError(dir + ": cannot create the sweep directory: " + ec.message());
   }
-  std::ifstream source(spec.file);
-  std::stringstream text;
-  text << source.rdbuf();
-  write_file_atomically(fs::path(dir) / "sweep.yaml", text.str());
+  std::string text = spec.text;
+  if (text.empty()) {  // a spec made in code, not read from YAML
+    std::ifstream source(spec.file);
+    std::stringstream file_text;
+    file_text << source.rdbuf();
+    text = file_text.str();
+  }
+  write_file_atomically(fs::path(dir) / "sweep.yaml", text);
   write_file_atomically(manifest_path(dir), manifest_json(result).dump(2) + "\n");
   return result;
 }

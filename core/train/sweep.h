@@ -2,7 +2,7 @@
 // local process pool, a Slurm job array) works through, one `efflow sweep run-job` per job.
 //
 // A sweep file (configs/sweeps/<name>.yaml):
-//   experiment: ../experiments/bullet_state.yaml   # relative to the sweep file
+//   experiment: ../experiments/bullet_state.yaml   # found as a `defaults:` entry is
 //   overrides: {train: {steps: 4000}}               # every job (optional)
 //   grid:                                           # the product, first key slowest
 //     policy: [efficientflow, noacc]                # config groups or config paths,
@@ -46,6 +46,7 @@ struct SweepSpec {
   std::string file;        // the sweep file (absolute)
   std::string name;        // its stem
   std::string experiment;  // absolute path of the base experiment
+  std::string text;        // the sweep file's YAML (written to the sweep directory)
   std::vector<SweepJob> jobs;
   SweepResources resources;
 };
@@ -53,6 +54,16 @@ struct SweepSpec {
 // Reads a sweep file and expands its grid; every job's config is resolved and validated (the
 // first bad one fails naming the job and the key) before anything is written.
 EFFLOW_EXPORT SweepSpec load_sweep(const std::string& file, const Registry& registry);
+// The same from the YAML text of a sweep file; `file` is where it is (or would be): it names the
+// sweep and is the folder relative experiment paths start from.
+EFFLOW_EXPORT SweepSpec load_sweep_text(const std::string& yaml, const std::string& file,
+                                        const Registry& registry);
+// The sweep file of `efflow sweep --grid KEY=V1,V2 ... EXPERIMENT`: the experiment and a grid of
+// the given keys (dotted as in overrides, values YAML as in a sweep file, split at commas
+// outside brackets), so that a grid from the command line goes through load_sweep_text and
+// writes the same sweep directory a sweep file does. UserError naming a malformed axis.
+EFFLOW_EXPORT std::string grid_sweep_yaml(const std::string& experiment,
+                                          const std::vector<std::string>& axes);
 
 // Creates the sweep directory or takes up an existing one. When `dir` already holds a
 // manifest, its jobs must all still be in `spec` with the same resolved configs; jobs new in
