@@ -300,6 +300,53 @@ TEST_F(SweepTest, LocalBackendRunsResumesAndSkipsFinishedJobs) {
       << slurp(dir_ / "status.log");
 }
 
+// A grid from the command line over an experiment (a multirun) is a sweep file made in memory:
+// --dry-run lists its jobs and writes nothing; a run writes the sweep directory a sweep file
+// with the same grid would (the same jobs, overrides and config hashes), which `efflow sweep
+// DIR` and the same command take up again.
+TEST_F(SweepTest, AGridFromTheCommandLineIsASweepOfTheExperiment) {
+  const std::string out = (dir_ / "grid").string();
+  ASSERT_EQ(wait_for(spawn({"sweep", "--grid", "policy.objective.type=cfm,fabo", "train.seed=0,1",
+                            kToyCfm, "--out", out, "--dry-run"},
+                           dir_ / "dry.log")),
+            0)
+      << slurp(dir_ / "dry.log");
+  const std::string dry = slurp(dir_ / "dry.log");
+  EXPECT_NE(dry.find("sweep toy_cfm_grid: 4 jobs, each validated"), std::string::npos) << dry;
+  EXPECT_NE(dry.find("003_objective=fabo_seed=1: policy.objective.type=fabo train.seed=1"),
+            std::string::npos)
+      << dry;
+  EXPECT_FALSE(fs::exists(out));
+  // Malformed axes are one line naming them, exit code 2.
+  EXPECT_EQ(wait_for(spawn({"sweep", "--grid", "train.seed=0,,1", kToyCfm}, dir_ / "bad.log")), 2);
+  EXPECT_NE(slurp(dir_ / "bad.log").find("--grid: 'train.seed=0,,1': an empty value"),
+            std::string::npos)
+      << slurp(dir_ / "bad.log");
+  EXPECT_EQ(wait_for(spawn({"sweep", "--grid", "train.seed=0,1"}, dir_ / "none.log")), 2);
+
+  const std::vector<std::string> grid = {
+      "sweep", "--grid", "train.seed=0,1", "train.steps=20", "eval.samples=200", kToyCfm,
+      "--out", out};
+  ASSERT_EQ(wait_for(spawn(grid, dir_ / "run.log")), 0) << slurp(dir_ / "run.log");
+  const SweepSpec written = read_sweep_dir(out);
+  const SweepSpec from_file = load_sweep(
+      sweep_file("same", "grid: {train: {seed: [0, 1], steps: [20]}, eval: {samples: [200]}}\n"),
+      Registry::global());
+  ASSERT_EQ(written.jobs.size(), 2u);
+  ASSERT_EQ(from_file.jobs.size(), 2u);
+  for (size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(written.jobs[i].name, from_file.jobs[i].name);
+    EXPECT_EQ(written.jobs[i].overrides, from_file.jobs[i].overrides);
+    EXPECT_EQ(written.jobs[i].config_hash, from_file.jobs[i].config_hash);
+    EXPECT_EQ(job_state(out, written.jobs[i]), JobState::kDone) << written.jobs[i].name;
+  }
+  EXPECT_EQ(written.experiment, kToyCfm);
+  EXPECT_NE(slurp(fs::path(out) / "sweep.yaml").find("grid:"), std::string::npos);
+  EXPECT_EQ(wait_for(spawn(grid, dir_ / "again.log")), 0) << slurp(dir_ / "again.log");
+  EXPECT_NE(slurp(dir_ / "again.log").find("2 done, 0 to run"), std::string::npos)
+      << slurp(dir_ / "again.log");
+}
+
 TEST_F(SweepTest, AFailedJobStaysFailedUntilRetried) {
   // lr 1e30 diverges at once: a run-time failure that validation cannot see.
   const std::string file = sweep_file("failing",
