@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package efflow needs to build, test and benchmark (slurm-wlm and munge:
 # the one-node cluster of scripts/local-slurm.sh that the Slurm sweep tests run on; python3 and
-# numpy: the runtime's Python binding and its test; ccache: rebuilds from its cache).
+# numpy: the runtime's Python binding and its test; ccache: rebuilds from its cache; chromium:
+# the headless browser that renders `efflow report`'s report.html in its test).
 # One list, used by README.md and .ci/run alike. Pass --with-peers to also install
 # python3-torch and python3-h5py (only for benchmarks and regenerating test fixtures).
 set -euo pipefail
@@ -13,6 +14,7 @@ build_packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   slurm-wlm slurm-client munge
   python3 python3-numpy
+  chromium
 )
 peer_packages=(python3-torch python3-h5py python3-numpy)
 

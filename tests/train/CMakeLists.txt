@@ -29,3 +29,6 @@ add_dependencies(train_diagnostics_test objective_cfm sampler_euler)
 efflow_add_test(disk_full_test disk_full_test.cc LABELS process)
 add_dependencies(disk_full_test efflow lift field_unet1d encoder_state_mlp objective_fabo
                  sampler_euler)
+# report.html rendered by headless chromium (a separate program: a browser, not efflow).
+efflow_add_test(report_browser_test report_browser_test.cc LABELS process)
+target_link_libraries(report_browser_test PRIVATE ${OpenCV_LIBS})
