@@ -55,9 +55,9 @@ void run_report(ReportArgs& args) {
     }
     s = write_runs_report(args.dirs, args.out, args.options);
   }
-  std::printf("%s (%d cells, %d incomplete; %zu figures in %s)\n", s.markdown.c_str(), s.cells,
-              s.incomplete_cells, s.figures.size(),
-              std::filesystem::path(s.markdown).parent_path().c_str());
+  std::printf("%s (%d cells, %d incomplete; %zu figures in %s; one page: %s)\n", s.markdown.c_str(),
+              s.cells, s.incomplete_cells, s.figures.size(),
+              std::filesystem::path(s.markdown).parent_path().c_str(), s.html.c_str());
 }
 
 void setup_report(CLI::App& parent) {
