@@ -46,8 +46,8 @@ std::string tick_text(double v) {
 // The corner of the axes (in window fractions) that covers the fewest of `points`: where the
 // legend hides the least data. Preference on ties: top right, top left, bottom right, bottom
 // left.
-PLINT emptiest_corner(const std::vector<std::array<double, 2>>& points, double width,
-                      double height) {
+std::pair<PLINT, size_t> emptiest_corner(const std::vector<std::array<double, 2>>& points,
+                                         double width, double height) {
   const PLINT corners[4] = {PL_POSITION_TOP | PL_POSITION_RIGHT, PL_POSITION_TOP | PL_POSITION_LEFT,
                             PL_POSITION_BOTTOM | PL_POSITION_RIGHT,
                             PL_POSITION_BOTTOM | PL_POSITION_LEFT};
@@ -63,7 +63,7 @@ PLINT emptiest_corner(const std::vector<std::array<double, 2>>& points, double w
     }
     if (count < best_count) best = c, best_count = count;
   }
-  return corners[best];
+  return {corners[best], best_count};
 }
 
 // An axis' ticks in window coordinates (log10 of the value on a log axis) and their labels.
@@ -230,12 +230,62 @@ void Figure::write(const std::string& path, int width, int height) const {
   const double text_scale =
       entries > 8 ? std::max(0.45, kLegendTextScale * 8.0 / static_cast<double>(entries))
                   : kLegendTextScale;
+  // Rows measured on the cairo driver's output: about 30 pixels at the default scale, 0.068 of
+  // a 600-pixel figure's axes.
   const double legend_height =
-      0.03 + 0.055 * text_scale / kLegendTextScale * static_cast<double>(entries);
-  // Bars fill the axes from below, so no corner is free: the legend gets room above them.
+      0.04 + 0.068 * text_scale / kLegendTextScale * static_cast<double>(entries);
+  std::vector<std::string> legend_text;
+  for (size_t i = 0; i < bar_names_.size() && bar_chart; ++i) {
+    legend_text.push_back(
+        shorten_label(std::to_string(i + 1) + ": " + bar_names_[i], kLegendChars));
+  }
+  for (const PlotSeries& series : series_) {
+    legend_text.push_back(shorten_label(series.name, kLegendChars));
+  }
+  size_t longest = 0;
+  for (const std::string& t : legend_text) longest = std::max(longest, t.size());
+  const double legend_width =
+      0.1 + 0.0105 * text_scale / kLegendTextScale * static_cast<double>(longest);
+  // Where the data is (window coordinates; lines sampled between their points), for the
+  // legend's corner.
+  std::vector<std::array<double, 2>> data;
+  for (size_t i = 0; i < bar_values_.size(); ++i) {
+    for (double f = 0; f <= 1.0; f += 0.1) {
+      for (double dx : {-0.35, 0.0, 0.35}) {
+        data.push_back(
+            {static_cast<double>(i) + dx, bar_base + f * (ty(bar_values_[i]) - bar_base)});
+      }
+    }
+  }
+  for (const PlotSeries& series : series_) {
+    std::vector<std::array<double, 2>> points;
+    for (size_t i = 0; i < series.x.size(); ++i) {
+      if (!(log_x_ && series.x[i] <= 0)) points.push_back({tx(series.x[i]), ty(series.y[i])});
+    }
+    for (size_t i = 0; i < points.size(); ++i) {
+      data.push_back(points[i]);
+      for (double f = 0.1; f < 1.0 && series.line && i + 1 < points.size(); f += 0.1) {
+        data.push_back({points[i][0] + f * (points[i + 1][0] - points[i][0]),
+                        points[i][1] + f * (points[i + 1][1] - points[i][1])});
+      }
+    }
+  }
   const double wy_lo = bar_chart ? y_lo : y_lo - y_pad;
-  const double wy_hi =
-      bar_chart ? y_lo + (y_hi + y_pad - y_lo) / std::max(0.4, 1 - legend_height) : y_hi + y_pad;
+  double wy_hi = y_hi + y_pad;
+  auto legend_corner = [&] {
+    std::vector<std::array<double, 2>> fractions;
+    for (const auto& [x, y] : data) {
+      fractions.push_back({(x - wx_lo) / (wx_hi - wx_lo), (y - wy_lo) / (wy_hi - wy_lo)});
+    }
+    return emptiest_corner(fractions, legend_width, legend_height);
+  };
+  auto [corner, covered] = legend_corner();
+  // Bars fill the axes from below, and lines may pass through every corner: then the legend
+  // gets room above the data (not on a fixed range such as a success rate's 0..1).
+  if (!legend_text.empty() && covered > 0 && (bar_chart || !fixed_y_ || log_y)) {
+    wy_hi = wy_lo + (wy_hi - wy_lo) / std::max(0.4, 1 - legend_height);
+    corner = legend_corner().first;
+  }
 
   plsdev("pngcairo");
   plsfnam(path.c_str());
@@ -261,7 +311,7 @@ void Figure::write(const std::string& path, int width, int height) const {
   // Pixels at PLplot's default text size in the cairo driver: a digit about 10.5 wide, a line
   // of text about 15 high (what `disp` of plmtex counts in).
   constexpr double kDigitPx = 10.5, kLinePx = 15.0;
-  const double left_px = 0.8 * kLinePx + static_cast<double>(y_chars) * kDigitPx + 2.2 * kLinePx;
+  const double left_px = 0.8 * kLinePx + static_cast<double>(y_chars) * kDigitPx + 2.8 * kLinePx;
 
   plinit();
   pladv(0);
@@ -291,17 +341,15 @@ void Figure::write(const std::string& path, int width, int height) const {
   const std::string x_label = x_label_ + (custom_x ? " (log scale)" : "");
   const std::string y_label = y_label_ + (log_y ? " (log scale)" : "");
   plmtex("b", 3.4, 0.5, 0.5, x_label.c_str());
-  plmtex("l", 0.8 + static_cast<double>(y_chars) * kDigitPx / kLinePx + 1.0, 0.5, 0.5,
+  // `disp` counts to the title's baseline, and its letters reach a line towards the axis.
+  plmtex("l", 0.8 + static_cast<double>(y_chars) * kDigitPx / kLinePx + 1.7, 0.5, 0.5,
          y_label.c_str());
   // The title shrinks when long, so that it stays on the image.
-  const double title_scale = std::min(1.1, 80.0 / std::max<double>(40, title_.size()));
+  const double title_scale = std::min(1.05, 70.0 / std::max<double>(40, title_.size()));
   plschr(0, title_scale);
   plmtex("t", 1.6, 0.5, 0.5, title_.c_str());
   plschr(0, 1.0);
 
-  // Where the data is, in window fractions, for the legend's corner.
-  std::vector<std::array<double, 2>> occupied;
-  std::vector<std::string> legend_text;
   if (bar_chart) {
     for (size_t i = 0; i < bar_values_.size(); ++i) {
       const double x = static_cast<double>(i), w = 0.35, v = ty(bar_values_[i]);
@@ -317,11 +365,6 @@ void Figure::write(const std::string& path, int width, int height) const {
       }
       // Numbers under the bars; the names are in the legend.
       plmtex("b", 1.3, frac_x(x), 0.5, std::to_string(i + 1).c_str());
-      for (double f = 0; f <= 1.0; f += 0.1) {
-        occupied.push_back({frac_x(x), frac_y(bar_base + f * (ty(bar_values_[i]) - bar_base))});
-      }
-      legend_text.push_back(
-          shorten_label(std::to_string(i + 1) + ": " + bar_names_[i], kLegendChars));
     }
   }
   for (size_t k = 0; k < series_.size(); ++k) {
@@ -332,15 +375,6 @@ void Figure::write(const std::string& path, int width, int height) const {
       x.push_back(tx(s.x[i]));
       y.push_back(ty(s.y[i]));
       if (!s.low.empty()) lo.push_back(ty(s.low[i])), hi.push_back(ty(s.high[i]));
-    }
-    for (size_t i = 0; i < x.size(); ++i) {
-      occupied.push_back({frac_x(x[i]), frac_y(y[i])});
-      if (s.line && i + 1 < x.size()) {
-        for (double f = 0.1; f < 1.0; f += 0.1) {
-          occupied.push_back(
-              {frac_x(x[i] + f * (x[i + 1] - x[i])), frac_y(y[i] + f * (y[i + 1] - y[i]))});
-        }
-      }
     }
     const int colour = series_colour(k);
     if (!lo.empty() && x.size() > 1) {
@@ -368,17 +402,11 @@ void Figure::write(const std::string& path, int width, int height) const {
       plptex(x[i], y[i], 1, 0, x[i] > middle ? 1.1 : -0.1, s.point_labels[i].c_str());
     }
     plschr(0, 1.0);
-    legend_text.push_back(shorten_label(s.name, kLegendChars));
   }
 
   // The legend, inside the axes on a white ground, in the corner that hides the least data.
   const size_t n = legend_text.size();
   if (n > 0) {
-    size_t longest = 0;
-    for (const std::string& t : legend_text) longest = std::max(longest, t.size());
-    const double legend_width =
-        0.1 + 0.0105 * text_scale / kLegendTextScale * static_cast<double>(longest);
-    const PLINT corner = emptiest_corner(occupied, legend_width, legend_height);
     std::vector<PLINT> opt(n), text_colours(n, 1), colours(n), patterns(n, 0), styles(n, 1),
         numbers(n, 1);
     std::vector<PLFLT> box_scales(n, 0.8), widths(n, 2.0), symbol_scales(n, 1.6),
@@ -395,10 +423,11 @@ void Figure::write(const std::string& path, int width, int height) const {
     plschr(0, 1.0);
     pllegend(&legend_w, &legend_h, PL_LEGEND_BACKGROUND | PL_LEGEND_BOUNDING_BOX,
              PL_POSITION_INSIDE | PL_POSITION_VIEWPORT | corner, 0.015, 0.02, 0.05, 0, 1, 1, 0, 0,
-             static_cast<PLINT>(n), opt.data(), 1.0, text_scale, 2.0, 0.0, text_colours.data(),
-             text.data(), colours.data(), patterns.data(), box_scales.data(), box_widths.data(),
-             colours.data(), styles.data(), widths.data(), colours.data(), symbol_scales.data(),
-             numbers.data(), symbols.data());
+             static_cast<PLINT>(n), opt.data(), 1.0, text_scale,
+             2.0 * text_scale / kLegendTextScale, 0.0, text_colours.data(), text.data(),
+             colours.data(), patterns.data(), box_scales.data(), box_widths.data(), colours.data(),
+             styles.data(), widths.data(), colours.data(), symbol_scales.data(), numbers.data(),
+             symbols.data());
   }
   plend();
   if (!std::filesystem::exists(path)) throw UserError(path + ": PLplot did not write the figure");

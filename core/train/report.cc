@@ -890,6 +890,41 @@ void write_toy_section(ReportWriter& w, const std::vector<Cell>& cells) {
   w.figure(velocity, "toy_velocity_change", "toy_velocity_change");
 }
 
+// One term's curves for the cells of `task` ("" = every cell); none when no cell logged it.
+void write_loss_figure(ReportWriter& w, const std::vector<Cell>& cells, const std::string& term,
+                       const std::string& task) {
+  const std::string where = task.empty() ? "" : " (" + task + ")";
+  Figure f(w.title("Training term '" + term + "'" + where), "training step",
+           term + " (mean ± std over seeds)");
+  f.log_y();
+  bool any = false;
+  for (const Cell& c : cells) {
+    if (!task.empty() && cell_value(c, "task") != task) continue;
+    std::map<int64_t, std::vector<double>> at;
+    for (const RunData& r : c.runs) {
+      const auto it = r.terms.find(term);
+      if (it == r.terms.end()) continue;
+      for (const auto& [step, value] : it->second) {
+        if (std::isfinite(value)) at[step].push_back(value);
+      }
+    }
+    if (at.empty()) continue;
+    PlotSeries line{legend_name(c, task), {}, {}, {}, {}, true, {}};
+    for (const auto& [step, values] : at) {
+      const Stat st = stat_of(values);
+      line.x.push_back(static_cast<double>(step));
+      line.y.push_back(st.mean);
+      line.low.push_back(st.mean - spread(st));
+      line.high.push_back(st.mean + spread(st));
+    }
+    f.add(line);
+    any = true;
+  }
+  if (!any) return;
+  const std::string suffix = task.empty() ? "" : "_" + slug(task);
+  w.figure(f, "loss_" + slug(term) + suffix, "loss curve: " + term + where);
+}
+
 // Loss curves: one figure per logged term (every numeric key of the loss lines, and of lines
 // of their own such as a validation loss), a line per cell: the mean over its seeds at each
 // logged step with a band of +- one std, on a log axis (the terms fall by decades).
@@ -908,31 +943,18 @@ void write_loss_curves(ReportWriter& w, const std::vector<Cell>& cells) {
   w.md << "\n## Loss curves\n\nEach logged term of metrics.jsonl over training: mean over a cell's "
           "seeds at each logged step, the band ± one std; log axis where every value is "
           "positive.\n";
-  for (const std::string& term : terms) {
-    Figure f(w.title("Training term '" + term + "'"), "training step",
-             term + " (mean ± std over seeds)");
-    f.log_y();
-    for (const Cell& c : cells) {
-      std::map<int64_t, std::vector<double>> at;
-      for (const RunData& r : c.runs) {
-        const auto it = r.terms.find(term);
-        if (it == r.terms.end()) continue;
-        for (const auto& [step, value] : it->second) {
-          if (std::isfinite(value)) at[step].push_back(value);
-        }
-      }
-      if (at.empty()) continue;
-      PlotSeries line{c.name, {}, {}, {}, {}, true, {}};
-      for (const auto& [step, values] : at) {
-        const Stat st = stat_of(values);
-        line.x.push_back(static_cast<double>(step));
-        line.y.push_back(st.mean);
-        line.low.push_back(st.mean - spread(st));
-        line.high.push_back(st.mean + spread(st));
-      }
-      f.add(line);
+  // One figure per task when the cells have tasks, as for the success figures: the terms of
+  // different tasks are not on one scale, and a legend of every cell would not fit.
+  std::vector<std::string> tasks;
+  for (const Cell& c : cells) {
+    const std::string t = cell_value(c, "task");
+    if (!t.empty() && std::find(tasks.begin(), tasks.end(), t) == tasks.end()) tasks.push_back(t);
+  }
+  if (tasks.empty()) tasks.push_back("");
+  for (const std::string& task : tasks) {
+    for (const std::string& term : terms) {
+      write_loss_figure(w, cells, term, task);
     }
-    w.figure(f, "loss_" + slug(term), "loss curve: " + term);
   }
 }
 

@@ -136,7 +136,7 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   // Then the loss curves: the one term these runs logged.
   ASSERT_EQ(s.figures.size(), 5u);
   EXPECT_EQ(fs::path(s.figures[3]).filename(), "velocity_change_x.png");
-  EXPECT_EQ(fs::path(s.figures[4]).filename(), "loss_loss.png");
+  EXPECT_EQ(fs::path(s.figures[4]).filename(), "loss_loss_x.png");  // per task, as the others
   for (const std::string& f : s.figures) {
     EXPECT_GT(fs::file_size(f), 1000u) << f;
     EXPECT_NE(md.find(fs::path(f).filename().string()), std::string::npos) << f;
