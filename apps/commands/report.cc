@@ -1,6 +1,7 @@
 // `efflow report SWEEP_DIR [--out DIR]` or `efflow report RUN_DIR... --out DIR`: the tables
-// (Markdown, CSV, LaTeX) and figures (PNG) of a sweep, or of training runs grouped by their
-// configs, from the runs' metrics; incomplete cells are marked, not averaged silently.
+// (Markdown, CSV, LaTeX) and figures (PNG; loss curves of every logged term included) of a
+// sweep, or of training runs grouped by their configs, from the runs' metrics, and report.html,
+// all of it as one page; incomplete cells are marked, not averaged silently.
 //   --threshold X        time to success >= X (default 0.9)
 //   --loss-below T=X     also the first step each loss term T fell below X (repeatable)
 //   --ignore KEY         run directories: a config key left out when grouping (repeatable)
@@ -62,8 +63,8 @@ void run_report(ReportArgs& args) {
 
 void setup_report(CLI::App& parent) {
   auto args = std::make_shared<ReportArgs>();
-  CLI::App* cmd =
-      parent.add_subcommand("report", "Tables and figures of a sweep directory or of runs");
+  CLI::App* cmd = parent.add_subcommand(
+      "report", "Tables and figures (report.md, report.html) of a sweep directory or of runs");
   cmd->add_option("dirs", args->dirs, "A sweep directory, or training run directories")->required();
   cmd->add_option("--out", args->out,
                   "Report folder (default SWEEP_DIR/report; required for run directories)");

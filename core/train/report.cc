@@ -460,7 +460,7 @@ std::string slug(const std::string& text) {
 std::string legend_name(const Cell& c, const std::string& task) {
   if (task.empty()) return c.name;
   const std::string text = labels_text(c.labels, "task");
-  return text.empty() ? "all" : text;
+  return text.empty() ? "all runs" : text;
 }
 
 // The standard deviation as a band's half width (0 for a single seed).
