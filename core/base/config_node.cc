@@ -277,19 +277,6 @@ bool ConfigNode::erase(const std::string& key) {
   return true;
 }
 
-void ConfigNode::keep_only(const std::string& key) {
-  std::vector<std::string> keys;
-  std::vector<ConfigNode> children;
-  for (size_t i = 0; i < keys_.size(); ++i) {
-    if (keys_[i] != key) continue;
-    keys.push_back(std::move(keys_[i]));
-    children.push_back(std::move(children_[i]));
-  }
-  keys_ = std::move(keys);
-  children_ = std::move(children);
-  reindex();
-}
-
 void ConfigNode::push_back(ConfigNode value) {
   if (is_null()) kind_ = Kind::kList;
   EFFLOW_CHECK(is_list()) << "push_back on a " << kind_name(kind_) << " at '" << path_ << "'";

@@ -104,8 +104,6 @@ class EFFLOW_EXPORT ConfigNode {
   // Adds a key the map does not have yet (callers check), keeping index_ in step.
   ConfigNode& append(const std::string& key, ConfigNode value);
   void reindex();
-  // Drops every key but `key` in one pass (erase() per key would be quadratic).
-  void keep_only(const std::string& key);
 
   Kind kind_ = Kind::kNull;
   std::string text_;
