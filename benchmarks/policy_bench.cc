@@ -160,7 +160,8 @@ int run(int argc, char** argv) {
   // The run's experiment with the checkpoint's weights (each measurement builds its own).
   auto trained_experiment = [&] {
     Experiment e = build_experiment(config, registry, 0);
-    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, e.policy->network());
+    load_policy_weights(run_checkpoint_path(run_dir, checkpoint), config, registry,
+                        e.policy->network());
     return e;
   };
   if (equivariance) {

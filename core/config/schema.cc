@@ -148,6 +148,19 @@ PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
   return choice;
 }
 
+void fill_plugin_defaults(const Registry& registry, const std::string& kind, ConfigNode& block,
+                          const std::vector<std::string>& other_keys) {
+  std::vector<std::string> skipped = other_keys;
+  skipped.push_back("type");
+  const std::string& type = plugin_type(block, kind);
+  const PluginComponent& component = registry.find(kind, type, block.at("type").where());
+  const Params params = section_params(block, component.entry->params, skipped);
+  for (const ParamSpec& spec : component.entry->params) {
+    if (!block.has(spec.name))
+      block.set(spec.name, ConfigNode::from_param(params.values().at(spec.name)));
+  }
+}
+
 namespace {
 
 bool is_key_path(const std::string& text) {
@@ -335,6 +348,28 @@ Params ConfigSchema::params(const ConfigNode& node) const {
   Params params = section_params(node, fields_, not_fields);
   run_checks(node, params);
   return params;
+}
+
+void ConfigSchema::fill_defaults(ConfigNode& node, const Registry& registry,
+                                 const std::vector<std::string>& keep_absent) const {
+  if (node.is_null()) node = ConfigNode::map();
+  EFFLOW_CHECK(node.is_map()) << node.where() << ": fill_defaults of a " << node.describe();
+  const Params p = params(node);
+  for (const ParamSpec& spec : fields_) {
+    if (!node.has(spec.name)) node.set(spec.name, ConfigNode::from_param(p.values().at(spec.name)));
+  }
+  for (const auto& [key, schema] : sections_) {
+    ConfigNode* child = node.mutable_find(key);
+    if (child == nullptr) {
+      if (std::find(keep_absent.begin(), keep_absent.end(), key) != keep_absent.end()) continue;
+      child = &node.set(key, ConfigNode::map());
+    }
+    schema.fill_defaults(*child, registry);
+  }
+  for (const auto& [key, slot] : plugins_) {
+    ConfigNode* block = node.mutable_find(key);
+    if (block != nullptr && !block->is_null()) fill_plugin_defaults(registry, slot.kind, *block);
+  }
 }
 
 ConfigSchema& experiment_schema() {

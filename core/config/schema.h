@@ -42,6 +42,13 @@ struct PluginChoice {
 };
 EFFLOW_EXPORT PluginChoice resolve_plugin(const Registry& registry, const std::string& kind,
                                           const ConfigNode& block);
+// Adds to a plugin block every parameter its plugin declares and the block leaves out, at its
+// default (after the block's own keys), so that a saved config says what the run used even
+// when a plugin's defaults change later. Keys in `other_keys` are the caller's (e.g. a task's
+// `variant`). Validates the block as resolve_plugin does.
+EFFLOW_EXPORT void fill_plugin_defaults(const Registry& registry, const std::string& kind,
+                                        ConfigNode& block,
+                                        const std::vector<std::string>& other_keys = {});
 
 // Rethrows a UserError raised on behalf of `block` (a plugin's factory or build(), options read
 // from a section) as a ConfigError naming where it comes from: "<file>:<line>: <path>: <message>".
@@ -114,6 +121,14 @@ class EFFLOW_EXPORT ConfigSchema {
   void validate(const ConfigNode& node, const Registry* registry, bool partial = false) const;
   // The typed fields of `node` with defaults filled in (sections and plugin blocks skipped).
   Params params(const ConfigNode& node) const;
+  // Writes into `node` (a map; null becomes one) every field it leaves out at its default and
+  // the defaults of the plugin blocks it has (fill_plugin_defaults); sections it has are filled
+  // likewise, and absent ones are added filled unless listed in `keep_absent` (top-level keys
+  // only: e.g. `data`, which a toy experiment must not have). A plugin block that is absent
+  // stays absent (its absence means something: the objective's default sampler). `node` must
+  // have passed validate().
+  void fill_defaults(ConfigNode& node, const Registry& registry,
+                     const std::vector<std::string>& keep_absent = {}) const;
 
   const std::string& doc() const { return doc_; }
   const std::vector<ParamSpec>& fields() const { return fields_; }

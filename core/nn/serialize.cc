@@ -345,6 +345,8 @@ bool Archive::has_attribute(const std::string& key) const {
   return attributes_.count(normalize_path(key)) > 0;
 }
 
+void Archive::erase_attribute(const std::string& key) { attributes_.erase(normalize_path(key)); }
+
 namespace {
 const Archive::Attribute& find_attribute(const std::map<std::string, Archive::Attribute>& map,
                                          const Archive& archive, const std::string& key) {

@@ -42,6 +42,8 @@ class EFFLOW_EXPORT Archive {
   // key: "group/name" sets attribute `name` on group `group` ("name" alone: on the root).
   void set_attribute(const std::string& key, Attribute value);
   bool has_attribute(const std::string& key) const;
+  // Removes the attribute (none there: nothing happens); files of older versions lack some.
+  void erase_attribute(const std::string& key);
   // Throws UserError naming the file and key when absent or of another type.
   int64_t int_attribute(const std::string& key) const;
   double double_attribute(const std::string& key) const;  // ints convert

@@ -160,7 +160,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
                     "' is evaluated by rollouts (efflow eval RUN_DIR --episodes N)");
   }
-  load_policy_weights(checkpoint, config, e.policy->network(), options.use_ema);
+  load_policy_weights(checkpoint, config, registry, e.policy->network(), options.use_ema);
   const Policy& policy = *e.policy;
   const ToyTask& task = *e.toy_task;
 
@@ -403,7 +403,7 @@ LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
                     ": a toy run is evaluated by its distribution metrics (efflow eval "
                     "RUN_DIR --nfe ...), not rollouts");
   }
-  load_policy_weights(checkpoint, run.config, run.experiment.policy->network());
+  load_policy_weights(checkpoint, run.config, registry, run.experiment.policy->network());
   return run;
 }
 

@@ -194,6 +194,17 @@ void validate_experiment(const Config& config, const Registry& registry) {
   }
 }
 
+Config resolved_experiment_config(const Config& config, const Registry& registry) {
+  Config resolved = config;
+  ConfigNode& root = resolved.mutable_root();
+  experiment_schema().fill_defaults(root, registry, {"data"});
+  ConfigNode& task = *root.mutable_find("task");
+  const bool toy = is_toy_experiment(config, registry);
+  // `variant` is efflow's key, not the task plugin's (plugin_block).
+  fill_plugin_defaults(registry, toy ? ToyTask::kKind : Task::kKind, task, {"variant"});
+  return resolved;
+}
+
 std::shared_ptr<Task> make_sim_task(const Config& config, const Registry& registry) {
   return create_plugin<Task>(registry, plugin_block(task_block(config)));
 }

@@ -45,6 +45,13 @@ struct Experiment {
 // Validates the whole config against the experiment schema and the registry (UserError naming
 // file, line and key), so that nothing is created for a bad config.
 EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry);
+// The config as the run uses it: every field of the experiment's sections and every parameter of
+// its plugin blocks (task included) written out, defaults too (ConfigSchema::fill_defaults), so
+// that a run directory's config.yaml says what was trained even after a default changes. A toy
+// experiment gets no data section, and an absent sampler block stays absent (the objective's
+// default). Resolving a resolved config changes nothing. The config must have passed
+// validate_experiment().
+EFFLOW_EXPORT Config resolved_experiment_config(const Config& config, const Registry& registry);
 // Builds data source and policy. Same config and seed, same initial weights and data.
 EFFLOW_EXPORT Experiment build_experiment(const Config& config, const Registry& registry,
                                           uint64_t seed);

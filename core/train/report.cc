@@ -17,6 +17,7 @@
 #include "efflow/config/config.h"
 #include "efflow/tensor/atomic_file.h"
 #include "efflow/tensor/error.h"
+#include "efflow/train/experiment.h"
 #include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 
@@ -1035,7 +1036,13 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
                       "(expected config.yaml and metrics.jsonl, or sweep.json, in it)");
     }
     Run run{dir, "", "", {}};
-    flatten_config(Config::load(config.string()).root(), run.config);
+    Config loaded = Config::load(config.string());
+    // Compared resolved, so that a run whose config.yaml predates the listed defaults groups
+    // with the later runs of its setting.
+    if (loaded.find("task") && loaded.find("policy")) {
+      loaded = resolved_experiment_config(loaded, Registry::global());
+    }
+    flatten_config(loaded.root(), run.config);
     if (run.config.count("train.steps")) run.steps = run.config.at("train.steps");
     const auto seed = run.config.find(kSeedKey);
     if (seed != run.config.end()) {

@@ -157,11 +157,20 @@ struct LoopState {
   double best_score = -1;
 };
 
-void save_checkpoint(const std::string& path, const std::string& hash, const PolicyNetwork& model,
-                     const nn::EmaModel* ema, const nn::AdamW& optimizer, const Rng& rng,
-                     const LoopState& state) {
+// What a checkpoint says of the config it was trained with: `given` is the hash of the config
+// as given (what checkpoints have always carried, so sweeps and older readers keep matching),
+// `resolved` that of its resolved form (what a run directory's config.yaml holds since it
+// lists the defaults), by which checkpoints are matched when they carry it.
+struct CheckpointHashes {
+  std::string given, resolved;
+};
+
+void save_checkpoint(const std::string& path, const CheckpointHashes& hash,
+                     const PolicyNetwork& model, const nn::EmaModel* ema,
+                     const nn::AdamW& optimizer, const Rng& rng, const LoopState& state) {
   nn::Archive archive;
-  archive.set_attribute("config_hash", hash);
+  archive.set_attribute("config_hash", hash.given);
+  archive.set_attribute("resolved_config_hash", hash.resolved);
   nn::write_module(archive, "model", model);
   if (ema) nn::write_ema(archive, "ema", *ema);
   nn::write_optimizer(archive, "optimizer", optimizer);
@@ -186,6 +195,19 @@ LoopState load_checkpoint(const std::string& path, PolicyNetwork& model, nn::Ema
   state.window = archive.int_attribute("window");
   state.best_score = archive.double_attribute("best_score");
   return state;
+}
+
+// Whether a checkpoint was trained with `run_config` (a run directory's config.yaml, resolved or,
+// in a run written before config.yaml listed the defaults, as given). One that carries its
+// resolved hash matches every form of its config; an older one only the text it was hashed from.
+bool trained_with(const nn::Archive& archive, const Config& run_config, const Registry& registry) {
+  if (archive.has_attribute("resolved_config_hash")) {
+    return archive.string_attribute("resolved_config_hash") ==
+           config_hash(resolved_experiment_config(run_config, registry));
+  }
+  // Checkpoints written before the hash was stored have none; they are checked by shape only.
+  return !archive.has_attribute("config_hash") ||
+         archive.string_attribute("config_hash") == config_hash(run_config);
 }
 
 // The first key whose value differs between two configs ("" when they are the same).
@@ -318,11 +340,9 @@ std::string config_hash(const Config& config) {
 }
 
 void load_policy_weights(const std::string& checkpoint, const Config& config,
-                         PolicyNetwork& network, bool use_ema) {
+                         const Registry& registry, PolicyNetwork& network, bool use_ema) {
   const nn::Archive archive = nn::Archive::load(checkpoint);
-  // Checkpoints written before the hash was stored have none; they are checked by shape only.
-  if (archive.has_attribute("config_hash") &&
-      archive.string_attribute("config_hash") != config_hash(config)) {
+  if (!trained_with(archive, config, registry)) {
     throw UserError(checkpoint +
                     ": trained with another config than the run's config.yaml (was it edited "
                     "after training?); evaluate with the config the run was trained with");
@@ -426,7 +446,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const double clip = train.get_double("grad_clip_norm");
   const std::vector<Tensor> parameters = policy.network().parameters();
 
-  const std::string hash = config_hash(config);
+  const Config resolved = resolved_experiment_config(config, registry);
+  CheckpointHashes hash{config_hash(config), config_hash(resolved)};
   LoopState state;
   std::optional<RunDirectoryClaim> claim;
   if (!options.resume) claim.emplace(config, run_dir_given);
@@ -438,7 +459,10 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       throw UserError(run_dir + ": not a run directory to resume (no config.yaml)");
     }
     const Config saved = Config::load(saved_path);
-    const std::string changed = first_difference(saved.root(), config.root(), "");
+    // Compared resolved: config.yaml lists the defaults that the config given (a sweep's job
+    // config) leaves out, and one written before it did lists none.
+    const std::string changed =
+        first_difference(resolved_experiment_config(saved, registry).root(), resolved.root(), "");
     if (!changed.empty()) {
       throw UserError(saved_path + ": " + changed +
                       ": differs from the config given; a run resumes only with the config it "
@@ -451,7 +475,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       const std::string checkpoint = run_checkpoint_path(run_dir, tag);
       if (!fs::exists(checkpoint)) continue;
       const nn::Archive archive = nn::Archive::load(checkpoint);
-      if (archive.has_attribute("config_hash") && archive.string_attribute("config_hash") != hash) {
+      if (!trained_with(archive, saved, registry)) {
         throw UserError(checkpoint + ": trained with another config than " + saved_path +
                         " (was it edited after training?); a run resumes only with the config "
                         "it started with");
@@ -460,12 +484,19 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     const std::string latest = run_checkpoint_path(run_dir, "latest");
     if (fs::exists(latest)) {
       state = load_checkpoint(latest, policy.network(), ema.get(), optimizer, rng);
+      // The run goes on under the hash it started with: the config given on resume may be
+      // config.yaml itself (`train --resume RUN_DIR`), whose text is the resolved one.
+      const nn::Archive archive = nn::Archive::load(latest);
+      if (archive.has_attribute("config_hash"))
+        hash.given = archive.string_attribute("config_hash");
+    } else {
+      hash.given = config_hash(saved);
     }
     // Without a checkpoint the run starts over: same seed, same result.
     truncate_metrics(metrics_path, state.step);
   } else {
-    config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this "
-                                           "file to repeat it"});
+    resolved.save(run_config_path(run_dir), {"resolved config of this run, defaults included; "
+                                             "`efflow train` this file to repeat it"});
   }
   if (!options.resume) write_file_atomically(metrics_path.string(), "");
   write_run_record(run_dir, config, registry, data_parallel, options.resume, state.step);

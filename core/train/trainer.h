@@ -3,8 +3,9 @@
 // optional global-norm clipping, progress on the terminal, metrics.jsonl and HDF5 checkpoints
 // in the run directory.
 //
-// A run directory holds: config.yaml (the resolved config: `efflow train config.yaml`
-// repeats the run), metrics.jsonl (one JSON object per logged step), checkpoints/latest.h5
+// A run directory holds: config.yaml (the resolved config, every default written out:
+// `efflow train config.yaml` repeats the run), metrics.jsonl (one JSON object per logged step),
+// checkpoints/latest.h5
 // (groups model, ema, optimizer; attribute step) and checkpoints/final.h5 at the end.
 #pragma once
 
@@ -57,16 +58,20 @@ EFFLOW_EXPORT TrainOutcome train_experiment(const Config& config, const Registry
 // started in the same second by several processes never share one.
 EFFLOW_EXPORT std::string default_run_dir(const Config& config);
 
-// The hash of a resolved config (FNV-1a of its YAML): checkpoints carry their run's, sweep
-// manifests their jobs'.
+// The hash of a config (FNV-1a of its YAML, as composed: defaults left out stay out): checkpoints
+// carry their run's as given and resolved, sweep manifests their jobs' as given.
 EFFLOW_EXPORT std::string config_hash(const Config& config);
 
 // Loads a checkpoint's weights into `network` for evaluation: the EMA copy when `use_ema` and
 // the checkpoint has one, the trained weights otherwise; then eval mode. UserError naming the
 // file for a missing file, a checkpoint of another network, one trained with a config other
 // than `config` (the run's config.yaml edited after training), or non-finite weights.
+// Checkpoints carry the hash of the config as given and of its resolved form
+// (resolved_experiment_config): a run's config.yaml, which lists the defaults, matches by the
+// latter, and that of a run written before it did by the former.
 EFFLOW_EXPORT void load_policy_weights(const std::string& checkpoint, const Config& config,
-                                       PolicyNetwork& network, bool use_ema = true);
+                                       const Registry& registry, PolicyNetwork& network,
+                                       bool use_ema = true);
 
 // Paths inside a run directory.
 EFFLOW_EXPORT std::string run_config_path(const std::string& run_dir);

@@ -140,6 +140,28 @@ TEST_F(CliTest, ConfigPrintsResolvedYamlThatLoadsAgain) {
   EXPECT_EQ(body(again.out), body(run.out));
 }
 
+// --defaults prints what a run directory's config.yaml holds: FABO's parameters that
+// toy_fabo leaves out, and a text that prints again as itself.
+TEST_F(CliTest, ConfigWithDefaultsListsThePluginsDefaults) {
+  const std::string fabo = std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_fabo.yaml";
+  CommandResult plain = efflow("config " + fabo);
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_EQ(plain.out.find("lambda_scale"), std::string::npos) << plain.out;
+  CommandResult full = efflow("config " + fabo + " --defaults");
+  ASSERT_EQ(full.exit_code, 0) << full.err;
+  EXPECT_NE(full.out.find("    lambda_scale: 1.0\n"), std::string::npos) << full.out;
+  EXPECT_NE(full.out.find("    delta_t: 0.01\n"), std::string::npos) << full.out;
+  EXPECT_NE(full.out.find("  grad_clip_norm: 0.0\n"), std::string::npos) << full.out;
+  std::ofstream(dir_ / "full.yaml") << full.out;
+  CommandResult again = efflow("config " + (dir_ / "full.yaml").string() + " --defaults");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  auto body = [](const std::string& s) { return s.substr(s.find("\ntrain:")); };
+  EXPECT_EQ(body(again.out), body(full.out));
+  CommandResult fragment = efflow("config " + fabo + " --defaults --no-check");
+  EXPECT_EQ(fragment.exit_code, 2);
+  EXPECT_NE(fragment.err.find("--defaults"), std::string::npos) << fragment.err;
+}
+
 // `efflow config` validates as train does before printing: a typo'd key, an empty eval.nfe
 // and an unknown task are exit 2 naming the key; --no-check prints a fragment as it is.
 TEST_F(CliTest, ConfigValidatesAsTrainDoes) {

@@ -17,6 +17,8 @@ efflow_add_test(sweep_test sweep_test.cc LABELS process)
 add_dependencies(sweep_test efflow objective_cfm objective_fabo objective_meanflow sampler_euler
                  sampler_meanflow task_toy_mixture field_mlp encoder_state_mlp)
 efflow_add_test(report_test report_test.cc)
+add_dependencies(report_test objective_fabo sampler_euler task_toy_mixture field_mlp
+                 encoder_state_mlp)
 # README's main job (scripts/main-job.sh) at a tiny scale, through the efflow binary.
 efflow_add_test(main_job_test main_job_test.cc LABELS process slow)
 target_link_libraries(main_job_test PRIVATE nlohmann_json::nlohmann_json)

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "efflow/tensor/error.h"
+#include "efflow/train/experiment.h"
 #include "efflow/train/plot.h"
 #include "efflow/train/sweep.h"
 
@@ -208,6 +209,25 @@ fs::path write_run(const fs::path& dir, int seed, int batch, const std::vector<d
       << ",\"decision_ms_nfe1\":2.0},\"eval_s\":1.0}\n";
   }
   return dir;
+}
+
+// A run whose config.yaml was written before config.yaml listed the defaults (toy_fabo as
+// composed) is one cell with a later run of the same setting (its config resolved).
+TEST_F(ReportTest, RunsWithAndWithoutTheirDefaultsListedGroupTogether) {
+  const std::vector<double> data = {0.3, 0.2};
+  const fs::path old_run = write_run(dir_ / "old", 0, 64, {0.5, 0.9}, data);
+  const fs::path new_run = write_run(dir_ / "new", 1, 64, {0.4, 0.8}, data);
+  const std::string experiment =
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/toy_fabo.yaml";
+  const Config old_config = Config::load(experiment, {"train.seed=0"});
+  const Config new_config =
+      resolved_experiment_config(Config::load(experiment, {"train.seed=1"}), Registry::global());
+  ASSERT_EQ(old_config.find("policy.objective.lambda_scale"), nullptr);
+  old_config.save((old_run / "config.yaml").string());
+  new_config.save((new_run / "config.yaml").string());
+  const ReportSummary s = write_runs_report({old_run.string(), new_run.string()},
+                                            (dir_ / "report").string(), ReportOptions());
+  EXPECT_EQ(s.cells, 1) << slurp(s.markdown);
 }
 
 // Runs are grouped by config without the seed and named by the key that differs; the time to

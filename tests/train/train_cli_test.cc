@@ -460,9 +460,11 @@ TEST(TrainErrors, EditedConfigAndNonFiniteWeightsAreRefusedByEval) {
   const fs::path config = run / "config.yaml";
   const std::string original = slurp(config);
   std::string edited = original;
-  const size_t at = edited.find("type: fabo");
+  // A value that still validates (config.yaml lists every default, so another objective type
+  // would be refused for the old one's parameters before the hash is checked).
+  const size_t at = edited.find("\n  lr: ");
   ASSERT_NE(at, std::string::npos) << original;
-  edited.replace(at, 10, "type: cfm");
+  edited.replace(at, edited.find('\n', at + 1) - at, "\n  lr: 0.5");
   std::ofstream(config) << edited;
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
   expect_one_line_error(log, {(run / "checkpoints" / "final.h5").string(), "another config"});

@@ -2,6 +2,7 @@
 // reject bad input before anything is written. Plus the candidate-selection rule.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -41,6 +42,110 @@ TEST(Train, TheConfigHashOfAConfigNeverChanges) {
   const Config config = Config::parse("train:\n  steps: 5\n  lr: 0.001\n", "x.yaml");
   EXPECT_EQ(config.to_yaml(), "train:\n  steps: 5\n  lr: 0.001\n");
   EXPECT_EQ(config_hash(config), "7f90604a9c5b425e");
+}
+
+// config.yaml lists every default (here FABO's lambda_scale and delta_t, which toy_fabo leaves
+// out), resolving is idempotent and survives the YAML round trip, and the config as given still
+// hashes as it always did.
+TEST(Train, RunConfigListsPluginDefaultsAndResolvesToItself) {
+  const Registry& registry = Registry::global();
+  const Config given = Config::load(experiment("toy_fabo"), {"train.steps=5"});
+  ASSERT_EQ(given.find("policy.objective.lambda_scale"), nullptr) << given.to_yaml();
+  validate_experiment(given, registry);
+  const Config resolved = resolved_experiment_config(given, registry);
+  for (const char* key : {"policy.objective.lambda_scale", "policy.objective.delta_t",
+                          "train.grad_clip_norm", "eval.seed"}) {
+    EXPECT_NE(resolved.find(key), nullptr) << key << " missing in\n" << resolved.to_yaml();
+  }
+  EXPECT_EQ(resolved.find("data"), nullptr) << "a toy experiment has no data section";
+  EXPECT_EQ(resolved.find("policy.sampler"), nullptr) << "the objective's default stays implied";
+  validate_experiment(resolved, registry);
+  const std::string again = resolved_experiment_config(resolved, registry).to_yaml();
+  EXPECT_EQ(again, resolved.to_yaml());
+  const Config reread = Config::parse(resolved.to_yaml(), "config.yaml");
+  EXPECT_EQ(config_hash(resolved_experiment_config(reread, registry)), config_hash(resolved));
+
+  const fs::path dir = scratch("resolved");
+  train_experiment(given, registry, dir.string());
+  const Config saved = Config::load(run_config_path(dir.string()));
+  EXPECT_EQ(saved.to_yaml(), resolved.to_yaml());
+  const nn::Archive archive = nn::Archive::load(run_checkpoint_path(dir.string(), "final"));
+  EXPECT_EQ(archive.string_attribute("config_hash"), config_hash(given));
+  EXPECT_EQ(archive.string_attribute("resolved_config_hash"), config_hash(resolved));
+  fs::remove_all(dir);
+}
+
+// A run written before config.yaml listed the defaults (config.yaml as given, checkpoints with
+// only the given config's hash) resumes, with the config given by a sweep or with its own
+// config.yaml, exactly as an uninterrupted run, and its checkpoints evaluate, old and new.
+TEST(Train, ARunWrittenWithoutItsDefaultsResumesAndEvaluates) {
+  const Registry& registry = Registry::global();
+  const Config given = Config::load(
+      experiment("toy_fabo"), {"train.steps=30", "train.log_every=10", "train.batch_size=64"});
+  validate_experiment(given, registry);
+  const fs::path reference = scratch("old_reference");
+  train_experiment(given, registry, reference.string());
+
+  // Stopped before its first step: latest.h5 at step 0, then rewritten the old way.
+  const fs::path old_run = scratch("old_run"), old_copy = scratch("old_run_copy");
+  const std::atomic<bool> stop{true};
+  TrainOptions stopped;
+  stopped.stop = &stop;
+  ASSERT_TRUE(train_experiment(given, registry, old_run.string(), stopped).interrupted);
+  given.save(run_config_path(old_run.string()),
+             {"resolved config of this run; `efflow train` this file to repeat it"});
+  auto make_old = [](const std::string& checkpoint) {
+    nn::Archive archive = nn::Archive::load(checkpoint);
+    ASSERT_TRUE(archive.has_attribute("resolved_config_hash"));
+    archive.erase_attribute("resolved_config_hash");
+    archive.save(checkpoint);
+  };
+  make_old(run_checkpoint_path(old_run.string(), "latest"));
+  fs::copy(old_run, old_copy, fs::copy_options::recursive);
+
+  auto weights = [](const fs::path& run) {
+    const nn::Archive archive = nn::Archive::load(run_checkpoint_path(run.string(), "final"));
+    std::vector<std::vector<double>> out;
+    for (const char* group : {"model/params", "ema/params"}) {
+      for (const std::string& name : archive.names_in(group)) {
+        out.push_back(archive.get(std::string(group) + "/" + name).to_vector());
+      }
+    }
+    return out;
+  };
+  TrainOptions resume;
+  resume.resume = true;
+  train_experiment(given, registry, old_run.string(), resume);  // a sweep's job config
+  const Config own = Config::load(run_config_path(old_copy.string()));
+  train_experiment(own, registry, old_copy.string(), resume);  // `efflow train --resume`
+  const auto expected = weights(reference);
+  ASSERT_FALSE(expected.empty());
+  EXPECT_EQ(weights(old_run), expected);
+  EXPECT_EQ(weights(old_copy), expected);
+  // config.yaml stays as it was; the checkpoints keep the hash the run started with.
+  EXPECT_EQ(Config::load(run_config_path(old_run.string())).to_yaml(), given.to_yaml());
+  const std::string final_checkpoint = run_checkpoint_path(old_run.string(), "final");
+  EXPECT_EQ(nn::Archive::load(final_checkpoint).string_attribute("config_hash"),
+            config_hash(given));
+
+  ToyEvalOptions eval;
+  eval.nfe = {1};
+  eval.samples = 50;
+  eval.projections = 4;
+  const double new_checkpoint =
+      evaluate_toy_run(old_run.string(), registry, eval).sliced_wasserstein[0];
+  make_old(final_checkpoint);  // as the run would have finished before
+  EXPECT_EQ(evaluate_toy_run(old_run.string(), registry, eval).sliced_wasserstein[0],
+            new_checkpoint);
+  // The old way still refuses an edited config.yaml.
+  Config edited = given;
+  edited.apply_override("train.lr=0.5");
+  edited.save(run_config_path(old_run.string()));
+  EXPECT_NE(test_support::user_error([&] {
+              evaluate_toy_run(old_run.string(), registry, eval);
+            }).find("trained with another config"),
+            std::string::npos);
+  for (const fs::path& dir : {reference, old_run, old_copy}) fs::remove_all(dir);
 }
 
 TEST(Train, ToyFaboTrainsAndEvaluates) {
