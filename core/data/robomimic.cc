@@ -612,6 +612,14 @@ int64_t RobomimicReader::total() const {
 
 std::vector<std::string> RobomimicReader::demo_names() const { return impl_->demos; }
 
+bool RobomimicReader::has_mask(const std::string& name) const {
+  return impl_->guard("dataset 'mask/" + name + "'", [&] {
+    const H5::Group root = impl_->file.openGroup("/");
+    return impl_->is_a(root, "mask", H5O_TYPE_GROUP, "mask") &&
+           impl_->is_a(root.openGroup("mask"), name, H5O_TYPE_DATASET, "mask/" + name);
+  });
+}
+
 std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
   return impl_->guard("dataset 'mask/" + name + "'", [&] {
     const H5::Group root = impl_->file.openGroup("/");

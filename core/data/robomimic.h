@@ -95,6 +95,8 @@ class EFFLOW_EXPORT RobomimicReader {
   std::vector<std::string> demo_names() const;
   // Demo names in mask/<name> ("train", "valid", or any other filter key), in stored order.
   std::vector<std::string> mask(const std::string& name) const;
+  // Whether the file has a dataset mask/<name> (not whether it holds any names).
+  bool has_mask(const std::string& name) const;
   // Attribute num_samples, or the number of rows of actions when the demo has no such attribute.
   int64_t num_samples(const std::string& demo) const;
   // A dataset under data/<demo>/, e.g. "actions", "states", "obs/robot0_eef_pos"; UserError

@@ -119,6 +119,7 @@ class DemoDataSource : public DataSource {
       }
     }
     windows_ = std::make_unique<data::SequenceDataset>(file, keys, seq);
+    has_held_out_ = file.has_mask("valid") && !file.mask("valid").empty();
     if (options.demos > 0 && static_cast<int64_t>(windows_->demos().size()) < options.demos) {
       throw UserError("'" + options.path + "': data.demos is " + std::to_string(options.demos) +
                       " but mask/" + options.mask + " has only " +
@@ -171,6 +172,7 @@ class DemoDataSource : public DataSource {
            std::to_string(size()) + " windows";
   }
   const PolicyShapes& shapes() const override { return shapes_; }
+  bool has_held_out_demos() const override { return has_held_out_; }
   NormalizationPlan action_plan() const override { return pose10_plan(); }
   std::map<std::string, NormalizationPlan> observation_plans() const override {
     std::map<std::string, NormalizationPlan> plans;
@@ -234,6 +236,7 @@ class DemoDataSource : public DataSource {
   }
 
  private:
+  bool has_held_out_ = false;
   // A camera's feature: its images must be [H, W, 3] bytes with room for the crop.
   ObservationFeature image_feature(const std::string& key, int64_t crop) const {
     ObservationFeature f;

@@ -51,6 +51,10 @@ class EFFLOW_EXPORT DataSource {
   TrainingRows normalizer_rows() const;
   // How each observation key is made from a Task's observe() (simulated tasks; empty for toys).
   virtual std::vector<ObservationFeature> observation_features() const { return {}; }
+  // Whether the demonstration file also holds held-out demos (a non-empty mask/valid), which
+  // build_held_out_data (experiment.h) cuts into windows for the validation loss and the
+  // one-step diagnostics; false for toys.
+  virtual bool has_held_out_demos() const { return false; }
 
  protected:
   // `augment`: random crops from it, else centred; `images`: false leaves image keys out.

@@ -110,6 +110,25 @@ OneStepDiagnostics OneStepProbe::measure(const Policy& policy) const {
   return out;
 }
 
+ValidationLoss OneStepProbe::validation_loss(const Policy& policy,
+                                             const TrainingProgress& progress) const {
+  NoGradGuard no_grad;
+  // Another stream than measure()'s: the two are separate measurements.
+  Rng rng(options_.seed + 1);
+  const LossTerms loss =
+      policy.loss(repeated_, index_select(rows_.actions, 0, repeat_), rng, progress);
+  ValidationLoss out;
+  out.total = loss.total.item();
+  for (const auto& [name, term] : loss.terms) out.terms.emplace_back(name, term.item());
+  return out;
+}
+
+std::string validation_loss_json(const ValidationLoss& v) {
+  nlohmann::json j = {{"loss", v.total}};
+  for (const auto& [name, value] : v.terms) j[name] = value;
+  return j.dump();
+}
+
 std::string one_step_diagnostics_json(const OneStepDiagnostics& d) {
   nlohmann::json j = nlohmann::json::object();
   if (!d.per_time.empty()) {

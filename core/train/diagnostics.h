@@ -1,6 +1,8 @@
 // One-step diagnostics: how good a flow policy's NFE-1 sample is, measured on held-out
 // demonstration windows (mask/valid) without rollouts, so that a run shows early whether one
-// Euler step will work (issue 28, benchmarks/results/one_step.md).
+// Euler step will work (issue 28, benchmarks/results/one_step.md). The same windows give the
+// validation loss (the objective's loss terms on them), which training logs at every
+// evaluation.
 //
 // All errors are mean squared errors per action element in the policy's normalised action
 // space (the space the field is trained in, so they mean the same for every task), against the
@@ -52,6 +54,12 @@ struct OneStepDiagnostics {
   std::vector<OneStepTimeError> per_time;
   std::vector<OneStepSampleError> per_nfe;
 };
+// The objective's loss on the held-out windows: its total and its named terms (the same names as
+// the training loss lines of metrics.jsonl).
+struct ValidationLoss {
+  double total = 0;
+  std::vector<std::pair<std::string, double>> terms;
+};
 
 class EFFLOW_EXPORT OneStepProbe {
  public:
@@ -59,6 +67,11 @@ class EFFLOW_EXPORT OneStepProbe {
   OneStepProbe(const DataSource& held_out, OneStepProbeOptions options = {});
   // Without gradient; the policy's normalisers must be fitted.
   OneStepDiagnostics measure(const Policy& policy) const;
+  // The objective's loss on the windows (each `draws` times) without gradient, at `progress`
+  // (objectives whose weighting changes over training: FABO's lambda), from noise of a generator
+  // of its own seeded alike at every call: the validation loss, comparable across steps and
+  // with no draw from the trainer's stream.
+  ValidationLoss validation_loss(const Policy& policy, const TrainingProgress& progress) const;
   int64_t windows() const { return windows_; }
 
  private:
@@ -74,5 +87,7 @@ class EFFLOW_EXPORT OneStepProbe {
 EFFLOW_EXPORT std::string one_step_diagnostics_json(const OneStepDiagnostics& d);
 // "1-step mse 0.0123 (t=eps), NFE1 0.0234, NFE3 0.0156": for progress lines.
 EFFLOW_EXPORT std::string one_step_diagnostics_summary(const OneStepDiagnostics& d);
+// {"loss": total, "<term>": value, ...}: the "validation" entry of a metrics.jsonl line.
+EFFLOW_EXPORT std::string validation_loss_json(const ValidationLoss& v);
 
 }  // namespace efflow

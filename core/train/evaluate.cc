@@ -48,7 +48,8 @@ ConfigSchema eval_schema() {
   // Simulated tasks (rollouts).
   const RolloutOptions r;
   s.field({"every", ParamType::kInt, int64_t{0},
-           "simulated tasks: training steps between rollout evaluations; 0 = only at the end",
+           "simulated tasks: training steps between evaluations (rollouts, and the validation "
+           "loss on the dataset's mask/valid windows); 0 = only at the end",
            ParamDomain::between(0, 1e9)});
   s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE",
            ParamDomain::between(1, 100000)});
@@ -347,6 +348,16 @@ std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
     j["decision_ms_" + rollout_label(r)] = r.decision_ms_median;
   }
   return j.dump();
+}
+
+std::string rollout_success_summary(const std::vector<RolloutResult>& results) {
+  std::string out;
+  for (const RolloutResult& r : results) {
+    char rate[16];
+    std::snprintf(rate, sizeof rate, "%.2f", r.success_rate);
+    out += (out.empty() ? "success " : ", ") + rollout_label(r) + " " + rate;
+  }
+  return out;
 }
 
 namespace {

@@ -90,6 +90,9 @@ EFFLOW_EXPORT void check_eval_schedule(const Config& config);
 EFFLOW_EXPORT SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment);
 // {"<nfe>": success rate, ...} plus decision times: one metrics.jsonl entry.
 EFFLOW_EXPORT std::string rollout_summary_text(const std::vector<RolloutResult>& results);
+// "success nfe1 0.40, nfe3 0.55, ddim_nfe10 0.30": every result's success rate, for the
+// progress and done lines of training ("" when there are none).
+EFFLOW_EXPORT std::string rollout_success_summary(const std::vector<RolloutResult>& results);
 
 struct SimEvalOverrides {
   std::string checkpoint = "final";  // best | final | latest

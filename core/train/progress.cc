@@ -15,6 +15,12 @@ std::string clock_text(double seconds) {
 }
 }  // namespace
 
+std::string significant_digits(double value, int digits) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.*g", std::clamp(digits, 1, 17), value);
+  return buf;
+}
+
 ProgressBar::ProgressBar(std::string label, int64_t total, int64_t plain_every, std::FILE* out,
                          int64_t first)
     : label_(std::move(label)),

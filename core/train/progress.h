@@ -12,6 +12,11 @@
 
 namespace efflow {
 
+// `value` with `digits` significant digits ("0.1235", "3.2e-05", "1234"), for losses of any
+// scale: FABO's total is of order 1e-4 (its data term is scaled by 2 dt^2), where a fixed
+// number of decimals shows only zeros.
+EFFLOW_EXPORT std::string significant_digits(double value, int digits = 4);
+
 class EFFLOW_EXPORT ProgressBar {
  public:
   // `first`: work already done before this bar started (a resumed run); rates count from it.

@@ -426,8 +426,11 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   std::optional<SimEvaluation> evaluation;
   if (!experiment.is_toy()) evaluation = sim_evaluation(config, experiment);
   const int64_t diagnose_every = train.get_int("diagnose_every");
+  // The held-out windows serve the validation loss at every evaluation (when the file has
+  // them) and the one-step diagnostics (which require them).
+  const bool validate = !experiment.is_toy() && data.has_held_out_demos();
   std::optional<OneStepProbe> probe;
-  if (diagnose_every > 0) {
+  if (diagnose_every > 0 || validate) {
     const std::unique_ptr<DataSource> held_out = build_held_out_data(config, registry);
     OneStepProbeOptions probe_options;
     probe_options.nfe = evaluation->options.nfe;
@@ -536,9 +539,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       return;
     }
     const double score = results.front().success_rate;
-    char text[48];
-    std::snprintf(text, sizeof text, " | success %.2f", score);
-    last_success = text;
+    last_success = " | " + rollout_success_summary(results);
     if (score > best_score) {
       best_score = score;
       state.step = step;
@@ -557,6 +558,18 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                            {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))}};
     metrics.append(line.dump() + "\n");
     last_diagnostics = " | " + one_step_diagnostics_summary(d);
+  };
+  // The validation loss of the evaluated (EMA) policy on the held-out windows: a metrics line
+  // and the progress line. The probe draws its noise from a generator of its own.
+  std::string last_validation;
+  auto validate_now = [&](int64_t step) {
+    const ValidationLoss v =
+        probe->validation_loss(evaluated, TrainingProgress{.step = step, .total_steps = steps});
+    nlohmann::json line = {{"step", step},
+                           {"epoch", epoch_of(step)},
+                           {"validation", nlohmann::json::parse(validation_loss_json(v))}};
+    metrics.append(line.dump() + "\n");
+    last_validation = " | val " + significant_digits(v.total);
   };
   auto stop_requested = [&] { return options.stop && options.stop->load(); };
   for (int64_t step = state.step + 1; step <= steps; ++step) {
@@ -599,10 +612,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     }
     window_loss += value;
     ++window;
-    char status[64];
-    // %.4g: FABO's total is of order 1e-4 (its data term is scaled by 2 dt^2).
-    std::snprintf(status, sizeof status, "loss %.4g", value);
-    progress.update(step, status + last_diagnostics + last_success);
+    progress.update(step, "loss " + significant_digits(value) + last_validation + last_diagnostics +
+                              last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
                              {"epoch", epoch_of(step)},
@@ -616,7 +627,12 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       window_loss = 0;
       window = 0;
     }
-    if (probe && (step % diagnose_every == 0 || step == steps)) diagnose_now(step);
+    if (validate && ((evaluation->every > 0 && step % evaluation->every == 0) || step == steps)) {
+      validate_now(step);
+    }
+    if (probe && diagnose_every > 0 && (step % diagnose_every == 0 || step == steps)) {
+      diagnose_now(step);
+    }
     if (evaluation && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
       evaluate_now(step);
     }
@@ -634,10 +650,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                   optimizer, rng, state);
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
-  char status[96];
-  std::snprintf(status, sizeof status, "%lld steps, final loss %.4g", static_cast<long long>(steps),
-                outcome.final_loss);
-  progress.finish(status + last_diagnostics + last_success);
+  progress.finish(std::to_string(steps) + " steps, final loss " +
+                  significant_digits(outcome.final_loss) + last_validation + last_diagnostics +
+                  last_success);
   return outcome;
 }
 

@@ -4,8 +4,9 @@
 // in the run directory.
 //
 // A run directory holds: config.yaml (the resolved config, every default written out:
-// `efflow train config.yaml` repeats the run), metrics.jsonl (one JSON object per logged step),
-// checkpoints/latest.h5
+// `efflow train config.yaml` repeats the run), metrics.jsonl (one JSON object per logged step;
+// simulated tasks also one per evaluation with the rollouts' success rates, and one with the
+// validation loss on the dataset's mask/valid windows, diagnostics.h), checkpoints/latest.h5
 // (groups model, ema, optimizer; attribute step) and checkpoints/final.h5 at the end.
 #pragma once
 

@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -275,6 +276,74 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
     EXPECT_EQ(slurp(videos / "episode_0.mp4"), video);
   }
   fs::remove_all(run);
+}
+
+// A tiny lift run (2 collected demos: one in mask/train, one in mask/valid), 4 steps.
+std::vector<std::string> lift_train_args(const fs::path& data, const fs::path& run,
+                                         const std::vector<std::string>& extra) {
+  std::vector<std::string> args = {
+      "train",
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+      "task=lift_d0",
+      "policy=nonequi",
+      "data.path=" + data.string(),
+      "train.steps=4",
+      "train.log_every=1",
+      "train.warmup_steps=1",
+      "eval.episodes=1",
+      "eval.max_steps=4",
+      "eval.nfe=[1]"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  args.insert(args.end(), {"--out", run.string()});
+  return args;
+}
+
+// The validation loss (the objective's terms on the mask/valid windows) is logged at every
+// evaluation and at the end, shown in the progress and done lines, and measuring it (and the
+// rollouts) leaves the weights as a run without evaluations during training has them.
+TEST(Train, ValidationLossAtEveryEvaluationLeavesTheWeightsAlone) {
+  const fs::path data = scratch("validation.hdf5"), run = scratch("validation_run"),
+                 quiet = scratch("validation_quiet");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("validation_collect.log"))),
+            0);
+  const fs::path log = scratch("validation_train.log");
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, run, {"eval.every=2"}), log)), 0) << slurp(log);
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, quiet, {"eval.every=0"}),
+                           scratch("validation_quiet.log"))),
+            0);
+  std::vector<int64_t> steps;
+  std::ifstream metrics(run / "metrics.jsonl");
+  for (std::string line; std::getline(metrics, line);) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (!j.contains("validation")) continue;
+    steps.push_back(j["step"].get<int64_t>());
+    const double loss = j["validation"]["loss"].get<double>();
+    EXPECT_TRUE(std::isfinite(loss) && loss > 0) << line;
+    EXPECT_TRUE(j["validation"].contains("acceleration")) << line;  // FABO's terms
+  }
+  EXPECT_EQ(steps, (std::vector<int64_t>{2, 4}));
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find(" | val "), std::string::npos) << text;
+  const size_t done = text.find("done: 4 steps, final loss ");
+  ASSERT_NE(done, std::string::npos) << text;
+  EXPECT_NE(text.find(" | val ", done), std::string::npos) << text;
+  EXPECT_NE(text.find("success nfe1 ", done), std::string::npos) << text;
+  // A loss of order 1e-5 shows its digits, not 0.0000.
+  EXPECT_EQ(text.find("loss 0.0000 "), std::string::npos) << text;
+  const nn::Archive a = nn::Archive::load((run / "checkpoints/final.h5").string());
+  const nn::Archive b = nn::Archive::load((quiet / "checkpoints/final.h5").string());
+  const std::vector<std::string> names = a.names_in("model/params");
+  ASSERT_FALSE(names.empty());
+  for (const std::string& name : names) {
+    EXPECT_EQ(a.get("model/params/" + name).to_vector(), b.get("model/params/" + name).to_vector())
+        << name;
+  }
+  EXPECT_EQ(a.string_attribute("rng"), b.string_attribute("rng"));
+  fs::remove_all(run);
+  fs::remove_all(quiet);
+  fs::remove(data);
 }
 
 TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {

@@ -18,6 +18,8 @@
 #include "efflow/train/data_parallel.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
+#include "efflow/train/progress.h"
+#include "efflow/train/rollout.h"
 #include "efflow/train/trainer.h"
 
 namespace efflow {
@@ -456,6 +458,25 @@ TEST(Train, WeightsDoNotDependOnTheThreadCount) {
     }
   }
   set_num_threads(threads_before);
+}
+
+// Losses of any scale stay readable: FABO's total is of order 1e-5 to 1e-4.
+TEST(Progress, LossesAreShownWithSignificantDigits) {
+  EXPECT_EQ(significant_digits(3.21e-5), "3.21e-05");
+  EXPECT_EQ(significant_digits(0.000123456), "0.0001235");
+  EXPECT_EQ(significant_digits(0.123456), "0.1235");
+  EXPECT_EQ(significant_digits(1234.5678), "1235");
+  EXPECT_EQ(significant_digits(0.5, 2), "0.5");
+  std::vector<RolloutResult> results(3);
+  results[0].nfe = 1;
+  results[0].success_rate = 0.4;
+  results[1].nfe = 3;
+  results[1].success_rate = 0.55;
+  results[2].nfe = 10;
+  results[2].sampler = "ddim";
+  results[2].success_rate = 1;
+  EXPECT_EQ(rollout_success_summary(results), "success nfe1 0.40, nfe3 0.55, ddim_nfe10 1.00");
+  EXPECT_EQ(rollout_success_summary({}), "");
 }
 
 TEST(CandidateSelection, PicksTheCandidateThatContinuesThePrevious) {
