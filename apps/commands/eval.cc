@@ -1,4 +1,6 @@
-// `efflow eval RUN_DIR [flags]`: measures a trained run and writes RUN_DIR/eval.json.
+// `efflow eval RUN_DIR [flags]`: measures a trained run and writes RUN_DIR/evals/<checkpoint>_
+// <nfes>_<episodes or samples>.json (one file per kind of evaluation) and RUN_DIR/eval.json (a
+// copy of the latest).
 //   toy tasks:       --nfe 1,2,5,10 --samples N --projections P --raw-weights
 //   simulated tasks: --checkpoint best|final|latest --episodes N --nfe 1,3,5 --seed S
 //                    --workers N --video DIR
@@ -75,7 +77,7 @@ void run_eval(const EvalArgs& args) {
       text = evaluate_sim_run(args.run_dir, Registry::global(), o);
     } catch (const RolloutsStopped&) {
       std::cerr << "efflow eval: stopped by a signal; " << args.run_dir
-                << "/eval.json and the videos were not written\n";
+                << "/eval.json, evals/ and the videos were not written\n";
       set_exit_code(130);
       return;
     }
@@ -105,7 +107,10 @@ void run_eval(const EvalArgs& args) {
 
 void setup_eval(CLI::App& parent) {
   auto args = std::make_shared<EvalArgs>();
-  CLI::App* cmd = parent.add_subcommand("eval", "Evaluate a trained run; writes RUN_DIR/eval.json");
+  CLI::App* cmd = parent.add_subcommand(
+      "eval",
+      "Evaluate a trained run; writes RUN_DIR/evals/<checkpoint>_<nfes>_<size>.json and "
+      "RUN_DIR/eval.json (the latest)");
   cmd->add_option("run_dir", args->run_dir, "Run directory printed by efflow train")->required();
   add_int_list_option(cmd, "--nfe", args->nfe, "Numbers of function evaluations", 1, kMaxNfe);
   args->toy_only = {add_int_option(cmd, "--samples", args->samples,

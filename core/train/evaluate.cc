@@ -118,7 +118,46 @@ double mean_sw(const Policy& policy, const ToyTask& task, const TensorDict& obse
   return total / static_cast<double>(rows);
 }
 
+// Writes one evaluation as RUN_DIR/evals/<name> and as RUN_DIR/eval.json (the latest, which
+// `efflow report` and older readers read), each atomically; `j` gets the record's path under
+// "file". Returns the text written.
+std::string write_evaluation(const std::string& run_dir, nlohmann::json j,
+                             const std::string& name) {
+  const fs::path dir = fs::path(run_dir) / "evals";
+  j["file"] = "evals/" + name;
+  const std::string text = j.dump(2);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw UserError(dir.string() + ": cannot create the folder: " + ec.message());
+  write_file_atomically((dir / name).string(), text + "\n");
+  write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");
+  return text;
+}
+
 }  // namespace
+
+std::string evaluation_file_name(const std::string& checkpoint,
+                                 const std::vector<std::string>& labels, const std::string& size,
+                                 std::optional<uint64_t> other_seed) {
+  // Consecutive labels of one sampler share a prefix: nfe1, nfe3, ddim_nfe10 -> nfe1-3_ddim_nfe10.
+  std::string name = checkpoint, prefix;
+  bool first = true;
+  for (const std::string& label : labels) {
+    const size_t at = label.rfind("nfe");
+    EFFLOW_CHECK(at != std::string::npos) << "rollout label " << label;
+    const std::string own = label.substr(0, at + 3), number = label.substr(at + 3);
+    if (first || own != prefix) {
+      name += "_" + own + number;
+      prefix = own;
+      first = false;
+    } else {
+      name += "-" + number;
+    }
+  }
+  name += "_" + size;
+  if (other_seed) name += "_seed" + std::to_string(*other_seed);
+  return name + ".json";
+}
 
 ToyEvalOptions toy_eval_options(const std::string& run_dir) {
   const std::string config_path = run_config_path(run_dir);
@@ -215,7 +254,14 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  write_file_atomically((fs::path(run_dir) / "eval.json").string(), toy_eval_json(result) + "\n");
+  std::vector<std::string> labels;
+  for (int nfe : options.nfe) labels.push_back("nfe" + std::to_string(nfe));
+  write_evaluation(run_dir, nlohmann::json::parse(toy_eval_json(result)),
+                   evaluation_file_name(options.use_ema ? "final" : "final-raw", labels,
+                                        "samples" + std::to_string(options.samples),
+                                        options.seed == toy_eval_options(run_dir).seed
+                                            ? std::nullopt
+                                            : std::optional<uint64_t>(options.seed)));
   return result;
 }
 
@@ -529,6 +575,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   const Policy& policy = swapped ? *swapped : *e.policy;
   if (!overrides.nfe.empty() || swapped) evaluation.extra_sampler.reset();
   if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;
+  const uint64_t run_seed = evaluation.options.seed;
   if (overrides.seed) evaluation.options.seed = *overrides.seed;
   if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
   evaluation.options.stop = overrides.stop;
@@ -621,9 +668,14 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   j["velocity_nfe"] = evaluation.velocity_nfe;
   j["velocity_change"] = std::isfinite(velocity_change) ? nlohmann::json(velocity_change) : nullptr;
   if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
-  const std::string text = j.dump(2);
-  write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");
-  return text;
+  std::vector<std::string> labels;
+  for (const RolloutResult& r : results) labels.push_back(rollout_label(r));
+  return write_evaluation(
+      run_dir, j,
+      evaluation_file_name(
+          overrides.checkpoint, labels, "ep" + std::to_string(evaluation.options.episodes),
+          evaluation.options.seed == run_seed ? std::nullopt
+                                              : std::optional<uint64_t>(evaluation.options.seed)));
 }
 
 std::string toy_eval_json(const ToyEvalResult& r) {

@@ -1,6 +1,7 @@
 // Evaluation of a trained toy run: sample quality per NFE against fresh ground truth, the
 // straightness of the sampling path, and (rotatable tasks) the equivariance of the sample
-// distribution and generalisation to held-out observations. Writes RUN_DIR/eval.json.
+// distribution and generalisation to held-out observations. Writes each evaluation to
+// RUN_DIR/evals/<checkpoint>_<nfes>_<size>.json and a copy to RUN_DIR/eval.json (the latest).
 #pragma once
 
 #include <optional>
@@ -44,8 +45,9 @@ struct ToyEvalResult {
 // The `eval:` section of a run's config.yaml as options (its defaults where absent).
 EFFLOW_EXPORT ToyEvalOptions toy_eval_options(const std::string& run_dir);
 
-// Loads RUN_DIR/config.yaml and checkpoints/final.h5, measures, writes RUN_DIR/eval.json
-// (atomically). UserError naming the path for a missing or foreign run directory.
+// Loads RUN_DIR/config.yaml and checkpoints/final.h5, measures, writes RUN_DIR/evals/<name>
+// (evaluation_file_name, checkpoint "final" or "final-raw") and RUN_DIR/eval.json (atomically).
+// UserError naming the path for a missing or foreign run directory.
 EFFLOW_EXPORT ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& registry,
                                              const ToyEvalOptions& options);
 EFFLOW_EXPORT std::string toy_eval_json(const ToyEvalResult& result);
@@ -94,6 +96,17 @@ EFFLOW_EXPORT std::string rollout_summary_text(const std::vector<RolloutResult>&
 // progress and done lines of training ("" when there are none).
 EFFLOW_EXPORT std::string rollout_success_summary(const std::vector<RolloutResult>& results);
 
+// The name of the file in RUN_DIR/evals/ that keeps one evaluation, so that evaluations of
+// other checkpoints, NFEs or episode counts never overwrite each other (RUN_DIR/eval.json is a
+// copy of the latest): the checkpoint, the results' rollout labels with one sampler's NFEs
+// joined ("nfe1-3", "ddim_nfe10"), `size` ("ep50"; toy runs "samples4000") and `other_seed`, the
+// seed when it is not the run's eval.seed (--seed): "final_nfe1-3_ep50.json",
+// "best_nfe1_ddim_nfe10-20_ep100_seed7.json".
+EFFLOW_EXPORT std::string evaluation_file_name(const std::string& checkpoint,
+                                               const std::vector<std::string>& labels,
+                                               const std::string& size,
+                                               std::optional<uint64_t> other_seed = std::nullopt);
+
 struct SimEvalOverrides {
   std::string checkpoint = "final";  // best | final | latest
   int64_t episodes = 0;              // 0: the run's eval.episodes
@@ -109,8 +122,9 @@ struct SimEvalOverrides {
   // were) and evaluate_sim_run throws RolloutsStopped.
   const std::atomic<bool>* stop = nullptr;
 };
-// Loads RUN_DIR's config and checkpoint, runs the rollouts, writes RUN_DIR/eval.json
-// atomically and returns its text. UserError naming the path for a missing run or checkpoint.
+// Loads RUN_DIR's config and checkpoint, runs the rollouts, writes RUN_DIR/evals/<name>
+// (evaluation_file_name) and RUN_DIR/eval.json, each atomically, and returns the text. UserError
+// naming the path for a missing run or checkpoint.
 EFFLOW_EXPORT std::string evaluate_sim_run(const std::string& run_dir, const Registry& registry,
                                            const SimEvalOverrides& overrides);
 

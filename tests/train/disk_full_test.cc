@@ -146,7 +146,8 @@ TEST_F(DiskFullTest, AReadOnlyRunFolderIsOneLineNamingTheFile) {
   };
   expect_refused({"train", (run / "config.yaml").string(), "--resume", run.string()},
                  run / "metrics.jsonl");
-  expect_refused({"eval", run.string()}, run / "eval.json");
+  // The evaluation's own record under evals/ comes first (eval.json is a copy of it).
+  expect_refused({"eval", run.string()}, run / "evals");
 }
 
 }  // namespace

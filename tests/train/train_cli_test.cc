@@ -245,8 +245,14 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
                 {"eval", run.string(), "--episodes", "1", "--nfe", "1", "--video", videos.string()},
                 scratch("eval_first.log"))),
             0);
-  const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / "episode_0.mp4");
+  std::vector<std::string> published;
+  for (const auto& e : fs::directory_iterator(videos)) published.push_back(e.path().filename());
+  ASSERT_EQ(published.size(), 1u);
+  const std::string video_name = published.front();
+  const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / video_name);
   ASSERT_FALSE(video.empty());
+  const std::string record = slurp(run / "evals/final_nfe1_ep1.json");
+  EXPECT_EQ(record, eval_json);
   // A toy run's flag is refused for a simulated task's run, not ignored; nothing is written.
   const fs::path toy_log = scratch("eval_toy.log");
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--samples", "100"}, toy_log)), 2);
@@ -272,8 +278,13 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
     EXPECT_EQ(slurp(run / "eval.json"), eval_json);
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(videos)) files.push_back(e.path().filename());
-    EXPECT_EQ(files, std::vector<std::string>{"episode_0.mp4"});
-    EXPECT_EQ(slurp(videos / "episode_0.mp4"), video);
+    EXPECT_EQ(files, std::vector<std::string>{video_name});
+    EXPECT_EQ(slurp(videos / video_name), video);
+    std::vector<std::string> records;
+    for (const auto& e : fs::directory_iterator(run / "evals"))
+      records.push_back(e.path().filename());
+    EXPECT_EQ(records, std::vector<std::string>{"final_nfe1_ep1.json"});
+    EXPECT_EQ(slurp(run / "evals/final_nfe1_ep1.json"), record);
   }
   fs::remove_all(run);
 }

@@ -479,6 +479,49 @@ TEST(Progress, LossesAreShownWithSignificantDigits) {
   EXPECT_EQ(rollout_success_summary({}), "");
 }
 
+TEST(Eval, EachEvaluationHasAFileNamedByCheckpointNfesAndSize) {
+  EXPECT_EQ(evaluation_file_name("final", {"nfe1", "nfe3"}, "ep50"), "final_nfe1-3_ep50.json");
+  EXPECT_EQ(evaluation_file_name("best", {"nfe1", "ddim_nfe10", "ddim_nfe20"}, "ep100", 7),
+            "best_nfe1_ddim_nfe10-20_ep100_seed7.json");
+  EXPECT_EQ(evaluation_file_name("latest", {"ddim_nfe5"}, "ep2"), "latest_ddim_nfe5_ep2.json");
+}
+
+// Two evaluations of one toy run keep a file each under evals/; eval.json is the latest.
+TEST(Eval, ToyEvaluationsKeepTheirOwnFilesAndEvalJsonIsTheLatest) {
+  const Registry& registry = Registry::global();
+  const Config config = Config::load(experiment("toy_fabo"),
+                                     {"train.steps=5", "train.log_every=5", "train.batch_size=32"});
+  validate_experiment(config, registry);
+  const fs::path dir = scratch("evals");
+  train_experiment(config, registry, dir.string());
+  ToyEvalOptions options = toy_eval_options(dir.string());  // the run's seed: no _seed in names
+  options.samples = 40;
+  options.projections = 4;
+  options.nfe = {1, 2};
+  evaluate_toy_run(dir.string(), registry, options);
+  options.nfe = {5};
+  options.use_ema = false;
+  evaluate_toy_run(dir.string(), registry, options);
+  auto slurp = [](const fs::path& file) {
+    std::ifstream in(file);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const fs::path first = dir / "evals/final_nfe1-2_samples40.json";
+  const fs::path second = dir / "evals/final-raw_nfe5_samples40.json";
+  ASSERT_TRUE(fs::exists(first));
+  ASSERT_TRUE(fs::exists(second));
+  EXPECT_EQ(nlohmann::json::parse(slurp(first))["nfe"], nlohmann::json({1, 2}));
+  EXPECT_EQ(slurp(dir / "eval.json"), slurp(second));
+  EXPECT_EQ(nlohmann::json::parse(slurp(second))["file"], "evals/final-raw_nfe5_samples40.json");
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(dir / "evals")) {
+    EXPECT_EQ(entry.path().extension(), ".json") << entry.path();  // no temporary left
+    ++files;
+  }
+  EXPECT_EQ(files, 2);
+  fs::remove_all(dir);
+}
+
 TEST(CandidateSelection, PicksTheCandidateThatContinuesThePrevious) {
   // previous [Tp=4, Da=1] = 0,1,2,3; overlap: previous steps [2, 4) vs candidates' [0, 2).
   const Tensor previous = Tensor::from_vector({4, 1}, {0, 1, 2, 3});
