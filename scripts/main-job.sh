@@ -48,4 +48,5 @@ run_dir=$("$efflow" --threads "$threads" train "$repo/configs/experiments/bullet
 # The policy as one file for the runtime (README, "Deploy a policy").
 "$efflow" export "$run_dir" --out "$run_dir/policy.efpb" > /dev/null
 echo "run directory: $run_dir (eval.json, metrics.jsonl, checkpoints/, policy.efpb)"
-echo "video: $run_dir/videos/episode_0.mp4"
+# One video per NFE and first episode, named by its outcome: nfe1_episode0_success.mp4, ...
+echo "video: $(ls "$run_dir"/videos/nfe1_episode0_*.mp4)"

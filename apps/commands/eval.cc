@@ -3,7 +3,7 @@
 // copy of the latest).
 //   toy tasks:       --nfe 1,2,5,10 --samples N --projections P --raw-weights
 //   simulated tasks: --checkpoint best|final|latest --episodes N --nfe 1,3,5 --seed S
-//                    --workers N --video DIR
+//                    --workers N --video DIR --video-size PIXELS
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -28,6 +28,7 @@ struct EvalArgs {
   int64_t seed = -1;
   int workers = 0;
   std::string video_dir;
+  int video_size = 0;
   std::string sampler;
   // The flags that apply to one kind of run only, with the kind: given for the other kind
   // they are refused, not ignored.
@@ -69,6 +70,10 @@ void run_eval(const EvalArgs& args) {
     if (args.seed >= 0) o.seed = static_cast<uint64_t>(args.seed);
     o.workers = args.workers;
     o.video_dir = args.video_dir;
+    if (args.video_size > 0) {
+      if (args.video_dir.empty()) throw UserError("--video-size: given without --video DIR");
+      o.video_size = args.video_size;
+    }
     // SIGINT and SIGTERM stop the episodes: nothing is written (the videos are published only
     // when complete) and the exit status is 130, as train's and collect's.
     o.stop = catch_stop_signals();
@@ -129,7 +134,12 @@ void setup_eval(CLI::App& parent) {
                      "Simulated: evaluation seed (episode seeds follow it)", 0, kMaxSeed),
       add_int_option(cmd, "--workers", args->workers, "Simulated: episode worker threads", 1,
                      kMaxWorkers),
-      cmd->add_option("--video", args->video_dir, "Simulated: MP4s of the first episodes here")};
+      cmd->add_option("--video", args->video_dir,
+                      "Simulated: MP4s of the first episodes of every NFE here "
+                      "(<nfe>_episode<k>_<success|failure>.mp4)"),
+      add_int_option(cmd, "--video-size", args->video_size,
+                     "Simulated: pixels per camera view in the videos (default 160)", 1,
+                     kMaxImageSize)};
   cmd->callback([args] { run_eval(*args); });
 }
 

@@ -191,6 +191,26 @@ Image hconcat(const std::vector<Image>& images) {
   return out;
 }
 
+void draw_label(Image& image, const std::string& text) {
+  if (image.width <= 0 || image.height <= 0 || text.empty()) return;
+  cv::Mat rgb(image.height, image.width, CV_8UC3, image.rgb.data());
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  int baseline = 0;
+  // A third of the height of a 320-pixel view, smaller when the name would not fit the width.
+  const int pad = std::max(2, image.width / 100);
+  const double unit_width = cv::getTextSize(text, font, 1.0, 1, &baseline).width;
+  const double scale =
+      std::min(std::max(0.3, image.width / 320.0), (image.width - 2.0 * pad) / unit_width);
+  const int thickness = std::max(1, static_cast<int>(std::lround(scale)));
+  const cv::Size size = cv::getTextSize(text, font, scale, thickness, &baseline);
+  cv::rectangle(rgb,
+                cv::Rect(0, 0, std::min(image.width, size.width + 2 * pad),
+                         std::min(image.height, size.height + baseline + 2 * pad)),
+                cv::Scalar(20, 20, 20), cv::FILLED);
+  cv::putText(rgb, text, cv::Point(pad, pad + size.height), font, scale, cv::Scalar(255, 255, 255),
+              thickness, cv::LINE_AA);
+}
+
 namespace {
 cv::Mat to_bgr(const Image& image) {
   cv::Mat rgb(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
@@ -260,6 +280,11 @@ void VideoWriter::write(const Image& frame) {
   EFFLOW_CHECK(frame.width == impl_->width && frame.height == impl_->height)
       << "frame size " << frame.width << "x" << frame.height;
   impl_->writer.write(to_bgr(frame));
+}
+
+void VideoWriter::close(const std::string& path) {
+  path_ = path;
+  close();
 }
 
 void VideoWriter::close() {

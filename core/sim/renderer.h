@@ -50,6 +50,9 @@ class EFFLOW_EXPORT Rasterizer {
 
 // Side-by-side composition (images of equal height).
 EFFLOW_EXPORT Image hconcat(const std::vector<Image>& images);
+// Writes `text` in the top-left corner of `image` (white on a dark box, scaled to the image's
+// width), e.g. a camera's name on its view in a video.
+EFFLOW_EXPORT void draw_label(Image& image, const std::string& text);
 // PNG through OpenCV; UserError naming the path when it cannot be written.
 EFFLOW_EXPORT void write_png(const Image& image, const std::string& path);
 
@@ -63,6 +66,9 @@ class EFFLOW_EXPORT VideoWriter {
   void write(const Image& frame);
   // Finishes the file and moves it to `path`; UserError naming it when it cannot.
   void close();
+  // As close(), to `path` in place of the constructor's (beside it: a name known only at the
+  // end, such as an episode's outcome).
+  void close(const std::string& path);
 
  private:
   struct Impl;

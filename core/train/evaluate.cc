@@ -408,11 +408,14 @@ std::string rollout_success_summary(const std::vector<RolloutResult>& results) {
 
 namespace {
 
-// The camera views side by side, with a coloured frame once the outcome is known (green:
-// success, red: failure).
+// The camera views side by side, each labelled with its camera's name, with a coloured frame
+// once the outcome is known (green: success, red: failure).
 Image outcome_frame(const Task& task, int size, std::optional<bool> outcome) {
   std::vector<Image> views;
-  for (const std::string& camera : task.cameras()) views.push_back(task.render(camera, size, size));
+  for (const std::string& camera : task.cameras()) {
+    views.push_back(task.render(camera, size, size));
+    sim::draw_label(views.back(), camera);
+  }
   Image frame = sim::hconcat(views);
   if (outcome) {
     const uint8_t colour[3] = {static_cast<uint8_t>(*outcome ? 40 : 220),
@@ -580,38 +583,60 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
   evaluation.options.stop = overrides.stop;
 
-  // Videos of the first episodes of the first NFE, written by the worker that runs them.
-  std::map<int64_t, std::unique_ptr<sim::VideoWriter>> videos;
+  // Videos of the first episodes of every NFE, written by the worker that runs them and
+  // published together once every NFE is done, so that a signal or an error leaves none of this
+  // evaluation's. Named by NFE (and sampler), episode and outcome: nfe3_episode0_success.mp4.
+  struct EpisodeVideo {
+    std::unique_ptr<sim::VideoWriter> writer;
+    std::string stem;  // "<label>_episode<k>"
+    bool success = false;
+  };
+  std::vector<std::unique_ptr<EpisodeVideo>> videos;  // every NFE's, in order
+  std::map<int64_t, EpisodeVideo*> current_videos;    // this NFE's, by episode
   std::mutex video_mutex;
-  bool first_nfe = true;
+  std::string current_label;  // rollout_label of the NFE running
   if (!overrides.video_dir.empty()) {
+    if (overrides.video_size < 1 || overrides.video_size > 4096) {
+      throw UserError("--video-size: expected 1 to 4096 pixels, got " +
+                      std::to_string(overrides.video_size));
+    }
     std::error_code ec;
     fs::create_directories(overrides.video_dir, ec);
     if (ec) throw UserError(overrides.video_dir + ": cannot create the video folder");
     evaluation.options.on_step = [&](int64_t episode, const Task& task, bool done) {
-      if (!first_nfe || episode >= overrides.videos) return;
-      const Image frame =
-          outcome_frame(task, 160, done ? std::optional(task.success()) : std::nullopt);
-      std::unique_ptr<sim::VideoWriter>* writer;
+      if (episode >= overrides.videos) return;
+      const std::optional<bool> outcome = done ? std::optional(task.success()) : std::nullopt;
+      const Image frame = outcome_frame(task, overrides.video_size, outcome);
+      EpisodeVideo* video;
       {
         std::lock_guard<std::mutex> lock(video_mutex);
-        writer = &videos[episode];
+        EpisodeVideo*& slot = current_videos[episode];
+        if (!slot) {
+          videos.push_back(std::make_unique<EpisodeVideo>());
+          slot = videos.back().get();
+          slot->stem = current_label + "_episode" + std::to_string(episode);
+        }
+        video = slot;
       }
-      if (!*writer) {
-        const std::string path =
-            (fs::path(overrides.video_dir) / ("episode_" + std::to_string(episode) + ".mp4"))
-                .string();
-        *writer =
+      if (!video->writer) {
+        const std::string path = (fs::path(overrides.video_dir) / (video->stem + ".mp4")).string();
+        video->writer =
             std::make_unique<sim::VideoWriter>(path, frame.width, frame.height, task.control_hz());
       }
-      for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) (*writer)->write(frame);
+      if (outcome) video->success = *outcome;
+      for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) video->writer->write(frame);
     };
   }
-  // One evaluation per NFE (and sampler), so that the videos come from the first one only.
+  // One evaluation per NFE (and sampler), each with its own videos.
   std::vector<RolloutResult> results;
   auto run_one = [&](const Policy& p, int nfe, const std::string& sampler_type) {
     RolloutOptions one = evaluation.options;
     one.nfe = {nfe};
+    RolloutResult label_of;
+    label_of.nfe = nfe;
+    label_of.sampler = sampler_type;
+    current_label = rollout_label(label_of);
+    current_videos.clear();
     // Episodes done of this NFE, with the running success rate and an ETA.
     ProgressBar progress("eval " + e.task_name + " " + e.variant + " " +
                              (sampler_type.empty() ? "" : sampler_type + " ") + "NFE " +
@@ -629,8 +654,6 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
     progress.finish(done);
     r.sampler = sampler_type;
     results.push_back(std::move(r));
-    first_nfe = false;
-    for (auto& [k, writer] : videos) writer->close();
   };
   for (int nfe : evaluation.options.nfe) run_one(policy, nfe, overrides.sampler);
   if (evaluation.extra_sampler) {
@@ -667,7 +690,16 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   const double velocity_change = evaluation.velocity_change(policy);
   j["velocity_nfe"] = evaluation.velocity_nfe;
   j["velocity_change"] = std::isfinite(velocity_change) ? nlohmann::json(velocity_change) : nullptr;
-  if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
+  if (!overrides.video_dir.empty()) {
+    j["video_dir"] = overrides.video_dir;
+    nlohmann::json files = nlohmann::json::array();
+    for (const auto& video : videos) {
+      const std::string name = video->stem + (video->success ? "_success" : "_failure") + ".mp4";
+      video->writer->close((fs::path(overrides.video_dir) / name).string());
+      files.push_back(name);
+    }
+    j["videos"] = files;
+  }
   std::vector<std::string> labels;
   for (const RolloutResult& r : results) labels.push_back(rollout_label(r));
   return write_evaluation(

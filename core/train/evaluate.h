@@ -116,8 +116,11 @@ struct SimEvalOverrides {
   std::string sampler;
   std::optional<uint64_t> seed;
   int workers = 0;
-  std::string video_dir;  // MP4s of the first episodes ("" = none)
+  // MP4s of the first `videos` episodes of every NFE ("" = none), the camera views side by side
+  // (`video_size` pixels each, labelled), named <label>_episode<k>_<success|failure>.mp4.
+  std::string video_dir;
   int videos = 3;
+  int video_size = 160;
   // A signal: the rollouts stop, nothing is written (eval.json and the videos stay as they
   // were) and evaluate_sim_run throws RolloutsStopped.
   const std::atomic<bool>* stop = nullptr;

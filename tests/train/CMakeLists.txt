@@ -8,6 +8,9 @@ efflow_add_test(train_data_source_test data_source_test.cc)
 target_include_directories(train_data_source_test PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(train_data_source_test PRIVATE lift_code)
 efflow_add_test(train_cli_test train_cli_test.cc LABELS process)
+# Reads the frames of the videos `efflow eval --video` writes.
+target_include_directories(train_cli_test PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(train_cli_test PRIVATE ${OpenCV_LIBS})
 add_dependencies(train_cli_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
                  encoder_state_mlp lift push_t field_unet1d)
 target_link_libraries(train_data_source_test PRIVATE nlohmann_json::nlohmann_json)

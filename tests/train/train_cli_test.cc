@@ -19,6 +19,7 @@
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <opencv2/videoio.hpp>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -354,6 +355,54 @@ TEST(Train, ValidationLossAtEveryEvaluationLeavesTheWeightsAlone) {
   EXPECT_EQ(a.string_attribute("rng"), b.string_attribute("rng"));
   fs::remove_all(run);
   fs::remove_all(quiet);
+  fs::remove(data);
+}
+
+// `efflow eval --video`: the first episodes of every NFE, each camera view --video-size pixels,
+// named by NFE, episode and outcome; each evaluation kept in its own evals/ file.
+TEST(Eval, VideosOfEveryNfeNamedByOutcomeAndOneRecordPerEvaluation) {
+  const fs::path data = scratch("videos.hdf5"), run = scratch("videos_run");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("videos_collect.log"))),
+            0);
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, run, {}), scratch("videos_train.log"))), 0);
+  const fs::path videos = run / "videos", log = scratch("videos_eval.log");
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "2", "--nfe", "1,2", "--video",
+                            videos.string(), "--video-size", "48"},
+                           log)),
+            0)
+      << slurp(log);
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(videos)) files.push_back(e.path().filename());
+  std::sort(files.begin(), files.end());
+  ASSERT_EQ(files.size(), 4u);
+  const std::vector<std::string> stems = {"nfe1_episode0", "nfe1_episode1", "nfe2_episode0",
+                                          "nfe2_episode1"};
+  const nlohmann::json record = nlohmann::json::parse(slurp(run / "evals/final_nfe1-2_ep2.json"));
+  for (size_t i = 0; i < files.size(); ++i) {
+    const nlohmann::json& result = record["results"][i / 2];
+    const bool success = result["episodes"][i % 2]["success"].get<bool>();
+    EXPECT_EQ(files[i], stems[i] + (success ? "_success" : "_failure") + ".mp4");
+    cv::VideoCapture capture((videos / files[i]).string());
+    ASSERT_TRUE(capture.isOpened()) << files[i];
+    EXPECT_EQ(capture.get(cv::CAP_PROP_FRAME_HEIGHT), 48) << files[i];
+    // lift's cameras side by side, 48 pixels each.
+    const double width = capture.get(cv::CAP_PROP_FRAME_WIDTH);
+    EXPECT_TRUE(width >= 48 && static_cast<int>(width) % 48 == 0) << width;
+    EXPECT_GT(capture.get(cv::CAP_PROP_FRAME_COUNT), 20) << files[i];  // the last frame held 20x
+  }
+  EXPECT_EQ(record["videos"].size(), 4u);
+  EXPECT_EQ(slurp(run / "eval.json"), slurp(run / "evals/final_nfe1-2_ep2.json"));
+  // Another evaluation keeps its own file; eval.json follows the latest.
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "1", "--nfe", "1"}, log)), 0)
+      << slurp(log);
+  EXPECT_TRUE(fs::exists(run / "evals/final_nfe1-2_ep2.json"));
+  EXPECT_EQ(slurp(run / "eval.json"), slurp(run / "evals/final_nfe1_ep1.json"));
+  // --video-size without --video is refused, not ignored.
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--video-size", "48"}, log)), 2);
+  expect_one_line_error(log, {"--video-size", "--video"});
+  fs::remove_all(run);
   fs::remove(data);
 }
 
