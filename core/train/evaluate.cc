@@ -48,7 +48,8 @@ ConfigSchema eval_schema() {
   // Simulated tasks (rollouts).
   const RolloutOptions r;
   s.field({"every", ParamType::kInt, int64_t{0},
-           "simulated tasks: training steps between rollout evaluations; 0 = only at the end",
+           "simulated tasks: training steps between evaluations (rollouts, and the validation "
+           "loss on the dataset's mask/valid windows); 0 = only at the end",
            ParamDomain::between(0, 1e9)});
   s.field({"episodes", ParamType::kInt, r.episodes, "simulated tasks: episodes per NFE",
            ParamDomain::between(1, 100000)});
@@ -117,7 +118,46 @@ double mean_sw(const Policy& policy, const ToyTask& task, const TensorDict& obse
   return total / static_cast<double>(rows);
 }
 
+// Writes one evaluation as RUN_DIR/evals/<name> and as RUN_DIR/eval.json (the latest, which
+// `efflow report` and older readers read), each atomically; `j` gets the record's path under
+// "file". Returns the text written.
+std::string write_evaluation(const std::string& run_dir, nlohmann::json j,
+                             const std::string& name) {
+  const fs::path dir = fs::path(run_dir) / "evals";
+  j["file"] = "evals/" + name;
+  const std::string text = j.dump(2);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw UserError(dir.string() + ": cannot create the folder: " + ec.message());
+  write_file_atomically((dir / name).string(), text + "\n");
+  write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");
+  return text;
+}
+
 }  // namespace
+
+std::string evaluation_file_name(const std::string& checkpoint,
+                                 const std::vector<std::string>& labels, const std::string& size,
+                                 std::optional<uint64_t> other_seed) {
+  // Consecutive labels of one sampler share a prefix: nfe1, nfe3, ddim_nfe10 -> nfe1-3_ddim_nfe10.
+  std::string name = checkpoint, prefix;
+  bool first = true;
+  for (const std::string& label : labels) {
+    const size_t at = label.rfind("nfe");
+    EFFLOW_CHECK(at != std::string::npos) << "rollout label " << label;
+    const std::string own = label.substr(0, at + 3), number = label.substr(at + 3);
+    if (first || own != prefix) {
+      name += "_" + own + number;
+      prefix = own;
+      first = false;
+    } else {
+      name += "-" + number;
+    }
+  }
+  name += "_" + size;
+  if (other_seed) name += "_seed" + std::to_string(*other_seed);
+  return name + ".json";
+}
 
 ToyEvalOptions toy_eval_options(const std::string& run_dir) {
   const std::string config_path = run_config_path(run_dir);
@@ -160,7 +200,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
                     "' is evaluated by rollouts (efflow eval RUN_DIR --episodes N)");
   }
-  load_policy_weights(checkpoint, config, e.policy->network(), options.use_ema);
+  load_policy_weights(checkpoint, config, registry, e.policy->network(), options.use_ema);
   const Policy& policy = *e.policy;
   const ToyTask& task = *e.toy_task;
 
@@ -214,7 +254,14 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
   }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  write_file_atomically((fs::path(run_dir) / "eval.json").string(), toy_eval_json(result) + "\n");
+  std::vector<std::string> labels;
+  for (int nfe : options.nfe) labels.push_back("nfe" + std::to_string(nfe));
+  write_evaluation(run_dir, nlohmann::json::parse(toy_eval_json(result)),
+                   evaluation_file_name(options.use_ema ? "final" : "final-raw", labels,
+                                        "samples" + std::to_string(options.samples),
+                                        options.seed == toy_eval_options(run_dir).seed
+                                            ? std::nullopt
+                                            : std::optional<uint64_t>(options.seed)));
   return result;
 }
 
@@ -349,13 +396,26 @@ std::string rollout_summary_text(const std::vector<RolloutResult>& results) {
   return j.dump();
 }
 
+std::string rollout_success_summary(const std::vector<RolloutResult>& results) {
+  std::string out;
+  for (const RolloutResult& r : results) {
+    char rate[16];
+    std::snprintf(rate, sizeof rate, "%.2f", r.success_rate);
+    out += (out.empty() ? "success " : ", ") + rollout_label(r) + " " + rate;
+  }
+  return out;
+}
+
 namespace {
 
-// The camera views side by side, with a coloured frame once the outcome is known (green:
-// success, red: failure).
+// The camera views side by side, each labelled with its camera's name, with a coloured frame
+// once the outcome is known (green: success, red: failure).
 Image outcome_frame(const Task& task, int size, std::optional<bool> outcome) {
   std::vector<Image> views;
-  for (const std::string& camera : task.cameras()) views.push_back(task.render(camera, size, size));
+  for (const std::string& camera : task.cameras()) {
+    views.push_back(task.render(camera, size, size));
+    sim::draw_label(views.back(), camera);
+  }
   Image frame = sim::hconcat(views);
   if (outcome) {
     const uint8_t colour[3] = {static_cast<uint8_t>(*outcome ? 40 : 220),
@@ -403,7 +463,7 @@ LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
                     ": a toy run is evaluated by its distribution metrics (efflow eval "
                     "RUN_DIR --nfe ...), not rollouts");
   }
-  load_policy_weights(checkpoint, run.config, run.experiment.policy->network());
+  load_policy_weights(checkpoint, run.config, registry, run.experiment.policy->network());
   return run;
 }
 
@@ -518,42 +578,65 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   const Policy& policy = swapped ? *swapped : *e.policy;
   if (!overrides.nfe.empty() || swapped) evaluation.extra_sampler.reset();
   if (!overrides.nfe.empty()) evaluation.options.nfe = overrides.nfe;
+  const uint64_t run_seed = evaluation.options.seed;
   if (overrides.seed) evaluation.options.seed = *overrides.seed;
   if (overrides.workers > 0) evaluation.options.workers = overrides.workers;
   evaluation.options.stop = overrides.stop;
 
-  // Videos of the first episodes of the first NFE, written by the worker that runs them.
-  std::map<int64_t, std::unique_ptr<sim::VideoWriter>> videos;
+  // Videos of the first episodes of every NFE, written by the worker that runs them and
+  // published together once every NFE is done, so that a signal or an error leaves none of this
+  // evaluation's. Named by NFE (and sampler), episode and outcome: nfe3_episode0_success.mp4.
+  struct EpisodeVideo {
+    std::unique_ptr<sim::VideoWriter> writer;
+    std::string stem;  // "<label>_episode<k>"
+    bool success = false;
+  };
+  std::vector<std::unique_ptr<EpisodeVideo>> videos;  // every NFE's, in order
+  std::map<int64_t, EpisodeVideo*> current_videos;    // this NFE's, by episode
   std::mutex video_mutex;
-  bool first_nfe = true;
+  std::string current_label;  // rollout_label of the NFE running
   if (!overrides.video_dir.empty()) {
+    if (overrides.video_size < 1 || overrides.video_size > 4096) {
+      throw UserError("--video-size: expected 1 to 4096 pixels, got " +
+                      std::to_string(overrides.video_size));
+    }
     std::error_code ec;
     fs::create_directories(overrides.video_dir, ec);
     if (ec) throw UserError(overrides.video_dir + ": cannot create the video folder");
     evaluation.options.on_step = [&](int64_t episode, const Task& task, bool done) {
-      if (!first_nfe || episode >= overrides.videos) return;
-      const Image frame =
-          outcome_frame(task, 160, done ? std::optional(task.success()) : std::nullopt);
-      std::unique_ptr<sim::VideoWriter>* writer;
+      if (episode >= overrides.videos) return;
+      const std::optional<bool> outcome = done ? std::optional(task.success()) : std::nullopt;
+      const Image frame = outcome_frame(task, overrides.video_size, outcome);
+      EpisodeVideo* video;
       {
         std::lock_guard<std::mutex> lock(video_mutex);
-        writer = &videos[episode];
+        EpisodeVideo*& slot = current_videos[episode];
+        if (!slot) {
+          videos.push_back(std::make_unique<EpisodeVideo>());
+          slot = videos.back().get();
+          slot->stem = current_label + "_episode" + std::to_string(episode);
+        }
+        video = slot;
       }
-      if (!*writer) {
-        const std::string path =
-            (fs::path(overrides.video_dir) / ("episode_" + std::to_string(episode) + ".mp4"))
-                .string();
-        *writer =
+      if (!video->writer) {
+        const std::string path = (fs::path(overrides.video_dir) / (video->stem + ".mp4")).string();
+        video->writer =
             std::make_unique<sim::VideoWriter>(path, frame.width, frame.height, task.control_hz());
       }
-      for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) (*writer)->write(frame);
+      if (outcome) video->success = *outcome;
+      for (int repeat = 0; repeat < (done ? 20 : 1); ++repeat) video->writer->write(frame);
     };
   }
-  // One evaluation per NFE (and sampler), so that the videos come from the first one only.
+  // One evaluation per NFE (and sampler), each with its own videos.
   std::vector<RolloutResult> results;
   auto run_one = [&](const Policy& p, int nfe, const std::string& sampler_type) {
     RolloutOptions one = evaluation.options;
     one.nfe = {nfe};
+    RolloutResult label_of;
+    label_of.nfe = nfe;
+    label_of.sampler = sampler_type;
+    current_label = rollout_label(label_of);
+    current_videos.clear();
     // Episodes done of this NFE, with the running success rate and an ETA.
     ProgressBar progress("eval " + e.task_name + " " + e.variant + " " +
                              (sampler_type.empty() ? "" : sampler_type + " ") + "NFE " +
@@ -571,8 +654,6 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
     progress.finish(done);
     r.sampler = sampler_type;
     results.push_back(std::move(r));
-    first_nfe = false;
-    for (auto& [k, writer] : videos) writer->close();
   };
   for (int nfe : evaluation.options.nfe) run_one(policy, nfe, overrides.sampler);
   if (evaluation.extra_sampler) {
@@ -609,10 +690,24 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   const double velocity_change = evaluation.velocity_change(policy);
   j["velocity_nfe"] = evaluation.velocity_nfe;
   j["velocity_change"] = std::isfinite(velocity_change) ? nlohmann::json(velocity_change) : nullptr;
-  if (!overrides.video_dir.empty()) j["video_dir"] = overrides.video_dir;
-  const std::string text = j.dump(2);
-  write_file_atomically((fs::path(run_dir) / "eval.json").string(), text + "\n");
-  return text;
+  if (!overrides.video_dir.empty()) {
+    j["video_dir"] = overrides.video_dir;
+    nlohmann::json files = nlohmann::json::array();
+    for (const auto& video : videos) {
+      const std::string name = video->stem + (video->success ? "_success" : "_failure") + ".mp4";
+      video->writer->close((fs::path(overrides.video_dir) / name).string());
+      files.push_back(name);
+    }
+    j["videos"] = files;
+  }
+  std::vector<std::string> labels;
+  for (const RolloutResult& r : results) labels.push_back(rollout_label(r));
+  return write_evaluation(
+      run_dir, j,
+      evaluation_file_name(
+          overrides.checkpoint, labels, "ep" + std::to_string(evaluation.options.episodes),
+          evaluation.options.seed == run_seed ? std::nullopt
+                                              : std::optional<uint64_t>(evaluation.options.seed)));
 }
 
 std::string toy_eval_json(const ToyEvalResult& r) {

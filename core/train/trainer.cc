@@ -157,11 +157,20 @@ struct LoopState {
   double best_score = -1;
 };
 
-void save_checkpoint(const std::string& path, const std::string& hash, const PolicyNetwork& model,
-                     const nn::EmaModel* ema, const nn::AdamW& optimizer, const Rng& rng,
-                     const LoopState& state) {
+// What a checkpoint says of the config it was trained with: `given` is the hash of the config
+// as given (what checkpoints have always carried, so sweeps and older readers keep matching),
+// `resolved` that of its resolved form (what a run directory's config.yaml holds since it
+// lists the defaults), by which checkpoints are matched when they carry it.
+struct CheckpointHashes {
+  std::string given, resolved;
+};
+
+void save_checkpoint(const std::string& path, const CheckpointHashes& hash,
+                     const PolicyNetwork& model, const nn::EmaModel* ema,
+                     const nn::AdamW& optimizer, const Rng& rng, const LoopState& state) {
   nn::Archive archive;
-  archive.set_attribute("config_hash", hash);
+  archive.set_attribute("config_hash", hash.given);
+  archive.set_attribute("resolved_config_hash", hash.resolved);
   nn::write_module(archive, "model", model);
   if (ema) nn::write_ema(archive, "ema", *ema);
   nn::write_optimizer(archive, "optimizer", optimizer);
@@ -186,6 +195,19 @@ LoopState load_checkpoint(const std::string& path, PolicyNetwork& model, nn::Ema
   state.window = archive.int_attribute("window");
   state.best_score = archive.double_attribute("best_score");
   return state;
+}
+
+// Whether a checkpoint was trained with `run_config` (a run directory's config.yaml, resolved or,
+// in a run written before config.yaml listed the defaults, as given). One that carries its
+// resolved hash matches every form of its config; an older one only the text it was hashed from.
+bool trained_with(const nn::Archive& archive, const Config& run_config, const Registry& registry) {
+  if (archive.has_attribute("resolved_config_hash")) {
+    return archive.string_attribute("resolved_config_hash") ==
+           config_hash(resolved_experiment_config(run_config, registry));
+  }
+  // Checkpoints written before the hash was stored have none; they are checked by shape only.
+  return !archive.has_attribute("config_hash") ||
+         archive.string_attribute("config_hash") == config_hash(run_config);
 }
 
 // The first key whose value differs between two configs ("" when they are the same).
@@ -318,11 +340,9 @@ std::string config_hash(const Config& config) {
 }
 
 void load_policy_weights(const std::string& checkpoint, const Config& config,
-                         PolicyNetwork& network, bool use_ema) {
+                         const Registry& registry, PolicyNetwork& network, bool use_ema) {
   const nn::Archive archive = nn::load_archive(checkpoint);
-  // Checkpoints written before the hash was stored have none; they are checked by shape only.
-  if (archive.has_attribute("config_hash") &&
-      archive.string_attribute("config_hash") != config_hash(config)) {
+  if (!trained_with(archive, config, registry)) {
     throw UserError(checkpoint +
                     ": trained with another config than the run's config.yaml (was it edited "
                     "after training?); evaluate with the config the run was trained with");
@@ -406,8 +426,11 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   std::optional<SimEvaluation> evaluation;
   if (!experiment.is_toy()) evaluation = sim_evaluation(config, experiment);
   const int64_t diagnose_every = train.get_int("diagnose_every");
+  // The held-out windows serve the validation loss at every evaluation (when the file has
+  // them) and the one-step diagnostics (which require them).
+  const bool validate = !experiment.is_toy() && data.has_held_out_demos();
   std::optional<OneStepProbe> probe;
-  if (diagnose_every > 0) {
+  if (diagnose_every > 0 || validate) {
     const std::unique_ptr<DataSource> held_out = build_held_out_data(config, registry);
     OneStepProbeOptions probe_options;
     probe_options.nfe = evaluation->options.nfe;
@@ -426,7 +449,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const double clip = train.get_double("grad_clip_norm");
   const std::vector<Tensor> parameters = policy.network().parameters();
 
-  const std::string hash = config_hash(config);
+  const Config resolved = resolved_experiment_config(config, registry);
+  CheckpointHashes hash{config_hash(config), config_hash(resolved)};
   LoopState state;
   std::optional<RunDirectoryClaim> claim;
   if (!options.resume) claim.emplace(config, run_dir_given);
@@ -438,7 +462,10 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       throw UserError(run_dir + ": not a run directory to resume (no config.yaml)");
     }
     const Config saved = Config::load(saved_path);
-    const std::string changed = first_difference(saved.root(), config.root(), "");
+    // Compared resolved: config.yaml lists the defaults that the config given (a sweep's job
+    // config) leaves out, and one written before it did lists none.
+    const std::string changed =
+        first_difference(resolved_experiment_config(saved, registry).root(), resolved.root(), "");
     if (!changed.empty()) {
       throw UserError(saved_path + ": " + changed +
                       ": differs from the config given; a run resumes only with the config it "
@@ -451,7 +478,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       const std::string checkpoint = run_checkpoint_path(run_dir, tag);
       if (!fs::exists(checkpoint)) continue;
       const nn::Archive archive = nn::load_archive(checkpoint);
-      if (archive.has_attribute("config_hash") && archive.string_attribute("config_hash") != hash) {
+      if (!trained_with(archive, saved, registry)) {
         throw UserError(checkpoint + ": trained with another config than " + saved_path +
                         " (was it edited after training?); a run resumes only with the config "
                         "it started with");
@@ -460,12 +487,19 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     const std::string latest = run_checkpoint_path(run_dir, "latest");
     if (fs::exists(latest)) {
       state = load_checkpoint(latest, policy.network(), ema.get(), optimizer, rng);
+      // The run goes on under the hash it started with: the config given on resume may be
+      // config.yaml itself (`train --resume RUN_DIR`), whose text is the resolved one.
+      const nn::Archive archive = nn::load_archive(latest);
+      if (archive.has_attribute("config_hash"))
+        hash.given = archive.string_attribute("config_hash");
+    } else {
+      hash.given = config_hash(saved);
     }
     // Without a checkpoint the run starts over: same seed, same result.
     truncate_metrics(metrics_path, state.step);
   } else {
-    config.save(run_config_path(run_dir), {"resolved config of this run; `efflow train` this "
-                                           "file to repeat it"});
+    resolved.save(run_config_path(run_dir), {"resolved config of this run, defaults included; "
+                                             "`efflow train` this file to repeat it"});
   }
   if (!options.resume) write_file_atomically(metrics_path.string(), "");
   write_run_record(run_dir, config, registry, data_parallel, options.resume, state.step);
@@ -505,9 +539,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       return;
     }
     const double score = results.front().success_rate;
-    char text[48];
-    std::snprintf(text, sizeof text, " | success %.2f", score);
-    last_success = text;
+    last_success = " | " + rollout_success_summary(results);
     if (score > best_score) {
       best_score = score;
       state.step = step;
@@ -526,6 +558,18 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                            {"diagnostics", nlohmann::json::parse(one_step_diagnostics_json(d))}};
     metrics.append(line.dump() + "\n");
     last_diagnostics = " | " + one_step_diagnostics_summary(d);
+  };
+  // The validation loss of the evaluated (EMA) policy on the held-out windows: a metrics line
+  // and the progress line. The probe draws its noise from a generator of its own.
+  std::string last_validation;
+  auto validate_now = [&](int64_t step) {
+    const ValidationLoss v =
+        probe->validation_loss(evaluated, TrainingProgress{.step = step, .total_steps = steps});
+    nlohmann::json line = {{"step", step},
+                           {"epoch", epoch_of(step)},
+                           {"validation", nlohmann::json::parse(validation_loss_json(v))}};
+    metrics.append(line.dump() + "\n");
+    last_validation = " | val " + significant_digits(v.total);
   };
   auto stop_requested = [&] { return options.stop && options.stop->load(); };
   for (int64_t step = state.step + 1; step <= steps; ++step) {
@@ -568,10 +612,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     }
     window_loss += value;
     ++window;
-    char status[64];
-    // %.4g: FABO's total is of order 1e-4 (its data term is scaled by 2 dt^2).
-    std::snprintf(status, sizeof status, "loss %.4g", value);
-    progress.update(step, status + last_diagnostics + last_success);
+    progress.update(step, "loss " + significant_digits(value) + last_validation + last_diagnostics +
+                              last_success);
     if (step % log_every == 0 || step == steps) {
       nlohmann::json line = {{"step", step},
                              {"epoch", epoch_of(step)},
@@ -585,7 +627,12 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
       window_loss = 0;
       window = 0;
     }
-    if (probe && (step % diagnose_every == 0 || step == steps)) diagnose_now(step);
+    if (validate && ((evaluation->every > 0 && step % evaluation->every == 0) || step == steps)) {
+      validate_now(step);
+    }
+    if (probe && diagnose_every > 0 && (step % diagnose_every == 0 || step == steps)) {
+      diagnose_now(step);
+    }
     if (evaluation && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
       evaluate_now(step);
     }
@@ -603,10 +650,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                   optimizer, rng, state);
   outcome.steps = steps;
   outcome.seconds = progress.elapsed_s();
-  char status[96];
-  std::snprintf(status, sizeof status, "%lld steps, final loss %.4g", static_cast<long long>(steps),
-                outcome.final_loss);
-  progress.finish(status + last_diagnostics + last_success);
+  progress.finish(std::to_string(steps) + " steps, final loss " +
+                  significant_digits(outcome.final_loss) + last_validation + last_diagnostics +
+                  last_success);
   return outcome;
 }
 

@@ -1,4 +1,4 @@
-// libFuzzer target: nn::Archive::load (checkpoint reader) on the input written to a temporary
+// libFuzzer target: nn::load_archive (checkpoint reader) on the input written to a temporary
 // .h5 file, then lookups over what was loaded: datasets of the root and of the groups a
 // training checkpoint has, and its usual attributes.
 #include <cstddef>

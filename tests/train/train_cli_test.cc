@@ -13,11 +13,13 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <opencv2/videoio.hpp>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -244,8 +246,14 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
                 {"eval", run.string(), "--episodes", "1", "--nfe", "1", "--video", videos.string()},
                 scratch("eval_first.log"))),
             0);
-  const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / "episode_0.mp4");
+  std::vector<std::string> published;
+  for (const auto& e : fs::directory_iterator(videos)) published.push_back(e.path().filename());
+  ASSERT_EQ(published.size(), 1u);
+  const std::string video_name = published.front();
+  const std::string eval_json = slurp(run / "eval.json"), video = slurp(videos / video_name);
   ASSERT_FALSE(video.empty());
+  const std::string record = slurp(run / "evals/final_nfe1_ep1.json");
+  EXPECT_EQ(record, eval_json);
   // A toy run's flag is refused for a simulated task's run, not ignored; nothing is written.
   const fs::path toy_log = scratch("eval_toy.log");
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--samples", "100"}, toy_log)), 2);
@@ -271,10 +279,131 @@ TEST(Eval, ASignalStopsItWithoutTouchingEarlierResults) {
     EXPECT_EQ(slurp(run / "eval.json"), eval_json);
     std::vector<std::string> files;
     for (const auto& e : fs::directory_iterator(videos)) files.push_back(e.path().filename());
-    EXPECT_EQ(files, std::vector<std::string>{"episode_0.mp4"});
-    EXPECT_EQ(slurp(videos / "episode_0.mp4"), video);
+    EXPECT_EQ(files, std::vector<std::string>{video_name});
+    EXPECT_EQ(slurp(videos / video_name), video);
+    std::vector<std::string> records;
+    for (const auto& e : fs::directory_iterator(run / "evals"))
+      records.push_back(e.path().filename());
+    EXPECT_EQ(records, std::vector<std::string>{"final_nfe1_ep1.json"});
+    EXPECT_EQ(slurp(run / "evals/final_nfe1_ep1.json"), record);
   }
   fs::remove_all(run);
+}
+
+// A tiny lift run (2 collected demos: one in mask/train, one in mask/valid), 4 steps.
+std::vector<std::string> lift_train_args(const fs::path& data, const fs::path& run,
+                                         const std::vector<std::string>& extra) {
+  std::vector<std::string> args = {
+      "train",
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+      "task=lift_d0",
+      "policy=nonequi",
+      "data.path=" + data.string(),
+      "train.steps=4",
+      "train.log_every=1",
+      "train.warmup_steps=1",
+      "eval.episodes=1",
+      "eval.max_steps=4",
+      "eval.nfe=[1]"};
+  args.insert(args.end(), extra.begin(), extra.end());
+  args.insert(args.end(), {"--out", run.string()});
+  return args;
+}
+
+// The validation loss (the objective's terms on the mask/valid windows) is logged at every
+// evaluation and at the end, shown in the progress and done lines, and measuring it (and the
+// rollouts) leaves the weights as a run without evaluations during training has them.
+TEST(Train, ValidationLossAtEveryEvaluationLeavesTheWeightsAlone) {
+  const fs::path data = scratch("validation.hdf5"), run = scratch("validation_run"),
+                 quiet = scratch("validation_quiet");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("validation_collect.log"))),
+            0);
+  const fs::path log = scratch("validation_train.log");
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, run, {"eval.every=2"}), log)), 0) << slurp(log);
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, quiet, {"eval.every=0"}),
+                           scratch("validation_quiet.log"))),
+            0);
+  std::vector<int64_t> steps;
+  std::ifstream metrics(run / "metrics.jsonl");
+  for (std::string line; std::getline(metrics, line);) {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (!j.contains("validation")) continue;
+    steps.push_back(j["step"].get<int64_t>());
+    const double loss = j["validation"]["loss"].get<double>();
+    EXPECT_TRUE(std::isfinite(loss) && loss > 0) << line;
+    EXPECT_TRUE(j["validation"].contains("acceleration")) << line;  // FABO's terms
+  }
+  EXPECT_EQ(steps, (std::vector<int64_t>{2, 4}));
+  const std::string text = slurp(log);
+  EXPECT_NE(text.find(" | val "), std::string::npos) << text;
+  const size_t done = text.find("done: 4 steps, final loss ");
+  ASSERT_NE(done, std::string::npos) << text;
+  EXPECT_NE(text.find(" | val ", done), std::string::npos) << text;
+  EXPECT_NE(text.find("success nfe1 ", done), std::string::npos) << text;
+  // A loss of order 1e-5 shows its digits, not 0.0000.
+  EXPECT_EQ(text.find("loss 0.0000 "), std::string::npos) << text;
+  const nn::Archive a = nn::load_archive((run / "checkpoints/final.h5").string());
+  const nn::Archive b = nn::load_archive((quiet / "checkpoints/final.h5").string());
+  const std::vector<std::string> names = a.names_in("model/params");
+  ASSERT_FALSE(names.empty());
+  for (const std::string& name : names) {
+    EXPECT_EQ(a.get("model/params/" + name).to_vector(), b.get("model/params/" + name).to_vector())
+        << name;
+  }
+  EXPECT_EQ(a.string_attribute("rng"), b.string_attribute("rng"));
+  fs::remove_all(run);
+  fs::remove_all(quiet);
+  fs::remove(data);
+}
+
+// `efflow eval --video`: the first episodes of every NFE, each camera view --video-size pixels,
+// named by NFE, episode and outcome; each evaluation kept in its own evals/ file.
+TEST(Eval, VideosOfEveryNfeNamedByOutcomeAndOneRecordPerEvaluation) {
+  const fs::path data = scratch("videos.hdf5"), run = scratch("videos_run");
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "2",
+                            "--out", data.string()},
+                           scratch("videos_collect.log"))),
+            0);
+  ASSERT_EQ(wait_for(spawn(lift_train_args(data, run, {}), scratch("videos_train.log"))), 0);
+  const fs::path videos = run / "videos", log = scratch("videos_eval.log");
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "2", "--nfe", "1,2", "--video",
+                            videos.string(), "--video-size", "48"},
+                           log)),
+            0)
+      << slurp(log);
+  std::vector<std::string> files;
+  for (const auto& e : fs::directory_iterator(videos)) files.push_back(e.path().filename());
+  std::sort(files.begin(), files.end());
+  ASSERT_EQ(files.size(), 4u);
+  const std::vector<std::string> stems = {"nfe1_episode0", "nfe1_episode1", "nfe2_episode0",
+                                          "nfe2_episode1"};
+  const nlohmann::json record = nlohmann::json::parse(slurp(run / "evals/final_nfe1-2_ep2.json"));
+  for (size_t i = 0; i < files.size(); ++i) {
+    const nlohmann::json& result = record["results"][i / 2];
+    const bool success = result["episodes"][i % 2]["success"].get<bool>();
+    EXPECT_EQ(files[i], stems[i] + (success ? "_success" : "_failure") + ".mp4");
+    cv::VideoCapture capture((videos / files[i]).string());
+    ASSERT_TRUE(capture.isOpened()) << files[i];
+    EXPECT_EQ(capture.get(cv::CAP_PROP_FRAME_HEIGHT), 48) << files[i];
+    // lift's cameras side by side, 48 pixels each.
+    const double width = capture.get(cv::CAP_PROP_FRAME_WIDTH);
+    EXPECT_TRUE(width >= 48 && static_cast<int>(width) % 48 == 0) << width;
+    EXPECT_GT(capture.get(cv::CAP_PROP_FRAME_COUNT), 20) << files[i];  // the last frame held 20x
+  }
+  EXPECT_EQ(record["videos"].size(), 4u);
+  EXPECT_EQ(slurp(run / "eval.json"), slurp(run / "evals/final_nfe1-2_ep2.json"));
+  // Another evaluation keeps its own file; eval.json follows the latest.
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "1", "--nfe", "1"}, log)), 0)
+      << slurp(log);
+  EXPECT_TRUE(fs::exists(run / "evals/final_nfe1-2_ep2.json"));
+  EXPECT_EQ(slurp(run / "eval.json"), slurp(run / "evals/final_nfe1_ep1.json"));
+  // --video-size without --video is refused, not ignored.
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--video-size", "48"}, log)), 2);
+  expect_one_line_error(log, {"--video-size", "--video"});
+  fs::remove_all(run);
+  fs::remove(data);
 }
 
 TEST(TrainErrors, DatasetWithoutAConfiguredKeyNamesFileDemoAndKey) {
@@ -460,9 +589,11 @@ TEST(TrainErrors, EditedConfigAndNonFiniteWeightsAreRefusedByEval) {
   const fs::path config = run / "config.yaml";
   const std::string original = slurp(config);
   std::string edited = original;
-  const size_t at = edited.find("type: fabo");
+  // A value that still validates (config.yaml lists every default, so another objective type
+  // would be refused for the old one's parameters before the hash is checked).
+  const size_t at = edited.find("\n  lr: ");
   ASSERT_NE(at, std::string::npos) << original;
-  edited.replace(at, 10, "type: cfm");
+  edited.replace(at, edited.find('\n', at + 1) - at, "\n  lr: 0.5");
   std::ofstream(config) << edited;
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
   expect_one_line_error(log, {(run / "checkpoints" / "final.h5").string(), "another config"});
