@@ -655,6 +655,15 @@ std::vector<std::string> RobomimicReader::mask(const std::string& name) const {
         out.push_back(std::move(s));
       }
     }
+    // A mask is a set: a demo listed three times would be trained on with three times the
+    // weight of the others.
+    std::vector<std::string> sorted = out;
+    std::sort(sorted.begin(), sorted.end());
+    if (auto at = std::adjacent_find(sorted.begin(), sorted.end()); at != sorted.end()) {
+      impl_->fail("dataset 'mask/" + name + "' lists '" + *at + "' " +
+                  std::to_string(std::count(out.begin(), out.end(), *at)) +
+                  " times (each demo at most once)");
+    }
     return out;
   });
 }

@@ -195,6 +195,19 @@ std::string param_domain_string(const ParamSpec& spec) {
 std::optional<ParamDomainViolation> check_param_domain(const ParamSpec& spec,
                                                        const ParamValue& value) {
   const ParamDomain& d = spec.domain;
+  // A string list names things (observation keys, cameras): a name given twice would be
+  // encoded, or weighted, twice, so it is refused whatever the domain.
+  if (const auto* ss = std::get_if<std::vector<std::string>>(&value)) {
+    for (size_t k = 1; k < ss->size(); ++k) {
+      const auto first = std::find(ss->begin(), ss->begin() + k, (*ss)[k]);
+      if (first != ss->begin() + k) {
+        return ParamDomainViolation{static_cast<int64_t>(k),
+                                    "'" + (*ss)[k] + "' is already element " +
+                                        std::to_string(first - ss->begin()) +
+                                        " (each name at most once)"};
+      }
+    }
+  }
   if (d.empty()) return std::nullopt;
   auto number = [&](double v, const std::string& text,
                     int64_t element) -> std::optional<ParamDomainViolation> {

@@ -95,7 +95,8 @@ struct ParamDomainViolation {
   int64_t element = -1;
   std::string message;
 };
-// `value` must already have spec.type (coerce_param_value); nullopt when it is accepted.
+// `value` must already have spec.type (coerce_param_value); nullopt when it is accepted. A string
+// list never repeats a name, whatever its domain (its names are keys, cameras, ...).
 EFFLOW_EXPORT std::optional<ParamDomainViolation> check_param_domain(const ParamSpec& spec,
                                                                      const ParamValue& value);
 

@@ -151,6 +151,24 @@ TEST(SectionParamsTest, ChecksDeclaredRangesAndChoicesAtTheKeysLine) {
             "exp.yaml:1: group_order: expected an int in [1, 64], got 99");
 }
 
+// A string list names keys or cameras: a name given twice (which would be encoded, or
+// weighted, twice) is refused at the repeat's own line, in config sections and plugin blocks.
+TEST(SectionParamsTest, AStringListThatRepeatsANameIsRefused) {
+  ConfigSchema schema;
+  schema.field({"cameras", ParamType::kStringList, std::vector<std::string>{}, "cameras"});
+  Config twice = Config::parse("cameras:\n  - agentview\n  - birdview\n  - agentview\n", "e.yaml");
+  EXPECT_EQ(user_error([&] { schema.validate(twice.root(), nullptr); }),
+            "e.yaml:4: cameras[2]: 'agentview' is already element 0 (each name at most once)");
+  Config once = Config::parse("cameras: [agentview, birdview]\n", "e.yaml");
+  EXPECT_NO_THROW(schema.validate(once.root(), nullptr));
+  EXPECT_EQ(user_error([&] {
+              Params::validated({{"keys", ParamType::kStringList, std::vector<std::string>{}, "k"}},
+                                {{"keys", std::vector<std::string>{"cube_pos", "cube_pos"}}},
+                                "policy.encoder");
+            }),
+            "policy.encoder.keys[1]: 'cube_pos' is already element 0 (each name at most once)");
+}
+
 // A UserError thrown by `message`'s owner, rethrown in `block`.
 std::string placed(const ConfigNode& block, const std::string& message) {
   return user_error([&] { with_block_context(block, [&] { throw UserError(message); }); });

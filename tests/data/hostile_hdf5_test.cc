@@ -298,6 +298,21 @@ TEST_F(HostileHdf5Test, ANumSamplesThatIsNoCountIsNamed) {
             p() + "attribute 'data/demo_1.num_samples' is -3, not a count");
 }
 
+// A mask listing a demo three times would weigh it three times: refused, naming the demo.
+TEST_F(HostileHdf5Test, AMaskThatRepeatsADemoIsRefused) {
+  write_valid([](H5::H5File& file) {
+    H5::StrType name(H5::PredType::C_S1, 6);
+    const hsize_t four[1] = {4};
+    file.openGroup("mask")
+        .createDataSet("thrice", name, H5::DataSpace(1, four))
+        .write("demo_0demo_1demo_0demo_0", name);
+  });
+  const RobomimicReader reader(path_);
+  EXPECT_EQ(reader.mask("train"), (std::vector<std::string>{"demo_0", "demo_1"}));
+  EXPECT_EQ(user_error([&] { reader.mask("thrice"); }),
+            p() + "dataset 'mask/thrice' lists 'demo_0' 3 times (each demo at most once)");
+}
+
 // --- RobomimicWriter: an existing file stays as it was until finish() ----------------------
 
 std::string slurp(const fs::path& path) {
