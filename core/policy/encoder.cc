@@ -61,6 +61,14 @@ TypedObservations type_observations(const PolicyShapes& shapes,
   for (const std::string& key : keys) {
     const ObservationSpec& spec = shapes.observations.at(key);
     const int64_t numel = shape_numel(spec.shape);
+    // A key with no rotation layout at all is one the task declares not equivariant: say so,
+    // rather than count entries (this is found when the policy is built, before any step).
+    if (spec.layout.dim() == 0 && numel > 0) {
+      throw UserError(encoder + ": observation '" + key +
+                      "' does not turn with the scene (the task declares it not equivariant), "
+                      "so an equivariant encoder cannot type it; leave it out of data.obs_keys "
+                      "(or of the encoder's keys)");
+    }
     if (spec.layout.dim() != numel) {
       throw UserError(encoder + ": observation '" + key + "' has " + std::to_string(numel) +
                       " values per step but its rotation layout covers " +

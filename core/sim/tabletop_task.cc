@@ -210,7 +210,7 @@ ObservationDict TabletopTask::observe(bool with_images) const {
     obs[spec.name + "_quat"] = floats(quat_xyzw(pose));
   }
   if (with_images) {
-    const int n = static_cast<int>(config_.image_size);
+    const int n = image_size();
     for (const std::string& camera : cameras())
       obs[camera + "_image"] = image_array(render(camera, n, n));
   }

@@ -67,6 +67,7 @@ class EFFLOW_EXPORT TabletopTask : public Task {
   ObservationDict observe(bool with_images) const override;
   std::map<std::string, ObservationSymmetry> observation_symmetry() const override;
   std::vector<std::string> cameras() const override;
+  int image_size() const override { return static_cast<int>(config_.image_size); }
   std::vector<std::string> cameras_turning_with_scene() const override { return {"birdview"}; }
   Image render(const std::string& camera, int width, int height) const override;
   std::vector<double> get_state() const override;

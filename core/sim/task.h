@@ -70,6 +70,9 @@ class EFFLOW_EXPORT Task {
   // equivariant image encoder is exact on. A perspective side view (MimicGen's agent view) or
   // the eye-in-hand view does not turn so.
   virtual std::vector<std::string> cameras_turning_with_scene() const { return {}; }
+  // The side in pixels of the square image observe(true) gives for each camera (0: no
+  // cameras, or not declared): a policy trained on other images cannot be evaluated here.
+  virtual int image_size() const { return 0; }
   // Draws the current scene from a camera in cameras(); UserError for an unknown camera.
   virtual Image render(const std::string& camera, int width, int height) const {
     throw UserError("task '" + name() + "' has no camera '" + camera + "'");

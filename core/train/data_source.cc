@@ -159,7 +159,7 @@ class DemoDataSource : public DataSource {
     }
     const std::vector<std::string> turning = task.cameras_turning_with_scene();
     for (const std::string& camera : options.cameras) {
-      ObservationFeature f = image_feature(camera + "_image", options.image_crop);
+      ObservationFeature f = image_feature(camera + "_image", options.image_crop, task);
       const bool turns = std::find(turning.begin(), turning.end(), camera) != turning.end();
       shapes_.observations[f.key] = ObservationSpec{f.feature_shape, {}, true, turns};
       features_.push_back(std::move(f));
@@ -234,8 +234,9 @@ class DemoDataSource : public DataSource {
   }
 
  private:
-  // A camera's feature: its images must be [H, W, 3] bytes with room for the crop.
-  ObservationFeature image_feature(const std::string& key, int64_t crop) const {
+  // A camera's feature: its images must be [H, W, 3] bytes with room for the crop, and of the
+  // size the task renders, or the rollouts after training would feed the policy other images.
+  ObservationFeature image_feature(const std::string& key, int64_t crop, const Task& task) const {
     ObservationFeature f;
     f.key = key;
     f.symmetry = ObservationSymmetry::kNotEquivariant;
@@ -245,6 +246,14 @@ class DemoDataSource : public DataSource {
     if (s.size() != 3 || s[2] != 3) {
       throw UserError("'" + options_.path + "': data/" + windows_->demos()[0] + "/obs/" + key +
                       " has rows of shape " + shape_string(s) + ", expected RGB images [H, W, 3]");
+    }
+    if (const int64_t side = task.image_size(); side > 0 && (s[0] != side || s[1] != side)) {
+      throw UserError("'" + options_.path + "': data/" + windows_->demos()[0] + "/obs/" + key +
+                      " holds " + std::to_string(s[0]) + "x" + std::to_string(s[1]) +
+                      " images, but task '" + task.name() + "' renders " + std::to_string(side) +
+                      "x" + std::to_string(side) +
+                      " (its rollouts would give the policy those): collect the dataset with "
+                      "this task (efflow collect --images)");
     }
     if (crop == 0) crop = std::min(s[0], s[1]);
     if (crop > std::min(s[0], s[1])) {

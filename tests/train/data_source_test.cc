@@ -477,6 +477,22 @@ TEST_F(DemoDataSourceTest, CamerasTheTaskOrTheFileLacksAreRefusedNamingThem) {
   what = refusal(o, task_);
   EXPECT_NE(what.find("data.image_crop: 100 pixels do not fit the 84x84 images"), std::string::npos)
       << what;
+  // Images of another size than the task renders train, then fail the first rollout (after
+  // training): refused when the data is read, before any step.
+  std::vector<data::Demo> small = lift_demos_with_images();
+  for (data::Demo& d : small)
+    for (ObservationDict& obs : d.obs) {
+      ObservationArray& image = obs.at("agentview_image");
+      image.shape = {64, 64, 3};
+      image.u8.assign(64 * 64 * 3, 128);
+    }
+  o = options(write("small_images", small));
+  o.cameras = {"agentview"};
+  o.image_crop = 60;
+  what = refusal(o, task_);
+  EXPECT_NE(what.find("obs/agentview_image holds 64x64 images, but task 'lift' renders 84x84"),
+            std::string::npos)
+      << what;
 }
 
 }  // namespace
@@ -531,6 +547,33 @@ TEST_F(DemoDataSourceTest, ImagePoliciesTrainAndAreEvaluatedByRollouts) {
     EXPECT_EQ(j["results"][0]["episodes"][0]["steps"], 16);
     fs::remove_all(run);
   }
+}
+
+// An observation the task declares not equivariant cannot be typed by an equivariant encoder:
+// refused with one message naming the key when the policy is built, before any training step
+// and before the run directory exists.
+TEST_F(DemoDataSourceTest, AKeyAnEquivariantEncoderCannotTypeIsRefusedBeforeTraining) {
+  const std::string path = write("joints", lift_demos());
+  const fs::path run =
+      fs::temp_directory_path() / ("efflow_untyped_key_" + std::to_string(::getpid()));
+  fs::remove_all(run);
+  const Config config =
+      Config::load(std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+                   {"task=lift_d0", "policy=efficientflow", "data.path=" + path,
+                    "data.obs_keys=[robot0_eef_pos,robot0_joint_pos]",
+                    "policy.velocity_field.down_dims=[8,16]", "train.steps=2"});
+  const Registry& registry = Registry::global();
+  validate_experiment(config, registry);
+  try {
+    train_experiment(config, registry, run.string());
+    ADD_FAILURE() << "trained an equivariant encoder on a key it cannot type";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("state_equi: observation 'robot0_joint_pos' does not "
+                                         "turn with the scene"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(run));
 }
 
 // The whole path on a simulated task, small: demonstrations -> efflow's trainer (state
