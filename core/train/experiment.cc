@@ -1,6 +1,7 @@
 #include "efflow/train/experiment.h"
 
 #include <algorithm>
+#include <filesystem>
 
 #include "efflow/config/schema.h"
 #include "efflow/runtime/bundle.h"
@@ -166,7 +167,8 @@ bool is_toy_experiment(const Config& config, const Registry& registry) {
   return registry.has(ToyTask::kKind, block.at("type").as_string());
 }
 
-void validate_experiment(const Config& config, const Registry& registry) {
+void validate_experiment(const Config& config, const Registry& registry,
+                         const ValidationOptions& options) {
   experiment_schema().validate(config.root(), &registry);
   check_train_options(config);
   check_policy_options(config, registry);
@@ -189,8 +191,19 @@ void validate_experiment(const Config& config, const Registry& registry) {
     const ConfigNode plugin = plugin_block(block);
     resolve_plugin(registry, Task::kKind, plugin);
     sim_variant(config, *create_plugin<Task>(registry, plugin));
-    demo_options(config);
+    const DemoDataOptions data = demo_options(config);
     check_eval_schedule(config);
+    if (options.require_data) {
+      std::error_code ec;
+      if (!std::filesystem::is_regular_file(data.path, ec)) {
+        config.at("data.path")
+            .fail("no dataset file '" + data.path + "'" +
+                  (std::filesystem::path(data.path).is_relative()
+                       ? " (relative to " + std::filesystem::current_path(ec).string() + ")"
+                       : "") +
+                  "; efflow collect writes one");
+      }
+    }
   }
 }
 

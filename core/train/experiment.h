@@ -42,9 +42,19 @@ struct Experiment {
   bool is_toy() const { return toy_task != nullptr; }
 };
 
+// What validate_experiment checks beyond the config text and the plugins.
+struct ValidationOptions {
+  // A simulated task's demonstrations file (data.path) must exist, as every job that trains on
+  // it needs it; checked last, so that everything else has been checked when it is refused.
+  // false only where configs are checked without their data (the shipped-configs test: CI has
+  // no data/ folder).
+  bool require_data = true;
+};
+
 // Validates the whole config against the experiment schema and the registry (UserError naming
 // file, line and key), so that nothing is created for a bad config.
-EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry);
+EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry,
+                                       const ValidationOptions& options = {});
 // Builds data source and policy. Same config and seed, same initial weights and data.
 EFFLOW_EXPORT Experiment build_experiment(const Config& config, const Registry& registry,
                                           uint64_t seed);

@@ -190,9 +190,10 @@ nlohmann::json manifest_json(const SweepSpec& spec) {
 // The job's config as training sees it (validated), and the hash of its resolved YAML: what the
 // manifest records and what a job checks again before it runs.
 Config resolved_job_config(const std::string& experiment, const SweepJob& job,
-                           const Registry& registry, std::string* hash) {
+                           const Registry& registry, std::string* hash,
+                           const ValidationOptions& validation = {}) {
   Config config = Config::load(experiment, job.overrides);
-  validate_experiment(config, registry);
+  validate_experiment(config, registry, validation);
   *hash = config_hash(config);
   return config;
 }
@@ -208,7 +209,8 @@ bool lock_held(const fs::path& lock) {
 
 }  // namespace
 
-SweepSpec load_sweep(const std::string& file, const Registry& registry) {
+SweepSpec load_sweep(const std::string& file, const Registry& registry,
+                     const ValidationOptions& validation) {
   if (!fs::is_regular_file(file)) throw UserError(file + ": no such sweep file");
   const Config sweep = Config::load(file);
   const ConfigNode& root = sweep.root();
@@ -238,6 +240,20 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
   std::vector<std::vector<std::pair<std::string, std::string>>> labelled;
   if (const ConfigNode* g = root.find("grid")) {
     const Grid grid = read_grid(*g);
+    // The product is counted before it is expanded: every job is resolved and validated (about
+    // a millisecond each), so a grid of a million jobs would run silently for many minutes.
+    uint64_t product = 1;
+    std::string factors;
+    for (const auto& values : grid.values) {
+      product = product > kMaxSweepJobs ? product : product * values.size();
+      factors += (factors.empty() ? "" : " x ") + std::to_string(values.size());
+    }
+    if (product > kMaxSweepJobs) {
+      g->fail("the grid has " +
+              (product > uint64_t{1} << 40 ? "more than 2^40" : std::to_string(product)) +
+              " jobs (" + factors + "), more than a sweep may have (" +
+              std::to_string(kMaxSweepJobs) + "); split it into several sweeps");
+    }
     std::vector<std::vector<std::pair<std::string, std::string>>> excluded;
     if (const ConfigNode* ex = root.find("exclude")) {
       if (!ex->is_list()) ex->fail("expected a list of maps of grid keys to values");
@@ -294,6 +310,11 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
     }
   }
   if (labelled.empty()) root.fail("the sweep has no jobs (give a grid or include)");
+  if (labelled.size() > kMaxSweepJobs) {
+    root.at("include").fail("the sweep has " + std::to_string(labelled.size()) +
+                            " jobs with its include list, more than a sweep may have (" +
+                            std::to_string(kMaxSweepJobs) + "); split it into several sweeps");
+  }
 
   for (size_t i = 0; i < labelled.size(); ++i) {
     SweepJob job;
@@ -303,7 +324,7 @@ SweepSpec load_sweep(const std::string& file, const Registry& registry) {
     for (const auto& [key, value] : fixed) job.overrides.push_back(key + "=" + value);
     for (const auto& [key, value] : labelled[i]) job.overrides.push_back(key + "=" + value);
     try {
-      resolved_job_config(spec.experiment, job, registry, &job.config_hash);
+      resolved_job_config(spec.experiment, job, registry, &job.config_hash, validation);
     } catch (const UserError& e) {
       throw UserError(spec.file + ": job " + job.name + ": " + e.what());
     }
@@ -402,8 +423,8 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
   SweepSpec result = spec;
   std::error_code ec;
   // A folder that is not this sweep's is never written into (--out pointing at a project).
-  if (fs::exists(dir, ec) && !fs::exists(manifest_path(dir), ec)) {
-    if (!fs::is_directory(dir, ec)) throw UserError(dir + ": not a folder; give another --out");
+  auto refuse_foreign = [&] {
+    if (fs::exists(manifest_path(dir), ec)) return;
     for (const auto& entry : fs::directory_iterator(dir, ec)) {
       const std::string name = entry.path().filename().string();
       if (name != ".sweep.lock") {
@@ -412,10 +433,17 @@ SweepSpec prepare_sweep_dir(const SweepSpec& spec, const std::string& dir,
                         "empty or new folder as --out");
       }
     }
+  };
+  if (fs::exists(dir, ec)) {
+    if (!fs::is_directory(dir, ec)) throw UserError(dir + ": not a folder; give another --out");
+    // With .sweep.lock, another driver may be making it a sweep right now (runs/ exists, its
+    // sweep.json not yet): looked at under the lock, once that driver is done.
+    if (!fs::exists(fs::path(dir) / ".sweep.lock", ec)) refuse_foreign();
   }
   fs::create_directories(dir, ec);
   if (ec) throw UserError(dir + ": cannot create the sweep directory: " + ec.message());
   const ManifestLock lock(dir);
+  refuse_foreign();
   if (fs::exists(manifest_path(dir))) {
     const SweepSpec old = read_sweep_dir(dir);
     result.jobs = old.jobs;

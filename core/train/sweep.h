@@ -23,6 +23,7 @@
 
 #include "efflow/config/config.h"
 #include "efflow/registry/registry.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow {
 
@@ -50,9 +51,16 @@ struct SweepSpec {
   SweepResources resources;
 };
 
+// The most jobs a sweep may have (grid product, or with its include list). Each job is resolved
+// and validated when the file is read, about a millisecond each: a grid above this is refused
+// (naming its size) before it is expanded, rather than validated for minutes.
+constexpr uint64_t kMaxSweepJobs = 10000;
+
 // Reads a sweep file and expands its grid; every job's config is resolved and validated (the
-// first bad one fails naming the job and the key) before anything is written.
-EFFLOW_EXPORT SweepSpec load_sweep(const std::string& file, const Registry& registry);
+// first bad one fails naming the job and the key) before anything is written. UserError for a
+// grid of more than kMaxSweepJobs jobs.
+EFFLOW_EXPORT SweepSpec load_sweep(const std::string& file, const Registry& registry,
+                                   const ValidationOptions& validation = {});
 
 // Creates the sweep directory or takes up an existing one. When `dir` already holds a
 // manifest, its jobs must all still be in `spec` with the same resolved configs; jobs new in

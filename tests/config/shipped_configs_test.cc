@@ -1,8 +1,8 @@
 // Every config shipped in configs/ loads (its defaults resolve), dumps to YAML that loads back
 // to the same config, and validates: against the experiment schema the core units register
 // (files under configs/experiments/ in full, the others as fragments) and, for plugin blocks,
-// against the plugins found in this build. Sweep files (configs/sweeps/) are sweeps: each
-// expands and every one of its jobs validates.
+// against the plugins found in this build; their datasets are not required (CI has none). Sweep
+// files (configs/sweeps/) are sweeps: each expands and every one of its jobs validates.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -45,6 +45,20 @@ const std::vector<std::pair<std::string, std::string>> kPluginBlocks = {
     {"policy.objective", "objective"},
     {"policy.sampler", "sampler"}};
 
+// The shipped configs name datasets under data/ that CI never collects: everything else is
+// checked without them, and full validation may refuse only that (naming data.path).
+const ValidationOptions kWithoutData{/*require_data=*/false};
+
+template <typename Validate>
+void expect_valid_or_missing_data(Validate validate) {
+  try {
+    validate();
+  } catch (const UserError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("data.path: no dataset file '"), std::string::npos) << what;
+  }
+}
+
 TEST(ShippedConfigsTest, BaseConfigsExist) {
   std::set<std::string> names;
   for (const fs::path& file : shipped_configs()) {
@@ -76,7 +90,8 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
     SCOPED_TRACE(file.string());
     if (file.parent_path().filename() == "sweeps") {
       if (plugins) {
-        EXPECT_FALSE(load_sweep(file.string(), registry).jobs.empty());
+        EXPECT_FALSE(load_sweep(file.string(), registry, kWithoutData).jobs.empty());
+        expect_valid_or_missing_data([&] { load_sweep(file.string(), registry); });
       }
       continue;
     }
@@ -105,7 +120,12 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
       EXPECT_TRUE(again.root().same_value(config.root())) << config.to_yaml();
       if (!schema.empty()) schema.validate(config.root(), plugins, /*partial=*/!experiment);
       // An experiment is checked whole as efflow train checks it (task variant, data section).
-      if (experiment && plugins) validate_experiment(config, registry);
+      // Without its dataset first (CI has no data/), then as train checks it: that may refuse
+      // only the missing dataset.
+      if (experiment && plugins) {
+        validate_experiment(config, registry, kWithoutData);
+        expect_valid_or_missing_data([&] { validate_experiment(config, registry); });
+      }
       for (const auto& [path, kind] : kPluginBlocks) {
         const ConfigNode* block = config.find(path);
         if (block == nullptr || !block->is_map() || !block->has("type")) continue;

@@ -12,10 +12,12 @@ add_dependencies(train_cli_test efflow objective_fabo sampler_euler task_toy_mix
                  encoder_state_mlp lift push_t field_unet1d)
 target_link_libraries(train_data_source_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_data_source_test lift field_unet1d encoder_state_mlp encoder_image_cnn
-                 encoder_image_equi field_equi_unet1d objective_fabo sampler_euler)
+                 encoder_image_equi encoder_state_equi field_equi_unet1d objective_fabo
+                 sampler_euler)
 efflow_add_test(sweep_test sweep_test.cc LABELS process)
 add_dependencies(sweep_test efflow objective_cfm objective_fabo objective_meanflow sampler_euler
-                 sampler_meanflow task_toy_mixture field_mlp encoder_state_mlp)
+                 sampler_meanflow task_toy_mixture field_mlp encoder_state_mlp lift
+                 encoder_state_equi field_equi_unet1d)
 efflow_add_test(report_test report_test.cc)
 # README's main job (scripts/main-job.sh) at a tiny scale, through the efflow binary.
 efflow_add_test(main_job_test main_job_test.cc LABELS process slow)

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <set>
 #include <thread>
 
 #include "efflow/tensor/error.h"
@@ -141,6 +142,21 @@ TEST_F(SweepTest, BadSweepFilesNameTheJobOrTheKey) {
   what = refusal(sweep_file("parallel_wrap",
                             "grid: {train: {seed: [0]}}\nresources: {max_parallel: 4294967296}\n"));
   EXPECT_NE(what.find("max_parallel"), std::string::npos) << what;
+  // A million jobs would be validated one by one for many minutes: refused at once, naming the
+  // grid's size and the limit.
+  std::string seeds, steps;
+  for (int i = 0; i < 1000; ++i) {
+    seeds += (i ? ", " : "") + std::to_string(i);
+    steps += (i ? ", " : "") + std::to_string(i + 1);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  what = refusal(
+      sweep_file("huge", "grid: {train: {seed: [" + seeds + "], steps: [" + steps + "]}}\n"));
+  EXPECT_NE(what.find("grid: the grid has 1000000 jobs (1000 x 1000), more than a sweep may have "
+                      "(10000)"),
+            std::string::npos)
+      << what;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 20.0);
   std::ofstream(dir_ / "missing.yaml") << "experiment: nowhere.yaml\ngrid: {train: {seed: [0]}}\n";
   what = refusal((dir_ / "missing.yaml").string());
   EXPECT_NE(what.find("nowhere.yaml"), std::string::npos) << what;
@@ -229,6 +245,108 @@ TEST_F(SweepTest, HostileManifestsAndForeignFoldersAreRefused) {
   std::vector<std::string> left;
   for (const auto& e : fs::directory_iterator(victim)) left.push_back(e.path().filename());
   EXPECT_EQ(left, std::vector<std::string>{"precious.txt"});
+}
+
+// A dataset that is not there is refused by --dry-run and `efflow config` as the job would
+// refuse it when it runs: one line naming the job, the key data.path and the path, exit 2.
+TEST_F(SweepTest, DryRunAndConfigRefuseAMissingDatasetNamingTheJobKeyAndPath) {
+  const std::string experiment =
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
+  const fs::path present = dir_ / "present.hdf5", absent = dir_ / "absent.hdf5";
+  std::ofstream(present) << "";  // validation asks only that the file exists
+  const fs::path file = dir_ / "data.yaml";
+  std::ofstream(file) << "experiment: " << experiment << "\n"
+                      << "overrides: {task: lift_d0}\n"
+                      << "grid: {data: {path: [" << present.string() << ", " << absent.string()
+                      << "]}}\n";
+  const fs::path out = dir_ / "out";
+  EXPECT_EQ(wait_for(spawn({"sweep", file.string(), "--dry-run", "--out", out.string()},
+                           dir_ / "dry.log")),
+            2);
+  const std::string dry = slurp(dir_ / "dry.log");
+  EXPECT_NE(dry.find("job 001_path="), std::string::npos) << dry;
+  EXPECT_NE(dry.find("data.path: no dataset file '" + absent.string() + "'"), std::string::npos)
+      << dry;
+  EXPECT_EQ(std::count(dry.begin(), dry.end(), '\n'), 1) << dry;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(wait_for(spawn({"config", experiment, "task=lift_d0", "data.path=" + absent.string()},
+                           dir_ / "config.log")),
+            2);
+  const std::string config = slurp(dir_ / "config.log");
+  EXPECT_NE(config.find("data.path: no dataset file '" + absent.string() + "'"), std::string::npos)
+      << config;
+  EXPECT_EQ(wait_for(spawn({"config", experiment, "task=lift_d0", "data.path=" + present.string()},
+                           dir_ / "present.log")),
+            0)
+      << slurp(dir_ / "present.log");
+}
+
+// Two drivers taking up one sweep directory at once (two `efflow sweep FILE --out DIR` started
+// together: each reads sweep.json, appends its new jobs and writes it back) take turns on the
+// manifest lock, so neither's jobs are lost. Each round, two processes run the drivers' step
+// (prepare_sweep_dir) released at the same moment: one with the jobs so far and job 2i, the
+// other with job 2i + 1 as well. The first may be refused (the second went first and its job
+// 2i + 1 is not in the first's grid); whichever succeeded must find all its jobs in sweep.json.
+TEST_F(SweepTest, TwoDriversAddingJobsAtOnceLoseNone) {
+  const std::string out = (dir_ / "sweep").string();
+  const std::string file = sweep_file("shared", "grid: {train: {seed: [0]}}\n");
+  auto spec_of = [&](int jobs) {
+    SweepSpec spec;
+    spec.file = file;
+    spec.name = "shared";
+    spec.experiment = kToyCfm;
+    for (int i = 0; i < jobs; ++i) {
+      SweepJob job;
+      job.index = i;
+      job.labels = {{"train.seed", std::to_string(i)}};
+      job.name = "seed=" + std::to_string(i);
+      job.overrides = {"train.seed=" + std::to_string(i)};
+      job.config_hash = "hash" + std::to_string(i);
+      spec.jobs.push_back(job);
+    }
+    return spec;
+  };
+  auto seeds_in_manifest = [&] {
+    std::set<std::string> seeds;
+    for (const SweepJob& job : read_sweep_dir(out).jobs) seeds.insert(job.overrides.back());
+    return seeds;
+  };
+  constexpr int kRounds = 40;
+  int both_succeeded = 0;
+  for (int round = 0; round < kRounds; ++round) {
+    int go[2];
+    ASSERT_EQ(::pipe(go), 0);
+    pid_t drivers[2];
+    for (int d = 0; d < 2; ++d) {
+      const SweepSpec spec = spec_of(2 * round + 1 + d);
+      drivers[d] = ::fork();
+      if (drivers[d] == 0) {
+        ::close(go[1]);
+        char start;
+        if (::read(go[0], &start, 1) < 0) std::_Exit(5);  // released together
+        try {
+          prepare_sweep_dir(spec, out);
+        } catch (const UserError&) {
+          std::_Exit(2);
+        }
+        std::_Exit(0);
+      }
+    }
+    ::close(go[0]);
+    ::close(go[1]);  // EOF releases both at once
+    int codes[2];
+    for (int d = 0; d < 2; ++d) codes[d] = wait_for(drivers[d]);
+    ASSERT_EQ(codes[1], 0) << "round " << round << ": the driver with every job was refused";
+    ASSERT_TRUE(codes[0] == 0 || codes[0] == 2) << codes[0];
+    if (codes[0] == 0) ++both_succeeded;
+    const std::set<std::string> seeds = seeds_in_manifest();
+    for (int i = 0; i < 2 * round + 2; ++i) {
+      ASSERT_TRUE(seeds.count("train.seed=" + std::to_string(i)))
+          << "round " << round << ": job " << i << " was lost from sweep.json";
+    }
+    ASSERT_EQ(seeds.size(), static_cast<size_t>(2 * round + 2));
+  }
+  EXPECT_GT(both_succeeded, 0);  // the drivers did take turns, not only fail
 }
 
 // A job interrupted with a checkpoint reads "stopped", not "pending", and runs again like one.
