@@ -377,6 +377,14 @@ std::vector<Cell> collect_cells(const std::string& dir, const SweepSpec& spec) {
     Cell& cell = cell_for(cells, labels);
     ++cell.jobs;
     if (job_state(dir, job) == JobState::kDone) {
+      // The marker outlives a run folder deleted by hand: without this, the job would count as
+      // done with no evaluations at all.
+      if (!fs::is_directory(job_run_dir(dir, job))) {
+        throw UserError("'" + job_run_dir(dir, job) + "': the run of job " + job.name +
+                        " is missing, though jobs/" + job.name +
+                        ".done says it finished (remove that file and run the sweep again to "
+                        "train it again)");
+      }
       RunData run = read_run(job_run_dir(dir, job));
       run.name = job.name;
       run.seed = seed;
@@ -1078,6 +1086,8 @@ std::vector<Cell> collect_run_cells(const std::vector<std::string>& run_dirs,
 }
 
 }  // namespace
+
+void read_run_files(const std::string& run_dir) { (void)read_run(run_dir); }
 
 ReportSummary write_sweep_report(const std::string& dir, const std::string& out_dir,
                                  const ReportOptions& options) {

@@ -51,4 +51,9 @@ EFFLOW_EXPORT ReportSummary write_runs_report(const std::vector<std::string>& ru
                                               const std::string& out_dir,
                                               const ReportOptions& options = {});
 
+// Reads one run directory's metrics.jsonl (and eval.json, when there is one) as the reports do,
+// and throws the UserError a report would (naming the file and line of what efflow did not
+// write); the fuzz targets of the readers (tests/fuzz) call it.
+EFFLOW_EXPORT void read_run_files(const std::string& run_dir);
+
 }  // namespace efflow

@@ -356,6 +356,39 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
   refused({folder.string()}, {}, (folder / "eval.json").string() + ": not a file");
 }
 
+// A done job whose run folder was deleted is not "done" with nothing in it: the report names
+// the missing folder and writes nothing.
+TEST_F(ReportTest, ADoneJobWhoseRunFolderIsGoneIsNamedMissing) {
+  SweepSpec spec;
+  spec.file = (dir_ / "sweep_file.yaml").string();
+  spec.name = "gone";
+  spec.experiment = "unused.yaml";
+  for (int i = 0; i < 2; ++i) {
+    SweepJob job;
+    job.index = i;
+    job.name = "00" + std::to_string(i) + "_seed=" + std::to_string(i);
+    job.labels = {{"train.seed", std::to_string(i)}};
+    spec.jobs.push_back(job);
+  }
+  const std::string sweep = (dir_ / "sweep").string();
+  spec = prepare_sweep_dir(spec, sweep);
+  finish(sweep, spec.jobs[0], {0.5, 0.6});
+  finish(sweep, spec.jobs[1], {0.4, 0.7});
+  EXPECT_NO_THROW(write_sweep_report(sweep, (dir_ / "whole").string()));
+  fs::remove_all(job_run_dir(sweep, spec.jobs[1]));
+  const std::string out = (dir_ / "out").string();
+  try {
+    write_sweep_report(sweep, out);
+    ADD_FAILURE() << "reported a job without its run as done";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("'" + job_run_dir(sweep, spec.jobs[1]) +
+                                         "': the run of job 001_seed=1 is missing"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
   try {
     write_sweep_report((dir_ / "nothing").string(), (dir_ / "out").string());
