@@ -3,6 +3,7 @@
 // 1 if not). Physics is deterministic, so every stored demo must.
 
 #include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -57,21 +58,32 @@ void run_replay(const ReplayArgs& args) {
     demos = {name};
   }
   // A replay that fails part way (a bad demo further on) leaves no half video behind: the
-  // writer publishes the file only when closed.
+  // writer publishes the file only when closed. SIGINT and SIGTERM stop it at the next step,
+  // so that the writer's temporary is removed too (a signal's default action would leave it).
   std::unique_ptr<sim::VideoWriter> video;
+  const std::atomic<bool>* stop = catch_stop_signals();
+  struct Stopped {};
   int failures = 0;
   for (const std::string& demo : demos) {
-    std::function<void(const Task&)> on_step;
-    if (!args.video.empty()) {
-      on_step = [&](const Task& t) {
-        const Image frame = camera_strip(t, args.video_size);
-        if (!video)
-          video = std::make_unique<sim::VideoWriter>(args.video, frame.width, frame.height,
-                                                     t.control_hz());
-        video->write(frame);
-      };
+    const std::function<void(const Task&)> on_step = [&](const Task& t) {
+      if (*stop) throw Stopped{};
+      if (args.video.empty()) return;
+      const Image frame = camera_strip(t, args.video_size);
+      if (!video)
+        video = std::make_unique<sim::VideoWriter>(args.video, frame.width, frame.height,
+                                                   t.control_hz());
+      video->write(frame);
+    };
+    ReplayResult r;
+    try {
+      r = replay_demo(*task, reader, demo, on_step);
+    } catch (const Stopped&) {
+      video.reset();
+      std::cerr << "efflow replay: stopped by a signal"
+                << (args.video.empty() ? "" : "; '" + args.video + "' was not written") << "\n";
+      set_exit_code(130);
+      return;
     }
-    const ReplayResult r = replay_demo(*task, reader, demo, on_step);
     std::cout << demo << ": " << (r.success ? "success" : "FAILED") << " after " << r.steps
               << " steps (largest state deviation " << r.max_state_error << ")\n";
     if (!r.success) ++failures;

@@ -3,9 +3,12 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
+#include <csignal>
 #include <cstring>
 #include <filesystem>
+#include <mutex>
 
 #include "efflow/tensor/error.h"
 
@@ -27,6 +30,40 @@ bool write_all(int fd, std::string_view bytes) {
   return true;
 }
 
+// While any temporary of write_file_atomically exists, SIGINT, SIGTERM and SIGHUP are held
+// back and delivered (to whatever handler was set before, default or not) once it has been
+// renamed or removed: a Ctrl-C during eval.json's write must not leave .eval.json.tmp.<pid>
+// behind. A process-wide handler rather than a signal mask, since a mask is per thread and the
+// signal would go to another thread. Writers in several threads share one deferral.
+class DeferredStopSignals {
+ public:
+  DeferredStopSignals() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (depth_++ > 0) return;
+    pending_ = 0;
+    struct sigaction hold = {};
+    hold.sa_handler = [](int signal) { pending_ = signal; };
+    hold.sa_flags = SA_RESTART;  // the write, fsync and close go on
+    sigemptyset(&hold.sa_mask);
+    for (size_t i = 0; i < kSignals.size(); ++i) ::sigaction(kSignals[i], &hold, &saved_[i]);
+  }
+  ~DeferredStopSignals() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (--depth_ > 0) return;
+    for (size_t i = 0; i < kSignals.size(); ++i) ::sigaction(kSignals[i], &saved_[i], nullptr);
+    if (pending_ != 0) ::raise(pending_);
+  }
+  DeferredStopSignals(const DeferredStopSignals&) = delete;
+  DeferredStopSignals& operator=(const DeferredStopSignals&) = delete;
+
+ private:
+  static constexpr std::array<int, 3> kSignals = {SIGINT, SIGTERM, SIGHUP};
+  static inline std::mutex mutex_;
+  static inline int depth_ = 0;
+  static inline std::array<struct sigaction, 3> saved_ = {};
+  static inline volatile std::sig_atomic_t pending_ = 0;
+};
+
 }  // namespace
 
 void write_file_atomically(const std::string& path, std::string_view bytes) {
@@ -43,6 +80,7 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
   std::string name = ".";
   name.append(target.filename().string()).append(".tmp.").append(std::to_string(::getpid()));
   const fs::path tmp = folder / name;
+  const DeferredStopSignals deferred;
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw UserError(path + ": cannot write: " + std::strerror(errno));
   auto fail = [&](int error) {

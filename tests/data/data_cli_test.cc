@@ -229,5 +229,37 @@ TEST_F(DataCliTest, AnInterruptedCollectLeavesAnExistingFileByteIdentical) {
   EXPECT_EQ(files_in(dir_ / "out"), std::vector<std::string>{"demos.hdf5"});
 }
 
+// Ctrl-C (or kill) during `replay --video` stops it at the next step: exit 130, a line saying
+// the video was not written, and neither the video nor its temporary left behind.
+TEST_F(DataCliTest, AnInterruptedReplayLeavesNoVideoNorTemporary) {
+  const fs::path data = dir_ / "demos.hdf5", videos = dir_ / "out";
+  ASSERT_EQ(run({"collect", "--task", "lift", "--variant", "D0", "--episodes", "1", "--out",
+                 data.string()}),
+            0)
+      << log();
+  for (int signal : {SIGINT, SIGTERM}) {
+    SCOPED_TRACE(signal);
+    const pid_t pid = spawn({"replay", data.string(), "--video", (videos / "replay.mp4").string(),
+                             "--video-size", "256"},
+                            log_);
+    const auto start = std::chrono::steady_clock::now();
+    bool writing = false;
+    while (!writing && std::chrono::steady_clock::now() - start < std::chrono::seconds(60)) {
+      for (const std::string& name : files_in(videos)) {
+        writing = writing || name.find(".tmp-") != std::string::npos;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    EXPECT_TRUE(writing) << log();
+    ::kill(pid, signal);
+    EXPECT_EQ(wait_for(pid), 130) << log();
+    EXPECT_NE(log().find("stopped by a signal; '" + (videos / "replay.mp4").string() +
+                         "' was not written"),
+              std::string::npos)
+        << log();
+    EXPECT_EQ(files_in(videos), std::vector<std::string>{});
+  }
+}
+
 }  // namespace
 }  // namespace efflow
