@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Runs efflow's libFuzzer targets (tests/fuzz/README.md).
-#   scripts/fuzz.sh SECONDS [TARGET...]     TARGET: config override robomimic checkpoint bundle (default all)
+#   scripts/fuzz.sh SECONDS [TARGET...]
+# TARGET: config override robomimic checkpoint bundle sweep manifest metrics eval_json (default:
+# all).
 # Configures and builds build-fuzz/ (clang, ASan + UBSan, libFuzzer) when needed, building only
 # the fuzz targets, then runs each target for SECONDS on a copy of its seed corpus in a work
 # folder (tests/fuzz/corpus is never written) and prints executions, coverage and any crash.
@@ -9,11 +11,14 @@
 # FUZZ_ARGS (extra libFuzzer flags).
 set -euo pipefail
 
-usage() { echo "usage: $0 SECONDS [config|override|robomimic|checkpoint|bundle ...]" >&2; exit 2; }
+usage() {
+  echo "usage: $0 SECONDS [config|override|robomimic|checkpoint|bundle|sweep|manifest|metrics|eval_json ...]" >&2
+  exit 2
+}
 [[ $# -ge 1 && $1 =~ ^[0-9]+$ ]] || usage
 seconds=$1
 shift
-all_targets=(config override robomimic checkpoint bundle)
+all_targets=(config override robomimic checkpoint bundle sweep manifest metrics eval_json)
 targets=("$@")
 [[ ${#targets[@]} -gt 0 ]] || targets=("${all_targets[@]}")
 for t in "${targets[@]}"; do

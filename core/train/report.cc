@@ -174,7 +174,9 @@ RunData read_run(const std::string& run_dir) {
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(line);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {
+      // Every error of the parser, not only parse_error: a number beyond double (1e400) is an
+      // out_of_range, which escaped as an internal error (found by fuzz_metrics).
       // A running trainer's line being written has no newline yet: leave it for the next report.
       if (metrics.eof()) break;
       throw UserError(metrics_path.string() + ":" + std::to_string(line_number) +
@@ -218,17 +220,34 @@ RunData read_run(const std::string& run_dir) {
       } else if (j.contains("diagnostics")) {
         DiagnosticsPoint d;
         d.step = step_of(j);
+        // at(), never a const operator[]: on a missing key that reads past the map (the
+        // fuzzer's heap-use-after-free), where at() throws, as for any line efflow did not
+        // write. A time or NFE must be a whole, finite number: NaN keys would break the sort.
         const nlohmann::json& m = j["diagnostics"];
+        auto number = [&](const std::string& text, const char* what) {
+          size_t used = 0;
+          const double v = std::stod(text, &used);
+          if (used != text.size() || !std::isfinite(v)) {
+            throw UserError(where() + ": diagnostics: " + what + " '" + text +
+                            "' is not a finite number");
+          }
+          return v;
+        };
         if (m.contains("t")) {
-          for (const auto& [t, e] : m["t"].items()) {
+          for (const auto& [t, e] : m.at("t").items()) {
             d.per_t.push_back(
-                {std::stod(t), {e["bias"].get<double>(), e["variance"].get<double>()}});
+                {number(t, "t"), {e.at("bias").get<double>(), e.at("variance").get<double>()}});
           }
           std::sort(d.per_t.begin(), d.per_t.end());
         }
-        for (const auto& [nfe, e] : m["nfe"].items()) {
-          d.per_nfe[std::stoi(nfe)] = {e["error"].get<double>(), e["spread"].get<double>(),
-                                       e.value("gripper_error", std::nan(""))};
+        for (const auto& [nfe, e] : m.at("nfe").items()) {
+          const double n = number(nfe, "nfe");
+          if (n < 1 || n > 1e6 || n != std::floor(n)) {
+            throw UserError(where() + ": diagnostics: nfe '" + nfe + "' is not an NFE");
+          }
+          d.per_nfe[static_cast<int>(n)] = {e.at("error").get<double>(),
+                                            e.at("spread").get<double>(),
+                                            e.value("gripper_error", std::nan(""))};
         }
         r.diagnostics.push_back(std::move(d));
       } else if (j.contains("loss")) {

@@ -2,7 +2,7 @@
 # -DEFFLOW_FUZZ=ON with clang only; build libefflow_core instrumented too, e.g.
 #   CMAKE_CXX_FLAGS="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined"
 # (scripts/fuzz.sh configures build-fuzz/ that way).
-set(EFFLOW_FUZZ_TARGETS config override robomimic checkpoint bundle)
+set(EFFLOW_FUZZ_TARGETS config override robomimic checkpoint bundle sweep manifest metrics eval_json)
 
 # In every build with tests: each target's seeds replayed once through a plain main()
 # (replay_main.cc), a unit test, so the sanitizer suite runs them too.
@@ -10,6 +10,8 @@ if(EFFLOW_BUILD_TESTS)
   foreach(name ${EFFLOW_FUZZ_TARGETS})
     add_executable(fuzz_${name}_replay fuzz_${name}.cc replay_main.cc)
     target_link_libraries(fuzz_${name}_replay PRIVATE efflow::core)
+    # fuzz_sweep links the shipped configs/ folders beside its sweep file.
+    target_compile_definitions(fuzz_${name}_replay PRIVATE EFFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
     add_test(NAME fuzz_replay_${name}
              COMMAND fuzz_${name}_replay ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name})
     set_tests_properties(fuzz_replay_${name} PROPERTIES TIMEOUT 300)
@@ -31,6 +33,7 @@ add_custom_target(efflow_fuzz)
 foreach(name ${EFFLOW_FUZZ_TARGETS})
   add_executable(fuzz_${name} fuzz_${name}.cc)
   target_link_libraries(fuzz_${name} PRIVATE efflow::core)
+  target_compile_definitions(fuzz_${name} PRIVATE EFFLOW_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   target_compile_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})
   target_link_options(fuzz_${name} PRIVATE ${EFFLOW_FUZZ_FLAGS})
   add_dependencies(efflow_fuzz fuzz_${name})

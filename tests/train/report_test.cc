@@ -338,7 +338,17 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
        {std::string(R"({"loss": 0.1})"), std::string(R"({"step": 10, "loss": "low"})"),
         std::string(R"({"step": 10, "eval": {"success_nfeX": 0.5}})"),
         std::string(R"({"step": 1e30, "loss": 0.1})"),
-        std::string(R"({"step": 10, "eval": {"success_nfe1": "half"}})"), std::string("[1, 2]")}) {
+        std::string(R"({"step": 10, "eval": {"success_nfe1": "half"}})"), std::string("[1, 2]"),
+        // Diagnostics lines missing a key (the fuzzer's heap-use-after-free, fuzz_metrics), or
+        // with a time or NFE that is no number.
+        std::string(R"({"step": 10, "diagnostics": {"t": {"0.1": {"bias": 0.1}}, "nfe": {}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"t": {"0.1": {"bias": 0.1, "variance": 1}}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"nfe": {"1": {"error": 0.5}}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"t": {"nan": {"bias": 0, "variance": 0}}, )"
+                    R"("nfe": {}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"nfe": {"1.5": {"error": 0, "spread": 0}}}})"),
+        // A number beyond double: the parser's out_of_range (fuzz_metrics).
+        std::string(R"({"step": 10, "loss": 1e400})")}) {
     const fs::path bad =
         write_run(dir_ / ("bad" + std::to_string(++case_number)), 0, 64, {0.5}, {0.3});
     std::ofstream(bad / "metrics.jsonl", std::ios::app) << line << "\n";
