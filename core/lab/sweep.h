@@ -23,6 +23,7 @@
 
 #include "efflow/config/config.h"
 #include "efflow/registry/registry.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow {
 
@@ -51,13 +52,21 @@ struct SweepSpec {
   SweepResources resources;
 };
 
+// The most jobs a sweep may have (grid product, or with its include list). Each job is resolved
+// and validated when the file is read, about a millisecond each: a grid above this is refused
+// (naming its size) before it is expanded, rather than validated for minutes.
+constexpr uint64_t kMaxSweepJobs = 10000;
+
 // Reads a sweep file and expands its grid; every job's config is resolved and validated (the
-// first bad one fails naming the job and the key) before anything is written.
-EFFLOW_EXPORT SweepSpec load_sweep(const std::string& file, const Registry& registry);
+// first bad one fails naming the job and the key) before anything is written. UserError for a
+// grid of more than kMaxSweepJobs jobs.
+EFFLOW_EXPORT SweepSpec load_sweep(const std::string& file, const Registry& registry,
+                                   const ValidationOptions& validation = {});
 // The same from the YAML text of a sweep file; `file` is where it is (or would be): it names the
 // sweep and is the folder relative experiment paths start from.
 EFFLOW_EXPORT SweepSpec load_sweep_text(const std::string& yaml, const std::string& file,
-                                        const Registry& registry);
+                                        const Registry& registry,
+                                        const ValidationOptions& validation = {});
 // The sweep file of `efflow sweep --grid KEY=V1,V2 ... EXPERIMENT`: the experiment and a grid of
 // the given keys (dotted as in overrides, values YAML as in a sweep file, split at commas
 // outside brackets), so that a grid from the command line goes through load_sweep_text and

@@ -42,9 +42,19 @@ struct Experiment {
   bool is_toy() const { return toy_task != nullptr; }
 };
 
+// What validate_experiment checks beyond the config text and the plugins.
+struct ValidationOptions {
+  // A simulated task's demonstrations file (data.path) must exist, as every job that trains on
+  // it needs it; checked last, so that everything else has been checked when it is refused.
+  // false only where configs are checked without their data (the shipped-configs test: CI has
+  // no data/ folder).
+  bool require_data = true;
+};
+
 // Validates the whole config against the experiment schema and the registry (UserError naming
 // file, line and key), so that nothing is created for a bad config.
-EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry);
+EFFLOW_EXPORT void validate_experiment(const Config& config, const Registry& registry,
+                                       const ValidationOptions& options = {});
 // The config as the run uses it: every field of the experiment's sections and every parameter of
 // its plugin blocks (task included) written out, defaults too (ConfigSchema::fill_defaults), so
 // that a run directory's config.yaml says what was trained even after a default changes. A toy

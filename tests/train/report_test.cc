@@ -357,7 +357,17 @@ TEST_F(ReportTest, RunDirectoriesBadInputNamesItAndWritesNothing) {
        {std::string(R"({"loss": 0.1})"), std::string(R"({"step": 10, "loss": "low"})"),
         std::string(R"({"step": 10, "eval": {"success_nfeX": 0.5}})"),
         std::string(R"({"step": 1e30, "loss": 0.1})"),
-        std::string(R"({"step": 10, "eval": {"success_nfe1": "half"}})"), std::string("[1, 2]")}) {
+        std::string(R"({"step": 10, "eval": {"success_nfe1": "half"}})"), std::string("[1, 2]"),
+        // Diagnostics lines missing a key (the fuzzer's heap-use-after-free, fuzz_metrics), or
+        // with a time or NFE that is no number.
+        std::string(R"({"step": 10, "diagnostics": {"t": {"0.1": {"bias": 0.1}}, "nfe": {}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"t": {"0.1": {"bias": 0.1, "variance": 1}}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"nfe": {"1": {"error": 0.5}}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"t": {"nan": {"bias": 0, "variance": 0}}, )"
+                    R"("nfe": {}}})"),
+        std::string(R"({"step": 10, "diagnostics": {"nfe": {"1.5": {"error": 0, "spread": 0}}}})"),
+        // A number beyond double: the parser's out_of_range (fuzz_metrics).
+        std::string(R"({"step": 10, "loss": 1e400})")}) {
     const fs::path bad =
         write_run(dir_ / ("bad" + std::to_string(++case_number)), 0, 64, {0.5}, {0.3});
     std::ofstream(bad / "metrics.jsonl", std::ios::app) << line << "\n";
@@ -452,6 +462,39 @@ TEST(PlotTest, LogTicksAndShortLabels) {
   EXPECT_EQ(shorten_label("policy=noacc", 20), "policy=noacc");
   EXPECT_EQ(shorten_label("policy=noacc", 9), "policy...");
   EXPECT_EQ(shorten_label("±±±±±±", 5), "±±...");
+}
+
+// A done job whose run folder was deleted is not "done" with nothing in it: the report names
+// the missing folder and writes nothing.
+TEST_F(ReportTest, ADoneJobWhoseRunFolderIsGoneIsNamedMissing) {
+  SweepSpec spec;
+  spec.file = (dir_ / "sweep_file.yaml").string();
+  spec.name = "gone";
+  spec.experiment = "unused.yaml";
+  for (int i = 0; i < 2; ++i) {
+    SweepJob job;
+    job.index = i;
+    job.name = "00" + std::to_string(i) + "_seed=" + std::to_string(i);
+    job.labels = {{"train.seed", std::to_string(i)}};
+    spec.jobs.push_back(job);
+  }
+  const std::string sweep = (dir_ / "sweep").string();
+  spec = prepare_sweep_dir(spec, sweep);
+  finish(sweep, spec.jobs[0], {0.5, 0.6});
+  finish(sweep, spec.jobs[1], {0.4, 0.7});
+  EXPECT_NO_THROW(write_sweep_report(sweep, (dir_ / "whole").string()));
+  fs::remove_all(job_run_dir(sweep, spec.jobs[1]));
+  const std::string out = (dir_ / "out").string();
+  try {
+    write_sweep_report(sweep, out);
+    ADD_FAILURE() << "reported a job without its run as done";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find("'" + job_run_dir(sweep, spec.jobs[1]) +
+                                         "': the run of job 001_seed=1 is missing"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_FALSE(fs::exists(out));
 }
 
 TEST_F(ReportTest, NotASweepDirectoryIsRefusedNamingIt) {
