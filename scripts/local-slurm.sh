@@ -80,6 +80,9 @@ start_munge() {
   chmod 0400 /etc/munge/munge.key
   chmod 0755 /run/munge
   runuser -u munge -- /usr/sbin/munged
+  # `down` stops munged only when `up` started it (a munged that was running before, e.g. a
+  # site's own, is left alone).
+  touch "$run/munged.started"
 }
 
 up() {
@@ -102,13 +105,20 @@ up() {
 }
 
 down() {
-  for daemon in slurmd slurmctld; do
+  local daemons=(slurmd slurmctld)
+  [[ -e "$run/munged.started" ]] && daemons+=(munged)
+  for daemon in "${daemons[@]}"; do
     pkill -x "$daemon" 2> /dev/null || true
   done
   for _ in $(seq 1 20); do
-    pgrep -x slurmd > /dev/null || pgrep -x slurmctld > /dev/null || break
+    local running=0
+    for daemon in "${daemons[@]}"; do
+      pgrep -x "$daemon" > /dev/null && running=1
+    done
+    [[ $running == 0 ]] && break
     sleep 0.5
   done
+  rm -f "$run/munged.started"
 }
 
 case "${1:-}" in
