@@ -18,7 +18,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from make_nn_fixtures import ConditionalUnet1D  # noqa: E402
 
 
-def median_ms(warmup, repeats, fn):
+def timings_ms(warmup, repeats, fn):
     for _ in range(warmup):
         fn()
     times = []
@@ -26,7 +26,16 @@ def median_ms(warmup, repeats, fn):
         start = time.perf_counter()
         fn()
         times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
+    return times
+
+
+def median_ms(warmup, repeats, fn):
+    return statistics.median(timings_ms(warmup, repeats, fn))
+
+
+def percentile(times, q):
+    ordered = sorted(times)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
 def main():
@@ -41,6 +50,9 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--warmup", type=int, default=3)
     p.add_argument("--repeats", type=int, default=15)
+    p.add_argument("--infer-only", action="store_true",
+                   help="skip the train step; time --infer-repeats forward passes (p50, p99)")
+    p.add_argument("--infer-repeats", type=int, default=60)
     a = p.parse_args()
 
     torch.set_num_threads(a.threads)
@@ -61,7 +73,7 @@ def main():
         loss.backward()
         opt.step()
 
-    train_ms = median_ms(a.warmup, a.repeats, train_step)
+    train_ms = None if a.infer_only else median_ms(a.warmup, a.repeats, train_step)
     net.eval()
     xi = torch.randn(a.infer_batch, a.horizon, a.action_dim)
     ti = torch.rand(a.infer_batch)
@@ -71,11 +83,12 @@ def main():
         with torch.no_grad():
             net(xi, ti, global_cond=ci)
 
-    infer_ms = median_ms(a.warmup * 3, a.repeats * 4, infer)
+    infer_times = timings_ms(a.warmup * 3, a.infer_repeats, infer)
     print(json.dumps({"impl": "torch " + torch.__version__,
                       "params": sum(p.numel() for p in net.parameters()),
-                      "train_step_ms": train_ms, "infer_ms": infer_ms, "threads": a.threads,
-                      "dims": dims, "batch": a.batch}))
+                      "train_step_ms": train_ms, "infer_ms": statistics.median(infer_times),
+                      "infer_p99_ms": percentile(infer_times, 0.99), "threads": a.threads,
+                      "dims": dims, "batch": a.batch, "infer_batch": a.infer_batch}))
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <regex>
@@ -71,9 +72,8 @@ std::vector<std::string> layering_violations(const fs::path& root) {
   std::vector<std::string> out;
   const auto& ranks = folder_ranks();
   for (const Include& inc : efflow_includes(root, "core")) {
-    const std::string from = fs::path(inc.file).begin()->string() == "core"
-                                 ? std::next(fs::path(inc.file).begin())->string()
-                                 : "";
+    const fs::path file(inc.file);  // core/<folder>/...
+    const std::string from = std::next(file.begin())->string();
     const std::string where =
         inc.file + ":" + std::to_string(inc.line) + ": includes efflow/" + inc.folder + "/";
     auto f = ranks.find(from), t = ranks.find(inc.folder);
@@ -87,8 +87,8 @@ std::vector<std::string> layering_violations(const fs::path& root) {
     }
   }
   for (const Include& inc : efflow_includes(root, "plugins")) {
-    auto part = fs::path(inc.file).begin();
-    const std::string kind = (++part)->string();  // plugins/<kind>/<name>/...
+    const fs::path file(inc.file);  // plugins/<kind>/<name>/...
+    const std::string kind = std::next(file.begin())->string();
     if (!plugin_may_include(kind).count(inc.folder)) {
       out.push_back(inc.file + ":" + std::to_string(inc.line) + ": a plugin of " + kind +
                     " includes efflow/" + inc.folder + "/, which its layer does not link");
