@@ -1,11 +1,11 @@
 // Config validation: sections, plugin blocks against the registry, the experiment schema.
 #include "efflow/registry/schema.h"
-#include "efflow/config/config.h"
 
 #include <gtest/gtest.h>
 
 #include "../plugin_fixtures/test_widget.h"
 #include "../support/user_error.h"
+#include "efflow/config/config.h"
 
 namespace efflow {
 namespace {

@@ -9,8 +9,8 @@
 #include <filesystem>
 #include <string>
 
-#include "efflow/registry/registry.h"
 #include "efflow/lab/sweep.h"
+#include "efflow/registry/registry.h"
 #include "fuzz_util.h"
 
 namespace {

@@ -13,9 +13,9 @@
 #include <sstream>
 
 #include "efflow/base/error.h"
-#include "efflow/train/experiment.h"
 #include "efflow/lab/plot.h"
 #include "efflow/lab/sweep.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow {
 namespace {

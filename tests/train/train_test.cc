@@ -127,8 +127,7 @@ TEST(Train, ARunWrittenWithoutItsDefaultsResumesAndEvaluates) {
   // config.yaml stays as it was; the checkpoints keep the hash the run started with.
   EXPECT_EQ(Config::load(run_config_path(old_run.string())).to_yaml(), given.to_yaml());
   const std::string final_checkpoint = run_checkpoint_path(old_run.string(), "final");
-  EXPECT_EQ(nn::load_archive(final_checkpoint).string_attribute("config_hash"),
-            config_hash(given));
+  EXPECT_EQ(nn::load_archive(final_checkpoint).string_attribute("config_hash"), config_hash(given));
 
   ToyEvalOptions eval;
   eval.nfe = {1};
