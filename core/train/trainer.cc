@@ -182,9 +182,8 @@ void save_checkpoint(const std::string& path, const CheckpointHashes& hash,
   save_archive(archive, path);
 }
 
-LoopState load_checkpoint(const std::string& path, PolicyNetwork& model, nn::EmaModel* ema,
+LoopState load_checkpoint(const nn::Archive& archive, PolicyNetwork& model, nn::EmaModel* ema,
                           nn::AdamW& optimizer, Rng& rng) {
-  const nn::Archive archive = nn::load_archive(path);
   nn::read_module(archive, "model", model);
   if (ema) nn::read_ema(archive, "ema", *ema);
   nn::read_optimizer(archive, "optimizer", optimizer);
@@ -474,24 +473,26 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     // The checkpoints carry the hash of the config they were trained with: a config.yaml
     // edited after them (the config given equals it, so the check above passes) is refused
     // rather than resumed under the old weights or restarted over them.
+    // Each checkpoint is read once (a read runs the file in a child process first).
+    std::optional<nn::Archive> latest;
     for (const char* tag : {"latest", "final"}) {
       const std::string checkpoint = run_checkpoint_path(run_dir, tag);
       if (!fs::exists(checkpoint)) continue;
-      const nn::Archive archive = nn::load_archive(checkpoint);
+      nn::Archive archive = nn::load_archive(checkpoint);
       if (!trained_with(archive, saved, registry)) {
         throw UserError(checkpoint + ": trained with another config than " + saved_path +
                         " (was it edited after training?); a run resumes only with the config "
                         "it started with");
       }
+      if (std::string(tag) == "latest") latest = std::move(archive);
     }
-    const std::string latest = run_checkpoint_path(run_dir, "latest");
-    if (fs::exists(latest)) {
-      state = load_checkpoint(latest, policy.network(), ema.get(), optimizer, rng);
+    if (latest) {
+      state = load_checkpoint(*latest, policy.network(), ema.get(), optimizer, rng);
       // The run goes on under the hash it started with: the config given on resume may be
       // config.yaml itself (`train --resume RUN_DIR`), whose text is the resolved one.
-      const nn::Archive archive = nn::load_archive(latest);
-      if (archive.has_attribute("config_hash"))
-        hash.given = archive.string_attribute("config_hash");
+      if (latest->has_attribute("config_hash")) {
+        hash.given = latest->string_attribute("config_hash");
+      }
     } else {
       hash.given = config_hash(saved);
     }
