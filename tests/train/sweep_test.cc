@@ -566,7 +566,7 @@ TEST_F(SweepTest, SlurmBackendRunsEveryJobAsAnArrayTask) {
   ASSERT_EQ(wait_for(spawn({"report", out}, dir_ / "report.log")), 0) << slurp(dir_ / "report.log");
   const std::string report = slurp(fs::path(out) / "report" / "report.md");
   EXPECT_NE(report.find("4 jobs: 4 done"), std::string::npos) << report;
-  EXPECT_NE(report.find("| policy.objective.type=fabo |"), std::string::npos) << report;
+  EXPECT_NE(report.find("| objective=fabo |"), std::string::npos) << report;
   EXPECT_TRUE(fs::exists(fs::path(out) / "report" / "toy_sw_vs_nfe.png"));
 }
 

@@ -537,8 +537,16 @@ TEST(TrainErrors, CheckpointThatCrashesHdf5IsOneLine) {
                 fs::copy_options::overwrite_existing);
   const fs::path log = scratch("crashing_eval.log");
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--nfe", "1"}, log)), 2);
-  expect_one_line_error(log, {"'" + final_checkpoint.string() + "': damaged file: the HDF5 " +
-                              "library crashed reading it (SIGSEGV in the child process)"});
+  // The file corrupts HDF5's heap: whether that ends in SIGSEGV or in an HDF5 error depends on
+  // the heap's layout (CI's machine has seen both). Either way it is one line naming the file.
+  expect_one_line_error(log, {final_checkpoint.string()});
+  const std::string text = slurp(log);
+  if (text.find("crashed") != std::string::npos) {
+    EXPECT_NE(text.find("'" + final_checkpoint.string() + "': damaged file: the HDF5 library " +
+                        "crashed reading it (SIGSEGV in the child process)"),
+              std::string::npos)
+        << text;
+  }
   EXPECT_FALSE(fs::exists(run / "eval.json"));
   fs::remove_all(run);
 }
