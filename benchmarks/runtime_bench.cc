@@ -3,18 +3,26 @@
 // calls that sample a new prediction (decisions) and the calls that return the next action of
 // the executed window, and the heap allocations made inside each call (a counting operator new
 // in this program sees every allocation of the process, libefflow_* included).
-//   runtime_bench POLICY.efpb RECORDING.txt [--decisions N] [--nfe K] [--warmup W]
+//   runtime_bench POLICY.efpb RECORDING.txt [--decisions N] [--nfe K] [--warmup W] [--sites D]
+// --sites D prints where the allocations of D decisions come from (their call stacks).
 // RECORDING.txt is what `efflow export RUN --recording FILE` writes (one control step per line,
 // the policy's inputs in order); its steps are replayed in a loop, with a reset (a new seed)
 // whenever the recording wraps. Threads: EFFLOW_NUM_THREADS (1 for a control loop on one core).
+#include <cxxabi.h>
+#include <dlfcn.h>
+#include <execinfo.h>
+
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstddef>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
+#include <map>
 #include <new>
 #include <sstream>
 #include <string>
@@ -22,39 +30,79 @@
 
 #include "efflow/runtime/c_api.h"
 
+// glibc's allocator under its own names: this program's malloc family below counts and forwards.
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+}
+
 namespace {
 
-// Allocations made while `counting` is set; every allocation of the process goes through here.
+// Heap allocations made while `counting` is set. The program defines malloc, calloc, realloc
+// and the aligned allocators, so every allocation of the process comes through here: operator
+// new (libstdc++ calls malloc), Eigen's aligned buffers and libefflow_*'s own.
 std::atomic<bool> counting{false};
 std::atomic<long> allocations{0};
 
-void* counted_alloc(size_t bytes, size_t align) {
-  if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
-  void* p = align > alignof(std::max_align_t)
-                ? std::aligned_alloc(align, (bytes + align - 1) / align * align)
-                : std::malloc(bytes ? bytes : 1);
-  if (!p) throw std::bad_alloc();
-  return p;
+// With --sites: the call stacks of the counted allocations of the first timed decisions, kept in
+// a fixed buffer (recording must not allocate), resolved and tallied after the run.
+constexpr int kSiteFrames = 6;
+constexpr int kSkippedFrames = 4;  // room for malloc and operator new above the caller
+constexpr size_t kMaxSites = 1 << 16;
+std::atomic<bool> recording_sites{false};
+std::atomic<size_t> site_count{0};
+void* sites[kMaxSites][kSiteFrames + kSkippedFrames];
+thread_local bool in_hook = false;  // backtrace() inside the hook is not counted again
+
+void count_allocation() {
+  if (!counting.load(std::memory_order_relaxed) || in_hook) return;
+  allocations.fetch_add(1, std::memory_order_relaxed);
+  if (!recording_sites.load(std::memory_order_relaxed)) return;
+  const size_t i = site_count.fetch_add(1, std::memory_order_relaxed);
+  if (i >= kMaxSites) return;
+  in_hook = true;
+  void* frames[kSiteFrames + kSkippedFrames + 1] = {};
+  const int n = ::backtrace(frames, kSiteFrames + kSkippedFrames + 1);
+  // Frame 0 is the allocation function of this program.
+  for (int f = 0; f < kSiteFrames + kSkippedFrames; ++f) {
+    sites[i][f] = f + 1 < n ? frames[f + 1] : nullptr;
+  }
+  in_hook = false;
 }
 
 }  // namespace
 
-void* operator new(size_t bytes) { return counted_alloc(bytes, 0); }
-void* operator new[](size_t bytes) { return counted_alloc(bytes, 0); }
-void* operator new(size_t bytes, std::align_val_t align) {
-  return counted_alloc(bytes, static_cast<size_t>(align));
+extern "C" {
+void* malloc(size_t bytes) {
+  count_allocation();
+  return __libc_malloc(bytes);
 }
-void* operator new[](size_t bytes, std::align_val_t align) {
-  return counted_alloc(bytes, static_cast<size_t>(align));
+void* calloc(size_t n, size_t bytes) {
+  count_allocation();
+  return __libc_calloc(n, bytes);
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, size_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, size_t, std::align_val_t) noexcept { std::free(p); }
+void* realloc(void* p, size_t bytes) {
+  count_allocation();
+  return __libc_realloc(p, bytes);
+}
+void* memalign(size_t align, size_t bytes) {
+  count_allocation();
+  return __libc_memalign(align, bytes);
+}
+void* aligned_alloc(size_t align, size_t bytes) {
+  count_allocation();
+  return __libc_memalign(align, bytes);
+}
+int posix_memalign(void** out, size_t align, size_t bytes) {
+  count_allocation();
+  void* p = __libc_memalign(align, bytes);
+  if (p == nullptr) return ENOMEM;
+  *out = p;
+  return 0;
+}
+}
 
 namespace {
 
@@ -99,6 +147,53 @@ void histogram(const std::vector<Sample>& samples) {
   }
 }
 
+// One frame as "function (library)", demangled and without its arguments.
+std::string frame_name(void* address) {
+  Dl_info info{};
+  if (address == nullptr) return "-";
+  if (::dladdr(address, &info) == 0 || info.dli_sname == nullptr) {
+    const char* lib = info.dli_fname ? std::strrchr(info.dli_fname, '/') : nullptr;
+    return std::string("? (") + (lib ? lib + 1 : "?") + ")";
+  }
+  int status = 0;
+  char* demangled = abi::__cxa_demangle(info.dli_sname, nullptr, nullptr, &status);
+  std::string name = status == 0 && demangled ? demangled : info.dli_sname;
+  std::free(demangled);
+  if (name.size() > 110) name = name.substr(0, 107) + "...";
+  return name;
+}
+
+bool is_allocator_frame(const std::string& name) {
+  for (const char* allocator : {"operator new", "? (libstdc++", "malloc", "calloc", "realloc",
+                                "aligned_alloc", "posix_memalign", "memalign"}) {
+    if (name.rfind(allocator, 0) == 0) return true;
+  }
+  return false;
+}
+
+// The recorded allocations grouped by their first `depth` frames, most frequent first.
+void report_sites(size_t decisions, int depth) {
+  const size_t n = std::min(site_count.load(), kMaxSites);
+  std::map<std::string, long> tally;
+  for (size_t i = 0; i < n; ++i) {
+    // The caller: the first frame that is not an allocation function of libstdc++.
+    int first = 0;
+    while (first < kSkippedFrames && is_allocator_frame(frame_name(sites[i][first]))) ++first;
+    std::string key;
+    for (int f = first; f < first + depth; ++f) key += "\n      " + frame_name(sites[i][f]);
+    tally[key]++;
+  }
+  std::vector<std::pair<long, std::string>> sorted;
+  for (auto& [key, count] : tally) sorted.emplace_back(count, key);
+  std::sort(sorted.rbegin(), sorted.rend());
+  std::printf("allocation sites of %zu decisions (%zu allocations; per decision, by call stack):\n",
+              decisions, n);
+  for (size_t i = 0; i < sorted.size() && i < 40; ++i) {
+    std::printf("  %6.1f%s\n", static_cast<double>(sorted[i].first) / decisions,
+                sorted[i].second.c_str());
+  }
+}
+
 std::vector<std::vector<float>> read_recording(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path + ": cannot open");
@@ -128,7 +223,17 @@ int main(int argc, char** argv) {
   app.add_option("--nfe", nfe, "NFE (default: the bundle's)")->check(CLI::Range(0, 10000));
   app.add_option("--warmup", warmup, "Decisions before timing starts")
       ->check(CLI::Range(1, 100000));
+  int site_decisions = 0, site_depth = 3;
+  app.add_option("--sites", site_decisions,
+                 "Print the call stacks of the allocations of this many timed decisions")
+      ->check(CLI::Range(0, 1000));
+  app.add_option("--site-depth", site_depth, "Frames per call stack of --sites")
+      ->check(CLI::Range(1, kSiteFrames));
   CLI11_PARSE(app, argc, argv);
+  {  // backtrace() loads libgcc_s on its first call: not inside a counted call
+    void* frames[2];
+    ::backtrace(frames, 2);
+  }
 
   char error[1024];
   efflow_policy* policy = nullptr;
@@ -189,6 +294,10 @@ int main(int argc, char** argv) {
             "set_input");
       offset += counts[i];
     }
+    const bool timed = call >= static_cast<long>(warmup) * static_cast<long>(chunk);
+    // The runtime decides on the first call of an episode and then every `chunk` calls.
+    const bool decision = (at - 1) % chunk == 0;
+    recording_sites = timed && decision && static_cast<int>(decided.size()) < site_decisions;
     allocations = 0;
     counting = true;
     const auto start = std::chrono::steady_clock::now();
@@ -196,9 +305,7 @@ int main(int argc, char** argv) {
     const auto stop = std::chrono::steady_clock::now();
     counting = false;
     check(status, "act");
-    // The runtime decides on the first call of an episode and then every `chunk` calls.
-    const bool decision = (at - 1) % chunk == 0;
-    if (call < static_cast<long>(warmup) * static_cast<long>(chunk)) continue;
+    if (!timed) continue;
     const Sample sample{std::chrono::duration<double, std::milli>(stop - start).count(),
                         allocations.load()};
     (decision ? decided : executed).push_back(sample);
@@ -210,6 +317,9 @@ int main(int argc, char** argv) {
   report("decision", decided);
   report("executed", executed);
   histogram(decided);
+  if (site_decisions > 0) {
+    report_sites(std::min<size_t>(site_decisions, decided.size()), site_depth);
+  }
   efflow_policy_close(policy);
   return 0;
 }

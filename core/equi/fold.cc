@@ -21,7 +21,7 @@ Tensor fold_group_into_batch(const GeometricTensor& x) {
   Shape split = t.shape();
   split.back() = c;
   split.push_back(n);
-  std::vector<int64_t> order = {0, d};
+  Shape order = {0, d};
   for (int64_t a = 1; a < d; ++a) order.push_back(a);
   Tensor moved = permute(reshape(t, split), order);
   Shape folded = moved.shape();
@@ -42,7 +42,7 @@ GeometricTensor unfold_group_from_batch(const Tensor& folded, const CyclicGroup&
   Shape split = folded.shape();
   split[0] = folded.size(0) / n;
   split.insert(split.begin() + 1, n);
-  std::vector<int64_t> order = {0};
+  Shape order = {0};
   for (int64_t a = 2; a <= d; ++a) order.push_back(a);
   order.push_back(1);
   Tensor moved = permute(reshape(folded, split), order);

@@ -24,7 +24,7 @@ namespace efflow {
 // One named observation: row-major values with a shape. Exactly one of `f32` / `u8` is used
 // (images are uint8 [H, W, 3], everything else float32).
 struct ObservationArray {
-  std::vector<int64_t> shape;
+  Shape shape;
   std::vector<float> f32;
   std::vector<uint8_t> u8;
   bool is_image() const { return !u8.empty(); }

@@ -5,7 +5,9 @@
 // ABI versions: 1 the first; 2 ParamSpec gained its ParamDomain (ranges and choices) and the
 // descriptor param_spec_struct_size; 3 Objective::loss takes the TrainingProgress, and Objective
 // gained supports_clean_action_prediction() and check_run_length(); 4 Task gained image_size()
-// (a new virtual: a task plugin built before would be called through the wrong slots).
+// (a new virtual: a task plugin built before would be called through the wrong slots); 5 Shape
+// (every tensor's sizes, and ObservationArray's) allocates from the block pool, a different type
+// from std::vector<int64_t> (core/tensor/block_pool.h).
 //
 // A plugin library registers its components in one file, e.g.
 //   EFFLOW_PLUGIN_LIBRARY("cfm", "0.1.0",
@@ -24,7 +26,7 @@
 
 extern "C" {
 
-#define EFFLOW_PLUGIN_ABI_VERSION 4u
+#define EFFLOW_PLUGIN_ABI_VERSION 5u
 #define EFFLOW_PLUGIN_ENTRY_SYMBOL "efflow_plugin_descriptor"
 
 struct EfflowPluginEntry;  // C++ payload, see below; opaque to the C part

@@ -61,7 +61,7 @@ bool needs_grad(const std::vector<Tensor>& inputs) {
 
 void record(Tensor& output, std::vector<Tensor> inputs, BackwardFn backward, const char* op_name) {
   TensorImpl* impl = output.impl();
-  auto node = std::make_shared<AutogradNode>();
+  auto node = std::allocate_shared<AutogradNode>(PoolAllocator<AutogradNode>());
   node->inputs = std::move(inputs);
   node->backward = std::move(backward);
   node->op_name = op_name;

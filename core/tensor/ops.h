@@ -76,7 +76,7 @@ EFFLOW_EXPORT Tensor reshape(const Tensor& a, const Shape& shape);  // one -1 al
 EFFLOW_EXPORT Tensor flatten(const Tensor& a, int64_t start_axis = 0, int64_t end_axis = -1);
 EFFLOW_EXPORT Tensor unsqueeze(const Tensor& a, int64_t axis);
 EFFLOW_EXPORT Tensor squeeze(const Tensor& a, int64_t axis);
-EFFLOW_EXPORT Tensor permute(const Tensor& a, const std::vector<int64_t>& order);
+EFFLOW_EXPORT Tensor permute(const Tensor& a, const Shape& order);
 EFFLOW_EXPORT Tensor transpose(const Tensor& a, int64_t axis0, int64_t axis1);
 // Elements start, start+step, ... < end along `axis` (end clipped to the size).
 EFFLOW_EXPORT Tensor slice(const Tensor& a, int64_t axis, int64_t start, int64_t end,

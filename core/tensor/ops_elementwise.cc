@@ -292,19 +292,26 @@ Tensor silu(const Tensor& a) {
 namespace {
 template <class T>
 void mish_kernel(const T* x, T* y, T* dy_scale, const T* g, int64_t n) {
-  using Array = Eigen::Array<T, Eigen::Dynamic, 1>;
+  // Tiles of fixed-capacity arrays on the stack: no heap allocation per call. The tile is a
+  // multiple of every SIMD packet, so the values equal those of one whole-range expression.
+  constexpr int kTile = 256;
+  using Array = Eigen::Array<T, Eigen::Dynamic, 1, 0, kTile, 1>;
+  using Map = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
+  using MutableMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
   parallel_for(n, kElementwiseGrain, [&](int64_t begin, int64_t end) {
-    const int64_t len = end - begin;
-    Eigen::Map<const Array> X(x + begin, len);
-    const Array e = X.min(T(20)).exp();
-    const Array q = e * (e + T(2));
-    const Array t = q / (q + T(2));
-    const auto big = X > T(20);
-    if (y) Eigen::Map<Array>(y + begin, len) = big.select(X, X * t);
-    if (dy_scale) {
-      const Array sig = e / (e + T(1));
-      const Array d = big.select(Array::Ones(len), t + X * sig * (T(1) - t * t));
-      Eigen::Map<Array>(dy_scale + begin, len) = d * Eigen::Map<const Array>(g + begin, len);
+    for (int64_t at = begin; at < end; at += kTile) {
+      const int64_t len = std::min<int64_t>(kTile, end - at);
+      Map X(x + at, len);
+      const Array e = X.min(T(20)).exp();
+      const Array q = e * (e + T(2));
+      const Array t = q / (q + T(2));
+      const auto big = X > T(20);
+      if (y) MutableMap(y + at, len) = big.select(X, X * t);
+      if (dy_scale) {
+        const Array sig = e / (e + T(1));
+        const Array d = big.select(Array::Ones(len), t + X * sig * (T(1) - t * t));
+        MutableMap(dy_scale + at, len) = d * Map(g + at, len);
+      }
     }
   });
 }

@@ -79,10 +79,15 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
     // Short rows (the UNet's T = 4..16): the affine parameters repeated over the positions
     // let one loop cover a whole segment. Long rows (images) loop per channel.
     const bool expand = spatial < 64 && (w || b);
-    Eigen::Array<T, Eigen::Dynamic, 1> w_expanded, b_expanded;
+    // Tensors, not Eigen arrays: their memory comes from the storage cache, so a repeated
+    // forward pass does not call malloc.
+    const int64_t expanded = expand ? channels * spatial : 0;
+    Tensor expanded_storage = Tensor::empty({2 * expanded}, x.dtype());
+    ArrayMap<T> w_expanded(expanded_storage.data<T>(), expanded);
+    ArrayMap<T> b_expanded(expanded_storage.data<T>() + expanded, expanded);
     if (expand) {
-      w_expanded.setOnes(channels * spatial);
-      b_expanded.setZero(channels * spatial);
+      w_expanded.setOnes();
+      b_expanded.setZero();
       for (int64_t c = 0; c < channels; ++c) {
         if (w) w_expanded.segment(c * spatial, spatial).setConstant(w[c]);
         if (b) b_expanded.segment(c * spatial, spatial).setConstant(b[c]);

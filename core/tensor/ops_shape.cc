@@ -9,8 +9,8 @@
 namespace efflow {
 namespace {
 
-std::vector<int64_t> contiguous_strides(const Shape& shape) {
-  std::vector<int64_t> s(shape.size());
+Shape contiguous_strides(const Shape& shape) {
+  Shape s(shape.size());
   int64_t stride = 1;
   for (int64_t i = static_cast<int64_t>(shape.size()) - 1; i >= 0; --i) {
     s[i] = stride;
@@ -20,7 +20,7 @@ std::vector<int64_t> contiguous_strides(const Shape& shape) {
 }
 
 // out[index] = in[sum index_d * in_strides[d]] over the output shape (no autodiff).
-Tensor strided_copy(const Tensor& in, const Shape& out_shape, const std::vector<int64_t>& strides) {
+Tensor strided_copy(const Tensor& in, const Shape& out_shape, const Shape& strides) {
   Tensor out = Tensor::empty(out_shape, in.dtype());
   if (out.numel() == 0) return out;
   const int64_t dims = static_cast<int64_t>(out_shape.size());
@@ -110,27 +110,27 @@ Tensor squeeze(const Tensor& a, int64_t axis_in) {
   return reshape(a, shape);
 }
 
-Tensor permute(const Tensor& a, const std::vector<int64_t>& order_in) {
+Tensor permute(const Tensor& a, const Shape& order_in) {
   EFFLOW_CHECK(static_cast<int64_t>(order_in.size()) == a.dim())
       << "permute: " << order_in.size() << " axes for " << a.dim() << " dimensions";
-  std::vector<int64_t> order;
-  std::vector<bool> seen(a.dim(), false);
+  Shape order;
+  bool seen[kMaxDims] = {};
   for (int64_t o : order_in) {
     const int64_t axis = normalize_axis(o, a.dim(), "permute");
     EFFLOW_CHECK(!seen[axis]) << "permute: axis " << axis << " repeated";
     seen[axis] = true;
     order.push_back(axis);
   }
-  const std::vector<int64_t> in_strides = contiguous_strides(a.shape());
+  const Shape in_strides = contiguous_strides(a.shape());
   Shape out_shape(a.dim());
-  std::vector<int64_t> strides(a.dim());
+  Shape strides(a.dim());
   for (int64_t i = 0; i < a.dim(); ++i) {
     out_shape[i] = a.size(order[i]);
     strides[i] = in_strides[order[i]];
   }
   Tensor out = strided_copy(a, out_shape, strides);
   if (needs_grad(a)) {
-    std::vector<int64_t> inverse(order.size());
+    Shape inverse(order.size());
     for (size_t i = 0; i < order.size(); ++i) inverse[order[i]] = static_cast<int64_t>(i);
     record(
         out, {a}, [inverse](const Tensor& g) { return Grads{permute(g, inverse)}; }, "permute");
@@ -139,7 +139,7 @@ Tensor permute(const Tensor& a, const std::vector<int64_t>& order_in) {
 }
 
 Tensor transpose(const Tensor& a, int64_t axis0, int64_t axis1) {
-  std::vector<int64_t> order(a.dim());
+  Shape order(a.dim());
   std::iota(order.begin(), order.end(), 0);
   std::swap(order[normalize_axis(axis0, a.dim(), "transpose")],
             order[normalize_axis(axis1, a.dim(), "transpose")]);
@@ -264,7 +264,7 @@ Tensor expand(const Tensor& a, const Shape& shape) {
   const Shape check = broadcast_shapes(a.shape(), shape, "expand");
   EFFLOW_CHECK(check == shape) << "expand: " << shape_string(a.shape()) << " -> "
                                << shape_string(shape);
-  std::vector<int64_t> strides(shape.size());
+  Shape strides(shape.size());
   broadcast_strides(a.shape(), shape, strides.data());
   Tensor out = strided_copy(a, shape, strides);
   if (needs_grad(a)) {

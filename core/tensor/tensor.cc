@@ -95,11 +95,12 @@ std::shared_ptr<TensorImpl> make_impl(const Shape& shape, DType dtype) {
   EFFLOW_CHECK(shape.size() <= static_cast<size_t>(kMaxDims))
       << "tensors have at most " << kMaxDims << " dimensions, got " << shape_string(shape);
   for (int64_t d : shape) EFFLOW_CHECK(d >= 0) << "negative dimension in " << shape_string(shape);
-  auto impl = std::make_shared<TensorImpl>();
+  auto impl = std::allocate_shared<TensorImpl>(PoolAllocator<TensorImpl>());
   impl->shape = shape;
   impl->dtype = dtype;
   impl->numel = shape_numel(shape);
-  impl->storage = std::make_shared<Storage>(static_cast<size_t>(impl->numel) * dtype_size(dtype));
+  impl->storage = std::allocate_shared<Storage>(
+      PoolAllocator<Storage>(), static_cast<size_t>(impl->numel) * dtype_size(dtype));
   return impl;
 }
 
@@ -266,7 +267,7 @@ Tensor& Tensor::fill_(double value) {
 Tensor Tensor::view_as_shape(const Shape& new_shape) const {
   EFFLOW_CHECK(shape_numel(new_shape) == numel())
       << "view_as_shape: " << shape_string(shape()) << " -> " << shape_string(new_shape);
-  auto impl = std::make_shared<TensorImpl>();
+  auto impl = std::allocate_shared<TensorImpl>(PoolAllocator<TensorImpl>());
   impl->shape = new_shape;
   impl->dtype = impl_->dtype;
   impl->numel = impl_->numel;

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "efflow/base/error.h"
+#include "efflow/tensor/block_pool.h"
 #include "efflow_export.h"
 
 namespace efflow {
@@ -26,7 +27,10 @@ enum class DType : uint8_t { kFloat32, kFloat64 };
 EFFLOW_EXPORT const char* dtype_name(DType dtype);
 EFFLOW_EXPORT size_t dtype_size(DType dtype);
 
-using Shape = std::vector<int64_t>;
+// Sizes of each dimension. Its memory comes from the block pool (block_pool.h), as a tensor's
+// handle and storage header do: an op that makes tensors of shapes seen before touches no
+// system allocator.
+using Shape = std::vector<int64_t, PoolAllocator<int64_t>>;
 EFFLOW_EXPORT std::string shape_string(const Shape& shape);
 EFFLOW_EXPORT int64_t shape_numel(const Shape& shape);
 inline constexpr int kMaxDims = 5;

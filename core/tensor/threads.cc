@@ -71,7 +71,7 @@ class Pool {
     return *pool;
   }
 
-  void run(int64_t count, int threads, const std::function<void(int64_t)>& task) {
+  void run(int64_t count, int threads, FunctionRef<void(int64_t)> task) {
     std::unique_lock<std::mutex> one_job(run_mutex_, std::try_to_lock);
     // Busy with another caller's job (rollout workers, say): this one runs on its own thread.
     if (!one_job.owns_lock()) return run_inline(count, task);
@@ -115,7 +115,7 @@ class Pool {
     if (error) std::rethrow_exception(error);
   }
 
-  static void run_inline(int64_t count, const std::function<void(int64_t)>& task) {
+  static void run_inline(int64_t count, FunctionRef<void(int64_t)> task) {
     const bool outer = in_pool_task;
     in_pool_task = true;
     std::exception_ptr error;
@@ -157,7 +157,7 @@ class Pool {
 
   // Claims and runs tasks of the current job until none are left.
   void work() {
-    const std::function<void(int64_t)>& task = *task_;
+    FunctionRef<void(int64_t)> task = *task_;
     const int64_t count = count_;
     for (int64_t i; (i = next_.fetch_add(1, std::memory_order_relaxed)) < count;) {
       try {
@@ -175,7 +175,7 @@ class Pool {
   std::condition_variable wake_, finished_;
   std::vector<std::thread> workers_;
   std::atomic<uint64_t> generation_{0};
-  const std::function<void(int64_t)>* task_ = nullptr;
+  const FunctionRef<void(int64_t)>* task_ = nullptr;
   int64_t count_ = 0;
   std::atomic<int64_t> next_{0}, done_{0};
   int wanted_ = 0, joined_ = 0, active_ = 0;
@@ -193,13 +193,13 @@ void set_num_threads(int threads) {
 
 int num_threads() { return thread_setting(); }
 
-void parallel_tasks(int64_t count, int threads, const std::function<void(int64_t)>& task) {
+void parallel_tasks(int64_t count, int threads, FunctionRef<void(int64_t)> task) {
   if (count <= 0) return;
   if (threads <= 1 || count == 1 || in_pool_task) return Pool::run_inline(count, task);
   Pool::instance().run(count, threads, task);
 }
 
-void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, int64_t)>& body) {
+void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body) {
   if (n <= 0) return;
   const int threads = num_threads();
   grain = std::max<int64_t>(1, grain);

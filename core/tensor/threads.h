@@ -12,8 +12,8 @@
 #pragma once
 
 #include <cstdint>
-#include <functional>
 
+#include "efflow/base/function_ref.h"
 #include "efflow_export.h"
 
 namespace efflow {
@@ -23,14 +23,13 @@ EFFLOW_EXPORT int num_threads();
 
 // Runs body(begin, end) over [0, n) split into chunks of at least `grain` items, in parallel
 // when there is enough work; serial otherwise (no hand-off cost on small loops). The chunks are
-// disjoint and cover [0, n); which thread runs which chunk is not fixed.
-EFFLOW_EXPORT void parallel_for(int64_t n, int64_t grain,
-                                const std::function<void(int64_t, int64_t)>& body);
+// disjoint and cover [0, n); which thread runs which chunk is not fixed. The body is referenced,
+// not copied (no allocation): it lives until parallel_for returns.
+EFFLOW_EXPORT void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body);
 
 // Runs task(0) ... task(count - 1), each once, on up to `threads` threads (the caller's
 // included), a task claimed by whichever thread is free next. Returns when all are done; the
 // first exception a task threw is rethrown then. Loops inside a task run serially on its thread.
-EFFLOW_EXPORT void parallel_tasks(int64_t count, int threads,
-                                  const std::function<void(int64_t)>& task);
+EFFLOW_EXPORT void parallel_tasks(int64_t count, int threads, FunctionRef<void(int64_t)> task);
 
 }  // namespace efflow

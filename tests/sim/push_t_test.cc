@@ -167,7 +167,7 @@ TEST(PushT, RotatedResetTurnsGoalKeypointsAndThePusherStart) {
   auto xy = [](const ObservationArray& a, int i) {
     return Eigen::Vector2d(a.f32[2 * i], a.f32[2 * i + 1]);
   };
-  ASSERT_EQ(plain.at("tblock_keypoints").shape, (std::vector<int64_t>{9, 2}));
+  ASSERT_EQ(plain.at("tblock_keypoints").shape, (Shape{9, 2}));
   for (int i = 0; i < 9; ++i)
     EXPECT_LT(
         (r * xy(plain.at("tblock_keypoints"), i) - xy(turned.at("tblock_keypoints"), i)).norm(),

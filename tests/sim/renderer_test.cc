@@ -49,7 +49,7 @@ TEST(Renderer, CamerasSeeTheSceneAndUnknownCamerasAreErrors) {
   }
   EXPECT_THROW(task.render("sideview", 84, 84), UserError);
   const ObservationDict obs = task.observe(true);
-  EXPECT_EQ(obs.at("agentview_image").shape, (std::vector<int64_t>{84, 84, 3}));
+  EXPECT_EQ(obs.at("agentview_image").shape, (Shape{84, 84, 3}));
   EXPECT_TRUE(obs.count("robot0_eye_in_hand_image"));
   EXPECT_TRUE(obs.count("birdview_image"));
 }

@@ -82,16 +82,16 @@ inline void expect_declared_symmetries(Task& task, const std::string& variant) {
       ADD_FAILURE() << "declared but not observed";
       continue;
     }
-    const std::vector<int64_t>& shape = it->second.shape;
+    const Shape& shape = it->second.shape;
     int64_t numel = 1;
     for (int64_t d : shape) numel *= d;
     EXPECT_EQ(static_cast<int64_t>(it->second.f32.size()), numel);
     switch (symmetry) {
       case ObservationSymmetry::kPosition:
-        EXPECT_EQ(shape, std::vector<int64_t>{3});
+        EXPECT_EQ(shape, (Shape{3}));
         break;
       case ObservationSymmetry::kQuaternion:
-        EXPECT_EQ(shape, std::vector<int64_t>{4});
+        EXPECT_EQ(shape, (Shape{4}));
         break;
       case ObservationSymmetry::kPlanarPoints:
         EXPECT_TRUE(shape.size() == 2 && shape[0] >= 1 && shape[1] == 2)

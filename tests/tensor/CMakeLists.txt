@@ -1,4 +1,5 @@
 efflow_add_test(tensor_test tensor_test.cc)
+efflow_add_test(block_pool_test block_pool_test.cc)
 efflow_add_test(gradcheck_test gradcheck_test.cc)
 efflow_add_test(ops_golden_test ops_golden_test.cc)
 target_link_libraries(ops_golden_test PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES})

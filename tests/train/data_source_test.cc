@@ -327,7 +327,7 @@ TEST_F(DemoDataSourceTest, CamerasBecomeCroppedPatches) {
   // Window 1 starts at the demo's first step: its history is steps 0 and 1.
   const data::RobomimicReader file(path);
   const data::Array stored = file.read("demo_0", "obs/agentview_image");
-  ASSERT_EQ(stored.shape, (Shape{stored.rows(), 84, 84, 3}));
+  ASSERT_EQ(stored.shape, (std::vector<int64_t>{stored.rows(), 84, 84, 3}));
   auto byte = [&](int64_t t, int64_t y, int64_t x, int64_t c) {
     return stored.bytes[((t * 84 + y) * 84 + x) * 3 + c] / 255.0f;
   };
