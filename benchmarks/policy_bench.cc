@@ -49,7 +49,9 @@ bool has_images(const std::vector<ObservationFeature>& features) {
 TensorDict first_history(Task& task, const std::vector<ObservationFeature>& features, int64_t to,
                          uint64_t seed, const std::string& variant, double scene_rotation = 0.0) {
   task.reset(seed, variant, scene_rotation);
-  return observation_history({task.observe(has_images(features))}, features, to);
+  const ObservationDict observation = task.observe(has_images(features));
+  const ObservationDict* history[] = {&observation};
+  return observation_history(history, features, to);
 }
 
 // o turned by `angle`: low-dim features by their layout; images of `scene_cameras` from

@@ -20,16 +20,19 @@ int64_t normalized_axis(int64_t axis, int64_t dims, const char* what) {
 }  // namespace
 
 FieldType::FieldType(const CyclicGroup& group, std::vector<Representation> representations)
-    : group_(group), representations_(std::move(representations)) {
-  offsets_.reserve(representations_.size());
-  for (const Representation& rep : representations_) {
+    : group_(group) {
+  auto fields = std::make_shared<Fields>();
+  fields->representations = std::move(representations);
+  fields->offsets.reserve(fields->representations.size());
+  for (const Representation& rep : fields->representations) {
     if (!(rep.group() == group_)) {
       throw UserError("field type of " + group_.name() + " given a representation of " +
                       rep.group().name());
     }
-    offsets_.push_back(size_);
-    size_ += rep.size();
+    fields->offsets.push_back(fields->size);
+    fields->size += rep.size();
   }
+  fields_ = std::move(fields);
 }
 
 FieldType FieldType::repeated(const Representation& representation, int64_t count) {
@@ -39,24 +42,24 @@ FieldType FieldType::repeated(const Representation& representation, int64_t coun
 }
 
 bool FieldType::is_permutation_type() const {
-  for (const Representation& rep : representations_) {
+  for (const Representation& rep : fields_->representations) {
     if (!rep.is_trivial() && !rep.is_regular()) return false;
   }
   return true;
 }
 
 bool FieldType::all_regular() const {
-  for (const Representation& rep : representations_) {
+  for (const Representation& rep : fields_->representations) {
     if (!rep.is_regular()) return false;
   }
   return true;
 }
 
 Eigen::MatrixXd FieldType::matrix(int g) const {
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(size_, size_);
-  for (size_t i = 0; i < representations_.size(); ++i) {
-    const int d = representations_[i].size();
-    m.block(offsets_[i], offsets_[i], d, d) = representations_[i].matrix(g);
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(size(), size());
+  for (size_t i = 0; i < fields_->representations.size(); ++i) {
+    const int d = fields_->representations[i].size();
+    m.block(fields_->offsets[i], fields_->offsets[i], d, d) = fields_->representations[i].matrix(g);
   }
   return m;
 }
@@ -66,10 +69,12 @@ std::string FieldType::name() const {
   out << group_.name() << "[";
   size_t i = 0;
   bool first = true;
-  while (i < representations_.size()) {
+  while (i < fields_->representations.size()) {
     size_t j = i;
-    while (j < representations_.size() && representations_[j] == representations_[i]) ++j;
-    out << (first ? "" : " + ") << (j - i) << " " << representations_[i].name();
+    while (j < fields_->representations.size() &&
+           fields_->representations[j] == fields_->representations[i])
+      ++j;
+    out << (first ? "" : " + ") << (j - i) << " " << fields_->representations[i].name();
     first = false;
     i = j;
   }
@@ -82,8 +87,9 @@ FieldType FieldType::operator+(const FieldType& other) const {
     throw UserError("direct sum of field types of different groups: " + name() + " and " +
                     other.name());
   }
-  std::vector<Representation> reps = representations_;
-  reps.insert(reps.end(), other.representations_.begin(), other.representations_.end());
+  std::vector<Representation> reps = fields_->representations;
+  reps.insert(reps.end(), other.fields_->representations.begin(),
+              other.fields_->representations.end());
   return FieldType(group_, std::move(reps));
 }
 

@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -33,10 +34,10 @@ class EFFLOW_EXPORT FieldType {
   }
 
   const CyclicGroup& group() const { return group_; }
-  const std::vector<Representation>& representations() const { return representations_; }
-  int64_t num_fields() const { return static_cast<int64_t>(representations_.size()); }
-  int64_t size() const { return size_; }  // number of channels
-  int64_t field_offset(int64_t field) const { return offsets_.at(field); }
+  const std::vector<Representation>& representations() const { return fields_->representations; }
+  int64_t num_fields() const { return static_cast<int64_t>(fields_->representations.size()); }
+  int64_t size() const { return fields_->size; }  // number of channels
+  int64_t field_offset(int64_t field) const { return fields_->offsets.at(field); }
   // True when every field is trivial or regular: the types on which pointwise nonlinearities,
   // group pooling and GroupNorm are equivariant (they only see permutations of channels).
   bool is_permutation_type() const;
@@ -50,15 +51,21 @@ class EFFLOW_EXPORT FieldType {
   // The direct sum (fields of this type first, then those of `other`).
   FieldType operator+(const FieldType& other) const;
   bool operator==(const FieldType& other) const {
-    return group_ == other.group_ && representations_ == other.representations_;
+    return group_ == other.group_ &&
+           (fields_ == other.fields_ || fields_->representations == other.fields_->representations);
   }
   bool operator!=(const FieldType& other) const { return !(*this == other); }
 
  private:
+  // Immutable and shared: a typed tensor carries its type through every op, and copying it is
+  // then a reference count, not two allocations.
+  struct Fields {
+    std::vector<Representation> representations;
+    std::vector<int64_t> offsets;
+    int64_t size = 0;
+  };
   CyclicGroup group_;
-  std::vector<Representation> representations_;
-  std::vector<int64_t> offsets_;
-  int64_t size_ = 0;
+  std::shared_ptr<const Fields> fields_;
 };
 
 // rho(g) applied along `channel_axis` of x (differentiable; any dtype). x.size(channel_axis)

@@ -188,7 +188,8 @@ Tensor ConditionalUnet1D::forward_with_time_embedding(const Tensor& sample,
   }
 
   Tensor x = transpose(sample, 1, 2);
-  std::vector<Tensor> skips;
+  std::vector<Tensor, PoolAllocator<Tensor>> skips;  // no malloc per forward pass
+  skips.reserve(down_.size());
   for (const Level& level : down_) {
     x = level.res1->forward(x, cond);
     x = level.res2->forward(x, cond);

@@ -33,6 +33,7 @@ Tensor gather_observation_steps(const TensorDict& observations,
                                 const std::string& encoder) {
   EFFLOW_CHECK(!keys.empty() && keys.size() == key_shapes.size()) << encoder << ": keys/shapes";
   std::vector<Tensor> parts;
+  parts.reserve(keys.size());
   int64_t batch = -1;
   for (size_t i = 0; i < keys.size(); ++i) {
     auto it = observations.find(keys[i]);

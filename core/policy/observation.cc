@@ -132,9 +132,10 @@ void check_observation(const ObservationDict& observation,
   }
 }
 
-TensorDict observation_history(const std::deque<ObservationDict>& history,
+TensorDict observation_history(std::span<const ObservationDict* const> history,
                                const std::vector<ObservationFeature>& features, int64_t to) {
-  for (const ObservationDict& obs : history) check_observation(obs, features, false);
+  EFFLOW_CHECK(!history.empty()) << "observation_history: no observations";
+  for (const ObservationDict* obs : history) check_observation(*obs, features, false);
   TensorDict out;
   for (const ObservationFeature& f : features) {
     Shape shape = {1, to};
@@ -144,7 +145,7 @@ TensorDict observation_history(const std::deque<ObservationDict>& history,
     for (int64_t j = 0; j < to; ++j) {
       const size_t from_end = static_cast<size_t>(to - 1 - j);
       const ObservationDict& obs =
-          history[history.size() - 1 - std::min(from_end, history.size() - 1)];
+          *history[history.size() - 1 - std::min(from_end, history.size() - 1)];
       const ObservationArray& raw = obs.at(f.key);
       if (f.image) {
         convert_image_observation(f, raw.u8, dst + j * f.feature_size());

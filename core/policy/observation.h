@@ -88,7 +88,7 @@ EFFLOW_EXPORT void check_observation(const ObservationDict& observation,
 // `history` (oldest first; the first one repeated while there are fewer, as the training
 // windows' padding). UserError naming the key for an observation that is missing or has
 // another shape than the policy was trained on.
-EFFLOW_EXPORT TensorDict observation_history(const std::deque<ObservationDict>& history,
+EFFLOW_EXPORT TensorDict observation_history(std::span<const ObservationDict* const> history,
                                              const std::vector<ObservationFeature>& features,
                                              int64_t to);
 

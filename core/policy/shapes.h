@@ -44,6 +44,9 @@ struct ConditionSpec {
   int64_t group_order = 1;
 };
 
-using TensorDict = std::map<std::string, Tensor>;
+// Named tensors (observations by key). Its nodes come from the block pool (tensor/block_pool.h),
+// so the dicts a decision builds do not call malloc.
+using TensorDict = std::map<std::string, Tensor, std::less<std::string>,
+                            PoolAllocator<std::pair<const std::string, Tensor>>>;
 
 }  // namespace efflow

@@ -12,12 +12,14 @@ DecisionRuntime::DecisionRuntime(const Policy& policy, DecisionSpec spec)
   }
   spec_.selection.check(policy_.shapes().horizon);
   if (spec_.selection.nfe < 1) throw UserError("nfe: expected >= 1");
+  ring_.resize(static_cast<size_t>(obs_horizon()));
+  ordered_.reserve(ring_.size());
 }
 
 void DecisionRuntime::reset(uint64_t seed) {
   selection_.emplace(policy_, spec_.selection, seed);
-  history_.clear();
-  chunk_.clear();
+  seen_ = 0;
+  chunk_.clear();  // keeps its capacity
   next_ = pending_ = 0;
 }
 
@@ -34,17 +36,22 @@ std::span<const double> DecisionRuntime::act(const ObservationDict& observation)
   // refuses non-finite inputs when they are given.
   check_observation(observation, spec_.features, false);
   const int64_t to = obs_horizon();
-  history_.push_back(observation);
-  if (static_cast<int64_t>(history_.size()) > to) history_.pop_front();
+  ring_[static_cast<size_t>(seen_ % to)] = observation;
+  ++seen_;
   if (decides_next()) {
+    ordered_.clear();
+    for (int64_t i = std::max<int64_t>(0, seen_ - to); i < seen_; ++i) {
+      ordered_.push_back(&ring_[static_cast<size_t>(i % to)]);
+    }
     const Tensor actions =
-        selection_->act(observation_history(history_, spec_.features, to));  // [execute, 10] raw
-    const std::vector<double> flat = actions.to_vector();
+        selection_->act(observation_history(ordered_, spec_.features, to));  // [execute, 10] raw
+    const float* flat = actions.data<float>();
     pending_ = actions.size(0);
-    chunk_.resize(static_cast<size_t>(pending_ * kActionDim));
+    chunk_.resize(static_cast<size_t>(pending_ * kActionDim));  // allocates on the first call only
     for (int64_t a = 0; a < pending_; ++a) {
-      const std::array<double, 7> task_action = task_action_from_pose10(
-          std::span<const double>(flat.data() + a * kPoseActionDim, kPoseActionDim));
+      std::array<double, kPoseActionDim> pose;
+      std::copy(flat + a * kPoseActionDim, flat + (a + 1) * kPoseActionDim, pose.begin());
+      const std::array<double, 7> task_action = task_action_from_pose10(pose);
       std::copy(task_action.begin(), task_action.end(), chunk_.begin() + a * kActionDim);
     }
     next_ = 0;

@@ -11,7 +11,6 @@
 #pragma once
 
 #include <cstdint>
-#include <deque>
 #include <optional>
 #include <span>
 #include <string>
@@ -66,7 +65,11 @@ class EFFLOW_EXPORT DecisionRuntime {
   const Policy& policy_;
   DecisionSpec spec_;
   std::optional<CandidateSelectionRuntime> selection_;
-  std::deque<ObservationDict> history_;
+  // The last To observations in a ring, assigned in place (a dict of the same keys and sizes
+  // is copied without allocating); `ordered_` points at them oldest first.
+  std::vector<ObservationDict> ring_;
+  std::vector<const ObservationDict*> ordered_;
+  int64_t seen_ = 0;
   std::vector<double> chunk_;  // the executed window in task units, [execute, kActionDim]
   int64_t next_ = 0, pending_ = 0;
 };
