@@ -1,8 +1,33 @@
 #include "efflow/runtime/decision_runtime.h"
 
+#include <algorithm>
+
 #include "efflow/policy/pose.h"
 
 namespace efflow {
+namespace {
+
+// dst = src, reusing dst's memory when both hold the same keys (every step of an episode):
+// std::map's assignment would construct each entry anew and allocate its vectors again.
+void assign_in_place(ObservationDict& dst, const ObservationDict& src) {
+  const bool same_keys = dst.size() == src.size() && std::equal(dst.begin(), dst.end(), src.begin(),
+                                                                [](const auto& a, const auto& b) {
+                                                                  return a.first == b.first;
+                                                                });
+  if (!same_keys) {
+    dst = src;
+    return;
+  }
+  auto to = dst.begin();
+  for (const auto& [key, array] : src) {
+    ObservationArray& out = (to++)->second;
+    out.shape = array.shape;
+    out.f32 = array.f32;  // vector assignment keeps the capacity
+    out.u8 = array.u8;
+  }
+}
+
+}  // namespace
 
 DecisionRuntime::DecisionRuntime(const Policy& policy, DecisionSpec spec)
     : policy_(policy), spec_(std::move(spec)) {
@@ -36,7 +61,7 @@ std::span<const double> DecisionRuntime::act(const ObservationDict& observation)
   // refuses non-finite inputs when they are given.
   check_observation(observation, spec_.features, false);
   const int64_t to = obs_horizon();
-  ring_[static_cast<size_t>(seen_ % to)] = observation;
+  assign_in_place(ring_[static_cast<size_t>(seen_ % to)], observation);
   ++seen_;
   if (decides_next()) {
     ordered_.clear();

@@ -36,6 +36,17 @@ set_tests_properties(runtime_loads_no_simulator PROPERTIES FIXTURES_REQUIRED run
                      TIMEOUT 120)
 efflow_label_test(runtime_loads_no_simulator LABELS process)
 
+# No heap allocation in the executed steps of act, and at most a recorded ceiling per decision
+# (the count of benchmarks/results/runtime.md; it is to reach 0). Release only: a sanitizer's
+# allocator and instrumentation allocate on their own.
+add_executable(runtime_allocations runtime_allocations.c)
+set_target_properties(runtime_allocations PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+target_link_libraries(runtime_allocations PRIVATE efflow::runtime)
+add_test(NAME runtime_allocations
+         COMMAND runtime_allocations ${fixture}/policy.efpb ${fixture}/recording.txt 22)
+set_tests_properties(runtime_allocations PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
+efflow_label_test(runtime_allocations LABELS process)
+
 # Debian's python3 and numpy (not a user's pyenv in front of it on PATH).
 find_program(EFFLOW_TEST_PYTHON3 NAMES python3 HINTS /usr/bin)
 if(EFFLOW_TEST_PYTHON3)
