@@ -30,7 +30,9 @@ void run_train(const TrainArgs& args) {
   const std::string config_path = args.config.empty() ? run_config_path(args.resume) : args.config;
   const Config config = Config::load(config_path, args.overrides);
   const Registry& registry = Registry::global();
-  validate_experiment(config, registry);
+  // The experiment is built first thing in train_experiment: what the data decides is refused
+  // there, before a step is taken.
+  validate_experiment(config, registry, {.require_data = true, .build_on_data = false});
   TrainOptions options;
   options.resume = !args.resume.empty();
   options.stop = catch_stop_signals();

@@ -194,7 +194,7 @@ ToyEvalResult evaluate_toy_run(const std::string& run_dir, const Registry& regis
     throw UserError(run_dir + ": no checkpoints/final.h5 (did the training finish?)");
   }
   const Config config = Config::load(config_path);
-  validate_experiment(config, registry);
+  validate_experiment(config, registry, {.require_data = true, .build_on_data = false});
   Experiment e = build_experiment(config, registry, 0);
   if (!e.is_toy()) {
     throw UserError(run_dir + ": a run of simulated task '" + e.task_name +
@@ -456,7 +456,7 @@ LoadedSimRun load_sim_run(const std::string& run_dir, const Registry& registry,
     throw UserError(checkpoint + ": no such checkpoint (did the training finish?)");
   }
   LoadedSimRun run{Config::load(config_path), {}};
-  validate_experiment(run.config, registry);
+  validate_experiment(run.config, registry, {.require_data = true, .build_on_data = false});
   run.experiment = build_experiment(run.config, registry, 0);
   if (run.experiment.is_toy()) {
     throw UserError(run_dir +

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <map>
+#include <mutex>
 
 #include "efflow/registry/schema.h"
 #include "efflow/runtime/bundle.h"
@@ -162,6 +164,46 @@ void check_policy_options(const Config& config, const Registry& registry) {
   }
 }
 
+namespace {
+
+// The data source and the policy as train builds them (build_experiment), so that what only the
+// data decides is refused before any work: a dataset or image the task's options do not fit, an
+// observation an equivariant encoder cannot type. Each file's shapes are read once per process
+// (a sweep validates many jobs on a few files) and again when the file changes.
+void check_policy_on_data(const Config& config, const Registry& registry,
+                          const DemoDataOptions& data) {
+  static std::mutex mutex;
+  static std::map<std::string, PolicyShapes> shapes_of;
+  const std::shared_ptr<Task> task = make_sim_task(config, registry);
+  std::error_code ec;
+  const auto stamp = std::filesystem::last_write_time(data.path, ec).time_since_epoch().count();
+  std::string key = data.path + '\n' + std::to_string(stamp) + '\n' + task->name() + '\n' +
+                    data.mask + ' ' + std::to_string(data.demos) + ' ' +
+                    std::to_string(data.image_crop) + ' ' + std::to_string(data.obs_horizon) + ' ' +
+                    std::to_string(data.horizon) + ' ' + std::to_string(data.action_steps) +
+                    (data.rotation_augmentation ? " rotated" : "");
+  for (const auto* list : {&data.obs_keys, &data.cameras, &data.rotated_cameras}) {
+    key += '\n';
+    for (const std::string& item : *list) key += item + ' ';
+  }
+  PolicyShapes shapes;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    auto it = shapes_of.find(key);
+    if (it == shapes_of.end()) {
+      const ConfigNode* section = config.find("data");
+      const std::unique_ptr<DataSource> source =
+          with_block_context(section ? *section : task_block(config),
+                             [&] { return make_demo_data_source(data, *task); });
+      it = shapes_of.emplace(key, source->shapes()).first;
+    }
+    shapes = it->second;
+  }
+  (void)build_policy(config, registry, shapes, 0);
+}
+
+}  // namespace
+
 bool is_toy_experiment(const Config& config, const Registry& registry) {
   const ConfigNode& block = task_block(config);
   return registry.has(ToyTask::kKind, block.at("type").as_string());
@@ -203,6 +245,7 @@ void validate_experiment(const Config& config, const Registry& registry,
                        : "") +
                   "; efflow collect writes one");
       }
+      if (options.build_on_data) check_policy_on_data(config, registry, data);
     }
   }
 }

@@ -49,6 +49,11 @@ struct ValidationOptions {
   // false only where configs are checked without their data (the shipped-configs test: CI has
   // no data/ folder).
   bool require_data = true;
+  // With the dataset there: the data source and the policy built on its shapes, as train
+  // builds them, so that what only the data decides (an observation an equivariant encoder
+  // cannot type, images the crop does not fit) is refused too. Off where the experiment is
+  // built right after validation anyway (train, eval): the same errors come from there.
+  bool build_on_data = true;
 };
 
 // Validates the whole config against the experiment schema and the registry (UserError naming

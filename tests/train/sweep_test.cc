@@ -249,11 +249,16 @@ TEST_F(SweepTest, HostileManifestsAndForeignFoldersAreRefused) {
 
 // A dataset that is not there is refused by --dry-run and `efflow config` as the job would
 // refuse it when it runs: one line naming the job, the key data.path and the path, exit 2.
-TEST_F(SweepTest, DryRunAndConfigRefuseAMissingDatasetNamingTheJobKeyAndPath) {
+TEST_F(SweepTest,
+       DryRunAndConfigRefuseAMissingDatasetOrOneThePolicyCannotTypeNamingTheJobKeyAndPath) {
   const std::string experiment =
       std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml";
   const fs::path present = dir_ / "present.hdf5", absent = dir_ / "absent.hdf5";
-  std::ofstream(present) << "";  // validation asks only that the file exists
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "lift", "--variant", "D0", "--episodes", "3",
+                            "--out", present.string()},
+                           dir_ / "collect.log")),
+            0)
+      << slurp(dir_ / "collect.log");
   const fs::path file = dir_ / "data.yaml";
   std::ofstream(file) << "experiment: " << experiment << "\n"
                       << "overrides: {task: lift_d0}\n"
@@ -279,6 +284,35 @@ TEST_F(SweepTest, DryRunAndConfigRefuseAMissingDatasetNamingTheJobKeyAndPath) {
                            dir_ / "present.log")),
             0)
       << slurp(dir_ / "present.log");
+  // What only the data decides is refused before any work too: here an observation that does
+  // not turn with the scene, which the equivariant encoder cannot type (train refuses it when
+  // it builds the policy). The same key with the non-equivariant policy passes.
+  const std::string untypeable = "data.obs_keys=[robot0_eef_pos, robot0_joint_pos]";
+  const fs::path untypeable_sweep = dir_ / "untypeable.yaml";
+  std::ofstream(untypeable_sweep) << "experiment: " << experiment << "\n"
+                                  << "overrides: {task: lift_d0, data: {path: " << present.string()
+                                  << ", obs_keys: [robot0_eef_pos, robot0_joint_pos]}}\n"
+                                  << "grid: {train: {seed: [0, 1]}}\n";
+  for (const std::string& command : {"config", "dry-run"}) {
+    std::vector<std::string> args =
+        command == "config"
+            ? std::vector<std::string>{"config", experiment, "task=lift_d0",
+                                       "data.path=" + present.string(), untypeable}
+            : std::vector<std::string>{"sweep", untypeable_sweep.string(), "--dry-run", "--out",
+                                       (dir_ / "untypeable_out").string()};
+    const fs::path log = dir_ / (command + "_untypeable.log");
+    EXPECT_EQ(wait_for(spawn(args, log)), 2) << command << ": " << slurp(log);
+    const std::string text = slurp(log);
+    EXPECT_NE(text.find("observation 'robot0_joint_pos' does not turn with the scene"),
+              std::string::npos)
+        << text;
+    EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1) << text;
+  }
+  EXPECT_EQ(wait_for(spawn({"config", experiment, "task=lift_d0", "policy=nonequi",
+                            "data.path=" + present.string(), untypeable},
+                           dir_ / "nonequi.log")),
+            0)
+      << slurp(dir_ / "nonequi.log");
 }
 
 // Two drivers taking up one sweep directory at once (two `efflow sweep FILE --out DIR` started
