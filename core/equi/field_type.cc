@@ -37,8 +37,21 @@ FieldType::FieldType(const CyclicGroup& group, std::vector<Representation> repre
 
 FieldType FieldType::repeated(const Representation& representation, int64_t count) {
   EFFLOW_CHECK(count >= 0) << "field count " << count;
-  return FieldType(representation.group(),
-                   std::vector<Representation>(static_cast<size_t>(count), representation));
+  // Forward passes type their outputs with the same few repeated types at every call: each is
+  // built once per thread and then shared (a copy is a reference count, not an allocation).
+  struct Made {
+    Representation representation;
+    int64_t count;
+    FieldType type;
+  };
+  thread_local std::vector<Made> made;
+  for (const Made& m : made) {
+    if (m.count == count && m.representation == representation) return m.type;
+  }
+  FieldType type(representation.group(),
+                 std::vector<Representation>(static_cast<size_t>(count), representation));
+  if (made.size() < 256) made.push_back({representation, count, type});
+  return type;
 }
 
 bool FieldType::is_permutation_type() const {

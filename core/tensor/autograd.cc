@@ -51,7 +51,7 @@ bool needs_grad(std::initializer_list<const Tensor*> inputs) {
   return false;
 }
 
-bool needs_grad(const std::vector<Tensor>& inputs) {
+bool needs_grad(std::span<const Tensor> inputs) {
   if (!g_grad_mode) return false;
   for (const Tensor& t : inputs) {
     if (t.defined() && t.requires_grad()) return true;

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <functional>
+#include <span>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -44,7 +45,7 @@ struct AutogradNode {
 
 // True when grad mode is on and any defined input requires a gradient.
 EFFLOW_EXPORT bool needs_grad(std::initializer_list<const Tensor*> inputs);
-EFFLOW_EXPORT bool needs_grad(const std::vector<Tensor>& inputs);
+EFFLOW_EXPORT bool needs_grad(std::span<const Tensor> inputs);
 inline bool needs_grad(const Tensor& a) { return needs_grad({&a}); }
 inline bool needs_grad(const Tensor& a, const Tensor& b) { return needs_grad({&a, &b}); }
 inline bool needs_grad(const Tensor& a, const Tensor& b, const Tensor& c) {

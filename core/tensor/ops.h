@@ -6,6 +6,8 @@
 #pragma once
 
 #include <array>
+#include <initializer_list>
+#include <span>
 #include <vector>
 
 #include "efflow/tensor/tensor.h"
@@ -81,7 +83,11 @@ EFFLOW_EXPORT Tensor transpose(const Tensor& a, int64_t axis0, int64_t axis1);
 // Elements start, start+step, ... < end along `axis` (end clipped to the size).
 EFFLOW_EXPORT Tensor slice(const Tensor& a, int64_t axis, int64_t start, int64_t end,
                            int64_t step = 1);
-EFFLOW_EXPORT Tensor concat(const std::vector<Tensor>& parts, int64_t axis);
+// Any contiguous list of parts; a braced list ({a, b}) builds no vector.
+EFFLOW_EXPORT Tensor concat(std::span<const Tensor> parts, int64_t axis);
+inline Tensor concat(std::initializer_list<Tensor> parts, int64_t axis) {
+  return concat(std::span<const Tensor>(parts.begin(), parts.size()), axis);
+}
 EFFLOW_EXPORT Tensor stack(const std::vector<Tensor>& parts, int64_t axis);
 EFFLOW_EXPORT Tensor expand(const Tensor& a, const Shape& shape);  // broadcast to shape
 // Picks entries `indices` along `axis` (repeats allowed; gradients accumulate).

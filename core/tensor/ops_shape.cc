@@ -195,7 +195,7 @@ Tensor slice(const Tensor& a, int64_t axis_in, int64_t start, int64_t end, int64
   return out;
 }
 
-Tensor concat(const std::vector<Tensor>& parts, int64_t axis_in) {
+Tensor concat(std::span<const Tensor> parts, int64_t axis_in) {
   EFFLOW_CHECK(!parts.empty()) << "concat: no tensors";
   const Tensor& first = parts[0];
   const int64_t axis = normalize_axis(axis_in, first.dim(), "concat");
@@ -231,7 +231,7 @@ Tensor concat(const std::vector<Tensor>& parts, int64_t axis_in) {
     std::vector<int64_t> sizes;
     for (const Tensor& p : parts) sizes.push_back(p.size(axis));
     record(
-        out, parts,
+        out, std::vector<Tensor>(parts.begin(), parts.end()),
         [axis, sizes](const Tensor& g) {
           Grads grads;
           int64_t offset = 0;

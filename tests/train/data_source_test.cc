@@ -563,15 +563,23 @@ TEST_F(DemoDataSourceTest, AKeyAnEquivariantEncoderCannotTypeIsRefusedBeforeTrai
                     "data.obs_keys=[robot0_eef_pos,robot0_joint_pos]",
                     "policy.velocity_field.down_dims=[8,16]", "train.steps=2"});
   const Registry& registry = Registry::global();
-  validate_experiment(config, registry);
+  const std::string expected =
+      "state_equi: observation 'robot0_joint_pos' does not turn with the scene";
+  // Validation builds the policy on the data's shapes (config --check, sweep --dry-run)...
+  try {
+    validate_experiment(config, registry);
+    ADD_FAILURE() << "validation passed an equivariant encoder on a key it cannot type";
+  } catch (const UserError& e) {
+    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
+  }
+  // ...and train, which validates without that and builds the experiment first, refuses it
+  // before a step, leaving no run directory.
+  validate_experiment(config, registry, {.require_data = true, .build_on_data = false});
   try {
     train_experiment(config, registry, run.string());
     ADD_FAILURE() << "trained an equivariant encoder on a key it cannot type";
   } catch (const UserError& e) {
-    EXPECT_NE(std::string(e.what()).find("state_equi: observation 'robot0_joint_pos' does not "
-                                         "turn with the scene"),
-              std::string::npos)
-        << e.what();
+    EXPECT_NE(std::string(e.what()).find(expected), std::string::npos) << e.what();
   }
   EXPECT_FALSE(fs::exists(run));
 }
