@@ -143,10 +143,10 @@ GeometricTensor GeometricTensor::transform_channels(int g) const {
 }
 
 void GeometricTensor::expect(const FieldType& expected, int64_t expected_axis,
-                             const std::string& where) const {
+                             std::string_view where) const {
   const int64_t axis = expected_axis < 0 ? expected_axis + tensor_.dim() : expected_axis;
   if (type_ != expected || axis != channel_axis_) {
-    throw UserError(where + ": expected field type " + expected.name() + " on axis " +
+    throw UserError(std::string(where) + ": expected field type " + expected.name() + " on axis " +
                     std::to_string(axis) + ", got " + type_.name() + " on axis " +
                     std::to_string(channel_axis_) + " (tensor " + shape_string(tensor_.shape()) +
                     ")");

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "efflow/equi/group.h"
@@ -88,7 +89,8 @@ class EFFLOW_EXPORT GeometricTensor {
   GeometricTensor transform_channels(int g) const;
   // Throws UserError naming `where` unless this tensor has exactly `expected` on the channel
   // axis `expected_axis` (negative counts from the end).
-  void expect(const FieldType& expected, int64_t expected_axis, const std::string& where) const;
+  // (`where` is a view: a call that passes builds no string.)
+  void expect(const FieldType& expected, int64_t expected_axis, std::string_view where) const;
 
  private:
   Tensor tensor_;

@@ -39,7 +39,11 @@ void CandidateSelectionOptions::check(int64_t horizon) const {
 int64_t select_by_overlap(const Tensor& previous, const Tensor& candidates, int64_t overlap_from,
                           int64_t overlap) {
   const int64_t m = candidates.size(0), dim = candidates.size(2), steps = candidates.size(1);
-  const std::vector<double> prev = previous.to_vector(), cand = candidates.to_vector();
+  // In double, as before; tensors from the storage cache rather than vectors (no malloc).
+  const Tensor prev_values = previous.to(DType::kFloat64),
+               cand_values = candidates.to(DType::kFloat64);
+  const double* prev = prev_values.data<double>();
+  const double* cand = cand_values.data<double>();
   int64_t best = 0;
   double best_norm = std::numeric_limits<double>::infinity();
   for (int64_t j = 0; j < m; ++j) {

@@ -32,7 +32,7 @@ Tensor gather_observation_steps(const TensorDict& observations,
                                 const std::vector<Shape>& key_shapes, int64_t obs_horizon,
                                 const std::string& encoder) {
   EFFLOW_CHECK(!keys.empty() && keys.size() == key_shapes.size()) << encoder << ": keys/shapes";
-  std::vector<Tensor> parts;
+  std::vector<Tensor, PoolAllocator<Tensor>> parts;  // no malloc per call
   parts.reserve(keys.size());
   int64_t batch = -1;
   for (size_t i = 0; i < keys.size(); ++i) {

@@ -16,13 +16,16 @@ Tensor sinusoidal_embedding(const Tensor& t, int64_t dim) {
   // Frequencies as PyTorch computes them: exp(i * -(log(10000) / (half - 1))).
   const double step = std::log(10000.0) / static_cast<double>(half - 1);
   Tensor out = Tensor::empty({batch, dim}, t.dtype());
+  // The frequencies in a tensor (from the storage cache: no malloc per call).
   auto frequencies = [half, step]<class T>() {
-    std::vector<T> f(half);
+    Tensor table = Tensor::empty({half}, dtype_of<T>());
+    T* f = table.data<T>();
     for (int64_t i = 0; i < half; ++i) f[i] = static_cast<T>(std::exp(-step * i));
-    return f;
+    return table;
   };
   dispatch_dtype(t.dtype(), [&]<class T>() {
-    const std::vector<T> f = frequencies.template operator()<T>();
+    const Tensor table = frequencies.template operator()<T>();
+    const T* f = table.data<T>();
     const T* tp = t.data<T>();
     T* y = out.data<T>();
     for (int64_t b = 0; b < batch; ++b) {
@@ -39,7 +42,8 @@ Tensor sinusoidal_embedding(const Tensor& t, int64_t dim) {
         [t, y_saved = out.detach(), dim, half, frequencies](const Tensor& g) {
           Tensor gt = Tensor::empty(t.shape(), t.dtype());
           dispatch_dtype(g.dtype(), [&]<class T>() {
-            const std::vector<T> f = frequencies.template operator()<T>();
+            const Tensor table = frequencies.template operator()<T>();
+            const T* f = table.data<T>();
             const T* gp = g.data<T>();
             const T* y = y_saved.data<T>();
             T* d = gt.data<T>();

@@ -43,7 +43,7 @@ add_executable(runtime_allocations runtime_allocations.c)
 set_target_properties(runtime_allocations PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
 target_link_libraries(runtime_allocations PRIVATE efflow::runtime)
 add_test(NAME runtime_allocations
-         COMMAND runtime_allocations ${fixture}/policy.efpb ${fixture}/recording.txt 10)
+         COMMAND runtime_allocations ${fixture}/policy.efpb ${fixture}/recording.txt 4)
 set_tests_properties(runtime_allocations PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
 efflow_label_test(runtime_allocations LABELS process)
 
