@@ -82,9 +82,11 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
     // Tensors, not Eigen arrays: their memory comes from the storage cache, so a repeated
     // forward pass does not call malloc.
     const int64_t expanded = expand ? channels * spatial : 0;
-    Tensor expanded_storage = Tensor::empty({2 * expanded}, x.dtype());
-    ArrayMap<T> w_expanded(expanded_storage.data<T>(), expanded);
-    ArrayMap<T> b_expanded(expanded_storage.data<T>() + expanded, expanded);
+    Tensor expanded_storage;
+    if (expand) expanded_storage = Tensor::empty({2 * expanded}, x.dtype());
+    T* expanded_data = expand ? expanded_storage.data<T>() : nullptr;
+    ArrayMap<T> w_expanded(expanded_data, expanded);
+    ArrayMap<T> b_expanded(expand ? expanded_data + expanded : nullptr, expanded);
     if (expand) {
       w_expanded.setOnes();
       b_expanded.setZero();

@@ -166,36 +166,36 @@ void check_policy_options(const Config& config, const Registry& registry) {
 
 namespace {
 
+// The demonstrations of `options` for the config's task; errors name the data section.
+std::unique_ptr<DataSource> demo_data_source(const Config& config, const DemoDataOptions& options,
+                                             const Task& task) {
+  const ConfigNode* section = config.find("data");
+  return with_block_context(section ? *section : task_block(config),
+                            [&] { return make_demo_data_source(options, task); });
+}
+
 // The data source and the policy as train builds them (build_experiment), so that what only the
 // data decides is refused before any work: a dataset or image the task's options do not fit, an
 // observation an equivariant encoder cannot type. Each file's shapes are read once per process
-// (a sweep validates many jobs on a few files) and again when the file changes.
+// for the same task and data sections (a sweep validates many jobs on a few files), and again
+// when the file changes.
 void check_policy_on_data(const Config& config, const Registry& registry,
                           const DemoDataOptions& data) {
   static std::mutex mutex;
   static std::map<std::string, PolicyShapes> shapes_of;
-  const std::shared_ptr<Task> task = make_sim_task(config, registry);
   std::error_code ec;
   const auto stamp = std::filesystem::last_write_time(data.path, ec).time_since_epoch().count();
-  std::string key = data.path + '\n' + std::to_string(stamp) + '\n' + task->name() + '\n' +
-                    data.mask + ' ' + std::to_string(data.demos) + ' ' +
-                    std::to_string(data.image_crop) + ' ' + std::to_string(data.obs_horizon) + ' ' +
-                    std::to_string(data.horizon) + ' ' + std::to_string(data.action_steps) +
-                    (data.rotation_augmentation ? " rotated" : "");
-  for (const auto* list : {&data.obs_keys, &data.cameras, &data.rotated_cameras}) {
-    key += '\n';
-    for (const std::string& item : *list) key += item + ' ';
-  }
+  const ConfigNode* section = config.find("data");
+  const std::string key = data.path + '\n' + std::to_string(stamp) + '\n' +
+                          config_node_to_yaml(task_block(config)) + '\n' +
+                          (section ? config_node_to_yaml(*section) : std::string());
   PolicyShapes shapes;
   {
     std::lock_guard<std::mutex> lock(mutex);
     auto it = shapes_of.find(key);
     if (it == shapes_of.end()) {
-      const ConfigNode* section = config.find("data");
-      const std::unique_ptr<DataSource> source =
-          with_block_context(section ? *section : task_block(config),
-                             [&] { return make_demo_data_source(data, *task); });
-      it = shapes_of.emplace(key, source->shapes()).first;
+      const std::shared_ptr<Task> task = make_sim_task(config, registry);
+      it = shapes_of.emplace(key, demo_data_source(config, data, *task)->shapes()).first;
     }
     shapes = it->second;
   }
@@ -288,9 +288,7 @@ std::unique_ptr<DataSource> build_held_out_data(const Config& config, const Regi
   options.mask = "valid";
   options.demos = 0;
   options.rotation_augmentation = false;  // measured as the policy acts: unturned
-  const ConfigNode* section = config.find("data");
-  return with_block_context(section ? *section : task_block(config),
-                            [&] { return make_demo_data_source(options, *task); });
+  return demo_data_source(config, options, *task);
 }
 
 Experiment build_experiment(const Config& config, const Registry& registry, uint64_t seed) {
@@ -305,11 +303,9 @@ Experiment build_experiment(const Config& config, const Registry& registry, uint
     const std::shared_ptr<Task> task = make_sim_task(config, registry);
     e.task_name = task->name();
     e.variant = sim_variant(config, *task);
-    const ConfigNode* section = config.find("data");
     const DemoDataOptions options = demo_options(config);
     e.action_steps = options.action_steps;
-    e.data = with_block_context(section ? *section : task_block(config),
-                                [&] { return make_demo_data_source(options, *task); });
+    e.data = demo_data_source(config, options, *task);
   }
   e.policy = build_policy(config, registry, e.data->shapes(), seed);
   const ConfigNode* sampler = config.at("policy").find("sampler");
