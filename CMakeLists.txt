@@ -40,7 +40,9 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -march=${EFFLOW_ARCH})
 # GCC 12 reports false positives inside its own AVX-512 intrinsics when Eigen uses them.
-add_compile_options(-Wno-maybe-uninitialized)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-Wno-maybe-uninitialized)
+endif()
 if(EFFLOW_SANITIZE)
   add_compile_options(-fsanitize=${EFFLOW_SANITIZE} -fno-sanitize-recover=all
                       -fno-omit-frame-pointer)

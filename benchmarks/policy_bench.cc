@@ -10,7 +10,9 @@
 //     an output that ignores the symmetry;
 //   --cost: the train step (forward + backward + AdamW, batch --batch) and the m-candidate
 //     decision of this policy and of the same config with another velocity field / encoder
-//     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats;
+//     (e.g. the plain UNet of the same per-slice dims), median ms over --repeats, with the
+//     FLOPs the products executed (2 x multiply-adds, product_count.h) and their GFLOP/s;
+//     --peak adds the SGEMM peak on 1 and 2 threads, the roofline's ceiling;
 //   --conditioning: how much the field uses the observation: the objective's terms on training
 //     windows with their own observations, and with the observations of other windows (same
 //     actions, noise and times); equal data terms mean a field that ignores the observation.
@@ -25,11 +27,13 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "bench_timing.h"
 #include "efflow/nn/adamw.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/toy_task.h"
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/product_count.h"
 #include "efflow/tensor/threads.h"
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
@@ -81,14 +85,25 @@ double norm(const Tensor& x) {
   return std::sqrt(s);
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
+using bench::median;
 
 struct Cost {
   double train_ms = 0, decision_ms = 0;
   int64_t parameters = 0;
+  // Multiply-adds the engine's products executed in one train step and in one decision (the
+  // same on every repeat: shapes do not change).
+  int64_t train_multiply_adds = 0, decision_multiply_adds = 0;
+
+  nlohmann::json to_json() const {
+    auto gflops = [](int64_t multiply_adds, double ms) { return 2.0 * multiply_adds / (ms * 1e6); };
+    return {{"train_ms", train_ms},
+            {"decision_ms", decision_ms},
+            {"parameters", parameters},
+            {"train_gflop", 2.0 * train_multiply_adds / 1e9},
+            {"train_gflops", gflops(train_multiply_adds, train_ms)},
+            {"decision_gflop", 2.0 * decision_multiply_adds / 1e9},
+            {"decision_gflops", gflops(decision_multiply_adds, decision_ms)}};
+  }
 };
 
 Cost measure_cost(const Config& config, int64_t batch, int repeats, int nfe, int64_t candidates) {
@@ -103,15 +118,19 @@ Cost measure_cost(const Config& config, int64_t batch, int repeats, int nfe, int
     std::vector<int64_t> index(batch);
     for (int64_t& i : index) i = rng.uniform_int(0, e.data->size());
     const TrainingRows rows = e.data->rows(index);
+    const int64_t m0 = executed_multiply_adds();
     const auto t0 = std::chrono::steady_clock::now();
     optimizer.zero_grad();
     e.policy->loss(rows.observations, rows.actions, rng).total.backward();
     optimizer.step();
     const auto t1 = std::chrono::steady_clock::now();
+    const int64_t m1 = executed_multiply_adds();
     TensorDict one;
     for (const auto& [k, x] : rows.observations) one[k] = slice(x, 0, 0, 1);
     e.policy->sample(one, 1, nfe, candidates, rng);
     const auto t2 = std::chrono::steady_clock::now();
+    cost.train_multiply_adds = m1 - m0;
+    cost.decision_multiply_adds = executed_multiply_adds() - m1;
     if (r == 0) continue;  // warm-up
     train.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     decide.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
@@ -127,7 +146,7 @@ int run(int argc, char** argv) {
   int seeds = 10, repeats = 10, nfe = 1, threads = 0;
   int64_t batch = 64, candidates = 5;
   std::vector<double> angles = {M_PI / 2, 1.1};
-  bool equivariance = false, cost = false, fit = false, conditioning = false;
+  bool equivariance = false, cost = false, fit = false, conditioning = false, peak = false;
   std::vector<std::string> compare;
   std::vector<std::string> scene_cameras = {"agentview_image", "birdview_image"};
   app.add_option("run_dir", run_dir, "Run directory")->required();
@@ -148,6 +167,7 @@ int run(int argc, char** argv) {
   app.add_option("--repeats", repeats, "Timed repeats for --cost");
   app.add_option("--nfe", nfe, "Sampling steps");
   app.add_option("--candidates", candidates, "Candidates per decision for --cost");
+  app.add_flag("--peak", peak, "With --cost: the SGEMM peak on 1 and 2 threads (roofline)");
   app.add_option("--threads", threads, "Threads (0: EFFLOW_NUM_THREADS / all)");
   try {
     app.parse(argc, argv);
@@ -269,19 +289,23 @@ int run(int argc, char** argv) {
   }
   if (cost) {
     const Cost own = measure_cost(config, batch, repeats, nfe, candidates);
-    out["cost"] = {{"train_ms", own.train_ms},
-                   {"decision_ms", own.decision_ms},
-                   {"parameters", own.parameters},
-                   {"batch", batch},
-                   {"candidates", candidates}};
+    out["cost"] = own.to_json();
+    out["cost"]["batch"] = batch;
+    out["cost"]["candidates"] = candidates;
+    out["cost"]["threads"] = num_threads();
     if (!compare.empty()) {
       const Config other = Config::load(run_config_path(run_dir), compare);
       validate_experiment(other, registry);
-      const Cost c = measure_cost(other, batch, repeats, nfe, candidates);
-      out["compare"] = {{"overrides", compare},
-                        {"train_ms", c.train_ms},
-                        {"decision_ms", c.decision_ms},
-                        {"parameters", c.parameters}};
+      out["compare"] = measure_cost(other, batch, repeats, nfe, candidates).to_json();
+      out["compare"]["overrides"] = compare;
+    }
+    if (peak) {
+      // The machine's ceiling for the same kind of work: a large float32 product through the
+      // engine's matmul, on one thread and on two.
+      const int threads_before = num_threads();
+      for (int t : {1, 2})
+        out["sgemm_peak_gflops"][std::to_string(t)] = bench::sgemm_peak_gflops(t);
+      set_num_threads(threads_before);
     }
   }
   std::cout << out.dump(2) << std::endl;

@@ -28,14 +28,6 @@ namespace {
 using efflow::bench::median;
 using efflow::bench::median_ms;
 
-// GFLOP/s of a large float32 GEMM on the same threads: the machine's practical ceiling.
-double sgemm_gflops(int threads) {
-  const int n = 1024;
-  Eigen::MatrixXf a = Eigen::MatrixXf::Random(n, n), b = Eigen::MatrixXf::Random(n, n), c(n, n);
-  const double ms = median_ms(2, 7, [&] { c.noalias() = a * b; });
-  return 2.0 * n * n * n / (ms * 1e6);
-}
-
 // Forward FLOPs of the UNet (2 x multiply-adds) at batch 1, from the net's real parameter shapes:
 // a linear weight is used once per sample, a conv weight once per position it is applied at.
 // That length follows from where the parameter sits in ConditionalUnet1D (horizon T, L levels):
@@ -142,7 +134,7 @@ int main(int argc, char** argv) {
                         {"batch", batch},
                         {"train_gflops", train_gflop / (train_ms * 1e-3)},
                         {"infer_gflops", infer_gflop / (infer_ms * 1e-3)},
-                        {"sgemm_gflops", sgemm_gflops(threads)}};
+                        {"sgemm_gflops", efflow::bench::sgemm_peak_gflops(threads)}};
   std::cout << out.dump() << std::endl;
   return 0;
 }

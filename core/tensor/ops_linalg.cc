@@ -65,6 +65,7 @@ Tensor batched_gemm(const Tensor& a, bool ta, const Tensor& b, bool tb) {
   EFFLOW_CHECK(k == kb) << "bmm: inner dimensions " << shape_string(a.shape()) << " x "
                         << shape_string(b.shape()) << " do not match";
   Tensor out = Tensor::empty({batch, n, m}, a.dtype());
+  detail::count_multiply_adds(batch * n * k * m);
   dispatch_dtype(a.dtype(), [&]<class T>() {
     const T* pa = a.data<T>();
     const T* pb = b.data<T>();

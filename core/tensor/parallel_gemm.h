@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstdint>
 
+#include "efflow/tensor/product_count.h"
 #include "efflow/tensor/threads.h"
 
 namespace efflow::detail {
@@ -23,6 +24,7 @@ template <class Dst, class Lhs, class Rhs>
 void parallel_product(Dst&& dst, const Lhs& lhs, const Rhs& rhs, bool accumulate = false) {
   const int64_t rows = dst.rows(), inner = lhs.cols(), cols = dst.cols();
   const int64_t work = rows * inner * cols;
+  count_multiply_adds(work);
   const int64_t blocks = (rows + kGemmRowAlign - 1) / kGemmRowAlign;
   if (num_threads() <= 1 || blocks < 2 || work < kGemmParallelWork) {
     if (accumulate) {

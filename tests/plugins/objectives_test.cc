@@ -592,7 +592,11 @@ TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
   const std::vector<std::pair<std::string, std::map<std::string, ParamValue>>> fields = {
       {"mlp", {{"hidden_dims", std::vector<int64_t>{64, 64}}}},
       {"unet1d", {{"down_dims", std::vector<int64_t>{16, 32}}}}};
-  for (const auto& [field_name, field_params] : fields) {
+  for (const auto& field_entry : fields) {
+    // Named copies, not structured bindings: lambdas capture bindings only from C++20 compilers
+    // newer than the sanitizer suite's clang 14.
+    const std::string& field_name = field_entry.first;
+    const std::map<std::string, ParamValue>& field_params = field_entry.second;
     auto make_field = [&] {
       auto field = Registry::global().create<VelocityField>(field_name, field_params, "test");
       Rng init(7);
@@ -601,7 +605,9 @@ TEST(Objectives, MeanFlowTimeDerivativeIsAccurateOnASinusoidalEmbedding) {
     };
     auto field32 = make_field(), field64 = make_field();
     field64->to(DType::kFloat64);
-    for (const auto& [name, v] : tangents) {
+    for (const auto& tangent : tangents) {
+      const std::string& name = tangent.first;
+      const Tensor& v = tangent.second;
       auto u64 = [&](double s) {
         return field64->forward(z.to(DType::kFloat64) + v.to(DType::kFloat64) * s,
                                 t.to(DType::kFloat64) + s, cond.to(DType::kFloat64),

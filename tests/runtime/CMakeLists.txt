@@ -2,19 +2,32 @@
 # the bundle reader and the C API (runtime_test), and the C and Python examples acting from the
 # recording exactly as the runtime did.
 set(fixture ${CMAKE_CURRENT_BINARY_DIR}/fixture)
+# The fixture is data (a run folder and its bundle), read the same whichever build wrote it: by
+# default this tree's efflow writes it; EFFLOW_FIXTURE_EFFLOW names another build's binary
+# instead, so a tree that runs only the unit tests need not build the application
+# (scripts/test-sanitize.sh passes the Release tree's).
+set(EFFLOW_FIXTURE_EFFLOW "" CACHE FILEPATH
+    "efflow binary that makes the runtime tests' fixture (empty: this tree's)")
+if(EFFLOW_FIXTURE_EFFLOW)
+  set(fixture_efflow ${EFFLOW_FIXTURE_EFFLOW})
+else()
+  set(fixture_efflow $<TARGET_FILE:efflow>)
+endif()
 add_test(NAME runtime_fixture
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/make_fixture.sh $<TARGET_FILE:efflow>
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/make_fixture.sh ${fixture_efflow}
                  ${CMAKE_SOURCE_DIR} ${fixture})
 set_tests_properties(runtime_fixture PROPERTIES FIXTURES_SETUP runtime_bundle TIMEOUT 600)
 efflow_label_test(runtime_fixture LABELS process)
 
 # A unit test of the bundle reader and the C API, on the fixture (which ctest makes first even
-# when only unit tests are asked for): the fixture's program joins efflow_unit_tests (every
-# plugin is there already).
+# when only unit tests are asked for): the fixture's program, when it is this tree's, joins
+# efflow_unit_tests (every plugin is there already).
 efflow_add_test(runtime_test runtime_test.cc PROPERTIES FIXTURES_REQUIRED runtime_bundle)
 target_link_libraries(runtime_test PRIVATE efflow::runtime nlohmann_json::nlohmann_json)
 target_compile_definitions(runtime_test PRIVATE EFFLOW_RUNTIME_FIXTURE="${fixture}")
-add_dependencies(efflow_unit_tests efflow)
+if(NOT EFFLOW_FIXTURE_EFFLOW)
+  add_dependencies(efflow_unit_tests efflow)
+endif()
 
 # The C example links the runtime alone, as a robot's program would.
 add_executable(runtime_c_example ${CMAKE_SOURCE_DIR}/core/runtime/examples/act_from_recording.c)

@@ -13,6 +13,7 @@
 
 #include "efflow/tensor/autograd.h"
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/product_count.h"
 #include "efflow/tensor/threads.h"
 
 namespace efflow {
@@ -353,6 +354,44 @@ TEST(Threads, SplitProductsEqualTheWholeOneBitForBit) {
     }
   }
   set_num_threads(original);
+}
+
+}  // namespace
+}  // namespace efflow
+
+namespace efflow {
+namespace {
+
+// The multiply-add count behind policy_bench's GFLOP/s: each product adds m x k x n once,
+// however it is split over threads; a convolution adds its GEMM's Cout x Cin*K x B*T', and its
+// backward the two gradient products of the same size.
+TEST(ProductCount, EveryProductAddsItsMultiplyAddsOnce) {
+  Rng rng(3);
+  const int threads_before = num_threads();
+  for (int threads : {1, 2}) {
+    set_num_threads(threads);
+    const Tensor a = Tensor::randn({300, 200}, rng), b = Tensor::randn({200, 100}, rng);
+    int64_t before = executed_multiply_adds();
+    matmul(a, b);
+    EXPECT_EQ(executed_multiply_adds() - before, 300 * 200 * 100) << threads << " threads";
+
+    before = executed_multiply_adds();
+    bmm(Tensor::randn({4, 3, 5}, rng), Tensor::randn({4, 5, 6}, rng));
+    EXPECT_EQ(executed_multiply_adds() - before, 4 * 3 * 5 * 6);
+
+    Tensor x = Tensor::randn({2, 3, 16}, rng), w = Tensor::randn({8, 3, 5}, rng);
+    x.set_requires_grad();
+    w.set_requires_grad();
+    Conv1dOptions same;
+    same.padding = 2;
+    before = executed_multiply_adds();
+    const Tensor y = conv1d(x, w, Tensor(), same);
+    const int64_t forward = executed_multiply_adds() - before;
+    EXPECT_EQ(forward, 8 * (3 * 5) * (2 * 16));
+    sum(y).backward();
+    EXPECT_EQ(executed_multiply_adds() - before, 3 * forward);
+  }
+  set_num_threads(threads_before);
 }
 
 }  // namespace

@@ -544,7 +544,14 @@ TEST_F(DemoDataSourceTest, ImagePoliciesTrainAndAreEvaluatedByRollouts) {
     EXPECT_GE(outcome.last_success_rate, 0.0);
     const auto j = nlohmann::json::parse(evaluate_sim_run(run.string(), registry, {}));
     ASSERT_EQ(j["results"].size(), 3u);  // NFE 1, 3, 5
-    EXPECT_EQ(j["results"][0]["episodes"][0]["steps"], 16);
+    // The rollout ran to eval.max_steps, or ended early on a success (which even a two-step
+    // policy may reach: one did under clang's sanitizer build).
+    const nlohmann::json& episode = j["results"][0]["episodes"][0];
+    if (episode["success"].get<bool>()) {
+      EXPECT_LE(episode["steps"].get<int>(), 16);
+    } else {
+      EXPECT_EQ(episode["steps"], 16);
+    }
     fs::remove_all(run);
   }
 }
