@@ -38,6 +38,19 @@ add_test(NAME runtime_c_example
 set_tests_properties(runtime_c_example PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
 efflow_label_test(runtime_c_example LABELS process)
 
+# The bundle acting in its task through the C API, episode by episode as `efflow eval` acts
+# (c_api_rollouts.cc): the same successes and episode lengths as eval.json of the run it was
+# exported from.
+add_executable(c_api_rollouts c_api_rollouts.cc)
+target_link_libraries(c_api_rollouts PRIVATE efflow::core efflow::runtime CLI11::CLI11
+                                             nlohmann_json::nlohmann_json)
+add_dependencies(c_api_rollouts efflow_plugins)
+add_test(NAME runtime_c_api_rollouts_equal_eval
+         COMMAND bash -c "cd ${fixture} && ${fixture_efflow} eval run --checkpoint final --episodes 3 --nfe 1 > /dev/null && $<TARGET_FILE:c_api_rollouts> policy.efpb --task lift --variant D0 --episodes 3 --nfe 1 --max-steps 8 --out c_api_rollouts.json --compare run/eval.json")
+set_tests_properties(runtime_c_api_rollouts_equal_eval PROPERTIES FIXTURES_REQUIRED runtime_bundle
+                     TIMEOUT 300)
+efflow_label_test(runtime_c_api_rollouts_equal_eval LABELS process)
+
 # A program linking the runtime alone loads no simulator, dataset, config or plot library when
 # it opens a bundle (the registry leaves out the task plugins, which need libefflow_sim).
 add_executable(runtime_loads_no_simulator runtime_loads_no_simulator.c)
