@@ -66,7 +66,8 @@ TypedObservations type_observations(const PolicyShapes& shapes,
     // rather than count entries (this is found when the policy is built, before any step).
     if (spec.layout.dim() == 0 && numel > 0) {
       throw UserError(encoder + ": observation '" + key +
-                      "' does not turn with the scene (the task declares it not equivariant), "
+                      "' does not turn with the scene (declared not equivariant by its task, or by "
+                      "data.symmetry), "
                       "so an equivariant encoder cannot type it; leave it out of data.obs_keys "
                       "(or of the encoder's keys)");
     }

@@ -59,7 +59,7 @@ NormalizationPlan pose10_plan() { return NormalizationPlan::pose10(); }
 
 class DemoDataSource : public DataSource {
  public:
-  DemoDataSource(const DemoDataOptions& options, const Task& task) : options_(options) {
+  DemoDataSource(const DemoDataOptions& options, const TaskDeclaration& task) : options_(options) {
     if (options.obs_horizon < 1 || options.horizon < options.obs_horizon ||
         options.action_steps < 1 || options.action_steps > options.horizon) {
       throw UserError(
@@ -68,9 +68,8 @@ class DemoDataSource : public DataSource {
           std::to_string(options.obs_horizon) + ", horizon " + std::to_string(options.horizon) +
           ", action_steps " + std::to_string(options.action_steps) + ")");
     }
-    if (task.action_dim() != kTaskActionDim) {
-      throw UserError("data: task '" + task.name() + "' takes " +
-                      std::to_string(task.action_dim()) +
+    if (task.action_dim != kTaskActionDim) {
+      throw UserError("data: task '" + task.name + "' takes " + std::to_string(task.action_dim) +
                       "-D actions; demonstrations are converted from 7-D (position, "
                       "axis-angle, gripper) to the 10-D pose");
     }
@@ -82,12 +81,12 @@ class DemoDataSource : public DataSource {
       }
     }
     if (options.rotation_augmentation) {
-      const auto declared = task.observation_symmetry();
+      const auto declared = task.observation_symmetry;
       for (const std::string& key : options.obs_keys) {
         auto it = declared.find(key);
         if (it != declared.end() && it->second == ObservationSymmetry::kNotEquivariant) {
           throw UserError("data.rotation_augmentation: observation '" + key +
-                          "' does not turn with the scene (task '" + task.name() +
+                          "' does not turn with the scene (task '" + task.name +
                           "' declares it not equivariant); leave it out of data.obs_keys");
         }
       }
@@ -101,13 +100,13 @@ class DemoDataSource : public DataSource {
     seq.max_demos = options.demos;
     std::vector<std::string> keys = {"actions"};
     for (const std::string& k : options.obs_keys) keys.push_back("obs/" + k);
-    const std::vector<std::string> cameras = task.cameras();
+    const std::vector<std::string> cameras = task.cameras;
     const std::vector<std::string> demos = file.demo_names();
     for (const std::string& camera : options.cameras) {
       if (std::find(cameras.begin(), cameras.end(), camera) == cameras.end()) {
         std::string all;
         for (const std::string& c : cameras) all += (all.empty() ? "" : ", ") + c;
-        throw UserError("data.cameras: task '" + task.name() + "' has no camera '" + camera +
+        throw UserError("data.cameras: task '" + task.name + "' has no camera '" + camera +
                         "' (expected one of " + (all.empty() ? "none" : all) + ")");
       }
       keys.push_back("obs/" + camera + "_image");
@@ -129,7 +128,7 @@ class DemoDataSource : public DataSource {
     if (action_shape != Shape{kTaskActionDim}) {
       throw UserError("'" + options.path + "': data/" + windows_->demos()[0] +
                       "/actions has rows of shape " + shape_string(action_shape) + ", task '" +
-                      task.name() + "' takes " + std::to_string(kTaskActionDim) + "-D actions");
+                      task.name + "' takes " + std::to_string(kTaskActionDim) + "-D actions");
     }
     windows_->convert_column("actions", {kPoseActionDim}, [](std::span<const float> a, float* out) {
       double in[kTaskActionDim];
@@ -137,7 +136,7 @@ class DemoDataSource : public DataSource {
       const std::array<double, kPoseActionDim> pose = pose10_from_task_action(in);
       std::copy(pose.begin(), pose.end(), out);
     });
-    const auto symmetry = task.observation_symmetry();
+    const auto symmetry = task.observation_symmetry;
     shapes_.action_dim = kPoseActionDim;
     shapes_.horizon = options.horizon;
     shapes_.obs_horizon = options.obs_horizon;
@@ -145,8 +144,8 @@ class DemoDataSource : public DataSource {
     for (const std::string& key : options.obs_keys) {
       auto it = symmetry.find(key);
       if (it == symmetry.end()) {
-        throw UserError("data.obs_keys: task '" + task.name() + "' declares no observation '" +
-                        key + "'");
+        throw UserError("data.obs_keys: task '" + task.name + "' declares no observation '" + key +
+                        "'");
       }
       ObservationFeature f =
           observation_feature(key, it->second, windows_->step_shape("obs/" + key));
@@ -158,7 +157,7 @@ class DemoDataSource : public DataSource {
       shapes_.observations[key] = ObservationSpec{f.feature_shape, f.layout, false};
       features_.push_back(std::move(f));
     }
-    const std::vector<std::string> turning = task.cameras_turning_with_scene();
+    const std::vector<std::string> turning = task.cameras_turning_with_scene;
     for (const std::string& camera : options.cameras) {
       ObservationFeature f = image_feature(camera + "_image", options.image_crop, task);
       const bool turns = std::find(turning.begin(), turning.end(), camera) != turning.end();
@@ -239,7 +238,8 @@ class DemoDataSource : public DataSource {
   bool has_held_out_ = false;
   // A camera's feature: its images must be [H, W, 3] bytes with room for the crop, and of the
   // size the task renders, or the rollouts after training would feed the policy other images.
-  ObservationFeature image_feature(const std::string& key, int64_t crop, const Task& task) const {
+  ObservationFeature image_feature(const std::string& key, int64_t crop,
+                                   const TaskDeclaration& task) const {
     ObservationFeature f;
     f.key = key;
     f.symmetry = ObservationSymmetry::kNotEquivariant;
@@ -250,10 +250,10 @@ class DemoDataSource : public DataSource {
       throw UserError("'" + options_.path + "': data/" + windows_->demos()[0] + "/obs/" + key +
                       " has rows of shape " + shape_string(s) + ", expected RGB images [H, W, 3]");
     }
-    if (const int64_t side = task.image_size(); side > 0 && (s[0] != side || s[1] != side)) {
+    if (const int64_t side = task.image_size; side > 0 && (s[0] != side || s[1] != side)) {
       throw UserError("'" + options_.path + "': data/" + windows_->demos()[0] + "/obs/" + key +
                       " holds " + std::to_string(s[0]) + "x" + std::to_string(s[1]) +
-                      " images, but task '" + task.name() + "' renders " + std::to_string(side) +
+                      " images, but task '" + task.name + "' renders " + std::to_string(side) +
                       "x" + std::to_string(side) +
                       " (its rollouts would give the policy those): collect the dataset with "
                       "this task (efflow collect --images)");
@@ -285,9 +285,23 @@ std::unique_ptr<DataSource> make_toy_data_source(const ToyTask& task, Rng& rng) 
   return std::make_unique<ToyDataSource>(task, rng);
 }
 
+TaskDeclaration declaration_of(const Task& task) {
+  return {task.name(),
+          task.action_dim(),
+          task.observation_symmetry(),
+          task.cameras(),
+          task.cameras_turning_with_scene(),
+          task.image_size()};
+}
+
+std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
+                                                  const TaskDeclaration& task) {
+  return std::make_unique<DemoDataSource>(options, task);
+}
+
 std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
                                                   const Task& task) {
-  return std::make_unique<DemoDataSource>(options, task);
+  return make_demo_data_source(options, declaration_of(task));
 }
 
 }  // namespace efflow

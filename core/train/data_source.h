@@ -82,10 +82,25 @@ struct DemoDataOptions {
   int64_t action_steps = 8;  // Ta (padding after a demo's end: Ta - 1)
 };
 
+// What demonstrations need to know of the task they come from: its name (for messages), its
+// action size, how each observation key turns with the scene, and its cameras. A simulated
+// task declares it (declaration_of); a data-only experiment (no task: block) declares it in
+// its config (data.symmetry), for a dataset of a task efflow does not simulate.
+struct TaskDeclaration {
+  std::string name;
+  int action_dim = 0;
+  std::map<std::string, ObservationSymmetry> observation_symmetry;
+  std::vector<std::string> cameras, cameras_turning_with_scene;
+  int image_size = 0;  // the side of the images the task renders; 0: any
+};
+EFFLOW_EXPORT TaskDeclaration declaration_of(const Task& task);
+
 // Reads the file once. UserError naming the file, demo and key for a missing dataset, or an
 // action size other than the task's (7, converted to the 10-D pose), or a key the task gives no
 // symmetry for, or a camera the task does not have, or images that are not [H, W, 3] bytes at
 // least image_crop pixels wide.
+EFFLOW_EXPORT std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
+                                                                const TaskDeclaration& task);
 EFFLOW_EXPORT std::unique_ptr<DataSource> make_demo_data_source(const DemoDataOptions& options,
                                                                 const Task& task);
 

@@ -341,8 +341,11 @@ SimEvaluation sim_evaluation(const Config& config, const Experiment& experiment)
   std::vector<int64_t> index(windows);
   for (int64_t i = 0; i < windows; ++i) index[i] = i * rows / windows;
   if (windows > 0) e.velocity_observations = experiment.data->rows(index).observations;
-  const Config copy = config;
-  e.make_task = [registry, copy] { return make_sim_task(copy, *registry); };
+  // A data-only experiment has no simulator: no rollouts (make_task stays empty).
+  if (!experiment.data_only) {
+    const Config copy = config;
+    e.make_task = [registry, copy] { return make_sim_task(copy, *registry); };
+  }
   return e;
 }
 
@@ -489,6 +492,10 @@ RuntimeRecording record_runtime_episode(const std::string& run_dir, const Regist
                                         const PolicyBundle& bundle, int steps) {
   if (steps < 1) throw UserError("--recording-steps: expected >= 1, got " + std::to_string(steps));
   const Config config = Config::load(run_config_path(run_dir));
+  if (!config.find("task")) {
+    throw UserError("--recording: " + run_dir +
+                    " is a data-only run (no task: block), with no simulator to record in");
+  }
   const LoadedPolicy loaded = load_policy_bundle(bundle, registry);
   DecisionRuntime runtime(*loaded.policy, loaded.decision);
   std::string inputs;
@@ -556,6 +563,13 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   LoadedSimRun run = load_sim_run(run_dir, registry, overrides.checkpoint);
   const Config& config = run.config;
   Experiment& e = run.experiment;
+  if (e.data_only) {
+    throw UserError(run_dir +
+                    ": a data-only run (no task: block) has no simulator to roll out in; it is "
+                    "evaluated offline during training (validation loss and the NFE action "
+                    "errors on mask/valid in metrics.jsonl; efflow diagnose RUN_DIR measures them "
+                    "again) and acts in your own loop through efflow export");
+  }
   SimEvaluation evaluation = sim_evaluation(config, e);
   // The rollouts act through the run's policy bundle, as exported (efflow export), so that an
   // evaluation measures what a deployed bundle does.

@@ -5,6 +5,7 @@
 #include <map>
 #include <mutex>
 
+#include "efflow/policy/pose.h"
 #include "efflow/registry/schema.h"
 #include "efflow/runtime/bundle.h"
 #include "efflow/train/evaluate.h"
@@ -64,6 +65,9 @@ ConfigSchema data_schema() {
       {"horizon", ParamType::kInt, d.horizon, "predicted steps Tp", ParamDomain::between(1, 1000)});
   s.field({"action_steps", ParamType::kInt, d.action_steps, "executed steps Ta per decision",
            ParamDomain::between(1, 1000)});
+  s.free_form("symmetry",
+              "data-only experiments (no task: block): how each key of obs_keys turns with the "
+              "scene, {key: position | quaternion | planar_points | invariant | not_equivariant}");
   return s;
 }
 
@@ -73,13 +77,18 @@ ConfigSchema top_schema() {
   s.field({"name", ParamType::kString, std::string("run"), "run name: runs/<name>/<timestamp>"},
           path_component_problem);
   // The task block names a plugin of kind toy_task or task: checked by validate_experiment.
-  s.free_form("task", "{type: <toy_task or task plugin>, [variant: D1], ...parameters}");
+  // Without one the experiment is data-only: it trains on data.path, declared by data.symmetry.
+  s.free_form("task",
+              "{type: <toy_task or task plugin>, [variant: D1], ...parameters}; leave "
+              "it out for a data-only experiment");
   s.section("data", data_schema());
   s.section("policy", policy_schema());
   return s;
 }
 
 EFFLOW_CONFIG_SECTION("", top_schema);
+
+bool has_task(const Config& config) { return config.find("task") != nullptr; }
 
 const ConfigNode& task_block(const Config& config) {
   const ConfigNode& block = config.at("task");
@@ -114,17 +123,73 @@ DemoDataOptions demo_options(const Config& config) {
   o.obs_horizon = p.get_int("obs_horizon");
   o.horizon = p.get_int("horizon");
   o.action_steps = p.get_int("action_steps");
+  const ConfigNode& where = section            ? *section
+                            : has_task(config) ? task_block(config)
+                                               : config.root();
   if (o.path.empty()) {
-    (section ? *section : task_block(config))
-        .fail(
-            "a simulated task trains from demonstrations: set data.path (efflow collect "
-            "writes a dataset)");
+    where.fail(has_task(config)
+                   ? "a simulated task trains from demonstrations: set data.path (efflow collect "
+                     "writes a dataset)"
+                   : "a data-only experiment (no task: block) trains on data.path: set it to a "
+                     "robomimic-layout dataset");
   }
   if (o.obs_keys.empty() && o.cameras.empty()) {
-    (section ? *section : task_block(config))
-        .fail("data.obs_keys: expected at least one key (or a camera in data.cameras)");
+    where.fail("data.obs_keys: expected at least one key (or a camera in data.cameras)");
   }
   return o;
+}
+
+// The names data.symmetry takes, one per ObservationSymmetry.
+const std::vector<std::pair<std::string, ObservationSymmetry>>& symmetry_names() {
+  static const std::vector<std::pair<std::string, ObservationSymmetry>> names = {
+      {"position", ObservationSymmetry::kPosition},
+      {"quaternion", ObservationSymmetry::kQuaternion},
+      {"planar_points", ObservationSymmetry::kPlanarPoints},
+      {"invariant", ObservationSymmetry::kInvariant},
+      {"not_equivariant", ObservationSymmetry::kNotEquivariant}};
+  return names;
+}
+
+// A data-only experiment's task, as its config declares it: every key of data.obs_keys with
+// its symmetry in data.symmetry, 7-D actions (position, axis-angle,
+// gripper: robomimic's), low-dim observations only.
+TaskDeclaration data_only_declaration(const Config& config, const DemoDataOptions& options) {
+  const ConfigNode& data = config.at("data");
+  if (!options.cameras.empty()) {
+    data.at("cameras").fail(
+        "a data-only experiment (no task: block) takes low-dim observations only: image "
+        "observations need a task that declares its cameras");
+  }
+  const ConfigNode* declared = data.find("symmetry");
+  std::string names;
+  for (const auto& [name, symmetry] : symmetry_names())
+    names += (names.empty() ? "" : " | ") + name;
+  if (!declared || !declared->is_map()) {
+    (declared ? *declared : data)
+        .fail(
+            "a data-only experiment (no task: block) declares how each observation turns "
+            "with the scene: data.symmetry: {<key>: " +
+            names + ", ...}");
+  }
+  TaskDeclaration task;
+  task.name = "data-only";
+  task.action_dim = kTaskActionDim;
+  for (const std::string& key : declared->keys()) {
+    // Keys beyond data.obs_keys are allowed, as a task declares more observations than a
+    // policy takes: the declaration is of the dataset (and overrides merge into it).
+    const ConfigNode& value = declared->at(key);
+    const std::string name = value.is_scalar() ? value.as_string() : std::string();
+    auto it = std::find_if(symmetry_names().begin(), symmetry_names().end(),
+                           [&](const auto& entry) { return entry.first == name; });
+    if (it == symmetry_names().end()) value.fail("expected one of " + names);
+    task.observation_symmetry[key] = it->second;
+  }
+  for (const std::string& key : options.obs_keys) {
+    if (!task.observation_symmetry.count(key)) {
+      declared->fail("no symmetry for data.obs_keys entry '" + key + "' (expected " + names + ")");
+    }
+  }
+  return task;
 }
 
 }  // namespace
@@ -166,9 +231,17 @@ void check_policy_options(const Config& config, const Registry& registry) {
 
 namespace {
 
+// What the data source needs to know of the experiment's task: the simulated task's own
+// declaration, or a data-only experiment's data.symmetry.
+TaskDeclaration task_declaration(const Config& config, const Registry& registry,
+                                 const DemoDataOptions& options) {
+  if (!has_task(config)) return data_only_declaration(config, options);
+  return declaration_of(*make_sim_task(config, registry));
+}
+
 // The demonstrations of `options` for the config's task; errors name the data section.
 std::unique_ptr<DataSource> demo_data_source(const Config& config, const DemoDataOptions& options,
-                                             const Task& task) {
+                                             const TaskDeclaration& task) {
   const ConfigNode* section = config.find("data");
   return with_block_context(section ? *section : task_block(config),
                             [&] { return make_demo_data_source(options, task); });
@@ -186,25 +259,56 @@ void check_policy_on_data(const Config& config, const Registry& registry,
   std::error_code ec;
   const auto stamp = std::filesystem::last_write_time(data.path, ec).time_since_epoch().count();
   const ConfigNode* section = config.find("data");
-  const std::string key = data.path + '\n' + std::to_string(stamp) + '\n' +
-                          config_node_to_yaml(task_block(config)) + '\n' +
-                          (section ? config_node_to_yaml(*section) : std::string());
+  const std::string key =
+      data.path + '\n' + std::to_string(stamp) + '\n' +
+      (has_task(config) ? config_node_to_yaml(task_block(config)) : std::string("data-only")) +
+      '\n' + (section ? config_node_to_yaml(*section) : std::string());
   PolicyShapes shapes;
   {
     std::lock_guard<std::mutex> lock(mutex);
     auto it = shapes_of.find(key);
     if (it == shapes_of.end()) {
-      const std::shared_ptr<Task> task = make_sim_task(config, registry);
-      it = shapes_of.emplace(key, demo_data_source(config, data, *task)->shapes()).first;
+      const TaskDeclaration task = task_declaration(config, registry, data);
+      it = shapes_of.emplace(key, demo_data_source(config, data, task)->shapes()).first;
     }
     shapes = it->second;
   }
   (void)build_policy(config, registry, shapes, 0);
 }
 
+// The data section of an experiment that trains on demonstrations: of the simulated `task`, or
+// of a data-only experiment (task null) declared by data.symmetry.
+void validate_demonstrations(const Config& config, const Registry& registry,
+                             const ValidationOptions& options, const Task* task) {
+  const DemoDataOptions data = demo_options(config);
+  if (task) {
+    if (const ConfigNode* symmetry = config.find("data.symmetry")) {
+      symmetry->fail("task '" + task->name() +
+                     "' declares how its observations turn; data.symmetry is for data-only "
+                     "experiments (no task: block)");
+    }
+  } else {
+    data_only_declaration(config, data);
+  }
+  check_eval_schedule(config);
+  if (options.require_data) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(data.path, ec)) {
+      config.at("data.path")
+          .fail("no dataset file '" + data.path + "'" +
+                (std::filesystem::path(data.path).is_relative()
+                     ? " (relative to " + std::filesystem::current_path(ec).string() + ")"
+                     : "") +
+                (task ? "; efflow collect writes one" : ""));
+    }
+    if (options.build_on_data) check_policy_on_data(config, registry, data);
+  }
+}
+
 }  // namespace
 
 bool is_toy_experiment(const Config& config, const Registry& registry) {
+  if (!has_task(config)) return false;
   const ConfigNode& block = task_block(config);
   return registry.has(ToyTask::kKind, block.at("type").as_string());
 }
@@ -214,6 +318,10 @@ void validate_experiment(const Config& config, const Registry& registry,
   experiment_schema().validate(config.root(), &registry);
   check_train_options(config);
   check_policy_options(config, registry);
+  if (!has_task(config)) {
+    validate_demonstrations(config, registry, options, nullptr);
+    return;
+  }
   const ConfigNode& block = task_block(config);
   if (is_toy_experiment(config, registry)) {
     if (const ConfigNode* every = config.find("train.diagnose_every");
@@ -232,21 +340,9 @@ void validate_experiment(const Config& config, const Registry& registry,
   } else {
     const ConfigNode plugin = plugin_block(block);
     resolve_plugin(registry, Task::kKind, plugin);
-    sim_variant(config, *create_plugin<Task>(registry, plugin));
-    const DemoDataOptions data = demo_options(config);
-    check_eval_schedule(config);
-    if (options.require_data) {
-      std::error_code ec;
-      if (!std::filesystem::is_regular_file(data.path, ec)) {
-        config.at("data.path")
-            .fail("no dataset file '" + data.path + "'" +
-                  (std::filesystem::path(data.path).is_relative()
-                       ? " (relative to " + std::filesystem::current_path(ec).string() + ")"
-                       : "") +
-                  "; efflow collect writes one");
-      }
-      if (options.build_on_data) check_policy_on_data(config, registry, data);
-    }
+    const std::shared_ptr<Task> task = create_plugin<Task>(registry, plugin);
+    sim_variant(config, *task);
+    validate_demonstrations(config, registry, options, task.get());
   }
 }
 
@@ -254,6 +350,7 @@ Config resolved_experiment_config(const Config& config, const Registry& registry
   Config resolved = config;
   ConfigNode& root = resolved.mutable_root();
   experiment_schema().fill_defaults(root, registry, {"data"});
+  if (!has_task(config)) return resolved;  // data-only
   ConfigNode& task = *root.mutable_find("task");
   const bool toy = is_toy_experiment(config, registry);
   // `variant` is efflow's key, not the task plugin's (plugin_block).
@@ -283,12 +380,11 @@ void fit_normalizers(Experiment& e) {
 
 std::unique_ptr<DataSource> build_held_out_data(const Config& config, const Registry& registry) {
   EFFLOW_CHECK(!is_toy_experiment(config, registry)) << "build_held_out_data: a toy task";
-  const std::shared_ptr<Task> task = make_sim_task(config, registry);
   DemoDataOptions options = demo_options(config);
   options.mask = "valid";
   options.demos = 0;
   options.rotation_augmentation = false;  // measured as the policy acts: unturned
-  return demo_data_source(config, options, *task);
+  return demo_data_source(config, options, task_declaration(config, registry, options));
 }
 
 Experiment build_experiment(const Config& config, const Registry& registry, uint64_t seed) {
@@ -300,12 +396,24 @@ Experiment build_experiment(const Config& config, const Registry& registry, uint
     Rng data_rng = Rng(seed + 1).fork();
     e.data = make_toy_data_source(*e.toy_task, data_rng);
   } else {
-    const std::shared_ptr<Task> task = make_sim_task(config, registry);
-    e.task_name = task->name();
-    e.variant = sim_variant(config, *task);
     const DemoDataOptions options = demo_options(config);
     e.action_steps = options.action_steps;
-    e.data = demo_data_source(config, options, *task);
+    if (has_task(config)) {
+      const std::shared_ptr<Task> task = make_sim_task(config, registry);
+      e.task_name = task->name();
+      e.variant = sim_variant(config, *task);
+      e.data = demo_data_source(config, options, declaration_of(*task));
+    } else {
+      e.data_only = true;
+      e.task_name = "data-only";
+      e.data = demo_data_source(config, options, data_only_declaration(config, options));
+      if (!e.data->has_held_out_demos()) {
+        config.at("data.path")
+            .fail("'" + options.path +
+                  "' has no held-out demos (mask/valid): a data-only experiment is evaluated on "
+                  "them (validation loss, action errors)");
+      }
+    }
   }
   e.policy = build_policy(config, registry, e.data->shapes(), seed);
   const ConfigNode* sampler = config.at("policy").find("sampler");

@@ -39,6 +39,10 @@ struct Experiment {
   std::shared_ptr<ToyTask> toy_task;  // null for a simulated task
   std::string variant;                // simulated tasks
   int64_t action_steps = 8;           // simulated tasks: Ta, steps executed per decision
+  // No task: block: demonstrations of a task efflow does not simulate, declared by
+  // data.symmetry; evaluated offline (validation loss, the one-step diagnostics' action errors
+  // on mask/valid), exported to a bundle for the user's own loop. task_name is "data-only".
+  bool data_only = false;
   bool is_toy() const { return toy_task != nullptr; }
 };
 

@@ -424,6 +424,9 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const Policy& evaluated = ema_policy ? *ema_policy : policy;
   std::optional<SimEvaluation> evaluation;
   if (!experiment.is_toy()) evaluation = sim_evaluation(config, experiment);
+  // Rollouts in the task's simulator; a data-only experiment has none (its evaluation is the
+  // validation loss and the diagnostics on mask/valid).
+  const bool rollouts = evaluation && evaluation->make_task;
   const int64_t diagnose_every = train.get_int("diagnose_every");
   // The held-out windows serve the validation loss at every evaluation (when the file has
   // them) and the one-step diagnostics (which require them).
@@ -634,7 +637,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
     if (probe && diagnose_every > 0 && (step % diagnose_every == 0 || step == steps)) {
       diagnose_now(step);
     }
-    if (evaluation && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
+    if (rollouts && evaluation->every > 0 && step % evaluation->every == 0 && step != steps) {
       evaluate_now(step);
     }
     if (checkpoint_every > 0 && step % checkpoint_every == 0 && step != steps) {
@@ -643,7 +646,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                       optimizer, rng, state);
     }
   }
-  if (evaluation && state.step < steps) evaluate_now(steps);
+  if (rollouts && state.step < steps) evaluate_now(steps);
   state.step = steps;
   save_checkpoint(run_checkpoint_path(run_dir, "latest"), hash, policy.network(), ema.get(),
                   optimizer, rng, state);

@@ -110,7 +110,9 @@ TEST(ShippedConfigsTest, EveryConfigLoadsRoundTripsAndValidates) {
       }
     }
     if (names_obs) choices = {{"obs=state"}, {"obs=image"}};
-    if (experiment && read_text(file).find("obs/state") != std::string::npos) {
+    // (A data-only experiment, with no task: block, takes low-dim observations only.)
+    if (experiment && read_text(file).find("obs/state") != std::string::npos &&
+        Config::load(file.string()).find("task")) {
       choices.push_back({"obs=image"});
     }
     for (const std::vector<std::string>& choice : choices) {

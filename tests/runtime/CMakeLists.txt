@@ -81,6 +81,18 @@ if(EFFLOW_TEST_PYTHON3)
   set_tests_properties(runtime_python PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120
     ENVIRONMENT "EFFLOW_RUNTIME_LIB=$<TARGET_FILE:efflow_runtime>;PYTHONPATH=${CMAKE_SOURCE_DIR}/core/runtime")
   efflow_label_test(runtime_python LABELS process)
+
+  # A data-only experiment (a dataset of a task efflow does not simulate) trained, evaluated
+  # offline, exported and acting from Python (data_only.sh).
+  add_executable(write_foreign_dataset write_foreign_dataset.cc)
+  target_link_libraries(write_foreign_dataset PRIVATE efflow::core)
+  add_test(NAME runtime_data_only
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/data_only.sh $<TARGET_FILE:efflow>
+                   $<TARGET_FILE:write_foreign_dataset> ${EFFLOW_TEST_PYTHON3} ${CMAKE_SOURCE_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/data_only)
+  set_tests_properties(runtime_data_only PROPERTIES TIMEOUT 300
+    ENVIRONMENT "EFFLOW_RUNTIME_LIB=$<TARGET_FILE:efflow_runtime>")
+  efflow_label_test(runtime_data_only LABELS process)
 endif()
 
 # Against an install (pkg-config, find_package, the installed Python binding). It installs the

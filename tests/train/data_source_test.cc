@@ -13,6 +13,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "../support/user_error.h"
 #include "efflow/data/checkpoint_file.h"
 #include "efflow/data/robomimic.h"
 #include "efflow/data/sequence_dataset.h"
@@ -771,6 +772,53 @@ TEST_F(DemoDataSourceTest, SlowNfesRunOnlyEverySlowEveryStepsAndAtTheEnd) {
     }
     EXPECT_FALSE(fs::exists(run)) << bad;
   }
+}
+
+}  // namespace
+}  // namespace efflow
+
+namespace efflow {
+namespace {
+
+// A data-only experiment (no task: block) types its observations by data.symmetry and trains
+// on its held-out demos' validation loss; what it lacks or misdeclares is one message naming
+// the key, before anything is built.
+TEST_F(DemoDataSourceTest, DataOnlyExperimentsAreDeclaredByTheirSymmetry) {
+  const std::string path = write("data_only", lift_demos());
+  const std::string config_path =
+      std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/data_only.yaml";
+  auto config = [&](std::vector<std::string> overrides) {
+    overrides.insert(overrides.begin(), "data.path=" + path);
+    return Config::load(config_path, overrides);
+  };
+  const Registry& registry = Registry::global();
+  // As shipped (lift's keys, declared): valid, and built data-only with the declared layouts.
+  const Config good = config({});
+  validate_experiment(good, registry);
+  const Experiment e = build_experiment(good, registry, 0);
+  EXPECT_TRUE(e.data_only);
+  EXPECT_EQ(e.task_name, "data-only");
+  const auto features = e.data->observation_features();
+  ASSERT_EQ(features.size(), kKeys.size());
+  EXPECT_EQ(features[1].symmetry, ObservationSymmetry::kQuaternion);
+  EXPECT_EQ(features[1].feature_shape, (Shape{6}));  // rotation rows, as for a task
+
+  auto refused = [&](std::vector<std::string> overrides) {
+    const Config c = config(std::move(overrides));
+    return test_support::user_error([&] { validate_experiment(c, registry); });
+  };
+  EXPECT_NE(refused({"data.symmetry.cube_pos=sideways"}).find("data.symmetry.cube_pos"),
+            std::string::npos);
+  EXPECT_NE(refused({"data.symmetry.cube_pos=sideways"}).find("position | quaternion"),
+            std::string::npos);
+  EXPECT_NE(refused({"data.obs_keys=[robot0_eef_pos, robot0_joint_pos]"})
+                .find("no symmetry for data.obs_keys entry 'robot0_joint_pos'"),
+            std::string::npos);
+  EXPECT_NE(refused({"data.cameras=[agentview]"}).find("low-dim observations only"),
+            std::string::npos);
+  // With a task, the task declares its observations: data.symmetry is refused.
+  EXPECT_NE(refused({"task={type: lift, variant: D1}"}).find("data.symmetry is for data-only"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -293,7 +293,7 @@ TEST_F(SweepTest,
                                   << "overrides: {task: lift_d0, data: {path: " << present.string()
                                   << ", obs_keys: [robot0_eef_pos, robot0_joint_pos]}}\n"
                                   << "grid: {train: {seed: [0, 1]}}\n";
-  for (const std::string& command : {"config", "dry-run"}) {
+  for (const std::string command : {"config", "dry-run"}) {
     std::vector<std::string> args =
         command == "config"
             ? std::vector<std::string>{"config", experiment, "task=lift_d0",
