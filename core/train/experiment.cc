@@ -151,8 +151,8 @@ const std::vector<std::pair<std::string, ObservationSymmetry>>& symmetry_names()
 }
 
 // A data-only experiment's task, as its config declares it: every key of data.obs_keys with
-// its symmetry in data.symmetry, 7-D actions (position, axis-angle,
-// gripper: robomimic's), low-dim observations only.
+// its symmetry in data.symmetry, 7-D actions (position, axis-angle, gripper: robomimic's),
+// low-dim observations only.
 TaskDeclaration data_only_declaration(const Config& config, const DemoDataOptions& options) {
   const ConfigNode& data = config.at("data");
   if (!options.cameras.empty()) {
