@@ -7,9 +7,9 @@
 # target's seed corpus and the runtime's C API on a bundle made by an efflow binary (below).
 # Release only: the process-level tests (label process: they drive the efflow binary or an
 # install; a Python interpreter, or a program built without -fsanitize, cannot load a library
-# built with ASan unless the ASan runtime is preloaded) and the speed bounds (label speed: their bounds are for an optimised
-# build). -O1 -g1: the sanitizers' checks with line numbers in their reports, for a fraction of
-# the compile time of -O2 -g (benchmarks/results/ci.md).
+# built with ASan unless the ASan runtime is preloaded) and the speed bounds (label speed: their
+# bounds are for an optimised build). -O1 -g1: the sanitizers' checks with line numbers in their
+# reports, for a fraction of the compile time of -O2 -g (benchmarks/results/ci.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
