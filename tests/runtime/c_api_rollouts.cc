@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "efflow/base/atomic_file.h"
 #include "efflow/base/config_node.h"
 #include "efflow/base/error.h"
 #include "efflow/registry/schema.h"
@@ -187,7 +188,7 @@ int run(int argc, char** argv) {
   if (out_path.empty()) {
     std::cout << result.dump(2) << std::endl;
   } else {
-    std::ofstream(out_path) << result.dump(2) << std::endl;
+    write_file_atomically(out_path, result.dump(2) + "\n");
   }
   return compare_path.empty() ? 0 : compare_with_eval(compare_path, result, nfe);
 }
