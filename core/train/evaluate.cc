@@ -492,7 +492,7 @@ RuntimeRecording record_runtime_episode(const std::string& run_dir, const Regist
                                         const PolicyBundle& bundle, int steps) {
   if (steps < 1) throw UserError("--recording-steps: expected >= 1, got " + std::to_string(steps));
   const Config config = Config::load(run_config_path(run_dir));
-  if (!config.find("task")) {
+  if (is_data_only_experiment(config)) {
     throw UserError("--recording: " + run_dir +
                     " is a data-only run (no task: block), with no simulator to record in");
   }
@@ -507,7 +507,7 @@ RuntimeRecording record_runtime_episode(const std::string& run_dir, const Regist
   const Params p = experiment_schema().sections().at("eval").params(
       config.find("eval") ? *config.find("eval") : ConfigNode());
   const std::string variant = sim_variant(config, *task);
-  const uint64_t seed = kEvalSeedBase + static_cast<uint64_t>(p.get_int("seed")) * 100003ull;
+  const uint64_t seed = evaluation_episode_seed(static_cast<uint64_t>(p.get_int("seed")), 0);
   task->reset(seed, variant);
   runtime.reset(0);
   RuntimeRecording r;
@@ -680,7 +680,7 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
                       {"objective", e.objective_name},
                       {"checkpoint", overrides.checkpoint},
                       {"episodes", evaluation.options.episodes},
-                      {"seed_base", kEvalSeedBase + evaluation.options.seed * 100003ull}};
+                      {"seed_base", evaluation_episode_seed(evaluation.options.seed, 0)}};
   nlohmann::json per_nfe = nlohmann::json::array();
   for (const RolloutResult& r : results) {
     nlohmann::json episodes = nlohmann::json::array();

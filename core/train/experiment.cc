@@ -307,6 +307,8 @@ void validate_demonstrations(const Config& config, const Registry& registry,
 
 }  // namespace
 
+bool is_data_only_experiment(const Config& config) { return !has_task(config); }
+
 bool is_toy_experiment(const Config& config, const Registry& registry) {
   if (!has_task(config)) return false;
   const ConfigNode& block = task_block(config);

@@ -91,5 +91,7 @@ EFFLOW_EXPORT std::shared_ptr<Task> make_sim_task(const Config& config, const Re
 EFFLOW_EXPORT std::string sim_variant(const Config& config, const Task& task);
 // True when the config's task names a toy_task plugin.
 EFFLOW_EXPORT bool is_toy_experiment(const Config& config, const Registry& registry);
+// No task: block: demonstrations of a task efflow does not simulate (Experiment::data_only).
+EFFLOW_EXPORT bool is_data_only_experiment(const Config& config);
 
 }  // namespace efflow

@@ -92,13 +92,13 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
     std::mutex progress_mutex;
     int64_t finished = 0, succeeded = 0;
     parallel_episodes(options.episodes, workers, make_task, [&](Task& task, int64_t k) {
-      const uint64_t seed = kEvalSeedBase + options.seed * 100003ull + static_cast<uint64_t>(k);
+      const uint64_t seed = evaluation_episode_seed(options.seed, k);
       DecisionSpec spec{features, options.selection};
       spec.selection.nfe = nfe;
       DecisionRuntime runtime(policy, std::move(spec));
       // Each episode's sampling noise is its own stream: the outcome does not depend on which
       // worker ran it.
-      runtime.reset(seed ^ 0x9e3779b97f4a7c15ull);
+      runtime.reset(episode_sampling_seed(seed));
       task.reset(seed, options.variant);
       const int max_steps = options.max_steps > 0 ? options.max_steps : task.horizon();
       ObservationDict observation = task.observe(with_images);

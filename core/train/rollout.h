@@ -24,6 +24,16 @@ namespace efflow {
 
 constexpr uint64_t kEvalSeedBase = 1'000'000'000ull;
 
+// The task seed of episode k of the evaluation with seed `seed` (eval.seed), and the seed of
+// that episode's sampling noise: one definition for rollouts, eval.json and the tools that play
+// eval's episodes again (tests/runtime/c_api_rollouts.cc).
+constexpr uint64_t evaluation_episode_seed(uint64_t seed, int64_t k) {
+  return kEvalSeedBase + seed * 100003ull + static_cast<uint64_t>(k);
+}
+constexpr uint64_t episode_sampling_seed(uint64_t episode_seed) {
+  return episode_seed ^ 0x9e3779b97f4a7c15ull;
+}
+
 struct RolloutOptions {
   std::string variant = "D1";
   int64_t episodes = 50;

@@ -30,10 +30,11 @@
 namespace efflow {
 namespace {
 
-// The handle closes itself; every failed call is a UserError with the runtime's message.
-struct Policy {
+// The C API handle (not efflow::Policy): it closes itself, and every failed call is a
+// UserError with the runtime's message.
+struct PolicyHandle {
   efflow_policy* handle = nullptr;
-  ~Policy() { efflow_policy_close(handle); }
+  ~PolicyHandle() { efflow_policy_close(handle); }
   void check(efflow_status status, const char* what) const {
     if (status != EFFLOW_OK) {
       throw UserError(std::string(what) + ": " + efflow_policy_error(handle));
@@ -108,7 +109,7 @@ int run(int argc, char** argv) {
     return app.exit(e);
   }
 
-  Policy policy;
+  PolicyHandle policy;
   char error[512] = "";
   if (efflow_policy_open(bundle.c_str(), &policy.handle, error, sizeof error) != EFFLOW_OK) {
     throw UserError(error);
@@ -141,9 +142,9 @@ int run(int argc, char** argv) {
   parallel_episodes(
       episodes, 1, [&] { return create_plugin<Task>(Registry::global(), block); },
       [&](Task& task, int64_t k) {
-        // As run_rollouts (core/train/rollout.cc) seeds an evaluation episode.
-        const uint64_t episode_seed = kEvalSeedBase + seed * 100003ull + static_cast<uint64_t>(k);
-        policy.check(efflow_policy_reset(policy.handle, episode_seed ^ 0x9e3779b97f4a7c15ull),
+        // The seeds run_rollouts gives an evaluation episode.
+        const uint64_t episode_seed = evaluation_episode_seed(seed, k);
+        policy.check(efflow_policy_reset(policy.handle, episode_sampling_seed(episode_seed)),
                      "reset");
         task.reset(episode_seed, variant);
         const int steps_allowed = max_steps > 0 ? max_steps : task.horizon();
@@ -201,6 +202,9 @@ int main(int argc, char** argv) {
     return efflow::run(argc, argv);
   } catch (const efflow::UserError& e) {
     std::cerr << "c_api_rollouts: error: " << e.what() << std::endl;
+    return 2;
+  } catch (const nlohmann::json::exception& e) {  // --compare: not an eval.json efflow wrote
+    std::cerr << "c_api_rollouts: error: --compare: " << e.what() << std::endl;
     return 2;
   }
 }
