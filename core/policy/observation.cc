@@ -134,9 +134,20 @@ void check_observation(const ObservationDict& observation,
 
 TensorDict observation_history(std::span<const ObservationDict* const> history,
                                const std::vector<ObservationFeature>& features, int64_t to) {
+  TensorDict out;
+  observation_history(history, features, to, out);
+  return out;
+}
+
+void observation_history(std::span<const ObservationDict* const> history,
+                         const std::vector<ObservationFeature>& features, int64_t to,
+                         TensorDict& out) {
   EFFLOW_CHECK(!history.empty()) << "observation_history: no observations";
   for (const ObservationDict* obs : history) check_observation(*obs, features, false);
-  TensorDict out;
+  std::erase_if(out, [&](const auto& entry) {
+    return std::none_of(features.begin(), features.end(),
+                        [&](const ObservationFeature& f) { return f.key == entry.first; });
+  });
   for (const ObservationFeature& f : features) {
     Shape shape = {1, to};
     shape.insert(shape.end(), f.feature_shape.begin(), f.feature_shape.end());
@@ -153,9 +164,8 @@ TensorDict observation_history(std::span<const ObservationDict* const> history,
         convert_observation(f, raw.f32, dst + j * f.feature_size());
       }
     }
-    out[f.key] = std::move(t);
+    out[f.key] = std::move(t);  // finds the key when `out` holds it: no copy
   }
-  return out;
 }
 
 }  // namespace efflow

@@ -91,5 +91,11 @@ EFFLOW_EXPORT void check_observation(const ObservationDict& observation,
 EFFLOW_EXPORT TensorDict observation_history(std::span<const ObservationDict* const> history,
                                              const std::vector<ObservationFeature>& features,
                                              int64_t to);
+// The same into `out`, whose entries are assigned in place when it already holds the features'
+// keys (a runtime's every decision): a key is not copied again, and one longer than a
+// std::string holds inline is not allocated again.
+EFFLOW_EXPORT void observation_history(std::span<const ObservationDict* const> history,
+                                       const std::vector<ObservationFeature>& features, int64_t to,
+                                       TensorDict& out);
 
 }  // namespace efflow

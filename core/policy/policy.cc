@@ -111,8 +111,9 @@ void Policy::fit_normalizers(const TensorDict& observations, const Tensor& actio
   }
 }
 
-TensorDict Policy::normalize_observations(const TensorDict& observations) const {
-  TensorDict out;
+void Policy::normalize_observations(const TensorDict& observations, TensorDict& out) const {
+  std::erase_if(out,
+                [&](const auto& entry) { return !shapes_.observations.contains(entry.first); });
   for (const auto& [key, spec] : shapes_.observations) {
     auto it = observations.find(key);
     if (it == observations.end()) {
@@ -127,12 +128,21 @@ TensorDict Policy::normalize_observations(const TensorDict& observations) const 
     Shape flat = {x.size(0), x.size(1), n->dim()};
     out[key] = reshape(n->normalize(reshape(x, flat)), x.shape());
   }
-  return out;
 }
 
 Tensor Policy::condition(const TensorDict& observations) const {
   if (network_->encoder().condition_spec().dim == 0) return Tensor();
-  const TensorDict normalized = normalize_observations(observations);
+  // One dict per thread, assigned in place: a dict built anew would copy its keys at every
+  // decision of a deployed policy, and allocate those longer than a std::string holds inline.
+  // Its tensors are released after the encoder, so it holds no activations between calls.
+  thread_local TensorDict normalized;
+  struct Release {
+    TensorDict& dict;
+    ~Release() {
+      for (auto& entry : dict) entry.second = Tensor();
+    }
+  } release{normalized};
+  normalize_observations(observations, normalized);
   return guarded(components_.encoder_label, "forward()",
                  [&] { return network_->encoder().forward(normalized); });
 }

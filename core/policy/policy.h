@@ -98,7 +98,8 @@ class EFFLOW_EXPORT Policy {
   Policy with_sampler(std::shared_ptr<Sampler> sampler, std::string label = "") const;
 
  private:
-  TensorDict normalize_observations(const TensorDict& observations) const;
+  // The normalised observations into `out`, assigned in place when it holds their keys.
+  void normalize_observations(const TensorDict& observations, TensorDict& out) const;
 
   PolicyComponents components_;
   PolicyShapes shapes_;

@@ -68,8 +68,8 @@ std::span<const double> DecisionRuntime::act(const ObservationDict& observation)
     for (int64_t i = std::max<int64_t>(0, seen_ - to); i < seen_; ++i) {
       ordered_.push_back(&ring_[static_cast<size_t>(i % to)]);
     }
-    const Tensor actions =
-        selection_->act(observation_history(ordered_, spec_.features, to));  // [execute, 10] raw
+    observation_history(ordered_, spec_.features, to, history_);
+    const Tensor actions = selection_->act(history_);  // [execute, 10] raw
     const float* flat = actions.data<float>();
     pending_ = actions.size(0);
     chunk_.resize(static_cast<size_t>(pending_ * kActionDim));  // allocates on the first call only

@@ -69,6 +69,8 @@ class EFFLOW_EXPORT DecisionRuntime {
   // is copied without allocating); `ordered_` points at them oldest first.
   std::vector<ObservationDict> ring_;
   std::vector<const ObservationDict*> ordered_;
+  // The policy's observation history of the last decision, assigned in place at the next.
+  TensorDict history_;
   int64_t seen_ = 0;
   std::vector<double> chunk_;  // the executed window in task units, [execute, kActionDim]
   int64_t next_ = 0, pending_ = 0;

@@ -1,6 +1,7 @@
 #include "efflow/tensor/block_pool.h"
 
 #include <array>
+#include <atomic>
 #include <mutex>
 #include <new>
 
@@ -27,6 +28,12 @@ namespace {
 constexpr size_t kGranule = 16;
 constexpr size_t kClasses = kMaxPooledBytes / kGranule;
 constexpr size_t kBlocksPerSlab = 64;
+// A thread keeps at most this many free blocks of a class. Past it, half go to the depot, where
+// the threads that allocate take them from: blocks made on one thread and freed on another (a
+// data-parallel shard's gradients, freed by the main thread) would otherwise pile up on the
+// freeing thread's list while the making thread carves new slabs at every step.
+constexpr size_t kMaxFreePerThread = 512;
+constexpr size_t kMovedAtOnce = kMaxFreePerThread / 2;
 
 size_t class_of(size_t bytes) { return bytes == 0 ? 0 : (bytes - 1) / kGranule; }
 size_t class_bytes(size_t c) { return (c + 1) * kGranule; }
@@ -36,69 +43,110 @@ struct FreeBlock {
   FreeBlock* next;
 };
 
+// A chain of free blocks, head to tail.
+struct FreeChain {
+  FreeBlock* head = nullptr;
+  FreeBlock* tail = nullptr;
+  size_t count = 0;
+};
+
+std::atomic<size_t> g_slabs{0};
+
 // What outlives the threads: the slabs (so that leak checkers see them referenced) and the free
-// lists of threads that have exited, which the living threads take over before carving slabs.
+// blocks that threads have handed back (ended threads' lists, and the surplus of threads that
+// free more than they allocate). Threads take these before new slabs are carved.
 class Depot {
  public:
   static Depot& instance() {
     static Depot* depot = new Depot();  // never destroyed: blocks are freed during exit
     return *depot;
   }
-  // A list of free blocks of class c: an exited thread's, else a new slab's.
-  FreeBlock* refill(size_t c) {
+  // Up to kMovedAtOnce free blocks of class c: handed-back ones, else a new slab's.
+  FreeChain refill(size_t c) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (FreeBlock* list = orphans_[c]) {
-      orphans_[c] = nullptr;
-      return list;
+    FreeChain chain;
+    if (FreeBlock* list = free_[c]) {
+      chain.head = list;
+      FreeBlock* last = list;
+      chain.count = 1;
+      while (chain.count < kMovedAtOnce && last->next) {
+        last = last->next;
+        ++chain.count;
+      }
+      free_[c] = last->next;
+      free_count_[c] -= chain.count;
+      last->next = nullptr;
+      chain.tail = last;
+      return chain;
     }
     const size_t size = class_bytes(c);
     char* slab = static_cast<char*>(::operator new(size* kBlocksPerSlab));
     slabs_.push_back(slab);
-    FreeBlock* head = nullptr;
+    g_slabs.fetch_add(1, std::memory_order_relaxed);
     for (size_t i = kBlocksPerSlab; i-- > 0;) {
       auto* block = reinterpret_cast<FreeBlock*>(slab + i * size);
-      block->next = head;
-      head = block;
+      block->next = chain.head;
+      chain.head = block;
+      if (!chain.tail) chain.tail = block;
     }
-    return head;
+    chain.count = kBlocksPerSlab;
+    return chain;
   }
   // One block of class c, for a thread that has ended.
   void* take_one(size_t c) {
-    FreeBlock* list = refill(c);
-    FreeBlock* rest = list->next;
-    adopt(c, rest);
-    return list;
+    FreeChain chain = refill(c);
+    FreeBlock* block = chain.head;
+    chain.head = block->next;
+    --chain.count;
+    adopt(c, chain);
+    return block;
   }
-  void adopt(size_t c, FreeBlock* list) {
-    if (list == nullptr) return;
+  // Takes the chain's blocks (unpoisoned: the depot reads their links).
+  void adopt(size_t c, FreeChain chain) {
+    if (chain.count == 0) return;
     std::lock_guard<std::mutex> lock(mutex_);
-    FreeBlock* tail = list;
-    while (tail->next) tail = tail->next;
-    tail->next = orphans_[c];
-    orphans_[c] = list;
+    chain.tail->next = free_[c];
+    free_[c] = chain.head;
+    free_count_[c] += chain.count;
   }
 
  private:
   std::mutex mutex_;
   std::vector<char*> slabs_;
-  std::array<FreeBlock*, kClasses> orphans_{};
+  std::array<FreeBlock*, kClasses> free_{};
+  std::array<size_t, kClasses> free_count_{};
 };
 
-// This thread's free lists: trivially destructible, so that they can still be read while the
-// thread's (and at exit, the program's) other objects are destroyed.
+// This thread's free lists and their lengths: trivially destructible, so that they can still be
+// read while the thread's (and at exit, the program's) other objects are destroyed.
 thread_local std::array<FreeBlock*, kClasses> t_free{};
+thread_local std::array<size_t, kClasses> t_count{};
 thread_local bool t_exited = false;
+
+// The first n blocks of this thread's list of class c, unpoisoned, cut off the list.
+FreeChain detach(size_t c, size_t n) {
+  FreeChain chain;
+  chain.head = t_free[c];
+  FreeBlock* last = nullptr;
+  for (FreeBlock* b = t_free[c]; b && chain.count < n; b = b->next) {
+    EFFLOW_UNPOISON(b, class_bytes(c));
+    last = b;
+    ++chain.count;
+  }
+  if (last) {
+    t_free[c] = last->next;
+    last->next = nullptr;
+  }
+  chain.tail = last;
+  t_count[c] -= chain.count;
+  return chain;
+}
 
 // Hands the thread's free lists to the depot when the thread ends. Blocks freed after that on
 // this thread (by later thread-local or static destructors) go straight to the depot.
 struct ThreadExit {
   ~ThreadExit() {
-    for (size_t c = 0; c < kClasses; ++c) {
-      // Poisoned on the list; the depot reads their links.
-      for (FreeBlock* b = t_free[c]; b; b = b->next) EFFLOW_UNPOISON(b, class_bytes(c));
-      Depot::instance().adopt(c, t_free[c]);
-      t_free[c] = nullptr;
-    }
+    for (size_t c = 0; c < kClasses; ++c) Depot::instance().adopt(c, detach(c, t_count[c]));
     t_exited = true;
   }
 };
@@ -118,11 +166,14 @@ void* pool_allocate(size_t bytes) {
   FreeBlock*& head = t_free[c];
   if (head == nullptr) {
     note_thread();
-    head = Depot::instance().refill(c);
+    const FreeChain chain = Depot::instance().refill(c);
+    head = chain.head;
+    t_count[c] = chain.count;
   }
   FreeBlock* block = head;
   EFFLOW_UNPOISON(block, class_bytes(c));
   head = block->next;
+  --t_count[c];
   return block;
 }
 
@@ -136,13 +187,17 @@ void pool_free(void* p, size_t bytes) noexcept {
   auto* block = static_cast<FreeBlock*>(p);
   if (t_exited) {
     block->next = nullptr;
-    Depot::instance().adopt(c, block);
+    Depot::instance().adopt(c, FreeChain{block, block, 1});
     return;
   }
   note_thread();
   block->next = t_free[c];
   t_free[c] = block;
+  ++t_count[c];
   EFFLOW_POISON(block, class_bytes(c));
+  if (t_count[c] > kMaxFreePerThread) Depot::instance().adopt(c, detach(c, kMovedAtOnce));
 }
+
+size_t pool_slabs() { return g_slabs.load(std::memory_order_relaxed); }
 
 }  // namespace efflow

@@ -5,8 +5,11 @@
 // size class and are handed out again from there: once a loop has run once, the same loop takes
 // every block from the lists.
 //
-// Blocks up to kMaxPooledBytes come from slabs that are never returned to the system (their
-// total is bounded by the most that was ever live at once); larger requests go to operator new.
+// Blocks up to kMaxPooledBytes come from slabs that are never returned to the system; larger
+// requests go to operator new. A thread keeps a bounded number of free blocks and hands its
+// surplus to a shared depot, which the other threads draw from before new slabs are carved, so
+// the slabs' total stays bounded by the most blocks ever live at once plus those bounded lists,
+// also when blocks are made on one thread and freed on another.
 // Under AddressSanitizer a block on a free list is poisoned, so a use after free is still
 // reported.
 #pragma once
@@ -25,6 +28,10 @@ inline constexpr size_t kMaxPooledBytes = 256;
 EFFLOW_EXPORT void* pool_allocate(size_t bytes);
 // Gives back a block of pool_allocate(bytes), on any thread.
 EFFLOW_EXPORT void pool_free(void* block, size_t bytes) noexcept;
+
+// Slabs carved so far, all threads (a slab holds 64 blocks of one class): what the pool has
+// taken from the system, for tests and diagnostics.
+EFFLOW_EXPORT size_t pool_slabs();
 
 // A standard allocator over the pool, for containers and std::allocate_shared.
 template <class T>

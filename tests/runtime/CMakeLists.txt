@@ -69,8 +69,11 @@ add_executable(runtime_allocations runtime_allocations.c)
 set_target_properties(runtime_allocations PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
 target_link_libraries(runtime_allocations PRIVATE efflow::runtime)
 add_test(NAME runtime_allocations
-         COMMAND runtime_allocations ${fixture}/policy.efpb ${fixture}/recording.txt 4)
-set_tests_properties(runtime_allocations PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120)
+         COMMAND runtime_allocations ${fixture}/policy.efpb ${fixture}/recording.txt 0)
+# One thread, as a robot's control loop runs it (issue 27 part 4). With more, a worker's first
+# turn at a product larger than it has seen grows its packing buffers once.
+set_tests_properties(runtime_allocations PROPERTIES FIXTURES_REQUIRED runtime_bundle TIMEOUT 120
+                     ENVIRONMENT EFFLOW_NUM_THREADS=1)
 efflow_label_test(runtime_allocations LABELS process)
 
 # Debian's python3 and numpy (not a user's pyenv in front of it on PATH).

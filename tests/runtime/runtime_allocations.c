@@ -4,8 +4,8 @@
  * through its recording for several episodes (a reset at each wrap), then counts the
  * allocations of the calls after the first episode:
  *   - executed steps (the calls that return the next action of the window) must make none;
- *   - a decision (the calls that sample candidates) at most MAX_PER_DECISION, a ceiling that
- *     records what remains (benchmarks/results/runtime.md) and fails when it grows.
+ *   - a decision (the calls that sample candidates) at most MAX_PER_DECISION (the suite passes
+ *     0: none; benchmarks/results/runtime.md says where the last ones went).
  *   runtime_allocations POLICY.efpb RECORDING.txt MAX_PER_DECISION    exit 0, or 1 saying why */
 #include <errno.h>
 #include <stdio.h>

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <semaphore>
 #include <set>
 #include <thread>
 #include <vector>
@@ -67,6 +68,32 @@ TEST(BlockPool, TensorsOutliveTheThreadsThatMadeThem) {
     EXPECT_EQ(made[t].to_vector(), std::vector<double>(6, 2.0 * t));
   }
   made.clear();  // freed on this thread
+}
+
+// Blocks made by one living thread and freed by another (a data-parallel shard's tensors, freed
+// by the main thread) come back to the maker through the depot: the pool stops carving slabs.
+// Before the per-thread lists were bounded, this carved 1000 / 64 new slabs every round.
+TEST(BlockPool, BlocksFreedOnAnotherThreadAreReusedByTheirMaker) {
+  constexpr int kRounds = 200, kBlocks = 1000;
+  std::vector<void*> blocks(kBlocks);
+  std::binary_semaphore made(0), freed(0);
+  size_t slabs_after_warmup = 0;
+  std::thread maker([&] {
+    for (int round = 0; round < kRounds; ++round) {
+      for (void*& b : blocks) b = pool_allocate(48);
+      made.release();
+      freed.acquire();
+    }
+  });
+  for (int round = 0; round < kRounds; ++round) {
+    made.acquire();
+    for (void* b : blocks) pool_free(b, 48);
+    if (round == 10) slabs_after_warmup = pool_slabs();
+    freed.release();
+  }
+  maker.join();
+  EXPECT_LE(pool_slabs() - slabs_after_warmup, 2u)
+      << "the pool kept carving slabs for blocks that another thread freed";
 }
 
 TEST(FunctionRef, CallsTheReferencedCallableWithoutCopyingIt) {
