@@ -93,6 +93,10 @@ int64_t conv_out_size(int64_t in, int64_t kernel, int64_t stride, int64_t pad, i
   return span / stride + 1;
 }
 
+// The layout changes below move kTransposeBlock samples at a time: the strided side then reads or
+// writes that many adjacent values per access, a fixed count the compiler vectorises.
+constexpr int64_t kTransposeBlock = 8;
+
 // Layout of a chunk inside the kernels: the batch is the innermost dimension ("TB" layout),
 // i.e. a [nb, C, H, W] slice is held as [C, H, W, nb]. A kernel tap then reads whole runs of
 // Wo*nb contiguous values (nb for strided convolutions), so im2col and col2im are long memcpys
@@ -104,17 +108,40 @@ template <class T>
 void to_padded_tb(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* xp) {
   const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
   const int64_t padded_plane = hp * wp * nb;
+  // Samples in blocks of kTransposeBlock: each store writes adjacent values (one sample at a
+  // time wrote one value per cache line, nb values apart).
   parallel_for(g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, padded_plane)),
                [&](int64_t c0, int64_t c1) {
                  for (int64_t ci = c0; ci < c1; ++ci) {
                    T* dst = xp + ci * padded_plane;
-                   if (g.pad_h > 0 || g.pad_w > 0) std::fill(dst, dst + padded_plane, T(0));
-                   for (int64_t b = 0; b < nb; ++b) {
-                     const T* src = x + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                   // Only the padding is zeroed; the rest is written below.
+                   std::fill(dst, dst + g.pad_h * wp * nb, T(0));
+                   std::fill(dst + (g.pad_h + g.in_h) * wp * nb, dst + padded_plane, T(0));
+                   for (int64_t h = 0; h < g.in_h; ++h) {
+                     T* row = dst + (h + g.pad_h) * wp * nb;
+                     std::fill(row, row + g.pad_w * nb, T(0));
+                     std::fill(row + (g.pad_w + g.in_w) * nb, row + wp * nb, T(0));
+                   }
+                   const T* first = x + (b0 * g.in_channels + ci) * g.in_plane();
+                   const int64_t sample_stride = g.in_channels * g.in_plane();
+                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
+                     const int64_t block = std::min(kTransposeBlock, nb - bb);
                      for (int64_t h = 0; h < g.in_h; ++h) {
-                       T* row = dst + ((h + g.pad_h) * wp + g.pad_w) * nb + b;
-                       const T* in = src + h * g.in_w;
-                       for (int64_t w = 0; w < g.in_w; ++w) row[w * nb] = in[w];
+                       T* row = dst + ((h + g.pad_h) * wp + g.pad_w) * nb + bb;
+                       const T* in = first + bb * sample_stride + h * g.in_w;
+                       if (block == kTransposeBlock) {
+                         for (int64_t w = 0; w < g.in_w; ++w) {
+                           for (int64_t j = 0; j < kTransposeBlock; ++j) {
+                             row[w * nb + j] = in[j * sample_stride + w];
+                           }
+                         }
+                       } else {
+                         for (int64_t w = 0; w < g.in_w; ++w) {
+                           for (int64_t j = 0; j < block; ++j) {
+                             row[w * nb + j] = in[j * sample_stride + w];
+                           }
+                         }
+                       }
                      }
                    }
                  }
@@ -208,11 +235,27 @@ template <class T>
 void to_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane, T* out) {
   parallel_for(channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane * nb)),
                [&](int64_t c0, int64_t c1) {
+                 const int64_t sample_stride = channels * plane;
                  for (int64_t c = c0; c < c1; ++c) {
                    T* dst = out + c * plane * nb;
-                   for (int64_t b = 0; b < nb; ++b) {
-                     const T* src = in + ((b0 + b) * channels + c) * plane;
-                     for (int64_t j = 0; j < plane; ++j) dst[j * nb + b] = src[j];
+                   const T* first = in + (b0 * channels + c) * plane;
+                   // Samples in blocks of kTransposeBlock: each store writes adjacent values.
+                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
+                     const int64_t block = std::min(kTransposeBlock, nb - bb);
+                     const T* src = first + bb * sample_stride;
+                     T* col = dst + bb;
+                     if (block == kTransposeBlock) {
+                       for (int64_t j = 0; j < plane; ++j) {
+                         for (int64_t k = 0; k < kTransposeBlock; ++k) {
+                           col[j * nb + k] = src[k * sample_stride + j];
+                         }
+                       }
+                     } else {
+                       for (int64_t j = 0; j < plane; ++j) {
+                         for (int64_t k = 0; k < block; ++k)
+                           col[j * nb + k] = src[k * sample_stride + j];
+                       }
+                     }
                    }
                  }
                });
@@ -224,12 +267,29 @@ void from_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plan
              T* out) {
   parallel_for(channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, plane * nb)),
                [&](int64_t c0, int64_t c1) {
+                 const int64_t sample_stride = channels * plane;
                  for (int64_t c = c0; c < c1; ++c) {
                    const T* src = in + c * plane * nb;
                    const T v = bias ? bias[c] : T(0);
-                   for (int64_t b = 0; b < nb; ++b) {
-                     T* dst = out + ((b0 + b) * channels + c) * plane;
-                     for (int64_t j = 0; j < plane; ++j) dst[j] = src[j * nb + b] + v;
+                   T* first = out + (b0 * channels + c) * plane;
+                   // Samples in blocks of kTransposeBlock: each load reads adjacent values.
+                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
+                     const int64_t block = std::min(kTransposeBlock, nb - bb);
+                     T* dst = first + bb * sample_stride;
+                     const T* col = src + bb;
+                     if (block == kTransposeBlock) {
+                       for (int64_t j = 0; j < plane; ++j) {
+                         for (int64_t k = 0; k < kTransposeBlock; ++k) {
+                           dst[k * sample_stride + j] = col[j * nb + k] + v;
+                         }
+                       }
+                     } else {
+                       for (int64_t j = 0; j < plane; ++j) {
+                         for (int64_t k = 0; k < block; ++k) {
+                           dst[k * sample_stride + j] = col[j * nb + k] + v;
+                         }
+                       }
+                     }
                    }
                  }
                });
