@@ -90,13 +90,27 @@ Tensor binary_map(const Tensor& a, const Tensor& b, F f, const char* op) {
     T* y = out.data<T>();
     parallel_for(outer, std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(inner, 1)),
                  [&](int64_t begin, int64_t end) {
+                   // The outer index as an odometer: divided out once per chunk, then carried
+                   // from row to row (the rows are short, 4 to 16 values for the UNet's FiLM,
+                   // and two divisions per dimension and row had cost more than the row).
+                   int64_t idx[kMaxDims] = {};
+                   int64_t offa = 0, offb = 0;
+                   for (int64_t d = outer_dims - 1, rem = begin; d >= 0; --d) {
+                     idx[d] = rem % shape[d];
+                     rem /= shape[d];
+                     offa += idx[d] * sa[d];
+                     offb += idx[d] * sb[d];
+                   }
                    for (int64_t o = begin; o < end; ++o) {
-                     int64_t rem = o, offa = 0, offb = 0;
-                     for (int64_t d = outer_dims - 1; d >= 0; --d) {
-                       const int64_t idx = rem % shape[d];
-                       rem /= shape[d];
-                       offa += idx * sa[d];
-                       offb += idx * sb[d];
+                     if (o > begin) {
+                       for (int64_t d = outer_dims - 1; d >= 0; --d) {
+                         offa += sa[d];
+                         offb += sb[d];
+                         if (++idx[d] < shape[d]) break;
+                         offa -= shape[d] * sa[d];
+                         offb -= shape[d] * sb[d];
+                         idx[d] = 0;
+                       }
                      }
                      const T* xa = x + offa;
                      const T* zb = z + offb;

@@ -50,6 +50,34 @@ TEST(Tensor, BroadcastShapes) {
   EXPECT_EQ(b.to_vector(), (std::vector<double>{11, 21, 31, 12, 22, 32}));
 }
 
+// Broadcasting over several outer dimensions, with short rows and enough of them that the loop
+// is split into chunks starting in the middle of the outer index (on 1 and 3 threads): every
+// value is checked against its own index arithmetic.
+TEST(Tensor, BroadcastCarriesTheOuterIndexAcrossChunks) {
+  const int original = num_threads();
+  Rng rng(3);
+  const Tensor a = Tensor::randn({5, 1, 7, 3}, rng, DType::kFloat64);
+  const Tensor b = Tensor::randn({1, 1000, 7, 1}, rng, DType::kFloat64);
+  const std::vector<double> va = a.to_vector(), vb = b.to_vector();
+  for (int threads : {1, 3}) {
+    set_num_threads(threads);
+    const std::vector<double> y = mul(a, b).to_vector();
+    ASSERT_EQ(y.size(), size_t{5 * 1000 * 7 * 3});
+    size_t i = 0, wrong = 0;
+    for (int n = 0; n < 5; ++n) {
+      for (int c = 0; c < 1000; ++c) {
+        for (int t = 0; t < 7; ++t) {
+          for (int k = 0; k < 3; ++k, ++i) {
+            if (y[i] != va[(n * 7 + t) * 3 + k] * vb[c * 7 + t]) ++wrong;
+          }
+        }
+      }
+    }
+    EXPECT_EQ(wrong, 0u) << "on " << threads << " threads";
+  }
+  set_num_threads(original);
+}
+
 TEST(Tensor, BadShapesThrow) {
   EXPECT_THROW(add(Tensor::ones({2, 3}), Tensor::ones({4})), InternalError);
   EXPECT_THROW(add(Tensor::ones({2}), Tensor::ones({2}, DType::kFloat64)), InternalError);
