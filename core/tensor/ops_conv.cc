@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cstring>
+#include <type_traits>
 
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/parallel_gemm.h"
@@ -93,9 +94,39 @@ int64_t conv_out_size(int64_t in, int64_t kernel, int64_t stride, int64_t pad, i
   return span / stride + 1;
 }
 
-// The layout changes below move kTransposeBlock samples at a time: the strided side then reads or
-// writes that many adjacent values per access, a fixed count the compiler vectorises.
+// The layout changes below move kTransposeBlock samples at a time: the batch-innermost side then
+// reads or writes that many adjacent values per access (one sample at a time touched one value
+// per cache line, nb values apart), a fixed count the compiler unrolls.
 constexpr int64_t kTransposeBlock = 8;
+
+// Runs copy(n) for the samples [0, nb) in blocks: n is a compile-time kTransposeBlock for the full
+// blocks and the remainder for the last one; copy also receives the block's first sample.
+template <class Copy>
+void for_sample_blocks(int64_t nb, Copy&& copy) {
+  int64_t bb = 0;
+  for (; bb + kTransposeBlock <= nb; bb += kTransposeBlock) {
+    copy(bb, std::integral_constant<int64_t, kTransposeBlock>{});
+  }
+  if (bb < nb) copy(bb, nb - bb);
+}
+
+// tb[j * nb + k] = samples[k * sample_stride + j] for j < run, k < n: n samples' runs into the
+// batch-innermost layout (tb and samples point at the block's first sample).
+template <class T, class N>
+void samples_to_tb(const T* samples, int64_t sample_stride, int64_t run, int64_t nb, N n, T* tb) {
+  for (int64_t j = 0; j < run; ++j) {
+    for (int64_t k = 0; k < n; ++k) tb[j * nb + k] = samples[k * sample_stride + j];
+  }
+}
+
+// The reverse, adding `add`: samples[k * sample_stride + j] = tb[j * nb + k] + add.
+template <class T, class N>
+void tb_to_samples(const T* tb, int64_t run, int64_t nb, N n, T add, T* samples,
+                   int64_t sample_stride) {
+  for (int64_t j = 0; j < run; ++j) {
+    for (int64_t k = 0; k < n; ++k) samples[k * sample_stride + j] = tb[j * nb + k] + add;
+  }
+}
 
 // Layout of a chunk inside the kernels: the batch is the innermost dimension ("TB" layout),
 // i.e. a [nb, C, H, W] slice is held as [C, H, W, nb]. A kernel tap then reads whole runs of
@@ -108,8 +139,6 @@ template <class T>
 void to_padded_tb(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* xp) {
   const int64_t hp = g.in_h + 2 * g.pad_h, wp = g.in_w + 2 * g.pad_w;
   const int64_t padded_plane = hp * wp * nb;
-  // Samples in blocks of kTransposeBlock: each store writes adjacent values (one sample at a
-  // time wrote one value per cache line, nb values apart).
   parallel_for(g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, padded_plane)),
                [&](int64_t c0, int64_t c1) {
                  for (int64_t ci = c0; ci < c1; ++ci) {
@@ -124,26 +153,12 @@ void to_padded_tb(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* 
                    }
                    const T* first = x + (b0 * g.in_channels + ci) * g.in_plane();
                    const int64_t sample_stride = g.in_channels * g.in_plane();
-                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
-                     const int64_t block = std::min(kTransposeBlock, nb - bb);
+                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
                      for (int64_t h = 0; h < g.in_h; ++h) {
-                       T* row = dst + ((h + g.pad_h) * wp + g.pad_w) * nb + bb;
-                       const T* in = first + bb * sample_stride + h * g.in_w;
-                       if (block == kTransposeBlock) {
-                         for (int64_t w = 0; w < g.in_w; ++w) {
-                           for (int64_t j = 0; j < kTransposeBlock; ++j) {
-                             row[w * nb + j] = in[j * sample_stride + w];
-                           }
-                         }
-                       } else {
-                         for (int64_t w = 0; w < g.in_w; ++w) {
-                           for (int64_t j = 0; j < block; ++j) {
-                             row[w * nb + j] = in[j * sample_stride + w];
-                           }
-                         }
-                       }
+                       samples_to_tb(first + bb * sample_stride + h * g.in_w, sample_stride, g.in_w,
+                                     nb, n, dst + ((h + g.pad_h) * wp + g.pad_w) * nb + bb);
                      }
-                   }
+                   });
                  }
                });
 }
@@ -157,14 +172,14 @@ void from_padded_tb(const ConvGeometry& g, const T* dxp, int64_t b0, int64_t nb,
                [&](int64_t c0, int64_t c1) {
                  for (int64_t ci = c0; ci < c1; ++ci) {
                    const T* src = dxp + ci * padded_plane;
-                   for (int64_t b = 0; b < nb; ++b) {
-                     T* dst = dx + ((b0 + b) * g.in_channels + ci) * g.in_plane();
+                   T* first = dx + (b0 * g.in_channels + ci) * g.in_plane();
+                   const int64_t sample_stride = g.in_channels * g.in_plane();
+                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
                      for (int64_t h = 0; h < g.in_h; ++h) {
-                       const T* row = src + ((h + g.pad_h) * wp + g.pad_w) * nb + b;
-                       T* out = dst + h * g.in_w;
-                       for (int64_t w = 0; w < g.in_w; ++w) out[w] = row[w * nb];
+                       tb_to_samples(src + ((h + g.pad_h) * wp + g.pad_w) * nb + bb, g.in_w, nb, n,
+                                     T(0), first + bb * sample_stride + h * g.in_w, sample_stride);
                      }
-                   }
+                   });
                  }
                });
 }
@@ -239,24 +254,10 @@ void to_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
                  for (int64_t c = c0; c < c1; ++c) {
                    T* dst = out + c * plane * nb;
                    const T* first = in + (b0 * channels + c) * plane;
-                   // Samples in blocks of kTransposeBlock: each store writes adjacent values.
-                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
-                     const int64_t block = std::min(kTransposeBlock, nb - bb);
-                     const T* src = first + bb * sample_stride;
-                     T* col = dst + bb;
-                     if (block == kTransposeBlock) {
-                       for (int64_t j = 0; j < plane; ++j) {
-                         for (int64_t k = 0; k < kTransposeBlock; ++k) {
-                           col[j * nb + k] = src[k * sample_stride + j];
-                         }
-                       }
-                     } else {
-                       for (int64_t j = 0; j < plane; ++j) {
-                         for (int64_t k = 0; k < block; ++k)
-                           col[j * nb + k] = src[k * sample_stride + j];
-                       }
-                     }
-                   }
+                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
+                     samples_to_tb(first + bb * sample_stride, sample_stride, plane, nb, n,
+                                   dst + bb);
+                   });
                  }
                });
 }
@@ -272,25 +273,10 @@ void from_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plan
                    const T* src = in + c * plane * nb;
                    const T v = bias ? bias[c] : T(0);
                    T* first = out + (b0 * channels + c) * plane;
-                   // Samples in blocks of kTransposeBlock: each load reads adjacent values.
-                   for (int64_t bb = 0; bb < nb; bb += kTransposeBlock) {
-                     const int64_t block = std::min(kTransposeBlock, nb - bb);
-                     T* dst = first + bb * sample_stride;
-                     const T* col = src + bb;
-                     if (block == kTransposeBlock) {
-                       for (int64_t j = 0; j < plane; ++j) {
-                         for (int64_t k = 0; k < kTransposeBlock; ++k) {
-                           dst[k * sample_stride + j] = col[j * nb + k] + v;
-                         }
-                       }
-                     } else {
-                       for (int64_t j = 0; j < plane; ++j) {
-                         for (int64_t k = 0; k < block; ++k) {
-                           dst[k * sample_stride + j] = col[j * nb + k] + v;
-                         }
-                       }
-                     }
-                   }
+                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
+                     tb_to_samples(src + bb, plane, nb, n, v, first + bb * sample_stride,
+                                   sample_stride);
+                   });
                  }
                });
 }
