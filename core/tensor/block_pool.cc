@@ -74,7 +74,6 @@ class Depot {
         ++chain.count;
       }
       free_[c] = last->next;
-      free_count_[c] -= chain.count;
       last->next = nullptr;
       chain.tail = last;
       return chain;
@@ -107,14 +106,12 @@ class Depot {
     std::lock_guard<std::mutex> lock(mutex_);
     chain.tail->next = free_[c];
     free_[c] = chain.head;
-    free_count_[c] += chain.count;
   }
 
  private:
   std::mutex mutex_;
   std::vector<char*> slabs_;
   std::array<FreeBlock*, kClasses> free_{};
-  std::array<size_t, kClasses> free_count_{};
 };
 
 // This thread's free lists and their lengths: trivially destructible, so that they can still be
