@@ -43,10 +43,7 @@ Tensor ConditionalResidualBlock1D::forward(const Tensor& x, const Tensor& cond) 
   Tensor embed = cond_linear_->forward(mish(cond));  // [B, 2C] or [B, C]
   if (cond_predict_scale_) {
     // Diffusion Policy: reshape to [B, 2, C, 1]; index 0 is the scale, 1 the bias.
-    Tensor scale = reshape(slice(embed, 1, 0, out_channels_), {batch, out_channels_, 1});
-    Tensor bias =
-        reshape(slice(embed, 1, out_channels_, 2 * out_channels_), {batch, out_channels_, 1});
-    out = scale * out + bias;
+    out = film(out, embed);
   } else {
     out = out + reshape(embed, {batch, out_channels_, 1});
   }

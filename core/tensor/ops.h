@@ -22,6 +22,11 @@ EFFLOW_EXPORT Tensor div(const Tensor& a, const Tensor& b);
 EFFLOW_EXPORT Tensor add_scalar(const Tensor& a, double s);
 EFFLOW_EXPORT Tensor mul_scalar(const Tensor& a, double s);
 EFFLOW_EXPORT Tensor pow(const Tensor& a, double exponent);
+// Feature-wise linear modulation: x [B, C, ...] scaled and shifted per sample and channel by
+// embed [B, 2C], x * embed[:, :C] + embed[:, C:] broadcast over the trailing dimensions (Diffusion
+// Policy's conditioning). One pass forward and one backward, where mul + add took two of each
+// and two slices.
+EFFLOW_EXPORT Tensor film(const Tensor& x, const Tensor& embed);
 EFFLOW_EXPORT Tensor maximum(const Tensor& a, const Tensor& b);  // grad to the larger
 EFFLOW_EXPORT Tensor minimum(const Tensor& a, const Tensor& b);
 

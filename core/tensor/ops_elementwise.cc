@@ -85,6 +85,73 @@ Tensor div(const Tensor& a, const Tensor& b) {
   return out;
 }
 
+Tensor film(const Tensor& x, const Tensor& embed) {
+  const char* op = "film";
+  check_same_dtype(x, embed, op);
+  EFFLOW_CHECK(x.dim() >= 2 && embed.dim() == 2 && embed.size(0) == x.size(0) &&
+               embed.size(1) == 2 * x.size(1))
+      << op << ": expects x [B, C, ...] and embed [B, 2C], got " << shape_string(x.shape())
+      << " and " << shape_string(embed.shape());
+  const int64_t batch = x.size(0), channels = x.size(1);
+  const int64_t rows = batch * channels, run = rows == 0 ? 0 : x.numel() / rows;
+  const int64_t grain = std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(1, run));
+  // Row r = (b, c) of x has its scale at embed[b, c] and its shift at embed[b, C + c].
+  auto scale_at = [channels](int64_t r) { return (r / channels) * 2 * channels + r % channels; };
+  Tensor out = Tensor::empty(x.shape(), x.dtype());
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    const T* xp = x.data<T>();
+    const T* e = embed.data<T>();
+    T* y = out.data<T>();
+    parallel_for(rows, grain, [&](int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        const T s = e[scale_at(r)], t = e[scale_at(r) + channels];
+        const T* in = xp + r * run;
+        T* o = y + r * run;
+        for (int64_t j = 0; j < run; ++j) o[j] = in[j] * s + t;
+      }
+    });
+  });
+  if (needs_grad(x, embed)) {
+    record(
+        out, {x, embed},
+        [x, embed, channels, rows, run, grain, scale_at](const Tensor& g) -> Grads {
+          Tensor gx, ge;
+          if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
+          if (embed.requires_grad()) ge = Tensor::empty(embed.shape(), embed.dtype());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            const T* gp = g.data<T>();
+            const T* xp = x.data<T>();
+            const T* e = embed.data<T>();
+            T* gxp = gx.defined() ? gx.data<T>() : nullptr;
+            T* gep = ge.defined() ? ge.data<T>() : nullptr;
+            parallel_for(rows, grain, [&](int64_t r0, int64_t r1) {
+              for (int64_t r = r0; r < r1; ++r) {
+                const T* gr = gp + r * run;
+                if (gxp) {
+                  const T s = e[scale_at(r)];
+                  T* o = gxp + r * run;
+                  for (int64_t j = 0; j < run; ++j) o[j] = gr[j] * s;
+                }
+                if (gep) {
+                  const T* in = xp + r * run;
+                  T scale_grad = 0, shift_grad = 0;
+                  for (int64_t j = 0; j < run; ++j) {
+                    scale_grad += gr[j] * in[j];
+                    shift_grad += gr[j];
+                  }
+                  gep[scale_at(r)] = scale_grad;
+                  gep[scale_at(r) + channels] = shift_grad;
+                }
+              }
+            });
+          });
+          return {gx, ge};
+        },
+        op);
+  }
+  return out;
+}
+
 namespace {
 Tensor select_by(const Tensor& a, const Tensor& b, bool take_max, const char* op) {
   Tensor out = binary_map(

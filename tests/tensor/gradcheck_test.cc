@@ -61,6 +61,22 @@ TEST(GradCheck, MulBroadcast) {
   expect_gradients([](In x) { return mul(x[0], x[1]); }, {randn({2, 3, 4}, 7), randn({3, 1}, 8)});
   expect_gradients([](In x) { return mul(x[0], x[0]); }, {randn({5}, 9)});  // same input twice
 }
+TEST(GradCheck, Film) {
+  expect_gradients([](In x) { return film(x[0], x[1]); },
+                   {randn({2, 3, 4}, 60), randn({2, 6}, 61)});
+  expect_gradients([](In x) { return film(x[0], x[1]); },
+                   {randn({3, 2, 2, 3}, 62), randn({3, 4}, 63)});
+}
+// The fused op is mul + add of the embedding's two halves, broadcast over the positions.
+TEST(GradCheck, FilmEqualsScaleTimesXPlusShift) {
+  const Tensor x = randn({2, 3, 5}, 64), e = randn({2, 6}, 65);
+  const Tensor scale = reshape(slice(e, 1, 0, 3), {2, 3, 1});
+  const Tensor shift = reshape(slice(e, 1, 3, 6), {2, 3, 1});
+  const std::vector<double> fused = film(x, e).to_vector(), ref = (scale * x + shift).to_vector();
+  ASSERT_EQ(fused.size(), ref.size());
+  for (size_t i = 0; i < ref.size(); ++i) EXPECT_NEAR(fused[i], ref[i], 1e-12) << i;
+  EXPECT_THROW(film(x, randn({2, 5}, 66)), InternalError);
+}
 TEST(GradCheck, DivBroadcast) {
   expect_gradients([](In x) { return div(x[0], x[1]); },
                    {randn({2, 3}, 10), signed_away_from_zero({3}, 0.5, 2.0, 11)});
