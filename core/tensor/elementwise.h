@@ -102,16 +102,6 @@ Tensor binary_map(const Tensor& a, const Tensor& b, F f, const char* op) {
                      offb += idx[d] * sb[d];
                    }
                    for (int64_t o = begin; o < end; ++o) {
-                     if (o > begin) {
-                       for (int64_t d = outer_dims - 1; d >= 0; --d) {
-                         offa += sa[d];
-                         offb += sb[d];
-                         if (++idx[d] < shape[d]) break;
-                         offa -= shape[d] * sa[d];
-                         offb -= shape[d] * sb[d];
-                         idx[d] = 0;
-                       }
-                     }
                      const T* xa = x + offa;
                      const T* zb = z + offb;
                      T* yo = y + o * inner;
@@ -126,6 +116,14 @@ Tensor binary_map(const Tensor& a, const Tensor& b, F f, const char* op) {
                      } else {
                        const T v = f(xa[0], zb[0]);
                        for (int64_t i = 0; i < inner; ++i) yo[i] = v;
+                     }
+                     for (int64_t d = outer_dims - 1; d >= 0; --d) {  // on to row o + 1
+                       offa += sa[d];
+                       offb += sb[d];
+                       if (++idx[d] < shape[d]) break;
+                       offa -= shape[d] * sa[d];
+                       offb -= shape[d] * sb[d];
+                       idx[d] = 0;
                      }
                    }
                  });

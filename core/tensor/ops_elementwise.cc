@@ -104,7 +104,8 @@ Tensor film(const Tensor& x, const Tensor& embed) {
     T* y = out.data<T>();
     parallel_for(rows, grain, [&](int64_t r0, int64_t r1) {
       for (int64_t r = r0; r < r1; ++r) {
-        const T s = e[scale_at(r)], t = e[scale_at(r) + channels];
+        const int64_t at = scale_at(r);
+        const T s = e[at], t = e[at + channels];
         const T* in = xp + r * run;
         T* o = y + r * run;
         for (int64_t j = 0; j < run; ++j) o[j] = in[j] * s + t;
@@ -127,8 +128,9 @@ Tensor film(const Tensor& x, const Tensor& embed) {
             parallel_for(rows, grain, [&](int64_t r0, int64_t r1) {
               for (int64_t r = r0; r < r1; ++r) {
                 const T* gr = gp + r * run;
+                const int64_t at = scale_at(r);
                 if (gxp) {
-                  const T s = e[scale_at(r)];
+                  const T s = e[at];
                   T* o = gxp + r * run;
                   for (int64_t j = 0; j < run; ++j) o[j] = gr[j] * s;
                 }
@@ -139,8 +141,8 @@ Tensor film(const Tensor& x, const Tensor& embed) {
                     scale_grad += gr[j] * in[j];
                     shift_grad += gr[j];
                   }
-                  gep[scale_at(r)] = scale_grad;
-                  gep[scale_at(r) + channels] = shift_grad;
+                  gep[at] = scale_grad;
+                  gep[at + channels] = shift_grad;
                 }
               }
             });
