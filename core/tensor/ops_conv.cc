@@ -16,6 +16,7 @@
 #include <cstring>
 #include <type_traits>
 
+#include "efflow/tensor/direct_conv.h"
 #include "efflow/tensor/ops.h"
 #include "efflow/tensor/parallel_gemm.h"
 #include "efflow/tensor/tensor_impl.h"
@@ -307,6 +308,162 @@ void for_each_group(int64_t groups, F&& body) {
   }
 }
 
+// ---------------------------------------------------------------- the direct path
+// 1-D convolutions of stride 1 and one group, the UNet's, run on the kernels of direct_conv.h:
+// they read the padded TB layout of the whole batch directly, with no im2col matrix and no GEMM
+// packing. Their data gradient is a correlation too, of the output gradient padded by
+// dilation * (K - 1) - padding on each side with the weight transposed and its taps reversed,
+// which needs that padding to be >= 0 and the output to be the conv's full one (not a
+// conv_transpose1d's with output_padding). Everything else takes im2col below.
+bool runs_direct(const ConvGeometry& g) {
+  const int64_t reach = g.dil_w * (g.kernel_w - 1);
+  return g.in_h == 1 && g.kernel_h == 1 && g.out_h == 1 && g.pad_h == 0 && g.stride_w == 1 &&
+         g.groups == 1 && g.pad_w <= reach && g.out_w == g.in_w + 2 * g.pad_w - reach;
+}
+
+// Left (and right) padding of the output gradient for the direct data gradient.
+int64_t direct_grad_pad(const ConvGeometry& g) { return g.dil_w * (g.kernel_w - 1) - g.pad_w; }
+
+// A buffer of `size` elements with the kernels' read slack after it, zeroed.
+template <class T>
+Tensor with_slack(int64_t size) {
+  constexpr int64_t slack = detail::correlate_slack<T>();
+  Tensor t = Tensor::empty({size + slack}, dtype_of<T>());
+  std::fill(t.data<T>() + size, t.data<T>() + size + slack, T(0));
+  return t;
+}
+
+// The whole batch of x in padded TB layout, [Cin, (W + 2 pad) * B] (plus slack).
+template <class T>
+Tensor direct_padded_input(const ConvGeometry& g, const T* x) {
+  Tensor xp = with_slack<T>(g.in_channels * (g.in_w + 2 * g.pad_w) * g.batch);
+  to_padded_tb(g, x, 0, g.batch, xp.data<T>());
+  return xp;
+}
+
+// The output gradient in padded TB layout, [Cout, (Wo + 2 direct_grad_pad) * B] (plus slack),
+// from samples or from the unpadded TB layout.
+template <class T>
+Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout, bool gout_is_tb) {
+  const int64_t pad = direct_grad_pad(g), nb = g.batch;
+  const int64_t run = g.out_w * nb, row = run + 2 * pad * nb;
+  Tensor gp = with_slack<T>(g.out_channels * row);
+  if (gout_is_tb) {
+    T* d = gp.data<T>();
+    parallel_for(g.out_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, row)),
+                 [&](int64_t c0, int64_t c1) {
+                   for (int64_t c = c0; c < c1; ++c) {
+                     T* dst = d + c * row;
+                     std::fill(dst, dst + pad * nb, T(0));
+                     std::memcpy(dst + pad * nb, gout + c * run, run * sizeof(T));
+                     std::fill(dst + pad * nb + run, dst + row, T(0));
+                   }
+                 });
+  } else {
+    ConvGeometry og;
+    og.batch = nb;
+    og.in_channels = g.out_channels;
+    og.in_w = g.out_w;
+    og.pad_w = pad;
+    to_padded_tb(og, gout, 0, nb, gp.data<T>());
+  }
+  return gp;
+}
+
+// The weight [Cout, Cin, K] packed for correlate_taps: [Cin * K, rows] with rows = Cout padded.
+// `adjoint` packs it for the data gradient instead: [Cout * K, Cin padded], taps reversed.
+template <class T>
+Tensor direct_packed_weight(const ConvGeometry& g, const T* w, bool adjoint) {
+  const int64_t cin = g.in_channels, cout = g.out_channels, taps = g.kernel_w;
+  const int64_t rows = adjoint ? cin : cout, channels = adjoint ? cout : cin;
+  const int64_t w_row = detail::padded_weight_rows(rows);
+  Tensor packed = Tensor::zeros({channels * taps * w_row}, dtype_of<T>());
+  T* p = packed.data<T>();
+  for (int64_t co = 0; co < cout; ++co) {
+    for (int64_t ci = 0; ci < cin; ++ci) {
+      for (int64_t k = 0; k < taps; ++k) {
+        const T v = w[(co * cin + ci) * taps + k];
+        if (adjoint) {
+          p[(co * taps + taps - 1 - k) * w_row + ci] = v;
+        } else {
+          p[(ci * taps + k) * w_row + co] = v;
+        }
+      }
+    }
+  }
+  return packed;
+}
+
+// out = conv(x) + bias from the padded input xp (direct_padded_input).
+template <class T>
+void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bias, T* out) {
+  const int64_t nb = g.batch, columns = g.out_w * nb;
+  const Tensor packed = direct_packed_weight(g, w, false);
+  // One sample's TB layout is already the output's.
+  Tensor y_buffer;
+  T* y = out;
+  if (nb > 1) {
+    y_buffer = Tensor::empty({g.out_channels * columns}, dtype_of<T>());
+    y = y_buffer.data<T>();
+  }
+  detail::correlate_taps<T>(xp, (g.in_w + 2 * g.pad_w) * nb, g.in_channels, g.kernel_w,
+                            g.dil_w * nb, packed.data<T>(), g.out_channels, nb > 1 ? nullptr : bias,
+                            columns, y, columns);
+  if (nb > 1) from_tb(y, 0, nb, g.out_channels, g.out_w, bias, out);
+}
+
+// dx from the padded output gradient gp (direct_padded_output_grad).
+template <class T>
+void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
+  const int64_t nb = g.batch, columns = g.in_w * nb;
+  const Tensor packed = direct_packed_weight(g, w, true);
+  Tensor dx_buffer;
+  T* d = dx;
+  if (nb > 1) {
+    dx_buffer = Tensor::empty({g.in_channels * columns}, dtype_of<T>());
+    d = dx_buffer.data<T>();
+  }
+  detail::correlate_taps<T>(gp, (g.out_w + 2 * direct_grad_pad(g)) * nb, g.out_channels, g.kernel_w,
+                            g.dil_w * nb, packed.data<T>(), g.in_channels, nullptr, columns, d,
+                            columns);
+  if (nb > 1) from_tb<T>(d, 0, nb, g.in_channels, g.in_w, nullptr, dx);
+}
+
+// dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart.
+template <class T>
+void direct_weight_grad(const ConvGeometry& g, const T* xp, const T* gm, int64_t g_row, T* dw) {
+  const int64_t nb = g.batch;
+  detail::correlate_taps_weight_grad(gm, g_row, g.out_channels, xp, (g.in_w + 2 * g.pad_w) * nb,
+                                     g.in_channels, g.kernel_w, g.dil_w * nb, g.out_w * nb, dw,
+                                     false);
+}
+
+// The direct path's share of conv_col_products (its arguments, and `saved_col` is a padded input).
+template <class T>
+void direct_col_products(const ConvGeometry& g, const T* input, const T* saved_xp, const T* w,
+                         const T* bias, T* out, const T* gout, T* dw, Tensor* keep_xp,
+                         bool gout_is_tb) {
+  Tensor xp_buffer;
+  const T* xp = saved_xp;
+  if (!xp) {
+    xp_buffer = direct_padded_input(g, input);
+    xp = xp_buffer.data<T>();
+  }
+  if (out) direct_forward(g, xp, w, bias, out);
+  if (dw) {
+    const int64_t columns = g.out_w * g.batch;
+    Tensor g_buffer;
+    const T* gm = gout;
+    if (g.batch > 1 && !gout_is_tb) {
+      g_buffer = Tensor::empty({g.out_channels * columns}, dtype_of<T>());
+      to_tb(gout, 0, g.batch, g.out_channels, g.out_w, g_buffer.data<T>());
+      gm = g_buffer.data<T>();
+    }
+    direct_weight_grad(g, xp, gm, columns, dw);
+  }
+  if (keep_xp && !saved_xp) *keep_xp = xp_buffer;
+}
+
 // With col = im2col(input) per chunk (or `saved_col` when the whole batch was unfolded before):
 //   out = W col            when out is given ([B, Cout, Ho, Wo], bias added when given)
 //   dw (+)= G col^T        when dw is given, G = gout in channel-major layout
@@ -315,6 +472,10 @@ template <class T>
 void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col, const T* w,
                        const T* bias, T* out, const T* gout, T* dw, Tensor* keep_col,
                        bool gout_is_tb = false) {
+  if (runs_direct(g)) {
+    direct_col_products(g, input, saved_col, w, bias, out, gout, dw, keep_col, gout_is_tb);
+    return;
+  }
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
   const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);
@@ -370,6 +531,11 @@ void conv_col_products(const ConvGeometry& g, const T* input, const T* saved_col
 template <class T>
 void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx,
                     bool gout_is_tb = false) {
+  if (runs_direct(g)) {
+    const Tensor gp = direct_padded_output_grad(g, gout, gout_is_tb);
+    direct_data_grad(g, gp.data<T>(), w, dx);
+    return;
+  }
   const int64_t chunk = g.chunk(), plane = g.out_plane();
   const int64_t rows_g = g.col_rows_per_group(), cout_g = g.out_per_group();
   const int64_t padded_plane = (g.in_h + 2 * g.pad_h) * (g.in_w + 2 * g.pad_w);

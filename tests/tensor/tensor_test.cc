@@ -277,8 +277,85 @@ TEST(Convolution, BatchMatchesSingleSamples) {
   }
 }
 
+// The direct kernels of stride-1 conv1d (direct_conv.h) against the convolution's definition,
+// summed naively in double: forward, input, weight and bias gradients, in float and double, on
+// shapes whose columns (batch x length) and rows (channels) leave partial register tiles, with
+// padding from none to the most the direct path takes, dilation, and 1-tap kernels.
+TEST(Convolution, DirectKernelsMatchTheDefinition) {
+  struct Variant {
+    int64_t batch, cin, cout, length, taps, padding, dilation;
+  };
+  const int original = num_threads();
+  for (const DType dtype : {DType::kFloat32, DType::kFloat64}) {
+    for (const Variant& v : {Variant{1, 1, 1, 5, 1, 0, 1}, Variant{3, 5, 7, 13, 3, 1, 1},
+                             Variant{37, 16, 17, 16, 5, 2, 1}, Variant{2, 9, 9, 11, 3, 4, 2},
+                             Variant{5, 3, 33, 6, 5, 0, 1}, Variant{64, 32, 16, 8, 5, 4, 1}}) {
+      SCOPED_TRACE(std::to_string(v.batch) + "x" + std::to_string(v.cin) + "x" +
+                   std::to_string(v.length) + " -> " + std::to_string(v.cout) + ", K " +
+                   std::to_string(v.taps) + ", padding " + std::to_string(v.padding) +
+                   ", dilation " + std::to_string(v.dilation) + ", " + dtype_name(dtype));
+      Rng rng(11);
+      const Tensor x = Tensor::randn({v.batch, v.cin, v.length}, rng, dtype);
+      const Tensor w = Tensor::randn({v.cout, v.cin, v.taps}, rng, dtype);
+      const Tensor b = Tensor::randn({v.cout}, rng, dtype);
+      const int64_t out_len = v.length + 2 * v.padding - v.dilation * (v.taps - 1);
+      const Tensor r = Tensor::randn({v.batch, v.cout, out_len}, rng, dtype);
+      // The definition: y[n][o][t] = b[o] + sum_{c,k} w[o][c][k] x[n][c][t + k d - p].
+      const std::vector<double> xs = x.to_vector(), ws = w.to_vector(), bs = b.to_vector(),
+                                rs = r.to_vector();
+      std::vector<double> y(v.batch * v.cout * out_len), gx(xs.size(), 0.0), gw(ws.size(), 0.0),
+          gb(v.cout, 0.0);
+      for (int64_t n = 0; n < v.batch; ++n) {
+        for (int64_t o = 0; o < v.cout; ++o) {
+          for (int64_t t = 0; t < out_len; ++t) {
+            const int64_t yi = (n * v.cout + o) * out_len + t;
+            double acc = bs[o];
+            for (int64_t c = 0; c < v.cin; ++c) {
+              for (int64_t k = 0; k < v.taps; ++k) {
+                const int64_t s = t + k * v.dilation - v.padding;
+                if (s < 0 || s >= v.length) continue;
+                const int64_t xi = (n * v.cin + c) * v.length + s;
+                const int64_t wi = (o * v.cin + c) * v.taps + k;
+                acc += ws[wi] * xs[xi];
+                gx[xi] += ws[wi] * rs[yi];  // the loss is sum(y * r), so dL/dy = r
+                gw[wi] += xs[xi] * rs[yi];
+              }
+            }
+            y[yi] = acc;
+            gb[o] += rs[yi];
+          }
+        }
+      }
+      const double tol = dtype == DType::kFloat32 ? 2e-4 : 1e-11;
+      auto expect_near_all = [&](const std::vector<double>& got, const std::vector<double>& want,
+                                 const char* what) {
+        ASSERT_EQ(got.size(), want.size()) << what;
+        double scale = 1;
+        for (double e : want) scale = std::max(scale, std::abs(e));
+        double worst = 0;
+        for (size_t i = 0; i < got.size(); ++i) worst = std::max(worst, std::abs(got[i] - want[i]));
+        EXPECT_LT(worst, tol * scale) << what;
+      };
+      for (int threads : {1, 2}) {
+        set_num_threads(threads);
+        Tensor xl = x.detach().clone().set_requires_grad();
+        Tensor wl = w.detach().clone().set_requires_grad();
+        Tensor bl = b.detach().clone().set_requires_grad();
+        const Tensor out = conv1d(xl, wl, bl, {.padding = v.padding, .dilation = v.dilation});
+        sum(mul(out, r)).backward();
+        expect_near_all(out.detach().to_vector(), y, "output");
+        expect_near_all(xl.grad().to_vector(), gx, "input gradient");
+        expect_near_all(wl.grad().to_vector(), gw, "weight gradient");
+        expect_near_all(bl.grad().to_vector(), gb, "bias gradient");
+      }
+    }
+  }
+  set_num_threads(original);
+}
+
 // The kernels' results do not depend on the thread count, bit for bit (GEMMs by fixed row
-// blocks, GroupNorm's sums by blocks of the sizes alone).
+// blocks, the direct convolution kernels by fixed tiles, GroupNorm's sums by blocks of the sizes
+// alone).
 TEST(Convolution, ThreadCountDoesNotChangeResults) {
   Rng rng(8);
   const Tensor x = Tensor::randn({16, 64, 16}, rng);
@@ -287,11 +364,12 @@ TEST(Convolution, ThreadCountDoesNotChangeResults) {
   auto run = [&](int threads) {
     set_num_threads(threads);
     Tensor xl = x.detach().clone().set_requires_grad();
+    Tensor wl = w.detach().clone().set_requires_grad();
     Tensor gl = gamma.detach().clone().set_requires_grad();
-    Tensor y = group_norm(conv1d(xl, w, Tensor(), {.padding = 2}), 8, gl, Tensor());
+    Tensor y = group_norm(conv1d(xl, wl, Tensor(), {.padding = 2}), 8, gl, Tensor());
     sum(mul(y, y)).backward();
     return std::vector<std::vector<double>>{y.detach().to_vector(), xl.grad().to_vector(),
-                                            gl.grad().to_vector()};
+                                            wl.grad().to_vector(), gl.grad().to_vector()};
   };
   const int original = num_threads();
   const auto one = run(1);

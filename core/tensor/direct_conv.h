@@ -1,0 +1,215 @@
+// Register-blocked kernels for stride-1 1-D convolutions, read straight from the padded
+// batch-innermost ("TB") layout of ops_conv.cc: no im2col matrix and no GEMM packing.
+//
+// In TB layout a channel's padded row holds position p of sample b at p * nb + b, so the tap k
+// of every output column j = t * nb + b reads xp[c][j + k * dilation * nb]: one contiguous run
+// per (channel, tap). A GEMM on the unfolded matrix copies every input value K times into im2col
+// and once more into its packed panels; at the UNet's widths (16-64 channels) those copies cost
+// as much as the products (benchmarks/results/train_step.md). These kernels keep a tile of the
+// result in registers and read the runs directly instead.
+//
+// Vectors are GCC's generic vectors at the widest size the target has (AVX-512, AVX or SSE), so
+// the same source builds for any -march; the tile sizes follow the register count. Every
+// result element is summed in one fixed order whatever the thread count, so results do not
+// depend on it. Internal to core/tensor.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+
+#include "efflow/tensor/product_count.h"
+#include "efflow/tensor/threads.h"
+
+namespace efflow::detail {
+
+#if defined(__AVX512F__)
+inline constexpr int kSimdBytes = 64;
+inline constexpr int kSimdRegisters = 32;
+#elif defined(__AVX__)
+inline constexpr int kSimdBytes = 32;
+inline constexpr int kSimdRegisters = 16;
+#else
+inline constexpr int kSimdBytes = 16;
+inline constexpr int kSimdRegisters = 16;
+#endif
+
+template <class T>
+struct Simd {
+  typedef T Vec __attribute__((vector_size(kSimdBytes)));
+  static constexpr int kLanes = kSimdBytes / static_cast<int>(sizeof(T));
+  static Vec load(const T* p) {
+    Vec v;
+    std::memcpy(&v, p, sizeof(Vec));
+    return v;
+  }
+  static void store(T* p, Vec v) { std::memcpy(p, &v, sizeof(Vec)); }
+  static Vec splat(T x) { return Vec{} + x; }
+  static T sum(Vec v) {
+    T s = 0;
+    for (int i = 0; i < kLanes; ++i) s += v[i];
+    return s;
+  }
+};
+
+// The output tile of correlate_taps: kRows rows of weights times kVectors vectors of columns
+// (AVX-512: 8 x 3 vectors, 24 accumulators of 32 registers).
+inline constexpr int kTileRows = kSimdRegisters >= 32 ? 8 : 4;
+inline constexpr int kTileVectors = 3;
+
+// Elements a correlate_taps input must have readable past its last row's columns (the last tile
+// of columns reads a whole tile).
+template <class T>
+constexpr int64_t correlate_slack() {
+  return int64_t{kTileVectors} * Simd<T>::kLanes;
+}
+
+// Rows of packed weights: correlate_taps reads kTileRows of them at once.
+inline int64_t padded_weight_rows(int64_t rows) {
+  return (rows + kTileRows - 1) / kTileRows * kTileRows;
+}
+
+template <class T, int kRows>
+void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
+                    const T* w, int64_t w_row, int64_t j, int64_t columns, int64_t rows,
+                    const T* bias, T* y, int64_t y_row) {
+  using S = Simd<T>;
+  using Vec = typename S::Vec;
+  constexpr int kV = kTileVectors, kL = S::kLanes;
+  Vec acc[kRows][kV];
+  for (int i = 0; i < kRows; ++i)
+    for (int v = 0; v < kV; ++v) acc[i][v] = Vec{};
+  for (int64_t c = 0; c < channels; ++c) {
+    const T* xc = x + c * x_row + j;
+    const T* wc = w + c * taps * w_row;
+    for (int64_t k = 0; k < taps; ++k) {
+      const T* xk = xc + k * tap_stride;
+      const T* wk = wc + k * w_row;
+      Vec xv[kV];
+      for (int v = 0; v < kV; ++v) xv[v] = S::load(xk + v * kL);
+      for (int i = 0; i < kRows; ++i) {
+        const Vec b = S::splat(wk[i]);
+        for (int v = 0; v < kV; ++v) acc[i][v] += b * xv[v];
+      }
+    }
+  }
+  const int64_t live_rows = std::min<int64_t>(kRows, rows);
+  for (int64_t i = 0; i < live_rows; ++i) {
+    if (bias) {
+      const Vec b = S::splat(bias[i]);
+      for (int v = 0; v < kV; ++v) acc[i][v] += b;
+    }
+    T* yi = y + i * y_row + j;
+    if (columns >= kV * kL) {
+      for (int v = 0; v < kV; ++v) S::store(yi + v * kL, acc[i][v]);
+    } else {  // the last, partial tile of columns
+      T tail[kV * kL];
+      for (int v = 0; v < kV; ++v) S::store(tail + v * kL, acc[i][v]);
+      std::copy(tail, tail + columns, yi);
+    }
+  }
+}
+
+// y[m][j] = bias[m] + sum over c < channels, k < taps of w[(c * taps + k) * w_row + m] *
+// x[c * x_row + k * tap_stride + j], for m < rows and j < columns; y is [rows, y_row]. The
+// weights are packed [channels * taps, w_row] with w_row = padded_weight_rows(rows), zero past
+// `rows`; x must have correlate_slack<T>() readable elements after x[(channels - 1) * x_row +
+// (taps - 1) * tap_stride + columns - 1]. bias may be null.
+template <class T>
+void correlate_taps(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
+                    const T* w, int64_t rows, const T* bias, int64_t columns, T* y, int64_t y_row) {
+  const int64_t w_row = padded_weight_rows(rows);
+  const int64_t tile = kTileVectors * Simd<T>::kLanes;
+  const int64_t tiles = (columns + tile - 1) / tile;
+  count_multiply_adds(rows * channels * taps * columns);
+  const int64_t work_per_tile = w_row * channels * taps * tile;
+  parallel_for(tiles,
+               std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_tile)),
+               [&](int64_t t0, int64_t t1) {
+                 for (int64_t t = t0; t < t1; ++t) {
+                   const int64_t j = t * tile, live = std::min(tile, columns - j);
+                   for (int64_t m = 0; m < rows; m += kTileRows) {
+                     correlate_tile<T, kTileRows>(x, x_row, channels, taps, tap_stride, w + m,
+                                                  w_row, j, live, rows - m,
+                                                  bias ? bias + m : nullptr, y + m * y_row, y_row);
+                   }
+                 }
+               });
+}
+
+// The weight-gradient tile: kG rows of the output gradient against kX (channel, tap) rows of the
+// input, summed over the columns in vectors.
+inline constexpr int kGradRows = kSimdRegisters >= 32 ? 4 : 2;
+inline constexpr int kGradTaps = 6;
+
+template <class T, int kG, int kX>
+void tap_gradient_tile(const T* g, int64_t g_row, const T* const* xr, int64_t columns, int64_t rows,
+                       int64_t xrows, T* dw, int64_t dw_row, bool accumulate) {
+  using S = Simd<T>;
+  using Vec = typename S::Vec;
+  constexpr int kL = S::kLanes;
+  Vec acc[kG][kX];
+  for (int i = 0; i < kG; ++i)
+    for (int r = 0; r < kX; ++r) acc[i][r] = Vec{};
+  const int64_t body = columns / kL * kL;
+  for (int64_t j = 0; j < body; j += kL) {
+    Vec gv[kG];
+    for (int i = 0; i < kG; ++i) gv[i] = S::load(g + i * g_row + j);
+    for (int r = 0; r < kX; ++r) {
+      const Vec xv = S::load(xr[r] + j);
+      for (int i = 0; i < kG; ++i) acc[i][r] += gv[i] * xv;
+    }
+  }
+  for (int64_t i = 0; i < std::min<int64_t>(kG, rows); ++i) {
+    for (int64_t r = 0; r < std::min<int64_t>(kX, xrows); ++r) {
+      T s = S::sum(acc[i][r]);
+      for (int64_t j = body; j < columns; ++j) s += g[i * g_row + j] * xr[r][j];
+      T& d = dw[i * dw_row + r];
+      d = accumulate ? d + s : s;
+    }
+  }
+}
+
+// dw[m][c * taps + k] (+)= sum over j < columns of g[m * g_row + j] * x[c * x_row + k *
+// tap_stride + j], for m < rows: the weight gradient of correlate_taps, in the layout of a
+// [rows, channels, taps] weight.
+template <class T>
+void correlate_taps_weight_grad(const T* g, int64_t g_row, int64_t rows, const T* x, int64_t x_row,
+                                int64_t channels, int64_t taps, int64_t tap_stride, int64_t columns,
+                                T* dw, bool accumulate) {
+  const int64_t depth = channels * taps;
+  const int64_t row_blocks = (rows + kGradRows - 1) / kGradRows;
+  const int64_t depth_blocks = (depth + kGradTaps - 1) / kGradTaps;
+  count_multiply_adds(rows * depth * columns);
+  const int64_t work_per_block = kGradRows * kGradTaps * columns;
+  parallel_for(row_blocks * depth_blocks,
+               std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_block)),
+               [&](int64_t b0, int64_t b1) {
+                 for (int64_t blk = b0; blk < b1; ++blk) {
+                   const int64_t m = blk / depth_blocks * kGradRows;
+                   const int64_t r0 = blk % depth_blocks * kGradTaps;
+                   const int64_t live_rows = std::min<int64_t>(kGradRows, rows - m);
+                   const int64_t live_depth = std::min<int64_t>(kGradTaps, depth - r0);
+                   // Rows past the end repeat the last one: read, never written.
+                   const T* xr[kGradTaps];
+                   for (int64_t r = 0; r < kGradTaps; ++r) {
+                     const int64_t rr = r0 + std::min(r, live_depth - 1);
+                     xr[r] = x + rr / taps * x_row + rr % taps * tap_stride;
+                   }
+                   if (live_rows == kGradRows) {
+                     tap_gradient_tile<T, kGradRows, kGradTaps>(
+                         g + m * g_row, g_row, xr, columns, live_rows, live_depth,
+                         dw + m * depth + r0, depth, accumulate);
+                   } else {
+                     // Fewer rows left than a tile: one row at a time.
+                     for (int64_t i = 0; i < live_rows; ++i) {
+                       tap_gradient_tile<T, 1, kGradTaps>(g + (m + i) * g_row, g_row, xr, columns,
+                                                          1, live_depth, dw + (m + i) * depth + r0,
+                                                          depth, accumulate);
+                     }
+                   }
+                 }
+               });
+}
+
+}  // namespace efflow::detail
