@@ -52,8 +52,8 @@ struct Simd {
   }
 };
 
-// The output tile of correlate_taps: kRows rows of weights times kVectors vectors of columns
-// (AVX-512: 8 x 3 vectors, 24 accumulators of 32 registers).
+// The output tile of correlate_taps: kTileRows rows of weights times kTileVectors vectors of
+// columns (AVX-512: 8 x 3 vectors, 24 accumulators of 32 registers).
 inline constexpr int kTileRows = kSimdRegisters >= 32 ? 8 : 4;
 inline constexpr int kTileVectors = 3;
 
@@ -64,31 +64,39 @@ constexpr int64_t correlate_slack() {
   return int64_t{kTileVectors} * Simd<T>::kLanes;
 }
 
-// Rows of packed weights: correlate_taps reads kTileRows of them at once.
-inline int64_t padded_weight_rows(int64_t rows) {
-  return (rows + kTileRows - 1) / kTileRows * kTileRows;
-}
+// Where correlate_taps finds weight (row m, channel c, tap k): at
+// at + m * row + c * channel + k * tap. A [Cout, Cin, K] convolution weight is read in place
+// either way round: by output channel (row = Cin K, channel = K, tap = 1) or, for the data
+// gradient, transposed with its taps reversed (row = K, channel = Cin K, tap = -1, `at` on the
+// last tap).
+template <class T>
+struct TapWeights {
+  const T* at;
+  int64_t row, channel, tap;
+};
 
 template <class T, int kRows>
 void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
-                    const T* w, int64_t w_row, int64_t j, int64_t columns, int64_t rows,
-                    const T* bias, T* y, int64_t y_row) {
+                    const TapWeights<T>& w, int64_t j, int64_t columns, int64_t rows, const T* bias,
+                    T* y, int64_t y_row) {
   using S = Simd<T>;
   using Vec = typename S::Vec;
   constexpr int kV = kTileVectors, kL = S::kLanes;
+  // Rows past the last repeat it: computed, never stored.
+  const T* wr[kRows];
+  for (int i = 0; i < kRows; ++i) wr[i] = w.at + std::min<int64_t>(i, rows - 1) * w.row;
   Vec acc[kRows][kV];
   for (int i = 0; i < kRows; ++i)
     for (int v = 0; v < kV; ++v) acc[i][v] = Vec{};
   for (int64_t c = 0; c < channels; ++c) {
     const T* xc = x + c * x_row + j;
-    const T* wc = w + c * taps * w_row;
     for (int64_t k = 0; k < taps; ++k) {
       const T* xk = xc + k * tap_stride;
-      const T* wk = wc + k * w_row;
+      const int64_t at = c * w.channel + k * w.tap;
       Vec xv[kV];
       for (int v = 0; v < kV; ++v) xv[v] = S::load(xk + v * kL);
       for (int i = 0; i < kRows; ++i) {
-        const Vec b = S::splat(wk[i]);
+        const Vec b = S::splat(wr[i][at]);
         for (int v = 0; v < kV; ++v) acc[i][v] += b * xv[v];
       }
     }
@@ -110,31 +118,31 @@ void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
   }
 }
 
-// y[m][j] = bias[m] + sum over c < channels, k < taps of w[(c * taps + k) * w_row + m] *
-// x[c * x_row + k * tap_stride + j], for m < rows and j < columns; y is [rows, y_row]. The
-// weights are packed [channels * taps, w_row] with w_row = padded_weight_rows(rows), zero past
-// `rows`; x must have correlate_slack<T>() readable elements after x[(channels - 1) * x_row +
-// (taps - 1) * tap_stride + columns - 1]. bias may be null.
+// y[m][j] = bias[m] + sum over c < channels, k < taps of weight(m, c, k) *
+// x[c * x_row + k * tap_stride + j], for m < rows and j < columns; y is [rows, y_row]. x must
+// have correlate_slack<T>() readable elements after x[(channels - 1) * x_row + (taps - 1) *
+// tap_stride + columns - 1]. bias may be null.
 template <class T>
 void correlate_taps(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
-                    const T* w, int64_t rows, const T* bias, int64_t columns, T* y, int64_t y_row) {
-  const int64_t w_row = padded_weight_rows(rows);
+                    const TapWeights<T>& w, int64_t rows, const T* bias, int64_t columns, T* y,
+                    int64_t y_row) {
   const int64_t tile = kTileVectors * Simd<T>::kLanes;
   const int64_t tiles = (columns + tile - 1) / tile;
   count_multiply_adds(rows * channels * taps * columns);
-  const int64_t work_per_tile = w_row * channels * taps * tile;
-  parallel_for(tiles,
-               std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_tile)),
-               [&](int64_t t0, int64_t t1) {
-                 for (int64_t t = t0; t < t1; ++t) {
-                   const int64_t j = t * tile, live = std::min(tile, columns - j);
-                   for (int64_t m = 0; m < rows; m += kTileRows) {
-                     correlate_tile<T, kTileRows>(x, x_row, channels, taps, tap_stride, w + m,
-                                                  w_row, j, live, rows - m,
-                                                  bias ? bias + m : nullptr, y + m * y_row, y_row);
-                   }
-                 }
-               });
+  const int64_t work_per_tile = rows * channels * taps * tile;
+  parallel_for(
+      tiles, std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_tile)),
+      [&](int64_t t0, int64_t t1) {
+        for (int64_t t = t0; t < t1; ++t) {
+          const int64_t j = t * tile, live = std::min(tile, columns - j);
+          for (int64_t m = 0; m < rows; m += kTileRows) {
+            TapWeights<T> wm = w;
+            wm.at += m * w.row;
+            correlate_tile<T, kTileRows>(x, x_row, channels, taps, tap_stride, wm, j, live,
+                                         rows - m, bias ? bias + m : nullptr, y + m * y_row, y_row);
+          }
+        }
+      });
 }
 
 // The weight-gradient tile: kG rows of the output gradient against kX (channel, tap) rows of the

@@ -370,35 +370,19 @@ Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout, bool gout
   return gp;
 }
 
-// The weight [Cout, Cin, K] packed for correlate_taps: [Cin * K, rows] with rows = Cout padded.
-// `adjoint` packs it for the data gradient instead: [Cout * K, Cin padded], taps reversed.
+// The weight [Cout, Cin, K] as correlate_taps reads it: by output channel, or (`adjoint`, for the
+// data gradient) by input channel with the taps reversed.
 template <class T>
-Tensor direct_packed_weight(const ConvGeometry& g, const T* w, bool adjoint) {
-  const int64_t cin = g.in_channels, cout = g.out_channels, taps = g.kernel_w;
-  const int64_t rows = adjoint ? cin : cout, channels = adjoint ? cout : cin;
-  const int64_t w_row = detail::padded_weight_rows(rows);
-  Tensor packed = Tensor::zeros({channels * taps * w_row}, dtype_of<T>());
-  T* p = packed.data<T>();
-  for (int64_t co = 0; co < cout; ++co) {
-    for (int64_t ci = 0; ci < cin; ++ci) {
-      for (int64_t k = 0; k < taps; ++k) {
-        const T v = w[(co * cin + ci) * taps + k];
-        if (adjoint) {
-          p[(co * taps + taps - 1 - k) * w_row + ci] = v;
-        } else {
-          p[(ci * taps + k) * w_row + co] = v;
-        }
-      }
-    }
-  }
-  return packed;
+detail::TapWeights<T> direct_weights(const ConvGeometry& g, const T* w, bool adjoint) {
+  const int64_t cin = g.in_channels, taps = g.kernel_w;
+  if (adjoint) return {w + taps - 1, taps, cin * taps, -1};
+  return {w, cin * taps, taps, 1};
 }
 
 // out = conv(x) + bias from the padded input xp (direct_padded_input).
 template <class T>
 void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bias, T* out) {
   const int64_t nb = g.batch, columns = g.out_w * nb;
-  const Tensor packed = direct_packed_weight(g, w, false);
   // One sample's TB layout is already the output's.
   Tensor y_buffer;
   T* y = out;
@@ -407,8 +391,8 @@ void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bia
     y = y_buffer.data<T>();
   }
   detail::correlate_taps<T>(xp, (g.in_w + 2 * g.pad_w) * nb, g.in_channels, g.kernel_w,
-                            g.dil_w * nb, packed.data<T>(), g.out_channels, nb > 1 ? nullptr : bias,
-                            columns, y, columns);
+                            g.dil_w * nb, direct_weights(g, w, false), g.out_channels,
+                            nb > 1 ? nullptr : bias, columns, y, columns);
   if (nb > 1) from_tb(y, 0, nb, g.out_channels, g.out_w, bias, out);
 }
 
@@ -416,7 +400,6 @@ void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bia
 template <class T>
 void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
   const int64_t nb = g.batch, columns = g.in_w * nb;
-  const Tensor packed = direct_packed_weight(g, w, true);
   Tensor dx_buffer;
   T* d = dx;
   if (nb > 1) {
@@ -424,8 +407,8 @@ void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
     d = dx_buffer.data<T>();
   }
   detail::correlate_taps<T>(gp, (g.out_w + 2 * direct_grad_pad(g)) * nb, g.out_channels, g.kernel_w,
-                            g.dil_w * nb, packed.data<T>(), g.in_channels, nullptr, columns, d,
-                            columns);
+                            g.dil_w * nb, direct_weights(g, w, true), g.in_channels, nullptr,
+                            columns, d, columns);
   if (nb > 1) from_tb<T>(d, 0, nb, g.in_channels, g.in_w, nullptr, dx);
 }
 
