@@ -1,7 +1,7 @@
 // Micro-benchmarks of the tensor kernels that dominate the ConditionalUnet1D training step
 // (conv1d k=5 and k=3 stride 2, conv_transpose1d k=4 stride 2, group_norm) at the UNet's shapes
-// (batch 64, down_dims 64,128,256, horizon 16). Threads: EFFLOW_NUM_THREADS (default 2 here,
-// the setting the UNet benchmark compares at).
+// (batch 64, down_dims 64,128,256, horizon 16, and the main job's per-slice widths 16, 32, 64).
+// Threads: EFFLOW_NUM_THREADS (default 2 here, the setting the UNet benchmark compares at).
 //   ./ops_bench --benchmark_filter=Conv1d
 #include <benchmark/benchmark.h>
 
@@ -120,6 +120,15 @@ void GroupNormForwardBackward(benchmark::State& state) {
 }
 
 void unet_conv_shapes(benchmark::internal::Benchmark* bench) {
+  // The main job's C8 UNet (per-slice widths 16, 32, 64): a train step's forward is 512 windows
+  // (64 samples x 8 group slices), a decision's 40 (5 candidates x 8).
+  for (auto [b, cin, cout, t] : std::initializer_list<std::array<int64_t, 4>>{{512, 16, 16, 16},
+                                                                              {512, 32, 32, 8},
+                                                                              {512, 64, 64, 4},
+                                                                              {40, 16, 16, 16},
+                                                                              {40, 64, 64, 4}}) {
+    bench->Args({b, cin, cout, t, 5, 1});
+  }
   for (auto [cin, cout, t, k, s] :
        std::initializer_list<std::array<int64_t, 5>>{{64, 64, 16, 5, 1},
                                                      {128, 128, 8, 5, 1},

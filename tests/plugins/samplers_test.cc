@@ -18,7 +18,7 @@ namespace {
 
 using Given = std::map<std::string, ParamValue>;
 
-constexpr int64_t kB = 2, kT = 3, kA = 2, kN = kB * kT * kA;
+constexpr int64_t kB = 2, kT = 3, kA = 2;
 
 // u = a x + b t (+ c r when r is given), elementwise, whatever the dtype; records the times of
 // every evaluation (and checks they are one value per batch).
