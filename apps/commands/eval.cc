@@ -3,7 +3,7 @@
 // copy of the latest).
 //   toy tasks:       --nfe 1,2,5,10 --samples N --projections P --raw-weights
 //   simulated tasks: --checkpoint best|final|latest --episodes N --nfe 1,3,5 --seed S
-//                    --workers N --video DIR --video-size PIXELS
+//                    --workers N --video DIR --videos N --video-size PIXELS
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -29,6 +29,7 @@ struct EvalArgs {
   int workers = 0;
   std::string video_dir;
   int video_size = 0;
+  int videos = 0;
   std::string sampler;
   // The flags that apply to one kind of run only, with the kind: given for the other kind
   // they are refused, not ignored.
@@ -73,6 +74,10 @@ void run_eval(const EvalArgs& args) {
     if (args.video_size > 0) {
       if (args.video_dir.empty()) throw UserError("--video-size: given without --video DIR");
       o.video_size = args.video_size;
+    }
+    if (args.videos > 0) {
+      if (args.video_dir.empty()) throw UserError("--videos: given without --video DIR");
+      o.videos = args.videos;
     }
     // SIGINT and SIGTERM stop the episodes: nothing is written (the videos are published only
     // when complete) and the exit status is 130, as train's and collect's.
@@ -139,7 +144,11 @@ void setup_eval(CLI::App& parent) {
                       "(<nfe>_episode<k>_<success|failure>.mp4)"),
       add_int_option(cmd, "--video-size", args->video_size,
                      "Simulated: pixels per camera view in the videos (default 160)", 1,
-                     kMaxImageSize)};
+                     kMaxImageSize),
+      add_int_option(cmd, "--videos", args->videos,
+                     "Simulated: how many of the first episodes of every NFE get a video "
+                     "(default 3)",
+                     1, kMaxEpisodes)};
   cmd->callback([args] { run_eval(*args); });
 }
 

@@ -26,7 +26,7 @@
 
 extern "C" {
 
-#define EFFLOW_PLUGIN_ABI_VERSION 5u
+#define EFFLOW_PLUGIN_ABI_VERSION 6u  // 6: Task::goal_errors
 #define EFFLOW_PLUGIN_ENTRY_SYMBOL "efflow_plugin_descriptor"
 
 struct EfflowPluginEntry;  // C++ payload, see below; opaque to the C part

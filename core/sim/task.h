@@ -12,6 +12,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "efflow/base/error.h"
@@ -56,6 +57,10 @@ class EFFLOW_EXPORT Task {
   virtual void step(std::span<const double> action) = 0;
   virtual bool success() const = 0;
   virtual double reward() const { return success() ? 1.0 : 0.0; }
+  // How far the scene is from the task's goal, by named measure with its unit in the name
+  // (push_t: "position_mm", "heading_deg"). Evaluations record them per episode at its end and
+  // where its reward was best, so that a failed episode says how it failed. Empty: none.
+  virtual std::vector<std::pair<std::string, double>> goal_errors() const { return {}; }
   virtual int horizon() const = 0;  // maximum control steps per episode
   virtual int action_dim() const = 0;
   virtual double control_hz() const = 0;

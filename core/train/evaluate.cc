@@ -684,11 +684,21 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
   nlohmann::json per_nfe = nlohmann::json::array();
   for (const RolloutResult& r : results) {
     nlohmann::json episodes = nlohmann::json::array();
+    auto errors = [](const std::vector<std::pair<std::string, double>>& named) {
+      nlohmann::json j = nlohmann::json::object();
+      for (const auto& [name, value] : named) j[name] = value;
+      return j;
+    };
     for (const EpisodeOutcome& o : r.episodes) {
-      episodes.push_back({{"seed", o.seed},
-                          {"success", o.success},
-                          {"steps", o.steps},
-                          {"best_reward", o.best_reward}});
+      nlohmann::json episode = {{"seed", o.seed},
+                                {"success", o.success},
+                                {"steps", o.steps},
+                                {"best_reward", o.best_reward}};
+      if (!o.final_errors.empty()) {
+        episode["final_errors"] = errors(o.final_errors);
+        episode["best_errors"] = errors(o.best_errors);
+      }
+      episodes.push_back(std::move(episode));
     }
     per_nfe.push_back({{"nfe", r.nfe},
                        {"sampler", r.sampler.empty() ? e.sampler_name : r.sampler},

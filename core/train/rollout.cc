@@ -120,13 +120,18 @@ std::vector<RolloutResult> run_rollouts(const Policy& policy,
         task.step(action);
         ++steps;
         success = task.success();
-        best_reward = std::max(best_reward, task.reward());
+        const double reward = task.reward();
+        if (steps == 1 || reward > best_reward) {
+          best_reward = reward;
+          outcome.best_errors = task.goal_errors();
+        }
         observation = task.observe(with_images);
         if (options.on_step) options.on_step(k, task, success || steps >= max_steps);
       }
       outcome.success = success;
       outcome.steps = steps;
       outcome.best_reward = best_reward;
+      outcome.final_errors = task.goal_errors();
       if (options.on_episode) {
         std::lock_guard<std::mutex> lock(progress_mutex);
         ++finished;

@@ -65,6 +65,9 @@ struct EpisodeOutcome {
   // The highest task reward after any step of the episode (Task::reward: push_t's is
   // clip(coverage / 0.95), a binary task's is its success).
   double best_reward = 0;
+  // Task::goal_errors after the episode's last step, and after the first step that reached
+  // best_reward (empty for tasks without them).
+  std::vector<std::pair<std::string, double>> final_errors, best_errors;
 };
 
 struct RolloutResult {

@@ -9,6 +9,7 @@
 #include "efflow/sim/staged_expert.h"
 #include "plugins/tasks/push_t/push_t_expert.h"
 #include "plugins/tasks/push_t/push_t_task.h"
+#include "task_test_util.h"
 
 namespace efflow::tasks {
 namespace {
@@ -46,6 +47,32 @@ TEST(PushT, CoverageIsTheAreaFractionOfTheGoalCovered) {
   EXPECT_LE(task.coverage(), 0.5);
   EXPECT_NEAR(task.reward(), std::clamp(task.coverage() / 0.95, 0.0, 1.0), 1e-12);
   EXPECT_FALSE(task.success());
+}
+
+// goal_errors is the block's planar distance from the goal pose: at a reset, against the poses
+// themselves, and at the expert's success, within what 95% coverage allows (a slide of d along
+// the bar alone uncovers 0.12 d / 0.0063 of the T, so 5% is at most 2.6 mm of pure slide).
+TEST(PushT, GoalErrorsAreTheBlocksDistanceFromTheGoal) {
+  PushTTask task;
+  for (uint64_t seed : {1, 2, 3}) {
+    task.reset(seed, "D1", 0.0);
+    const sim::Pose2 block = task.block_pose(), goal = task.goal_pose();
+    const auto errors = task.goal_errors();
+    ASSERT_EQ(errors.size(), 2u);
+    EXPECT_EQ(errors[0].first, "position_mm");
+    EXPECT_NEAR(errors[0].second, 1000 * (block.position - goal.position).norm(), 1e-9);
+    EXPECT_EQ(errors[1].first, "heading_deg");
+    double turn = std::fmod(std::abs(block.yaw - goal.yaw), 2 * M_PI);
+    turn = std::min(turn, 2 * M_PI - turn);
+    EXPECT_NEAR(errors[1].second, turn * 180 / M_PI, 1e-9);
+    EXPECT_GE(errors[1].second, 0.0);
+    EXPECT_LE(errors[1].second, 180.0);
+
+    ASSERT_TRUE(sim::testing::run_expert(task, seed, "D1").success) << seed;
+    const auto done = task.goal_errors();
+    EXPECT_LT(done[0].second, 10.0) << seed;
+    EXPECT_LT(done[1].second, 5.0) << seed;
+  }
 }
 
 TEST(PushT, KeypointsAreTheOutlineCornersAndTheCentreOfMass) {

@@ -399,9 +399,22 @@ TEST(Eval, VideosOfEveryNfeNamedByOutcomeAndOneRecordPerEvaluation) {
       << slurp(log);
   EXPECT_TRUE(fs::exists(run / "evals/final_nfe1-2_ep2.json"));
   EXPECT_EQ(slurp(run / "eval.json"), slurp(run / "evals/final_nfe1_ep1.json"));
-  // --video-size without --video is refused, not ignored.
+  // --video-size and --videos without --video are refused, not ignored.
   EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--video-size", "48"}, log)), 2);
   expect_one_line_error(log, {"--video-size", "--video"});
+  EXPECT_EQ(wait_for(spawn({"eval", run.string(), "--videos", "1"}, log)), 2);
+  expect_one_line_error(log, {"--videos", "--video"});
+  // --videos 1: of two episodes, only the first is filmed.
+  const fs::path one = run / "one_video";
+  ASSERT_EQ(wait_for(spawn({"eval", run.string(), "--episodes", "2", "--nfe", "1", "--video",
+                            one.string(), "--videos", "1", "--video-size", "32"},
+                           log)),
+            0)
+      << slurp(log);
+  std::vector<std::string> filmed;
+  for (const auto& e : fs::directory_iterator(one)) filmed.push_back(e.path().filename());
+  ASSERT_EQ(filmed.size(), 1u);
+  EXPECT_EQ(filmed[0].rfind("nfe1_episode0_", 0), 0u) << filmed[0];
   fs::remove_all(run);
   fs::remove(data);
 }

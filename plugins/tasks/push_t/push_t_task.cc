@@ -1,6 +1,7 @@
 #include "push_t_task.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "efflow/sim/panda.h"
 #include "push_t_expert.h"
@@ -94,6 +95,14 @@ double PushTTask::coverage() const {
 bool PushTTask::success() const { return coverage() > kSuccessCoverage; }
 
 double PushTTask::reward() const { return std::clamp(coverage() / kSuccessCoverage, 0.0, 1.0); }
+
+std::vector<std::pair<std::string, double>> PushTTask::goal_errors() const {
+  const sim::Pose2 block = block_pose(), goal = goal_pose();
+  // The T has no rotational symmetry: the heading error is the plain angle between the two.
+  const double heading = std::abs(std::remainder(block.yaw - goal.yaw, 2 * M_PI));
+  return {{"position_mm", 1000.0 * (block.position - goal.position).norm()},
+          {"heading_deg", heading * 180.0 / M_PI}};
+}
 
 Eigen::Vector3d PushTTask::pusher_tip() const {
   const Eigen::Isometry3d tcp = tcp_pose();

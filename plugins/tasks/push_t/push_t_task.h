@@ -40,6 +40,8 @@ class PushTTask : public sim::TabletopTask {
   PushTTask();
   bool success() const override;
   double reward() const override;
+  // The block's distance from the goal pose: position (mm) and heading (degrees, 0..180).
+  std::vector<std::pair<std::string, double>> goal_errors() const override;
   ObservationDict observe(bool with_images) const override;
   std::map<std::string, ObservationSymmetry> observation_symmetry() const override;
   std::unique_ptr<Expert> make_expert(uint64_t seed) const override;
