@@ -524,6 +524,35 @@ void direct_col_products(const ConvGeometry& g, const T* input, const T* saved_x
   if (keep_xp && !saved_xp) *keep_xp = xp_buffer;
 }
 
+// The backward of a direct-path convolution: the output gradient is laid out once, padded, and
+// both products and the bias gradient read it (the weight gradient and the bias its interior).
+// `xp` is the padded input the forward kept, or undefined.
+template <class T>
+void direct_backward(const ConvGeometry& g, const Tensor& x, const Tensor& weight,
+                     const Tensor& bias, const Tensor& xp, const Tensor& gout, Tensor& gx,
+                     Tensor& gw, Tensor& gb) {
+  const Tensor gp = direct_padded_output_grad(g, gout.data<T>(), false);
+  const int64_t row = (g.out_w + 2 * direct_grad_pad(g)) * g.batch;
+  const T* interior = gp.data<T>() + direct_grad_pad(g) * g.batch;
+  if (x.requires_grad()) {
+    gx = Tensor::empty(x.shape(), x.dtype());
+    direct_data_grad(g, gp.data<T>(), weight.data<T>(), gx.data<T>());
+  }
+  if (weight.requires_grad()) {
+    gw = Tensor::empty(weight.shape(), weight.dtype());
+    const Tensor input = xp.defined() ? xp : direct_padded_input(g, x.data<T>());
+    direct_weight_grad(g, input.data<T>(), interior, row, gw.data<T>());
+  }
+  if (bias.defined() && bias.requires_grad()) {
+    gb = Tensor::empty(bias.shape(), bias.dtype());
+    using Rows = Eigen::Map<const RowMatrix<T>, 0, Eigen::OuterStride<>>;
+    Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>>(gb.data<T>(), g.out_channels) =
+        Rows(interior, g.out_channels, g.out_w * g.batch, Eigen::OuterStride<>(row))
+            .rowwise()
+            .sum();
+  }
+}
+
 // With col = im2col(input) per chunk (or `saved_col` when the whole batch was unfolded before):
 //   out = W col            when out is given ([B, Cout, Ho, Wo], bias added when given)
 //   dw (+)= G col^T        when dw is given, G = gout in channel-major layout
@@ -671,6 +700,10 @@ Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, co
         [x, weight, bias, g, col](const Tensor& gout) {
           Tensor gx, gw, gb;
           dispatch_dtype(gout.dtype(), [&]<class T>() {
+            if (runs_direct(g)) {
+              direct_backward<T>(g, x, weight, bias, col, gout, gx, gw, gb);
+              return;
+            }
             // Both products read gout in TB layout: transpose it once when the batch is one
             // chunk.
             const T* gm = gout.data<T>();
