@@ -129,6 +129,9 @@ void unet_conv_shapes(benchmark::internal::Benchmark* bench) {
                                                                               {40, 64, 64, 4}}) {
     bench->Args({b, cin, cout, t, 5, 1});
   }
+  // Its down-sampling convolutions.
+  bench->Args({512, 16, 16, 16, 3, 2});
+  bench->Args({512, 32, 32, 8, 3, 2});
   for (auto [cin, cout, t, k, s] :
        std::initializer_list<std::array<int64_t, 5>>{{64, 64, 16, 5, 1},
                                                      {128, 128, 8, 5, 1},
@@ -148,6 +151,8 @@ BENCHMARK(Conv1dForwardBackward)->Apply(unet_conv_shapes);
 BENCHMARK(ConvTranspose1dForwardBackward)
     ->Args({64, 128, 4})
     ->Args({64, 64, 8})
+    ->Args({512, 32, 4})  // the main job's up-sampling
+    ->Args({512, 16, 8})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(GroupNormForward)
     ->Args({64, 64, 16})

@@ -1,7 +1,8 @@
 #!/bin/bash
 # Alternates two built efflow trees on the main job's train step (policy_bench --cost) and a
 # deployed decision (runtime_bench), then PyTorch's forward of the same UNet, ROUNDS times, one
-# thread. Background sweep jobs ("sweep run-job") are stopped (SIGSTOP) for the duration.
+# thread. Background processes matching STOP_PATTERN (default "sweep run-job") are stopped
+# (SIGSTOP) for the duration.
 #   benchmarks/step_vs_tree.sh OLD_TREE NEW_TREE RUN_DIR BUNDLE RECORDING [ROUNDS]
 # RUN_DIR: a run of the main job's policy (policy_bench's argument); BUNDLE and RECORDING: an
 # exported policy and recorded observations (runtime_bench's). Used for train_step.md and
@@ -13,7 +14,7 @@ if [ $# -lt 5 ]; then
 fi
 old=$1 new=$2 run=$3 bundle=$4 recording=$5 rounds=${6:-5}
 here=$(cd "$(dirname "$0")" && pwd)
-pids=$(pgrep -f "sweep run-job" | tr '\n' ' ' || true)
+pids=$(pgrep -f "${STOP_PATTERN:-sweep run-job}" | tr '\n' ' ' || true)
 [ -n "$pids" ] && kill -STOP $pids
 trap '[ -n "$pids" ] && kill -CONT $pids' EXIT
 sleep 5

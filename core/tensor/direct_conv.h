@@ -77,8 +77,8 @@ struct TapWeights {
 
 template <class T, int kRows>
 void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
-                    const TapWeights<T>& w, int64_t j, int64_t columns, int64_t rows, const T* bias,
-                    T* y, int64_t y_row) {
+                    const TapWeights<T>& w, int64_t columns, int64_t rows, const T* bias, T* y,
+                    int64_t y_row) {
   using S = Simd<T>;
   using Vec = typename S::Vec;
   constexpr int kV = kTileVectors, kL = S::kLanes;
@@ -89,7 +89,7 @@ void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
   for (int i = 0; i < kRows; ++i)
     for (int v = 0; v < kV; ++v) acc[i][v] = Vec{};
   for (int64_t c = 0; c < channels; ++c) {
-    const T* xc = x + c * x_row + j;
+    const T* xc = x + c * x_row;
     for (int64_t k = 0; k < taps; ++k) {
       const T* xk = xc + k * tap_stride;
       const int64_t at = c * w.channel + k * w.tap;
@@ -107,7 +107,7 @@ void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
       const Vec b = S::splat(bias[i]);
       for (int v = 0; v < kV; ++v) acc[i][v] += b;
     }
-    T* yi = y + i * y_row + j;
+    T* yi = y + i * y_row;
     if (columns >= kV * kL) {
       for (int v = 0; v < kV; ++v) S::store(yi + v * kL, acc[i][v]);
     } else {  // the last, partial tile of columns
@@ -118,28 +118,41 @@ void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
   }
 }
 
-// y[m][j] = bias[m] + sum over c < channels, k < taps of weight(m, c, k) *
-// x[c * x_row + k * tap_stride + j], for m < rows and j < columns; y is [rows, y_row]. x must
-// have correlate_slack<T>() readable elements after x[(channels - 1) * x_row + (taps - 1) *
-// tap_stride + columns - 1]. bias may be null.
+// How the columns of a correlation map to the input's: in `runs` runs of `run` columns, run t of
+// the output starting at column t * output_step and reading run t of the input from column
+// t * input_step on. A strided convolution in TB layout has one run per output position (run =
+// the batch, input_step = stride x batch); a stride-1 one is a single run of all its columns.
+struct ColumnRuns {
+  int64_t runs = 1, run = 0, input_step = 0, output_step = 0;
+  static ColumnRuns single(int64_t columns) { return {1, columns, 0, 0}; }
+};
+
+// y[m][t * output_step + j] = bias[m] + sum over c < channels, k < taps of weight(m, c, k) *
+// x[c * x_row + k * tap_stride + t * input_step + j], for m < rows, t < runs, j < run; y is
+// [rows, y_row]. x must have correlate_slack<T>() readable elements after the last one a run
+// reads. bias may be null.
 template <class T>
 void correlate_taps(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
-                    const TapWeights<T>& w, int64_t rows, const T* bias, int64_t columns, T* y,
-                    int64_t y_row) {
+                    const TapWeights<T>& w, int64_t rows, const T* bias, const ColumnRuns& columns,
+                    T* y, int64_t y_row) {
   const int64_t tile = kTileVectors * Simd<T>::kLanes;
-  const int64_t tiles = (columns + tile - 1) / tile;
-  count_multiply_adds(rows * channels * taps * columns);
+  const int64_t tiles_per_run = (columns.run + tile - 1) / tile;
+  const int64_t tiles = columns.runs * tiles_per_run;
+  count_multiply_adds(rows * channels * taps * columns.runs * columns.run);
   const int64_t work_per_tile = rows * channels * taps * tile;
   parallel_for(
       tiles, std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_tile)),
       [&](int64_t t0, int64_t t1) {
         for (int64_t t = t0; t < t1; ++t) {
-          const int64_t j = t * tile, live = std::min(tile, columns - j);
+          const int64_t run = t / tiles_per_run, j = t % tiles_per_run * tile;
+          const int64_t live = std::min(tile, columns.run - j);
+          const T* xt = x + run * columns.input_step + j;
+          T* yt = y + run * columns.output_step + j;
           for (int64_t m = 0; m < rows; m += kTileRows) {
             TapWeights<T> wm = w;
             wm.at += m * w.row;
-            correlate_tile<T, kTileRows>(x, x_row, channels, taps, tap_stride, wm, j, live,
-                                         rows - m, bias ? bias + m : nullptr, y + m * y_row, y_row);
+            correlate_tile<T, kTileRows>(xt, x_row, channels, taps, tap_stride, wm, live, rows - m,
+                                         bias ? bias + m : nullptr, yt + m * y_row, y_row);
           }
         }
       });
@@ -151,45 +164,54 @@ inline constexpr int kGradRows = kSimdRegisters >= 32 ? 4 : 2;
 inline constexpr int kGradTaps = 6;
 
 template <class T, int kG, int kX>
-void tap_gradient_tile(const T* g, int64_t g_row, const T* const* xr, int64_t columns, int64_t rows,
-                       int64_t xrows, T* dw, int64_t dw_row, bool accumulate) {
+void tap_gradient_tile(const T* g, int64_t g_row, const T* const* xr, const ColumnRuns& columns,
+                       int64_t rows, int64_t xrows, T* dw, int64_t dw_row, bool accumulate) {
   using S = Simd<T>;
   using Vec = typename S::Vec;
   constexpr int kL = S::kLanes;
   Vec acc[kG][kX];
   for (int i = 0; i < kG; ++i)
     for (int r = 0; r < kX; ++r) acc[i][r] = Vec{};
-  const int64_t body = columns / kL * kL;
-  for (int64_t j = 0; j < body; j += kL) {
-    Vec gv[kG];
-    for (int i = 0; i < kG; ++i) gv[i] = S::load(g + i * g_row + j);
-    for (int r = 0; r < kX; ++r) {
-      const Vec xv = S::load(xr[r] + j);
-      for (int i = 0; i < kG; ++i) acc[i][r] += gv[i] * xv;
+  T tail[kG][kX] = {};  // the runs' last columns that fill no vector
+  const int64_t body = columns.run / kL * kL;
+  for (int64_t t = 0; t < columns.runs; ++t) {
+    const T* gt = g + t * columns.output_step;
+    const int64_t xt = t * columns.input_step;
+    for (int64_t j = 0; j < body; j += kL) {
+      Vec gv[kG];
+      for (int i = 0; i < kG; ++i) gv[i] = S::load(gt + i * g_row + j);
+      for (int r = 0; r < kX; ++r) {
+        const Vec xv = S::load(xr[r] + xt + j);
+        for (int i = 0; i < kG; ++i) acc[i][r] += gv[i] * xv;
+      }
+    }
+    for (int64_t j = body; j < columns.run; ++j) {
+      for (int i = 0; i < kG; ++i)
+        for (int r = 0; r < kX; ++r) tail[i][r] += gt[i * g_row + j] * xr[r][xt + j];
     }
   }
   for (int64_t i = 0; i < std::min<int64_t>(kG, rows); ++i) {
     for (int64_t r = 0; r < std::min<int64_t>(kX, xrows); ++r) {
-      T s = S::sum(acc[i][r]);
-      for (int64_t j = body; j < columns; ++j) s += g[i * g_row + j] * xr[r][j];
+      const T s = S::sum(acc[i][r]) + tail[i][r];
       T& d = dw[i * dw_row + r];
       d = accumulate ? d + s : s;
     }
   }
 }
 
-// dw[m][c * taps + k] (+)= sum over j < columns of g[m * g_row + j] * x[c * x_row + k *
-// tap_stride + j], for m < rows: the weight gradient of correlate_taps, in the layout of a
-// [rows, channels, taps] weight.
+// dw[m][c * taps + k] (+)= sum over t < runs, j < run of g[m * g_row + t * output_step + j] *
+// x[c * x_row + k * tap_stride + t * input_step + j], for m < rows: the weight gradient of
+// correlate_taps, in the layout of a [rows, channels, taps] weight.
 template <class T>
 void correlate_taps_weight_grad(const T* g, int64_t g_row, int64_t rows, const T* x, int64_t x_row,
-                                int64_t channels, int64_t taps, int64_t tap_stride, int64_t columns,
-                                T* dw, bool accumulate) {
+                                int64_t channels, int64_t taps, int64_t tap_stride,
+                                const ColumnRuns& columns, T* dw, bool accumulate) {
   const int64_t depth = channels * taps;
   const int64_t row_blocks = (rows + kGradRows - 1) / kGradRows;
   const int64_t depth_blocks = (depth + kGradTaps - 1) / kGradTaps;
-  count_multiply_adds(rows * depth * columns);
-  const int64_t work_per_block = kGradRows * kGradTaps * columns;
+  const int64_t all_columns = columns.runs * columns.run;
+  count_multiply_adds(rows * depth * all_columns);
+  const int64_t work_per_block = kGradRows * kGradTaps * all_columns;
   parallel_for(row_blocks * depth_blocks,
                std::max<int64_t>(1, (int64_t{1} << 18) / std::max<int64_t>(1, work_per_block)),
                [&](int64_t b0, int64_t b1) {

@@ -386,20 +386,33 @@ void for_each_group(int64_t groups, F&& body) {
 }
 
 // ---------------------------------------------------------------- the direct path
-// 1-D convolutions of stride 1 and one group, the UNet's, run on the kernels of direct_conv.h:
-// they read the padded TB layout of the whole batch directly, with no im2col matrix and no GEMM
-// packing. Their data gradient is a correlation too, of the output gradient padded by
-// dilation * (K - 1) - padding on each side with the weight transposed and its taps reversed,
-// which needs that padding to be >= 0 and the output to be the conv's full one (not a
-// conv_transpose1d's with output_padding). Everything else takes im2col below.
+// 1-D convolutions of one group, the UNet's, run on the kernels of direct_conv.h: they read the
+// padded TB layout of the whole batch directly, with no im2col matrix and no GEMM packing. A
+// strided one reads one run of the batch per output position. The data gradient is a stride-1
+// correlation too: of the output gradient placed at every stride-th position (zeros between,
+// as a transposed convolution spreads it) and padded by dilation * (K - 1) - padding, with the
+// weight transposed and its taps reversed. That needs the padding to be at most the kernel's
+// reach. Everything else (2-D, grouped) takes im2col below.
+int64_t direct_reach(const ConvGeometry& g) { return g.dil_w * (g.kernel_w - 1); }
+
+// Where output position t of the gradient sits in the data gradient's input: at
+// direct_grad_left + stride * t of rows of direct_grad_positions positions.
+int64_t direct_grad_left(const ConvGeometry& g) { return direct_reach(g) - g.pad_w; }
+int64_t direct_grad_positions(const ConvGeometry& g) { return g.in_w + direct_reach(g); }
+
 bool runs_direct(const ConvGeometry& g) {
-  const int64_t reach = g.dil_w * (g.kernel_w - 1);
-  return g.in_h == 1 && g.kernel_h == 1 && g.out_h == 1 && g.pad_h == 0 && g.stride_w == 1 &&
-         g.groups == 1 && g.pad_w <= reach && g.out_w == g.in_w + 2 * g.pad_w - reach;
+  return g.in_h == 1 && g.kernel_h == 1 && g.out_h == 1 && g.pad_h == 0 && g.stride_h == 1 &&
+         g.groups == 1 && g.pad_w <= direct_reach(g) &&
+         direct_grad_left(g) + g.stride_w * (g.out_w - 1) < direct_grad_positions(g);
 }
 
-// Left (and right) padding of the output gradient for the direct data gradient.
-int64_t direct_grad_pad(const ConvGeometry& g) { return g.dil_w * (g.kernel_w - 1) - g.pad_w; }
+// The columns of the convolution's output over its padded input's: one run for stride 1, one
+// per output position otherwise.
+detail::ColumnRuns direct_columns(const ConvGeometry& g) {
+  const int64_t nb = g.batch;
+  if (g.stride_w == 1) return detail::ColumnRuns::single(g.out_w * nb);
+  return {g.out_w, nb, g.stride_w * nb, nb};
+}
 
 // A buffer of `size` elements with the kernels' read slack after it, zeroed.
 template <class T>
@@ -418,32 +431,40 @@ Tensor direct_padded_input(const ConvGeometry& g, const T* x) {
   return xp;
 }
 
-// The output gradient in padded TB layout, [Cout, (Wo + 2 direct_grad_pad) * B] (plus slack),
-// from samples or from the unpadded TB layout.
+// The output gradient laid out for the data gradient, [Cout, direct_grad_positions * B] (plus
+// slack) in TB layout, from samples or from the unpadded TB layout.
 template <class T>
 Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout, bool gout_is_tb) {
-  const int64_t pad = direct_grad_pad(g), nb = g.batch;
-  const int64_t run = g.out_w * nb, row = run + 2 * pad * nb;
+  const int64_t nb = g.batch, left = direct_grad_left(g), stride = g.stride_w;
+  const int64_t row = direct_grad_positions(g) * nb;
+  const int64_t first = left * nb, last = (left + stride * (g.out_w - 1) + 1) * nb;
   Tensor gp = with_slack<T>(g.out_channels * row);
-  if (gout_is_tb) {
-    T* d = gp.data<T>();
-    parallel_for(g.out_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, row)),
-                 [&](int64_t c0, int64_t c1) {
-                   for (int64_t c = c0; c < c1; ++c) {
-                     T* dst = d + c * row;
-                     std::fill(dst, dst + pad * nb, T(0));
-                     std::memcpy(dst + pad * nb, gout + c * run, run * sizeof(T));
-                     std::fill(dst + pad * nb + run, dst + row, T(0));
+  T* d = gp.data<T>();
+  const int64_t sample_stride = g.out_channels * g.out_w;
+  parallel_for(g.out_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, row)),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t c = c0; c < c1; ++c) {
+                   T* dst = d + c * row;
+                   if (stride == 1) {  // every position between first and last is written
+                     std::fill(dst, dst + first, T(0));
+                     std::fill(dst + last, dst + row, T(0));
+                   } else {
+                     std::fill(dst, dst + row, T(0));
                    }
-                 });
-  } else {
-    ConvGeometry og;
-    og.batch = nb;
-    og.in_channels = g.out_channels;
-    og.in_w = g.out_w;
-    og.pad_w = pad;
-    to_padded_tb(og, gout, 0, nb, gp.data<T>());
-  }
+                   if (gout_is_tb) {
+                     for (int64_t t = 0; t < g.out_w; ++t) {
+                       std::memcpy(dst + first + t * stride * nb, gout + (c * g.out_w + t) * nb,
+                                   nb * sizeof(T));
+                     }
+                   } else {
+                     const T* src = gout + c * g.out_w;
+                     for_sample_blocks(nb, [&](int64_t bb, auto n) {
+                       samples_to_tb(src + bb * sample_stride, sample_stride, g.out_w, stride * nb,
+                                     n, dst + first + bb);
+                     });
+                   }
+                 }
+               });
   return gp;
 }
 
@@ -469,7 +490,7 @@ void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bia
   }
   detail::correlate_taps<T>(xp, (g.in_w + 2 * g.pad_w) * nb, g.in_channels, g.kernel_w,
                             g.dil_w * nb, direct_weights(g, w, false), g.out_channels,
-                            nb > 1 ? nullptr : bias, columns, y, columns);
+                            nb > 1 ? nullptr : bias, direct_columns(g), y, columns);
   if (nb > 1) from_tb(y, 0, nb, g.out_channels, g.out_w, bias, out);
 }
 
@@ -483,19 +504,23 @@ void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
     dx_buffer = Tensor::empty({g.in_channels * columns}, dtype_of<T>());
     d = dx_buffer.data<T>();
   }
-  detail::correlate_taps<T>(gp, (g.out_w + 2 * direct_grad_pad(g)) * nb, g.out_channels, g.kernel_w,
+  detail::correlate_taps<T>(gp, direct_grad_positions(g) * nb, g.out_channels, g.kernel_w,
                             g.dil_w * nb, direct_weights(g, w, true), g.in_channels, nullptr,
-                            columns, d, columns);
+                            detail::ColumnRuns::single(columns), d, columns);
   if (nb > 1) from_tb<T>(d, 0, nb, g.in_channels, g.in_w, nullptr, dx);
 }
 
-// dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart.
+// dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart and output
+// position t at column t * g_step: the batch for a plain TB layout, stride x batch inside
+// direct_padded_output_grad's (the same for stride 1).
 template <class T>
-void direct_weight_grad(const ConvGeometry& g, const T* xp, const T* gm, int64_t g_row, T* dw) {
+void direct_weight_grad(const ConvGeometry& g, const T* xp, const T* gm, int64_t g_row,
+                        int64_t g_step, T* dw) {
   const int64_t nb = g.batch;
+  detail::ColumnRuns columns = direct_columns(g);
+  if (g.stride_w != 1) columns.output_step = g_step;
   detail::correlate_taps_weight_grad(gm, g_row, g.out_channels, xp, (g.in_w + 2 * g.pad_w) * nb,
-                                     g.in_channels, g.kernel_w, g.dil_w * nb, g.out_w * nb, dw,
-                                     false);
+                                     g.in_channels, g.kernel_w, g.dil_w * nb, columns, dw, false);
 }
 
 // The direct path's share of conv_col_products (its arguments, and `saved_col` is a padded input).
@@ -519,7 +544,7 @@ void direct_col_products(const ConvGeometry& g, const T* input, const T* saved_x
       to_tb(gout, 0, g.batch, g.out_channels, g.out_w, g_buffer.data<T>());
       gm = g_buffer.data<T>();
     }
-    direct_weight_grad(g, xp, gm, columns, dw);
+    direct_weight_grad(g, xp, gm, columns, g.batch, dw);
   }
   if (keep_xp && !saved_xp) *keep_xp = xp_buffer;
 }
@@ -532,8 +557,8 @@ void direct_backward(const ConvGeometry& g, const Tensor& x, const Tensor& weigh
                      const Tensor& bias, const Tensor& xp, const Tensor& gout, Tensor& gx,
                      Tensor& gw, Tensor& gb) {
   const Tensor gp = direct_padded_output_grad(g, gout.data<T>(), false);
-  const int64_t row = (g.out_w + 2 * direct_grad_pad(g)) * g.batch;
-  const T* interior = gp.data<T>() + direct_grad_pad(g) * g.batch;
+  const int64_t row = direct_grad_positions(g) * g.batch, step = g.stride_w * g.batch;
+  const T* interior = gp.data<T>() + direct_grad_left(g) * g.batch;
   if (x.requires_grad()) {
     gx = Tensor::empty(x.shape(), x.dtype());
     direct_data_grad(g, gp.data<T>(), weight.data<T>(), gx.data<T>());
@@ -541,15 +566,15 @@ void direct_backward(const ConvGeometry& g, const Tensor& x, const Tensor& weigh
   if (weight.requires_grad()) {
     gw = Tensor::empty(weight.shape(), weight.dtype());
     const Tensor input = xp.defined() ? xp : direct_padded_input(g, x.data<T>());
-    direct_weight_grad(g, input.data<T>(), interior, row, gw.data<T>());
+    direct_weight_grad(g, input.data<T>(), interior, row, step, gw.data<T>());
   }
   if (bias.defined() && bias.requires_grad()) {
     gb = Tensor::empty(bias.shape(), bias.dtype());
+    // Between a strided convolution's positions the layout holds zeros: they add nothing.
+    const int64_t span = (g.stride_w * (g.out_w - 1) + 1) * g.batch;
     using Rows = Eigen::Map<const RowMatrix<T>, 0, Eigen::OuterStride<>>;
     Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, 1>>(gb.data<T>(), g.out_channels) =
-        Rows(interior, g.out_channels, g.out_w * g.batch, Eigen::OuterStride<>(row))
-            .rowwise()
-            .sum();
+        Rows(interior, g.out_channels, span, Eigen::OuterStride<>(row)).rowwise().sum();
   }
 }
 

@@ -277,30 +277,35 @@ TEST(Convolution, BatchMatchesSingleSamples) {
   }
 }
 
-// The direct kernels of stride-1 conv1d (direct_conv.h) against the convolution's definition,
+// The direct kernels of conv1d (direct_conv.h) against the convolution's definition,
 // summed naively in double: forward, input, weight and bias gradients, in float and double, on
 // shapes whose columns (batch x length) and rows (channels) leave partial register tiles, with
-// padding from none to the most the direct path takes, dilation, and 1-tap kernels.
+// padding from none to the most the direct path takes, dilation, strides 2 and 3 (the
+// down-sampling), and 1-tap kernels.
 TEST(Convolution, DirectKernelsMatchTheDefinition) {
   struct Variant {
-    int64_t batch, cin, cout, length, taps, padding, dilation;
+    int64_t batch, cin, cout, length, taps, padding, dilation, stride = 1;
   };
   const int original = num_threads();
   for (const DType dtype : {DType::kFloat32, DType::kFloat64}) {
     for (const Variant& v : {Variant{1, 1, 1, 5, 1, 0, 1}, Variant{3, 5, 7, 13, 3, 1, 1},
                              Variant{37, 16, 17, 16, 5, 2, 1}, Variant{2, 9, 9, 11, 3, 4, 2},
-                             Variant{5, 3, 33, 6, 5, 0, 1}, Variant{64, 32, 16, 8, 5, 4, 1}}) {
+                             Variant{5, 3, 33, 6, 5, 0, 1}, Variant{64, 32, 16, 8, 5, 4, 1},
+                             Variant{37, 16, 16, 16, 3, 1, 1, 2}, Variant{3, 5, 7, 13, 3, 1, 2, 3},
+                             Variant{40, 8, 9, 8, 4, 3, 1, 2}}) {
       SCOPED_TRACE(std::to_string(v.batch) + "x" + std::to_string(v.cin) + "x" +
                    std::to_string(v.length) + " -> " + std::to_string(v.cout) + ", K " +
                    std::to_string(v.taps) + ", padding " + std::to_string(v.padding) +
-                   ", dilation " + std::to_string(v.dilation) + ", " + dtype_name(dtype));
+                   ", dilation " + std::to_string(v.dilation) + ", stride " +
+                   std::to_string(v.stride) + ", " + dtype_name(dtype));
       Rng rng(11);
       const Tensor x = Tensor::randn({v.batch, v.cin, v.length}, rng, dtype);
       const Tensor w = Tensor::randn({v.cout, v.cin, v.taps}, rng, dtype);
       const Tensor b = Tensor::randn({v.cout}, rng, dtype);
-      const int64_t out_len = v.length + 2 * v.padding - v.dilation * (v.taps - 1);
+      const int64_t out_len =
+          (v.length + 2 * v.padding - v.dilation * (v.taps - 1) - 1) / v.stride + 1;
       const Tensor r = Tensor::randn({v.batch, v.cout, out_len}, rng, dtype);
-      // The definition: y[n][o][t] = b[o] + sum_{c,k} w[o][c][k] x[n][c][t + k d - p].
+      // The definition: y[n][o][t] = b[o] + sum_{c,k} w[o][c][k] x[n][c][t s + k d - p].
       const std::vector<double> xs = x.to_vector(), ws = w.to_vector(), bs = b.to_vector(),
                                 rs = r.to_vector();
       std::vector<double> y(v.batch * v.cout * out_len), gx(xs.size(), 0.0), gw(ws.size(), 0.0),
@@ -312,7 +317,7 @@ TEST(Convolution, DirectKernelsMatchTheDefinition) {
             double acc = bs[o];
             for (int64_t c = 0; c < v.cin; ++c) {
               for (int64_t k = 0; k < v.taps; ++k) {
-                const int64_t s = t + k * v.dilation - v.padding;
+                const int64_t s = t * v.stride + k * v.dilation - v.padding;
                 if (s < 0 || s >= v.length) continue;
                 const int64_t xi = (n * v.cin + c) * v.length + s;
                 const int64_t wi = (o * v.cin + c) * v.taps + k;
@@ -341,7 +346,8 @@ TEST(Convolution, DirectKernelsMatchTheDefinition) {
         Tensor xl = x.detach().clone().set_requires_grad();
         Tensor wl = w.detach().clone().set_requires_grad();
         Tensor bl = b.detach().clone().set_requires_grad();
-        const Tensor out = conv1d(xl, wl, bl, {.padding = v.padding, .dilation = v.dilation});
+        const Tensor out =
+            conv1d(xl, wl, bl, {.stride = v.stride, .padding = v.padding, .dilation = v.dilation});
         sum(mul(out, r)).backward();
         expect_near_all(out.detach().to_vector(), y, "output");
         expect_near_all(xl.grad().to_vector(), gx, "input gradient");
