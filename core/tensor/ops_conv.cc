@@ -477,37 +477,39 @@ detail::TapWeights<T> direct_weights(const ConvGeometry& g, const T* w, bool adj
   return {w, cin * taps, taps, 1};
 }
 
+// correlate_taps over the taps of g's kernel into the samples `out` [B, rows, width], bias
+// added: through a TB buffer and a transpose, or in place for one sample (whose TB layout is
+// already the samples').
+template <class T>
+void correlate_into_samples(const ConvGeometry& g, const T* x, int64_t x_row, int64_t channels,
+                            const detail::TapWeights<T>& w, int64_t rows, const T* bias,
+                            const detail::ColumnRuns& columns, int64_t width, T* out) {
+  const int64_t nb = g.batch, count = width * nb;
+  Tensor buffer;
+  T* y = out;
+  if (nb > 1) {
+    buffer = Tensor::empty({rows * count}, dtype_of<T>());
+    y = buffer.data<T>();
+  }
+  detail::correlate_taps<T>(x, x_row, channels, g.kernel_w, g.dil_w * nb, w, rows,
+                            nb > 1 ? nullptr : bias, columns, y, count);
+  if (nb > 1) from_tb<T>(y, 0, nb, rows, width, bias, out);
+}
+
 // out = conv(x) + bias from the padded input xp (direct_padded_input).
 template <class T>
 void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bias, T* out) {
-  const int64_t nb = g.batch, columns = g.out_w * nb;
-  // One sample's TB layout is already the output's.
-  Tensor y_buffer;
-  T* y = out;
-  if (nb > 1) {
-    y_buffer = Tensor::empty({g.out_channels * columns}, dtype_of<T>());
-    y = y_buffer.data<T>();
-  }
-  detail::correlate_taps<T>(xp, (g.in_w + 2 * g.pad_w) * nb, g.in_channels, g.kernel_w,
-                            g.dil_w * nb, direct_weights(g, w, false), g.out_channels,
-                            nb > 1 ? nullptr : bias, direct_columns(g), y, columns);
-  if (nb > 1) from_tb(y, 0, nb, g.out_channels, g.out_w, bias, out);
+  correlate_into_samples(g, xp, (g.in_w + 2 * g.pad_w) * g.batch, g.in_channels,
+                         direct_weights(g, w, false), g.out_channels, bias, direct_columns(g),
+                         g.out_w, out);
 }
 
 // dx from the padded output gradient gp (direct_padded_output_grad).
 template <class T>
 void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
-  const int64_t nb = g.batch, columns = g.in_w * nb;
-  Tensor dx_buffer;
-  T* d = dx;
-  if (nb > 1) {
-    dx_buffer = Tensor::empty({g.in_channels * columns}, dtype_of<T>());
-    d = dx_buffer.data<T>();
-  }
-  detail::correlate_taps<T>(gp, direct_grad_positions(g) * nb, g.out_channels, g.kernel_w,
-                            g.dil_w * nb, direct_weights(g, w, true), g.in_channels, nullptr,
-                            detail::ColumnRuns::single(columns), d, columns);
-  if (nb > 1) from_tb<T>(d, 0, nb, g.in_channels, g.in_w, nullptr, dx);
+  correlate_into_samples(g, gp, direct_grad_positions(g) * g.batch, g.out_channels,
+                         direct_weights(g, w, true), g.in_channels, static_cast<const T*>(nullptr),
+                         detail::ColumnRuns::single(g.in_w * g.batch), g.in_w, dx);
 }
 
 // dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart and output
