@@ -431,10 +431,10 @@ Tensor direct_padded_input(const ConvGeometry& g, const T* x) {
   return xp;
 }
 
-// The output gradient laid out for the data gradient, [Cout, direct_grad_positions * B] (plus
-// slack) in TB layout, from samples or from the unpadded TB layout.
+// The output gradient [B, Cout, Wo] laid out for the data gradient: [Cout,
+// direct_grad_positions * B] (plus slack) in TB layout.
 template <class T>
-Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout, bool gout_is_tb) {
+Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout) {
   const int64_t nb = g.batch, left = direct_grad_left(g), stride = g.stride_w;
   const int64_t row = direct_grad_positions(g) * nb;
   const int64_t first = left * nb, last = (left + stride * (g.out_w - 1) + 1) * nb;
@@ -451,18 +451,11 @@ Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout, bool gout
                    } else {
                      std::fill(dst, dst + row, T(0));
                    }
-                   if (gout_is_tb) {
-                     for (int64_t t = 0; t < g.out_w; ++t) {
-                       std::memcpy(dst + first + t * stride * nb, gout + (c * g.out_w + t) * nb,
-                                   nb * sizeof(T));
-                     }
-                   } else {
-                     const T* src = gout + c * g.out_w;
-                     for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                       samples_to_tb(src + bb * sample_stride, sample_stride, g.out_w, stride * nb,
-                                     n, dst + first + bb);
-                     });
-                   }
+                   const T* src = gout + c * g.out_w;
+                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
+                     samples_to_tb(src + bb * sample_stride, sample_stride, g.out_w, stride * nb, n,
+                                   dst + first + bb);
+                   });
                  }
                });
   return gp;
@@ -558,7 +551,7 @@ template <class T>
 void direct_backward(const ConvGeometry& g, const Tensor& x, const Tensor& weight,
                      const Tensor& bias, const Tensor& xp, const Tensor& gout, Tensor& gx,
                      Tensor& gw, Tensor& gb) {
-  const Tensor gp = direct_padded_output_grad(g, gout.data<T>(), false);
+  const Tensor gp = direct_padded_output_grad(g, gout.data<T>());
   const int64_t row = direct_grad_positions(g) * g.batch, step = g.stride_w * g.batch;
   const T* interior = gp.data<T>() + direct_grad_left(g) * g.batch;
   if (x.requires_grad()) {
@@ -648,7 +641,9 @@ template <class T>
 void conv_data_grad(const ConvGeometry& g, const T* gout, const T* w, T* dx,
                     bool gout_is_tb = false) {
   if (runs_direct(g)) {
-    const Tensor gp = direct_padded_output_grad(g, gout, gout_is_tb);
+    // Only the im2col path's backward shares a TB-layout gradient; direct_backward lays its own.
+    EFFLOW_CHECK(!gout_is_tb) << "conv_data_grad: the direct path takes the gradient as samples";
+    const Tensor gp = direct_padded_output_grad(g, gout);
     direct_data_grad(g, gp.data<T>(), w, dx);
     return;
   }
