@@ -4,9 +4,9 @@
 // In TB layout a channel's padded row holds position p of sample b at p * nb + b, so for stride
 // 1 the tap k of every output column j = t * nb + b reads xp[c][j + k * dilation * nb]: one
 // contiguous run per (channel, tap). A strided convolution reads such a run of the batch per
-// output position (ColumnRuns). A GEMM on the unfolded matrix copies every input value K times into im2col
-// and once more into its packed panels; at the UNet's widths (16-64 channels) those copies cost
-// as much as the products (benchmarks/results/train_step.md). These kernels keep a tile of the
+// output position (ColumnRuns). A GEMM on the unfolded matrix copies every input value K times into
+// im2col and once more into its packed panels; at the UNet's widths (16-64 channels) those copies
+// cost as much as the products (benchmarks/results/train_step.md). These kernels keep a tile of the
 // result in registers and read the runs directly instead.
 //
 // Vectors are GCC's generic vectors at the widest size the target has (AVX-512, AVX or SSE), so

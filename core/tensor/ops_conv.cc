@@ -95,22 +95,6 @@ int64_t conv_out_size(int64_t in, int64_t kernel, int64_t stride, int64_t pad, i
   return span / stride + 1;
 }
 
-// The layout changes below move kTransposeBlock samples at a time: the batch-innermost side then
-// reads or writes that many adjacent values per access (one sample at a time touched one value
-// per cache line, nb values apart), a fixed count the compiler unrolls.
-constexpr int64_t kTransposeBlock = 8;
-
-// Runs copy(n) for the samples [0, nb) in blocks: n is a compile-time kTransposeBlock for the full
-// blocks and the remainder for the last one; copy also receives the block's first sample.
-template <class Copy>
-void for_sample_blocks(int64_t nb, Copy&& copy) {
-  int64_t bb = 0;
-  for (; bb + kTransposeBlock <= nb; bb += kTransposeBlock) {
-    copy(bb, std::integral_constant<int64_t, kTransposeBlock>{});
-  }
-  if (bb < nb) copy(bb, nb - bb);
-}
-
 // An 8 x 8 float transpose in registers, dst[c][r] = src[r][c] + add, rows `src_stride` and
 // `dst_stride` apart: the shuffles of the classic AVX sequence (unpack, shuffle, lane swap),
 // written as generic vector shuffles so that any target compiles them.
@@ -192,18 +176,19 @@ void transpose_add(const T* src, int64_t src_stride, int64_t rows, int64_t cols,
   scalar(r, rows, 0, cols);
 }
 
-// tb[j * nb + k] = samples[k * sample_stride + j] for j < run, k < n: n samples' runs into the
-// batch-innermost layout (tb and samples point at the block's first sample).
-template <class T, class N>
-void samples_to_tb(const T* samples, int64_t sample_stride, int64_t run, int64_t nb, N n, T* tb) {
-  transpose_add(samples, sample_stride, static_cast<int64_t>(n), run, T(0), tb, nb);
+// tb[j * tb_stride + k] = samples[k * sample_stride + j] for j < run, k < count: the runs of
+// `count` samples into the batch-innermost layout.
+template <class T>
+void samples_to_tb(const T* samples, int64_t sample_stride, int64_t run, int64_t tb_stride,
+                   int64_t count, T* tb) {
+  transpose_add(samples, sample_stride, count, run, T(0), tb, tb_stride);
 }
 
 // The reverse, adding `add`: samples[k * sample_stride + j] = tb[j * nb + k] + add.
-template <class T, class N>
-void tb_to_samples(const T* tb, int64_t run, int64_t nb, N n, T add, T* samples,
+template <class T>
+void tb_to_samples(const T* tb, int64_t run, int64_t nb, int64_t count, T add, T* samples,
                    int64_t sample_stride) {
-  transpose_add(tb, nb, run, static_cast<int64_t>(n), add, samples, sample_stride);
+  transpose_add(tb, nb, run, count, add, samples, sample_stride);
 }
 
 // Layout of a chunk inside the kernels: the batch is the innermost dimension ("TB" layout),
@@ -231,12 +216,10 @@ void to_padded_tb(const ConvGeometry& g, const T* x, int64_t b0, int64_t nb, T* 
                    }
                    const T* first = x + (b0 * g.in_channels + ci) * g.in_plane();
                    const int64_t sample_stride = g.in_channels * g.in_plane();
-                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                     for (int64_t h = 0; h < g.in_h; ++h) {
-                       samples_to_tb(first + bb * sample_stride + h * g.in_w, sample_stride, g.in_w,
-                                     nb, n, dst + ((h + g.pad_h) * wp + g.pad_w) * nb + bb);
-                     }
-                   });
+                   for (int64_t h = 0; h < g.in_h; ++h) {
+                     samples_to_tb(first + h * g.in_w, sample_stride, g.in_w, nb, nb,
+                                   dst + ((h + g.pad_h) * wp + g.pad_w) * nb);
+                   }
                  }
                });
 }
@@ -252,12 +235,10 @@ void from_padded_tb(const ConvGeometry& g, const T* dxp, int64_t b0, int64_t nb,
                    const T* src = dxp + ci * padded_plane;
                    T* first = dx + (b0 * g.in_channels + ci) * g.in_plane();
                    const int64_t sample_stride = g.in_channels * g.in_plane();
-                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                     for (int64_t h = 0; h < g.in_h; ++h) {
-                       tb_to_samples(src + ((h + g.pad_h) * wp + g.pad_w) * nb + bb, g.in_w, nb, n,
-                                     T(0), first + bb * sample_stride + h * g.in_w, sample_stride);
-                     }
-                   });
+                   for (int64_t h = 0; h < g.in_h; ++h) {
+                     tb_to_samples(src + ((h + g.pad_h) * wp + g.pad_w) * nb, g.in_w, nb, nb, T(0),
+                                   first + h * g.in_w, sample_stride);
+                   }
                  }
                });
 }
@@ -332,10 +313,7 @@ void to_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plane,
                  for (int64_t c = c0; c < c1; ++c) {
                    T* dst = out + c * plane * nb;
                    const T* first = in + (b0 * channels + c) * plane;
-                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                     samples_to_tb(first + bb * sample_stride, sample_stride, plane, nb, n,
-                                   dst + bb);
-                   });
+                   samples_to_tb(first, sample_stride, plane, nb, nb, dst);
                  }
                });
 }
@@ -351,10 +329,7 @@ void from_tb(const T* in, int64_t b0, int64_t nb, int64_t channels, int64_t plan
                    const T* src = in + c * plane * nb;
                    const T v = bias ? bias[c] : T(0);
                    T* first = out + (b0 * channels + c) * plane;
-                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                     tb_to_samples(src + bb, plane, nb, n, v, first + bb * sample_stride,
-                                   sample_stride);
-                   });
+                   tb_to_samples(src, plane, nb, nb, v, first, sample_stride);
                  }
                });
 }
@@ -452,10 +427,7 @@ Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout) {
                      std::fill(dst, dst + row, T(0));
                    }
                    const T* src = gout + c * g.out_w;
-                   for_sample_blocks(nb, [&](int64_t bb, auto n) {
-                     samples_to_tb(src + bb * sample_stride, sample_stride, g.out_w, stride * nb, n,
-                                   dst + first + bb);
-                   });
+                   samples_to_tb(src, sample_stride, g.out_w, stride * nb, nb, dst + first);
                  }
                });
   return gp;

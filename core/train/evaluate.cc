@@ -682,13 +682,13 @@ std::string evaluate_sim_run(const std::string& run_dir, const Registry& registr
                       {"episodes", evaluation.options.episodes},
                       {"seed_base", evaluation_episode_seed(evaluation.options.seed, 0)}};
   nlohmann::json per_nfe = nlohmann::json::array();
+  auto errors = [](const std::vector<std::pair<std::string, double>>& named) {
+    nlohmann::json j = nlohmann::json::object();
+    for (const auto& [name, value] : named) j[name] = value;
+    return j;
+  };
   for (const RolloutResult& r : results) {
     nlohmann::json episodes = nlohmann::json::array();
-    auto errors = [](const std::vector<std::pair<std::string, double>>& named) {
-      nlohmann::json j = nlohmann::json::object();
-      for (const auto& [name, value] : named) j[name] = value;
-      return j;
-    };
     for (const EpisodeOutcome& o : r.episodes) {
       nlohmann::json episode = {{"seed", o.seed},
                                 {"success", o.success},
