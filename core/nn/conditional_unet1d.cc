@@ -4,13 +4,18 @@
 #include "efflow/tensor/ops.h"
 
 namespace efflow::nn {
+namespace {
+constexpr SequenceLayout kLayout = SequenceLayout::kBatchInnermost;  // of every activation here
+}  // namespace
 
 Conv1dBlock::Conv1dBlock(int64_t in_channels, int64_t out_channels, int64_t kernel_size,
                          int64_t n_groups, Rng& rng) {
   auto block = register_module("block", std::make_shared<Sequential>());
-  conv_ = block->push_back(std::make_shared<Conv1d>(in_channels, out_channels, kernel_size, rng,
-                                                    Conv1dOptions{.padding = kernel_size / 2}));
-  norm_ = block->push_back(std::make_shared<GroupNorm>(n_groups, out_channels));
+  conv_ = block->push_back(
+      std::make_shared<Conv1d>(in_channels, out_channels, kernel_size, rng,
+                               Conv1dOptions{.padding = kernel_size / 2, .layout = kLayout}));
+  norm_ = block->push_back(
+      std::make_shared<GroupNorm>(n_groups, out_channels, 1e-5, /*affine=*/true, kLayout));
   block->push_back(std::make_shared<Mish>());
 }
 
@@ -34,18 +39,19 @@ ConditionalResidualBlock1D::ConditionalResidualBlock1D(int64_t in_channels, int6
       cond_dim, cond_predict_scale ? 2 * out_channels : out_channels, rng));
   if (in_channels != out_channels)
     residual_conv_ = register_module("residual_conv",
-                                     std::make_shared<Conv1d>(in_channels, out_channels, 1, rng));
+                                     std::make_shared<Conv1d>(in_channels, out_channels, 1, rng,
+                                                              Conv1dOptions{.layout = kLayout}));
 }
 
-Tensor ConditionalResidualBlock1D::forward(const Tensor& x, const Tensor& cond) const {
+Tensor ConditionalResidualBlock1D::forward(const Tensor& x, const Tensor& mish_cond) const {
   Tensor out = block0_->forward(x);
-  const int64_t batch = x.size(0);
-  Tensor embed = cond_linear_->forward(mish(cond));  // [B, 2C] or [B, C]
+  const int64_t batch = x.size(2);
+  Tensor embed = cond_linear_->forward(mish_cond);  // [B, 2C] or [B, C]
   if (cond_predict_scale_) {
     // Diffusion Policy: reshape to [B, 2, C, 1]; index 0 is the scale, 1 the bias.
-    out = film(out, embed);
+    out = film(out, embed, kLayout);
   } else {
-    out = out + reshape(embed, {batch, out_channels_, 1});
+    out = out + reshape(transpose(embed, 0, 1), {out_channels_, 1, batch});
   }
   out = block1_->forward(out);
   return out + (residual_conv_ ? residual_conv_->forward(x) : x);
@@ -53,13 +59,15 @@ Tensor ConditionalResidualBlock1D::forward(const Tensor& x, const Tensor& cond) 
 
 Downsample1d::Downsample1d(int64_t dim, Rng& rng) {
   conv_ = register_module(
-      "conv", std::make_shared<Conv1d>(dim, dim, 3, rng, Conv1dOptions{.stride = 2, .padding = 1}));
+      "conv", std::make_shared<Conv1d>(
+                  dim, dim, 3, rng, Conv1dOptions{.stride = 2, .padding = 1, .layout = kLayout}));
 }
 
 Upsample1d::Upsample1d(int64_t dim, Rng& rng) {
   conv_ = register_module(
-      "conv", std::make_shared<ConvTranspose1d>(dim, dim, 4, rng,
-                                                ConvTranspose1dOptions{.stride = 2, .padding = 1}));
+      "conv",
+      std::make_shared<ConvTranspose1d>(
+          dim, dim, 4, rng, ConvTranspose1dOptions{.stride = 2, .padding = 1, .layout = kLayout}));
 }
 
 namespace {
@@ -135,7 +143,8 @@ ConditionalUnet1D::ConditionalUnet1D(const ConditionalUnet1DOptions& options, Rn
   auto final_conv = std::make_shared<Sequential>();
   final_conv->push_back(
       std::make_shared<Conv1dBlock>(o.down_dims[0], o.down_dims[0], o.kernel_size, 8, rng));
-  final_conv->push_back(std::make_shared<Conv1d>(o.down_dims[0], o.input_dim, 1, rng));
+  final_conv->push_back(std::make_shared<Conv1d>(o.down_dims[0], o.input_dim, 1, rng,
+                                                 Conv1dOptions{.layout = kLayout}));
 
   diffusion_step_encoder_ =
       register_module("diffusion_step_encoder", time_embedding_mlp(dsed, rng));
@@ -184,25 +193,26 @@ Tensor ConditionalUnet1D::forward_with_time_embedding(const Tensor& sample,
     EFFLOW_CHECK(!global_cond.defined()) << "ConditionalUnet1D: built without global condition";
   }
 
-  Tensor x = transpose(sample, 1, 2);
+  const Tensor mish_cond = mish(cond);    // the first layer of every block's cond encoder
+  Tensor x = permute(sample, {2, 1, 0});  // [B, T, Da] -> [Da, T, B]
   std::vector<Tensor, PoolAllocator<Tensor>> skips;  // no malloc per forward pass
   skips.reserve(down_.size());
   for (const Level& level : down_) {
-    x = level.res1->forward(x, cond);
-    x = level.res2->forward(x, cond);
+    x = level.res1->forward(x, mish_cond);
+    x = level.res2->forward(x, mish_cond);
     skips.push_back(x);
     x = level.resample->forward(x);
   }
-  for (const auto& block : mid_) x = block->forward(x, cond);
+  for (const auto& block : mid_) x = block->forward(x, mish_cond);
   for (const Level& level : up_) {
-    x = concat({x, skips.back()}, 1);
+    x = concat({x, skips.back()}, 0);
     skips.pop_back();
-    x = level.res1->forward(x, cond);
-    x = level.res2->forward(x, cond);
+    x = level.res1->forward(x, mish_cond);
+    x = level.res2->forward(x, mish_cond);
     x = level.resample->forward(x);
   }
   x = final_conv_->forward(x);
-  return transpose(x, 1, 2);
+  return permute(x, {2, 1, 0});
 }
 
 }  // namespace efflow::nn

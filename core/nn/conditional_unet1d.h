@@ -2,8 +2,11 @@
 // the velocity / noise network of every policy here, and its building blocks. Parameter names
 // equal the PyTorch class's state_dict names, so its weights load by name.
 //
-// Shapes: sample [B, T, Da] (moved to [B, Da, T] inside), timestep [B] (or one value for all),
-// global condition [B, Dg]; T must be divisible by 2^(levels - 1).
+// Shapes: sample [B, T, Da], timestep [B] (or one value for all), global condition [B, Dg];
+// T must be divisible by 2^(levels - 1). Inside, the activations are batch innermost, [C, T, B]
+// (SequenceLayout::kBatchInnermost): the sample is moved there once and back at the end, and
+// every block below takes and returns that layout, so no convolution transposes its input or
+// output.
 #pragma once
 
 #include <memory>
@@ -19,6 +22,7 @@
 namespace efflow::nn {
 
 // Conv1d(k, padding k/2) -> GroupNorm(n_groups) -> Mish, as "block.0", "block.1", "block.2".
+// x [Cin, T, B] -> [Cout, T, B].
 class EFFLOW_EXPORT Conv1dBlock : public UnaryModule {
  public:
   Conv1dBlock(int64_t in_channels, int64_t out_channels, int64_t kernel_size, int64_t n_groups,
@@ -40,8 +44,10 @@ class EFFLOW_EXPORT ConditionalResidualBlock1D : public Module {
                              int64_t kernel_size, int64_t n_groups, bool cond_predict_scale,
                              Rng& rng);
   std::string type_name() const override { return "ConditionalResidualBlock1D"; }
-  // x [B, Cin, T], cond [B, cond_dim] -> [B, Cout, T].
-  Tensor forward(const Tensor& x, const Tensor& cond) const;
+  // x [Cin, T, B], mish_cond = mish(cond) [B, cond_dim] -> [Cout, T, B]. The cond encoder is
+  // Mish then Linear, as Diffusion Policy's; every block of a UNet applies it to the same
+  // condition, so the UNet computes the Mish once and hands it to each block.
+  Tensor forward(const Tensor& x, const Tensor& mish_cond) const;
 
  private:
   int64_t out_channels_;
@@ -52,7 +58,7 @@ class EFFLOW_EXPORT ConditionalResidualBlock1D : public Module {
   std::shared_ptr<Conv1d> residual_conv_;  // null when in == out channels
 };
 
-// Conv1d(dim, dim, 3, stride 2, padding 1): halves the length.
+// Conv1d(dim, dim, 3, stride 2, padding 1): halves the length ([C, T, B] -> [C, T/2, B]).
 class EFFLOW_EXPORT Downsample1d : public UnaryModule {
  public:
   Downsample1d(int64_t dim, Rng& rng);
@@ -63,7 +69,7 @@ class EFFLOW_EXPORT Downsample1d : public UnaryModule {
   std::shared_ptr<Conv1d> conv_;
 };
 
-// ConvTranspose1d(dim, dim, 4, stride 2, padding 1): doubles the length.
+// ConvTranspose1d(dim, dim, 4, stride 2, padding 1): doubles the length ([C, T, B] -> [C, 2T, B]).
 class EFFLOW_EXPORT Upsample1d : public UnaryModule {
  public:
   Upsample1d(int64_t dim, Rng& rng);

@@ -4,8 +4,9 @@
 
 namespace efflow::nn {
 
-GroupNorm::GroupNorm(int64_t num_groups, int64_t num_channels, double eps, bool affine)
-    : num_groups_(num_groups), eps_(eps) {
+GroupNorm::GroupNorm(int64_t num_groups, int64_t num_channels, double eps, bool affine,
+                     SequenceLayout layout)
+    : num_groups_(num_groups), eps_(eps), layout_(layout) {
   if (num_groups <= 0 || num_channels % num_groups != 0)
     throw UserError("GroupNorm: " + std::to_string(num_channels) +
                     " channels cannot be split into " + std::to_string(num_groups) + " groups");
@@ -16,7 +17,7 @@ GroupNorm::GroupNorm(int64_t num_groups, int64_t num_channels, double eps, bool 
 }
 
 Tensor GroupNorm::forward(const Tensor& x) const {
-  return group_norm(x, num_groups_, weight_, bias_, eps_);
+  return group_norm(x, num_groups_, weight_, bias_, eps_, layout_);
 }
 
 LayerNorm::LayerNorm(Shape normalized_shape, double eps, bool affine)

@@ -5,13 +5,16 @@
 #include <vector>
 
 #include "efflow/nn/module.h"
+#include "efflow/tensor/ops.h"
 
 namespace efflow::nn {
 
 // x [B, C, ...] normalised per sample over each group of C/groups channels (and all positions).
+// With SequenceLayout::kBatchInnermost, x is [C, T, B].
 class EFFLOW_EXPORT GroupNorm : public UnaryModule {
  public:
-  GroupNorm(int64_t num_groups, int64_t num_channels, double eps = 1e-5, bool affine = true);
+  GroupNorm(int64_t num_groups, int64_t num_channels, double eps = 1e-5, bool affine = true,
+            SequenceLayout layout = SequenceLayout::kBatchFirst);
   std::string type_name() const override { return "GroupNorm"; }
   Tensor forward(const Tensor& x) const override;
 
@@ -22,6 +25,7 @@ class EFFLOW_EXPORT GroupNorm : public UnaryModule {
  private:
   int64_t num_groups_;
   double eps_;
+  SequenceLayout layout_;
   Tensor weight_;
   Tensor bias_;
 };

@@ -14,6 +14,15 @@
 
 namespace efflow {
 
+// The memory order of a batch of sequences, for the ops that take one (conv1d,
+// conv_transpose1d, group_norm, film):
+//   kBatchFirst      [B, C, T], PyTorch's;
+//   kBatchInnermost  [C, T, B]: the layout the direct convolution kernels read (direct_conv.h),
+//                    where a kernel tap is one contiguous run of T * B values. A network of
+//                    these ops (the UNet) keeps its activations in it from input to output, so
+//                    nothing is transposed between two ops.
+enum class SequenceLayout { kBatchFirst, kBatchInnermost };
+
 // ---------------------------------------------------------------- elementwise, binary
 EFFLOW_EXPORT Tensor add(const Tensor& a, const Tensor& b);
 EFFLOW_EXPORT Tensor sub(const Tensor& a, const Tensor& b);
@@ -25,8 +34,9 @@ EFFLOW_EXPORT Tensor pow(const Tensor& a, double exponent);
 // Feature-wise linear modulation: x [B, C, ...] scaled and shifted per sample and channel by
 // embed [B, 2C], x * embed[:, :C] + embed[:, C:] broadcast over the trailing dimensions (Diffusion
 // Policy's conditioning). One pass forward and one backward, where mul + add took two of each
-// and two slices.
-EFFLOW_EXPORT Tensor film(const Tensor& x, const Tensor& embed);
+// and two slices. kBatchInnermost: x [C, T, B], embed still [B, 2C].
+EFFLOW_EXPORT Tensor film(const Tensor& x, const Tensor& embed,
+                          SequenceLayout layout = SequenceLayout::kBatchFirst);
 EFFLOW_EXPORT Tensor maximum(const Tensor& a, const Tensor& b);  // grad to the larger
 EFFLOW_EXPORT Tensor minimum(const Tensor& a, const Tensor& b);
 
@@ -109,6 +119,9 @@ struct Conv1dOptions {
   int64_t padding = 0;
   int64_t dilation = 1;
   int64_t groups = 1;
+  // kBatchInnermost: x [Cin, T, B] -> [Cout, T', B]. It needs groups 1 and padding at most
+  // dilation * (K - 1), which the direct kernels take (every convolution of the UNet).
+  SequenceLayout layout = SequenceLayout::kBatchFirst;
 };
 // x [B, Cin, T], weight [Cout, Cin/groups, K], bias [Cout] or undefined -> [B, Cout, T'].
 EFFLOW_EXPORT Tensor conv1d(const Tensor& x, const Tensor& weight, const Tensor& bias,
@@ -120,6 +133,7 @@ struct ConvTranspose1dOptions {
   int64_t output_padding = 0;
   int64_t dilation = 1;
   int64_t groups = 1;
+  SequenceLayout layout = SequenceLayout::kBatchFirst;  // as Conv1dOptions's
 };
 // x [B, Cin, T], weight [Cin, Cout/groups, K] (PyTorch layout) -> [B, Cout, T'] with
 // T' = (T-1)*stride - 2*padding + dilation*(K-1) + output_padding + 1.
@@ -147,9 +161,10 @@ EFFLOW_EXPORT Tensor avg_pool2d(const Tensor& x, const Pool2dOptions& options);
 EFFLOW_EXPORT Tensor adaptive_avg_pool2d(const Tensor& x, int64_t out_h, int64_t out_w);
 
 // ---------------------------------------------------------------- normalisation and losses
-// x [B, C, ...]; weight and bias [C] (either may be undefined).
+// x [B, C, ...] (kBatchInnermost: [C, T, B]); weight and bias [C] (either may be undefined).
 EFFLOW_EXPORT Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight,
-                                const Tensor& bias, double eps = 1e-5);
+                                const Tensor& bias, double eps = 1e-5,
+                                SequenceLayout layout = SequenceLayout::kBatchFirst);
 // Normalises over the last `normalized_dims` dimensions; weight and bias have their shape.
 EFFLOW_EXPORT Tensor layer_norm(const Tensor& x, int64_t normalized_dims, const Tensor& weight,
                                 const Tensor& bias, double eps = 1e-5);

@@ -72,6 +72,9 @@ struct ConvGeometry {
   int64_t stride_h = 1, stride_w = 1, pad_h = 0, pad_w = 0, dil_h = 1, dil_w = 1;
   int64_t groups = 1;
   int64_t out_h = 1, out_w = 0;
+  // Input and output held batch innermost ([C, W, B], SequenceLayout::kBatchInnermost) rather
+  // than [B, C, W]. 1-D and the direct path only.
+  bool batch_innermost = false;
 
   int64_t in_plane() const { return in_h * in_w; }
   int64_t out_plane() const { return out_h * out_w; }
@@ -398,16 +401,31 @@ Tensor with_slack(int64_t size) {
   return t;
 }
 
-// The whole batch of x in padded TB layout, [Cin, (W + 2 pad) * B] (plus slack).
+// The whole batch of x in padded TB layout, [Cin, (W + 2 pad) * B] (plus slack). Batch
+// innermost, x is that layout already: its rows are copied whole between zeroed padding.
 template <class T>
 Tensor direct_padded_input(const ConvGeometry& g, const T* x) {
-  Tensor xp = with_slack<T>(g.in_channels * (g.in_w + 2 * g.pad_w) * g.batch);
-  to_padded_tb(g, x, 0, g.batch, xp.data<T>());
+  const int64_t nb = g.batch, run = g.in_w * nb, pad = g.pad_w * nb, row = run + 2 * pad;
+  Tensor xp = with_slack<T>(g.in_channels * row);
+  T* d = xp.data<T>();
+  if (!g.batch_innermost) {
+    to_padded_tb(g, x, 0, nb, d);
+    return xp;
+  }
+  parallel_for(g.in_channels, std::max<int64_t>(1, kConvGrain / std::max<int64_t>(1, row)),
+               [&](int64_t c0, int64_t c1) {
+                 for (int64_t c = c0; c < c1; ++c) {
+                   T* dst = d + c * row;
+                   std::fill(dst, dst + pad, T(0));
+                   std::memcpy(dst + pad, x + c * run, run * sizeof(T));
+                   std::fill(dst + pad + run, dst + row, T(0));
+                 }
+               });
   return xp;
 }
 
-// The output gradient [B, Cout, Wo] laid out for the data gradient: [Cout,
-// direct_grad_positions * B] (plus slack) in TB layout.
+// The output gradient [B, Cout, Wo] (batch innermost: [Cout, Wo, B]) laid out for the data
+// gradient: [Cout, direct_grad_positions * B] (plus slack) in TB layout.
 template <class T>
 Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout) {
   const int64_t nb = g.batch, left = direct_grad_left(g), stride = g.stride_w;
@@ -426,8 +444,17 @@ Tensor direct_padded_output_grad(const ConvGeometry& g, const T* gout) {
                    } else {
                      std::fill(dst, dst + row, T(0));
                    }
-                   const T* src = gout + c * g.out_w;
-                   samples_to_tb(src, sample_stride, g.out_w, stride * nb, nb, dst + first);
+                   if (!g.batch_innermost) {
+                     samples_to_tb(gout + c * g.out_w, sample_stride, g.out_w, stride * nb, nb,
+                                   dst + first);
+                   } else if (stride == 1) {
+                     std::memcpy(dst + first, gout + c * g.out_w * nb, g.out_w * nb * sizeof(T));
+                   } else {
+                     for (int64_t t = 0; t < g.out_w; ++t) {
+                       std::memcpy(dst + first + t * stride * nb, gout + (c * g.out_w + t) * nb,
+                                   nb * sizeof(T));
+                     }
+                   }
                  }
                });
   return gp;
@@ -442,39 +469,40 @@ detail::TapWeights<T> direct_weights(const ConvGeometry& g, const T* w, bool adj
   return {w, cin * taps, taps, 1};
 }
 
-// correlate_taps over the taps of g's kernel into the samples `out` [B, rows, width], bias
-// added: through a TB buffer and a transpose, or in place for one sample (whose TB layout is
-// already the samples').
+// correlate_taps over the taps of g's kernel into `out`, bias added. Batch innermost ([rows,
+// width, B]) or for one sample (whose TB layout is already the samples') it writes `out` in
+// place; samples [B, rows, width] go through a TB buffer and a transpose.
 template <class T>
-void correlate_into_samples(const ConvGeometry& g, const T* x, int64_t x_row, int64_t channels,
-                            const detail::TapWeights<T>& w, int64_t rows, const T* bias,
-                            const detail::ColumnRuns& columns, int64_t width, T* out) {
+void correlate_into_output(const ConvGeometry& g, const T* x, int64_t x_row, int64_t channels,
+                           const detail::TapWeights<T>& w, int64_t rows, const T* bias,
+                           const detail::ColumnRuns& columns, int64_t width, T* out) {
   const int64_t nb = g.batch, count = width * nb;
+  const bool in_place = g.batch_innermost || nb == 1;
   Tensor buffer;
   T* y = out;
-  if (nb > 1) {
+  if (!in_place) {
     buffer = Tensor::empty({rows * count}, dtype_of<T>());
     y = buffer.data<T>();
   }
   detail::correlate_taps<T>(x, x_row, channels, g.kernel_w, g.dil_w * nb, w, rows,
-                            nb > 1 ? nullptr : bias, columns, y, count);
-  if (nb > 1) from_tb<T>(y, 0, nb, rows, width, bias, out);
+                            in_place ? bias : nullptr, columns, y, count);
+  if (!in_place) from_tb<T>(y, 0, nb, rows, width, bias, out);
 }
 
 // out = conv(x) + bias from the padded input xp (direct_padded_input).
 template <class T>
 void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bias, T* out) {
-  correlate_into_samples(g, xp, (g.in_w + 2 * g.pad_w) * g.batch, g.in_channels,
-                         direct_weights(g, w, false), g.out_channels, bias, direct_columns(g),
-                         g.out_w, out);
+  correlate_into_output(g, xp, (g.in_w + 2 * g.pad_w) * g.batch, g.in_channels,
+                        direct_weights(g, w, false), g.out_channels, bias, direct_columns(g),
+                        g.out_w, out);
 }
 
 // dx from the padded output gradient gp (direct_padded_output_grad).
 template <class T>
 void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
-  correlate_into_samples(g, gp, direct_grad_positions(g) * g.batch, g.out_channels,
-                         direct_weights(g, w, true), g.in_channels, static_cast<const T*>(nullptr),
-                         detail::ColumnRuns::single(g.in_w * g.batch), g.in_w, dx);
+  correlate_into_output(g, gp, direct_grad_positions(g) * g.batch, g.out_channels,
+                        direct_weights(g, w, true), g.in_channels, static_cast<const T*>(nullptr),
+                        detail::ColumnRuns::single(g.in_w * g.batch), g.in_w, dx);
 }
 
 // dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart and output
@@ -506,7 +534,7 @@ void direct_col_products(const ConvGeometry& g, const T* input, const T* saved_x
     const int64_t columns = g.out_w * g.batch;
     Tensor g_buffer;
     const T* gm = gout;
-    if (g.batch > 1 && !gout_is_tb) {
+    if (g.batch > 1 && !gout_is_tb && !g.batch_innermost) {
       g_buffer = Tensor::empty({g.out_channels * columns}, dtype_of<T>());
       to_tb(gout, 0, g.batch, g.out_channels, g.out_w, g_buffer.data<T>());
       gm = g_buffer.data<T>();
@@ -676,6 +704,13 @@ void check_conv_inputs(const Tensor& x, const Tensor& weight, const Tensor& bias
   }
 }
 
+// The batch-innermost layout exists for the direct kernels only.
+void check_batch_innermost(const ConvGeometry& g, const char* op) {
+  EFFLOW_CHECK(!g.batch_innermost || runs_direct(g))
+      << op << ": the batch-innermost layout needs groups 1 and padding <= dilation * (K - 1), "
+      << "got groups " << g.groups << ", padding " << g.pad_w << ", K " << g.kernel_w;
+}
+
 // A convolution (conv1d / conv2d) in the given geometry; x and weight are already checked.
 Tensor convolution(const Tensor& x, const Tensor& weight, const Tensor& bias, const ConvGeometry& g,
                    const Shape& out_shape, const char* op) {
@@ -745,9 +780,10 @@ Tensor conv1d(const Tensor& x, const Tensor& weight, const Tensor& bias,
       << op << ": stride " << options.stride << ", dilation " << options.dilation << ", padding "
       << options.padding;
   ConvGeometry g;
-  g.batch = x.size(0);
-  g.in_channels = x.size(1);
-  g.in_w = x.size(2);
+  g.batch_innermost = options.layout == SequenceLayout::kBatchInnermost;
+  g.batch = x.size(g.batch_innermost ? 2 : 0);
+  g.in_channels = x.size(g.batch_innermost ? 0 : 1);
+  g.in_w = x.size(g.batch_innermost ? 1 : 2);
   g.out_channels = weight.size(0);
   g.kernel_w = weight.size(2);
   g.stride_w = options.stride;
@@ -758,7 +794,10 @@ Tensor conv1d(const Tensor& x, const Tensor& weight, const Tensor& bias,
       << op << ": input " << shape_string(x.shape()) << " and weight "
       << shape_string(weight.shape()) << " do not match with groups " << g.groups;
   g.out_w = conv_out_size(g.in_w, g.kernel_w, g.stride_w, g.pad_w, g.dil_w, op);
-  return convolution(x, weight, bias, g, {g.batch, g.out_channels, g.out_w}, op);
+  check_batch_innermost(g, op);
+  const Shape out_shape = g.batch_innermost ? Shape{g.out_channels, g.out_w, g.batch}
+                                            : Shape{g.batch, g.out_channels, g.out_w};
+  return convolution(x, weight, bias, g, out_shape, op);
 }
 
 Tensor conv2d(const Tensor& x, const Tensor& weight, const Tensor& bias,
@@ -801,14 +840,17 @@ Tensor conv_transpose1d(const Tensor& x, const Tensor& weight, const Tensor& bia
       << op << ": stride " << options.stride << ", dilation " << options.dilation << ", padding "
       << options.padding << ", output_padding " << options.output_padding
       << " (output_padding must be smaller than stride or dilation)";
-  EFFLOW_CHECK(x.size(1) == weight.size(0) && x.size(1) % groups == 0)
+  const bool batch_innermost = options.layout == SequenceLayout::kBatchInnermost;
+  const int64_t channel_axis = batch_innermost ? 0 : 1;
+  EFFLOW_CHECK(x.size(channel_axis) == weight.size(0) && x.size(channel_axis) % groups == 0)
       << op << ": input " << shape_string(x.shape()) << " and weight "
       << shape_string(weight.shape()) << " do not match with groups " << groups;
   // The geometry of the conv1d whose adjoint this is: its input is our output.
   ConvGeometry g;
-  g.batch = x.size(0);
-  g.out_channels = x.size(1);
-  g.out_w = x.size(2);
+  g.batch_innermost = batch_innermost;
+  g.batch = x.size(batch_innermost ? 2 : 0);
+  g.out_channels = x.size(channel_axis);
+  g.out_w = x.size(batch_innermost ? 1 : 2);
   g.in_channels = weight.size(1) * groups;
   g.kernel_w = weight.size(2);
   g.stride_w = options.stride;
@@ -819,17 +861,23 @@ Tensor conv_transpose1d(const Tensor& x, const Tensor& weight, const Tensor& bia
            options.output_padding + 1;
   EFFLOW_CHECK(g.in_w > 0) << op << ": output length " << g.in_w << " for input "
                            << shape_string(x.shape());
+  check_batch_innermost(g, op);
   num_threads();
-  Tensor out = Tensor::empty({g.batch, g.in_channels, g.in_w}, x.dtype());
+  Tensor out = Tensor::empty(batch_innermost ? Shape{g.in_channels, g.in_w, g.batch}
+                                             : Shape{g.batch, g.in_channels, g.in_w},
+                             x.dtype());
+  // Batch innermost, a channel's row is all of its values: one "sample" of in_w * batch.
+  const int64_t bias_samples = batch_innermost ? 1 : g.batch;
+  const int64_t bias_plane = batch_innermost ? g.in_w * g.batch : g.in_w;
   dispatch_dtype(x.dtype(), [&]<class T>() {
     conv_data_grad<T>(g, x.data<T>(), weight.data<T>(), out.data<T>());
     if (bias.defined())
-      add_channel_bias(bias.data<T>(), g.batch, g.in_channels, g.in_w, out.data<T>());
+      add_channel_bias(bias.data<T>(), bias_samples, g.in_channels, bias_plane, out.data<T>());
   });
   if (needs_grad(x, weight, bias)) {
     record(
         out, {x, weight, bias},
-        [x, weight, bias, g](const Tensor& gout) {
+        [x, weight, bias, g, bias_samples, bias_plane](const Tensor& gout) {
           Tensor gx, gw, gb;
           dispatch_dtype(gout.dtype(), [&]<class T>() {
             // One im2col of the output gradient serves both products.
@@ -842,7 +890,7 @@ Tensor conv_transpose1d(const Tensor& x, const Tensor& weight, const Tensor& bia
             }
             if (bias.defined() && bias.requires_grad()) {
               gb = Tensor::empty(bias.shape(), bias.dtype());
-              bias_grad<T>(gout.data<T>(), g.batch, g.in_channels, g.in_w, gb.data<T>());
+              bias_grad<T>(gout.data<T>(), bias_samples, g.in_channels, bias_plane, gb.data<T>());
             }
           });
           return Grads{gx, gw, gb};

@@ -85,7 +85,90 @@ Tensor div(const Tensor& a, const Tensor& b) {
   return out;
 }
 
-Tensor film(const Tensor& x, const Tensor& embed) {
+namespace {
+// film of x [C, T, B] (batch innermost). embed [B, 2C] is transposed once to [2C, B], so that
+// each row of x meets its channel's scales and shifts as B contiguous values.
+Tensor film_batch_innermost(const Tensor& x, const Tensor& embed) {
+  const char* op = "film";
+  check_same_dtype(x, embed, op);
+  EFFLOW_CHECK(x.dim() == 3 && embed.dim() == 2 && embed.size(0) == x.size(2) &&
+               embed.size(1) == 2 * x.size(0))
+      << op << ": expects x [C, T, B] and embed [B, 2C] (batch innermost), got "
+      << shape_string(x.shape()) << " and " << shape_string(embed.shape());
+  const int64_t channels = x.size(0), spatial = x.size(1), batch = x.size(2);
+  const int64_t grain =
+      std::max<int64_t>(1, kElementwiseGrain / std::max<int64_t>(1, spatial * batch));
+  // et[j][b] = embed[b][j]: rows 0..C-1 the scales, C..2C-1 the shifts.
+  Tensor et = Tensor::empty({2 * channels, batch}, x.dtype());
+  Tensor out = Tensor::empty(x.shape(), x.dtype());
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    using Map = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
+    using MutableMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
+    const T* e = embed.data<T>();
+    T* etp = et.data<T>();
+    for (int64_t b = 0; b < batch; ++b) {
+      for (int64_t j = 0; j < 2 * channels; ++j) etp[j * batch + b] = e[b * 2 * channels + j];
+    }
+    const T* xp = x.data<T>();
+    T* y = out.data<T>();
+    parallel_for(channels, grain, [&](int64_t c0, int64_t c1) {
+      for (int64_t c = c0; c < c1; ++c) {
+        const Map scale(etp + c * batch, batch), shift(etp + (channels + c) * batch, batch);
+        for (int64_t t = 0; t < spatial; ++t) {
+          const int64_t at = (c * spatial + t) * batch;
+          MutableMap(y + at, batch) = Map(xp + at, batch) * scale + shift;
+        }
+      }
+    });
+  });
+  if (needs_grad(x, embed)) {
+    record(
+        out, {x, embed},
+        [x, embed, et, channels, spatial, batch, grain](const Tensor& g) -> Grads {
+          Tensor gx, ge;
+          if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
+          if (embed.requires_grad()) ge = Tensor::empty(embed.shape(), embed.dtype());
+          dispatch_dtype(g.dtype(), [&]<class T>() {
+            using Map = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
+            using MutableMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
+            const T* gp = g.data<T>();
+            const T* xp = x.data<T>();
+            const T* etp = et.data<T>();
+            T* gxp = gx.defined() ? gx.data<T>() : nullptr;
+            T* gep = ge.defined() ? ge.data<T>() : nullptr;
+            parallel_for(channels, grain, [&](int64_t c0, int64_t c1) {
+              Eigen::Array<T, Eigen::Dynamic, 1> scale_grad(batch), shift_grad(batch);
+              for (int64_t c = c0; c < c1; ++c) {
+                const Map scale(etp + c * batch, batch);
+                scale_grad.setZero();
+                shift_grad.setZero();
+                for (int64_t t = 0; t < spatial; ++t) {
+                  const int64_t at = (c * spatial + t) * batch;
+                  const Map gr(gp + at, batch);
+                  if (gxp) MutableMap(gxp + at, batch) = gr * scale;
+                  if (gep) {
+                    scale_grad += gr * Map(xp + at, batch);
+                    shift_grad += gr;
+                  }
+                }
+                if (!gep) continue;
+                for (int64_t b = 0; b < batch; ++b) {
+                  gep[b * 2 * channels + c] = scale_grad[b];
+                  gep[b * 2 * channels + channels + c] = shift_grad[b];
+                }
+              }
+            });
+          });
+          return {gx, ge};
+        },
+        op);
+  }
+  return out;
+}
+}  // namespace
+
+Tensor film(const Tensor& x, const Tensor& embed, SequenceLayout layout) {
+  if (layout == SequenceLayout::kBatchInnermost) return film_batch_innermost(x, embed);
   const char* op = "film";
   check_same_dtype(x, embed, op);
   EFFLOW_CHECK(x.dim() >= 2 && embed.dim() == 2 && embed.size(0) == x.size(0) &&

@@ -47,10 +47,137 @@ int64_t segments_grain(int64_t segment_size) {
   return std::max<int64_t>(1, kNormGrain / std::max<int64_t>(1, segment_size));
 }
 
+// Group norm of x [C, T, B] (batch innermost). Group g is the contiguous block of rows
+// [g * per_group * T, (g + 1) * per_group * T), each row B values: its statistics are column
+// sums over those rows, every loop runs along the batch. The threads share out whole groups, so
+// the values do not depend on the thread count.
+Tensor group_norm_batch_innermost(const Tensor& x, int64_t groups, const Tensor& weight,
+                                  const Tensor& bias, double eps) {
+  const char* op = "group_norm";
+  EFFLOW_CHECK(x.dim() == 3) << op << ": the batch-innermost layout expects [C, T, B], got "
+                             << shape_string(x.shape());
+  const int64_t channels = x.size(0), spatial = x.size(1), batch = x.size(2);
+  EFFLOW_CHECK(groups >= 1 && channels % groups == 0)
+      << op << ": " << channels << " channels do not split into " << groups << " groups";
+  for (const Tensor* p : {&weight, &bias}) {
+    if (!p->defined()) continue;
+    check_same_dtype(x, *p, op);
+    EFFLOW_CHECK(p->dim() == 1 && p->size(0) == channels)
+        << op << ": affine parameter " << shape_string(p->shape()) << ", expected [" << channels
+        << "]";
+  }
+  const int64_t per_group = channels / groups, rows = per_group * spatial;
+  const int64_t grain = segments_grain(rows * batch);
+  Tensor out = Tensor::empty(x.shape(), x.dtype());
+  Tensor stats = Tensor::empty({2, groups, batch}, x.dtype());  // mean, rstd per (group, sample)
+  dispatch_dtype(x.dtype(), [&]<class T>() {
+    const T* xp = x.data<T>();
+    T* yp = out.data<T>();
+    T* mean_p = stats.data<T>();
+    T* rstd_p = mean_p + groups * batch;
+    const T* w = weight.defined() ? weight.data<T>() : nullptr;
+    const T* b = bias.defined() ? bias.data<T>() : nullptr;
+    const T inv_n = T(1) / static_cast<T>(rows);
+    parallel_for(groups, grain, [&](int64_t g0, int64_t g1) {
+      for (int64_t g = g0; g < g1; ++g) {
+        const T* xg = xp + g * rows * batch;
+        ArrayMap<T> mean(mean_p + g * batch, batch), rstd(rstd_p + g * batch, batch);
+        mean.setZero();
+        for (int64_t r = 0; r < rows; ++r) mean += ConstArrayMap<T>(xg + r * batch, batch);
+        mean *= inv_n;
+        rstd.setZero();
+        for (int64_t r = 0; r < rows; ++r)
+          rstd += (ConstArrayMap<T>(xg + r * batch, batch) - mean).square();
+        rstd = (rstd * inv_n + static_cast<T>(eps)).sqrt().inverse();
+        for (int64_t c = g * per_group; c < (g + 1) * per_group; ++c) {
+          const T scale = w ? w[c] : T(1), shift = b ? b[c] : T(0);
+          for (int64_t t = 0; t < spatial; ++t) {
+            const int64_t at = (c * spatial + t) * batch;
+            ArrayMap<T>(yp + at, batch) =
+                (ConstArrayMap<T>(xp + at, batch) - mean) * rstd * scale + shift;
+          }
+        }
+      }
+    });
+  });
+  if (needs_grad(x, weight, bias)) {
+    record(
+        out, {x, weight, bias},
+        [x, weight, bias, stats, groups, per_group, spatial, batch, rows,
+         grain](const Tensor& gout) {
+          Tensor gx, gw, gb;
+          if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
+          const bool want_w = weight.defined() && weight.requires_grad();
+          const bool want_b = bias.defined() && bias.requires_grad();
+          if (want_w) gw = Tensor::empty(weight.shape(), weight.dtype());
+          if (want_b) gb = Tensor::empty(bias.shape(), bias.dtype());
+          dispatch_dtype(gout.dtype(), [&]<class T>() {
+            using Array = Eigen::Array<T, Eigen::Dynamic, 1>;
+            const T* xp = x.data<T>();
+            const T* dy = gout.data<T>();
+            const T* mean_p = stats.data<T>();
+            const T* rstd_p = mean_p + groups * batch;
+            const T* w = weight.defined() ? weight.data<T>() : nullptr;
+            T* dx = gx.defined() ? gx.data<T>() : nullptr;
+            const T inv_n = T(1) / static_cast<T>(rows);
+            parallel_for(groups, grain, [&](int64_t g0, int64_t g1) {
+              Array e1(batch), e2(batch), c2(batch), c3(batch);
+              for (int64_t g = g0; g < g1; ++g) {
+                ConstArrayMap<T> mean(mean_p + g * batch, batch), rstd(rstd_p + g * batch, batch);
+                auto row = [&](const T* base, int64_t c, int64_t t) {
+                  return ConstArrayMap<T>(base + (c * spatial + t) * batch, batch);
+                };
+                const int64_t c_begin = g * per_group, c_end = c_begin + per_group;
+                for (int64_t c = c_begin; c < c_end; ++c) {
+                  if (!want_w && !want_b) break;
+                  T sum_w = 0, sum_b = 0;
+                  for (int64_t t = 0; t < spatial; ++t) {
+                    const auto d = row(dy, c, t);
+                    if (want_w) sum_w += (d * (row(xp, c, t) - mean) * rstd).sum();
+                    if (want_b) sum_b += d.sum();
+                  }
+                  if (want_w) gw.data<T>()[c] = sum_w;
+                  if (want_b) gb.data<T>()[c] = sum_b;
+                }
+                if (!dx) continue;
+                // dx = rstd*w*dy + c2*x + c3 with e1 = mean(w dy), e2 = mean(w dy xhat).
+                e1.setZero();
+                e2.setZero();
+                for (int64_t c = c_begin; c < c_end; ++c) {
+                  const T wc = w ? w[c] : T(1);
+                  for (int64_t t = 0; t < spatial; ++t) {
+                    const auto wd = row(dy, c, t) * wc;
+                    e1 += wd;
+                    e2 += wd * row(xp, c, t);
+                  }
+                }
+                e1 *= inv_n;
+                e2 = (e2 * inv_n - mean * e1) * rstd;
+                c2 = -rstd * rstd * e2;
+                c3 = -rstd * e1 - c2 * mean;
+                for (int64_t c = c_begin; c < c_end; ++c) {
+                  const T wc = w ? w[c] : T(1);
+                  for (int64_t t = 0; t < spatial; ++t) {
+                    ArrayMap<T>(dx + (c * spatial + t) * batch, batch) =
+                        row(dy, c, t) * rstd * wc + row(xp, c, t) * c2 + c3;
+                  }
+                }
+              }
+            });
+          });
+          return Grads{gx, gw, gb};
+        },
+        "group_norm");
+  }
+  return out;
+}
+
 }  // namespace
 
 Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const Tensor& bias,
-                  double eps) {
+                  double eps, SequenceLayout layout) {
+  if (layout == SequenceLayout::kBatchInnermost)
+    return group_norm_batch_innermost(x, groups, weight, bias, eps);
   const char* op = "group_norm";
   EFFLOW_CHECK(x.dim() >= 2) << op << ": expects [B, C, ...], got " << shape_string(x.shape());
   const int64_t batch = x.size(0), channels = x.size(1);

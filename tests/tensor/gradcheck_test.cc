@@ -67,6 +67,12 @@ TEST(GradCheck, Film) {
   expect_gradients([](In x) { return film(x[0], x[1]); },
                    {randn({3, 2, 2, 3}, 62), randn({3, 4}, 63)});
 }
+TEST(GradCheck, FilmBatchInnermost) {  // x [C, T, B], embed [B, 2C]
+  expect_gradients([](In x) { return film(x[0], x[1], SequenceLayout::kBatchInnermost); },
+                   {randn({3, 4, 2}, 67), randn({2, 6}, 68)});
+  expect_gradients([](In x) { return film(x[0], x[1], SequenceLayout::kBatchInnermost); },
+                   {randn({2, 1, 5}, 69), randn({5, 4}, 70)});
+}
 // The fused op is mul + add of the embedding's two halves, broadcast over the positions.
 TEST(GradCheck, FilmEqualsScaleTimesXPlusShift) {
   const Tensor x = randn({2, 3, 5}, 64), e = randn({2, 6}, 65);
@@ -287,6 +293,36 @@ TEST(GradCheck, Conv1d) {
                      {randn(v.x, 82), randn(v.w, 83), v.bias ? randn({v.w[0]}, 84) : Tensor()});
   }
 }
+// x [Cin, T, B]: the direct kernels' own layout (groups 1, padding within the kernel's reach).
+TEST(GradCheck, Conv1dBatchInnermost) {
+  constexpr SequenceLayout kInner = SequenceLayout::kBatchInnermost;
+  struct Variant {
+    Shape x, w;
+    Conv1dOptions o;
+    bool bias;
+  };
+  for (const Variant& v : {
+           Variant{{3, 7, 2}, {4, 3, 3}, {.padding = 1, .layout = kInner}, true},
+           Variant{{2, 8, 3}, {3, 2, 3}, {.stride = 2, .padding = 1, .layout = kInner}, true},
+           Variant{{4, 10, 2}, {2, 4, 3}, {.padding = 2, .dilation = 2, .layout = kInner}, false},
+           Variant{{3, 5, 4}, {2, 3, 1}, {.layout = kInner}, true},
+       }) {
+    SCOPED_TRACE(shape_string(v.x) + " * " + shape_string(v.w));
+    expect_gradients([o = v.o](In x) { return conv1d(x[0], x[1], x[2], o); },
+                     {randn(v.x, 182), randn(v.w, 183), v.bias ? randn({v.w[0]}, 184) : Tensor()});
+  }
+}
+TEST(GradCheck, ConvTranspose1dBatchInnermost) {
+  constexpr SequenceLayout kInner = SequenceLayout::kBatchInnermost;
+  expect_gradients(
+      [](In x) {
+        return conv_transpose1d(x[0], x[1], x[2], {.stride = 2, .padding = 1, .layout = kInner});
+      },
+      {randn({3, 5, 2}, 185), randn({3, 2, 4}, 186), randn({2}, 187)});
+  expect_gradients(
+      [](In x) { return conv_transpose1d(x[0], x[1], Tensor(), {.padding = 1, .layout = kInner}); },
+      {randn({2, 4, 3}, 188), randn({2, 3, 3}, 189)});
+}
 TEST(GradCheck, ConvTranspose1d) {
   struct Variant {
     Shape x, w;
@@ -352,6 +388,15 @@ TEST(GradCheck, GroupNorm) {
                    {randn({2, 6, 2, 3}, 99)});
   expect_gradients([](In x) { return group_norm(x[0], 1, x[1], Tensor(), 1e-3); },
                    {randn({3, 2, 4}, 100), randn({2}, 101)});
+}
+TEST(GradCheck, GroupNormBatchInnermost) {  // x [C, T, B]
+  constexpr SequenceLayout kInner = SequenceLayout::kBatchInnermost;
+  expect_gradients([](In x) { return group_norm(x[0], 2, x[1], x[2], 1e-5, kInner); },
+                   {randn({4, 5, 3}, 196, 2), randn({4}, 197), randn({4}, 198)});
+  expect_gradients([](In x) { return group_norm(x[0], 3, Tensor(), Tensor(), 1e-5, kInner); },
+                   {randn({6, 2, 2}, 199)});
+  expect_gradients([](In x) { return group_norm(x[0], 1, x[1], Tensor(), 1e-3, kInner); },
+                   {randn({2, 4, 3}, 200), randn({2}, 201)});
 }
 TEST(GradCheck, LayerNorm) {
   expect_gradients([](In x) { return layer_norm(x[0], 1, x[1], x[2]); },

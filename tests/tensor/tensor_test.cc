@@ -8,6 +8,7 @@
 #include <array>
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <thread>
 #include <vector>
 
@@ -342,17 +343,107 @@ TEST(Convolution, DirectKernelsMatchTheDefinition) {
         EXPECT_LT(worst, tol * scale) << what;
       };
       for (int threads : {1, 2}) {
+        for (const SequenceLayout layout :
+             {SequenceLayout::kBatchFirst, SequenceLayout::kBatchInnermost}) {
+          SCOPED_TRACE(std::to_string(threads) + " threads, layout " +
+                       std::to_string(static_cast<int>(layout)));
+          set_num_threads(threads);
+          Tensor xl = x.detach().clone().set_requires_grad();
+          Tensor wl = w.detach().clone().set_requires_grad();
+          Tensor bl = b.detach().clone().set_requires_grad();
+          const Conv1dOptions options{
+              .stride = v.stride, .padding = v.padding, .dilation = v.dilation, .layout = layout};
+          // Batch innermost, the op sees [C, T, B] and its result is moved back to compare.
+          const bool inner = layout == SequenceLayout::kBatchInnermost;
+          const Tensor out =
+              inner ? permute(conv1d(permute(xl, {1, 2, 0}), wl, bl, options), {2, 0, 1})
+                    : conv1d(xl, wl, bl, options);
+          sum(mul(out, r)).backward();
+          expect_near_all(out.detach().to_vector(), y, "output");
+          expect_near_all(xl.grad().to_vector(), gx, "input gradient");
+          expect_near_all(wl.grad().to_vector(), gw, "weight gradient");
+          expect_near_all(bl.grad().to_vector(), gb, "bias gradient");
+        }
+      }
+    }
+  }
+  set_num_threads(original);
+}
+
+// The batch-innermost forms of conv_transpose1d, group_norm and film ([C, T, B]) give the
+// values and gradients of their batch-first forms, on 1 and 2 threads.
+TEST(SequenceLayout, BatchInnermostOpsEqualTheirBatchFirstForms) {
+  constexpr SequenceLayout kInner = SequenceLayout::kBatchInnermost;
+  using Op = std::function<Tensor(const std::vector<Tensor>&, SequenceLayout)>;
+  struct Case {
+    const char* name;
+    std::vector<Shape> shapes;  // inputs; the first is x [B, C, T]
+    Op op;
+  };
+  const std::vector<Case> cases = {
+      {"conv_transpose1d stride 2",
+       {{40, 16, 4}, {16, 16, 4}, {16}},
+       [](const std::vector<Tensor>& in, SequenceLayout l) {
+         return conv_transpose1d(in[0], in[1], in[2], {.stride = 2, .padding = 1, .layout = l});
+       }},
+      {"conv_transpose1d stride 1",
+       {{3, 5, 7}, {5, 4, 3}, {4}},
+       [](const std::vector<Tensor>& in, SequenceLayout l) {
+         return conv_transpose1d(in[0], in[1], in[2], {.padding = 2, .layout = l});
+       }},
+      {"group_norm affine",
+       {{40, 32, 8}, {32}, {32}},
+       [](const std::vector<Tensor>& in, SequenceLayout l) {
+         return group_norm(in[0], 8, in[1], in[2], 1e-5, l);
+       }},
+      {"group_norm plain",
+       {{5, 6, 3}},
+       [](const std::vector<Tensor>& in, SequenceLayout l) {
+         return group_norm(in[0], 3, Tensor(), Tensor(), 1e-5, l);
+       }},
+      {"film",
+       {{40, 16, 16}, {40, 32}},
+       [](const std::vector<Tensor>& in, SequenceLayout l) { return film(in[0], in[1], l); }},
+  };
+  const int original = num_threads();
+  for (const DType dtype : {DType::kFloat32, DType::kFloat64}) {
+    const double tol = dtype == DType::kFloat32 ? 2e-5 : 1e-12;
+    for (const Case& c : cases) {
+      SCOPED_TRACE(std::string(c.name) + ", " + dtype_name(dtype));
+      Rng rng(21);
+      std::vector<Tensor> inputs;
+      for (const Shape& shape : c.shapes) inputs.push_back(Tensor::randn(shape, rng, dtype));
+      std::vector<std::vector<double>> reference;
+      for (int threads : {1, 2}) {
         set_num_threads(threads);
-        Tensor xl = x.detach().clone().set_requires_grad();
-        Tensor wl = w.detach().clone().set_requires_grad();
-        Tensor bl = b.detach().clone().set_requires_grad();
-        const Tensor out =
-            conv1d(xl, wl, bl, {.stride = v.stride, .padding = v.padding, .dilation = v.dilation});
-        sum(mul(out, r)).backward();
-        expect_near_all(out.detach().to_vector(), y, "output");
-        expect_near_all(xl.grad().to_vector(), gx, "input gradient");
-        expect_near_all(wl.grad().to_vector(), gw, "weight gradient");
-        expect_near_all(bl.grad().to_vector(), gb, "bias gradient");
+        for (const SequenceLayout layout : {SequenceLayout::kBatchFirst, kInner}) {
+          std::vector<Tensor> leaves;
+          for (const Tensor& t : inputs) leaves.push_back(t.detach().clone().set_requires_grad());
+          std::vector<Tensor> args = leaves;
+          if (layout == kInner) args[0] = permute(leaves[0], {1, 2, 0});
+          Tensor out = c.op(args, layout);
+          if (layout == kInner) out = permute(out, {2, 0, 1});
+          Rng seed_rng(5);
+          const Tensor r = Tensor::randn(out.shape(), seed_rng, dtype);
+          sum(mul(out, r)).backward();
+          std::vector<std::vector<double>> got = {out.detach().to_vector()};
+          for (const Tensor& l : leaves) got.push_back(l.grad().to_vector());
+          if (reference.empty()) {
+            reference = got;
+            continue;
+          }
+          ASSERT_EQ(got.size(), reference.size());
+          for (size_t k = 0; k < got.size(); ++k) {
+            ASSERT_EQ(got[k].size(), reference[k].size());
+            double scale = 1, worst = 0;
+            for (double e : reference[k]) scale = std::max(scale, std::abs(e));
+            for (size_t i = 0; i < got[k].size(); ++i)
+              worst = std::max(worst, std::abs(got[k][i] - reference[k][i]));
+            EXPECT_LT(worst, tol * scale)
+                << (k == 0 ? "output" : "gradient of input ") << k << ", " << threads
+                << " threads, layout " << static_cast<int>(layout);
+          }
+        }
       }
     }
   }
@@ -367,15 +458,24 @@ TEST(Convolution, ThreadCountDoesNotChangeResults) {
   const Tensor x = Tensor::randn({16, 64, 16}, rng);
   const Tensor w = Tensor::randn({64, 64, 5}, rng);
   const Tensor gamma = Tensor::randn({64}, rng);
+  const Tensor embed = Tensor::randn({16, 128}, rng);
   auto run = [&](int threads) {
     set_num_threads(threads);
     Tensor xl = x.detach().clone().set_requires_grad();
     Tensor wl = w.detach().clone().set_requires_grad();
     Tensor gl = gamma.detach().clone().set_requires_grad();
     Tensor y = group_norm(conv1d(xl, wl, Tensor(), {.padding = 2}), 8, gl, Tensor());
-    sum(mul(y, y)).backward();
-    return std::vector<std::vector<double>>{y.detach().to_vector(), xl.grad().to_vector(),
-                                            wl.grad().to_vector(), gl.grad().to_vector()};
+    // The same in the UNet's batch-innermost layout, FiLM after the norm.
+    constexpr SequenceLayout kInner = SequenceLayout::kBatchInnermost;
+    Tensor el = embed.detach().clone().set_requires_grad();
+    Tensor yi =
+        group_norm(conv1d(permute(xl, {1, 2, 0}), wl, Tensor(), {.padding = 2, .layout = kInner}),
+                   8, gl, Tensor(), 1e-5, kInner);
+    yi = film(yi, el, kInner);
+    (sum(mul(y, y)) + sum(mul(yi, yi))).backward();
+    return std::vector<std::vector<double>>{y.detach().to_vector(), yi.detach().to_vector(),
+                                            xl.grad().to_vector(),  el.grad().to_vector(),
+                                            wl.grad().to_vector(),  gl.grad().to_vector()};
   };
   const int original = num_threads();
   const auto one = run(1);
