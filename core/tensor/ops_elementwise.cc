@@ -455,11 +455,15 @@ void mish_kernel(const T* x, T* y, T* dy_scale, const T* g, int64_t n) {
       const int64_t len = std::min<int64_t>(kTile, end - at);
       Map X(x + at, len);
       const Array e = X.min(T(20)).exp();
-      const Array q = e * (e + T(2));
-      const Array t = q / (q + T(2));
       const auto big = X > T(20);
-      if (y) MutableMap(y + at, len) = big.select(X, X * t);
+      if (y) {
+        // One pass after the exp: tanh(softplus(x)) = q / (q + 2) with q = e (e + 2).
+        const auto q = e * (e + T(2));
+        MutableMap(y + at, len) = big.select(X, X * q / (q + T(2)));
+      }
       if (dy_scale) {
+        const Array q = e * (e + T(2));
+        const Array t = q / (q + T(2));
         const Array sig = e / (e + T(1));
         const Array d = big.select(Array::Ones(len), t + X * sig * (T(1) - t * t));
         MutableMap(dy_scale + at, len) = d * Map(g + at, len);

@@ -9,9 +9,11 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/simd.h"
 #include "efflow/tensor/tensor_impl.h"
 #include "efflow/tensor/threads.h"
 
@@ -47,6 +49,55 @@ int64_t segments_grain(int64_t segment_size) {
   return std::max<int64_t>(1, kNormGrain / std::max<int64_t>(1, segment_size));
 }
 
+// The forward of one group of group_norm_batch_innermost on the columns b0 .. b0 + lanes of V (a
+// vector of Simd<T>, or T itself for one column): x and y are the group's [per_group * T, B]
+// rows. Column sums give the mean and then the squared deviations (two passes, for accuracy in
+// float32); then y = x * a + s with a = rstd * w[c] and s = b[c] - mean * a per channel.
+template <class T, class V>
+void normalize_group_columns(const T* x, int64_t c_begin, int64_t per_group, int64_t spatial,
+                             int64_t batch, int64_t b0, T eps, const T* w, const T* b, T* mean,
+                             T* rstd, T* y) {
+  constexpr int kLanes = sizeof(V) / sizeof(T);
+  auto load = [](const T* p) {
+    V v;
+    std::memcpy(&v, p, sizeof(V));
+    return v;
+  };
+  auto store = [](T* p, V v) { std::memcpy(p, &v, sizeof(V)); };
+  const int64_t rows = per_group * spatial;
+  const T inv_n = T(1) / static_cast<T>(rows);
+  V sum{};
+  for (int64_t r = 0; r < rows; ++r) sum += load(x + r * batch + b0);
+  const V m = sum * inv_n;
+  V squares{};
+  for (int64_t r = 0; r < rows; ++r) {
+    const V d = load(x + r * batch + b0) - m;
+    squares += d * d;
+  }
+  V inv_std;
+  if constexpr (kLanes == 1) {
+    inv_std = T(1) / std::sqrt(squares * inv_n + eps);
+  } else {
+    // Through memory and Eigen, whose square root is one vector instruction (GCC's vectors
+    // have none; their lanes one by one stalled on every access).
+    alignas(sizeof(V)) T lanes[kLanes];
+    store(lanes, squares * inv_n + eps);
+    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> v(lanes, kLanes);
+    v = v.sqrt().inverse();
+    inv_std = load(lanes);
+  }
+  store(mean + b0, m);
+  store(rstd + b0, inv_std);
+  for (int64_t c = 0; c < per_group; ++c) {
+    const V a = inv_std * (w ? w[c_begin + c] : T(1));
+    const V shift = (b ? b[c_begin + c] : T(0)) - m * a;
+    for (int64_t t = 0; t < spatial; ++t) {
+      const int64_t at = (c * spatial + t) * batch + b0;
+      store(y + at, load(x + at) * a + shift);
+    }
+  }
+}
+
 // Group norm of x [C, T, B] (batch innermost). Group g is the contiguous block of rows
 // [g * per_group * T, (g + 1) * per_group * T), each row B values: its statistics are column
 // sums over those rows, every loop runs along the batch. The threads share out whole groups, so
@@ -77,26 +128,25 @@ Tensor group_norm_batch_innermost(const Tensor& x, int64_t groups, const Tensor&
     T* rstd_p = mean_p + groups * batch;
     const T* w = weight.defined() ? weight.data<T>() : nullptr;
     const T* b = bias.defined() ? bias.data<T>() : nullptr;
-    const T inv_n = T(1) / static_cast<T>(rows);
+    // Whole vectors along the batch; when it is not a multiple of one, the last vector overlaps
+    // the one before and writes those columns again with the same values.
+    using Vec = typename detail::Simd<T>::Vec;
+    constexpr int64_t kLanes = detail::Simd<T>::kLanes;
     parallel_for(groups, grain, [&](int64_t g0, int64_t g1) {
       for (int64_t g = g0; g < g1; ++g) {
-        const T* xg = xp + g * rows * batch;
-        ArrayMap<T> mean(mean_p + g * batch, batch), rstd(rstd_p + g * batch, batch);
-        mean.setZero();
-        for (int64_t r = 0; r < rows; ++r) mean += ConstArrayMap<T>(xg + r * batch, batch);
-        mean *= inv_n;
-        rstd.setZero();
-        for (int64_t r = 0; r < rows; ++r)
-          rstd += (ConstArrayMap<T>(xg + r * batch, batch) - mean).square();
-        rstd = (rstd * inv_n + static_cast<T>(eps)).sqrt().inverse();
-        for (int64_t c = g * per_group; c < (g + 1) * per_group; ++c) {
-          const T scale = w ? w[c] : T(1), shift = b ? b[c] : T(0);
-          for (int64_t t = 0; t < spatial; ++t) {
-            const int64_t at = (c * spatial + t) * batch;
-            ArrayMap<T>(yp + at, batch) =
-                (ConstArrayMap<T>(xp + at, batch) - mean) * rstd * scale + shift;
-          }
+        auto columns = [&]<class V>(int64_t b0) {
+          const int64_t at = g * rows * batch;
+          normalize_group_columns<T, V>(xp + at, g * per_group, per_group, spatial, batch, b0,
+                                        static_cast<T>(eps), w, b, mean_p + g * batch,
+                                        rstd_p + g * batch, yp + at);
+        };
+        if (batch < kLanes) {
+          for (int64_t b0 = 0; b0 < batch; ++b0) columns.template operator()<T>(b0);
+          continue;
         }
+        for (int64_t b0 = 0; b0 + kLanes <= batch; b0 += kLanes)
+          columns.template operator()<Vec>(b0);
+        if (batch % kLanes) columns.template operator()<Vec>(batch - kLanes);
       }
     });
   });
