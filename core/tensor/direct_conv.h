@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 
 #include "efflow/tensor/product_count.h"
 #include "efflow/tensor/simd.h"
@@ -48,10 +49,11 @@ struct TapWeights {
   int64_t row, channel, tap;
 };
 
+// One tile over the taps [tap_begin, tap_end) (the others read only zeros).
 template <class T, int kRows>
-void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
-                    const TapWeights<T>& w, int64_t columns, int64_t rows, const T* bias, T* y,
-                    int64_t y_row) {
+void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t tap_begin, int64_t tap_end,
+                    int64_t tap_stride, const TapWeights<T>& w, int64_t columns, int64_t rows,
+                    const T* bias, T* y, int64_t y_row) {
   using S = Simd<T>;
   using Vec = typename S::Vec;
   constexpr int kV = kTileVectors, kL = S::kLanes;
@@ -63,7 +65,7 @@ void correlate_tile(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
     for (int v = 0; v < kV; ++v) acc[i][v] = Vec{};
   for (int64_t c = 0; c < channels; ++c) {
     const T* xc = x + c * x_row;
-    for (int64_t k = 0; k < taps; ++k) {
+    for (int64_t k = tap_begin; k < tap_end; ++k) {
       const T* xk = xc + k * tap_stride;
       const int64_t at = c * w.channel + k * w.tap;
       Vec xv[kV];
@@ -104,10 +106,15 @@ struct ColumnRuns {
 // x[c * x_row + k * tap_stride + t * input_step + j], for m < rows, t < runs, j < run; y is
 // [rows, y_row]. x must have correlate_slack<T>() readable elements after the last one a run
 // reads. bias may be null.
+//
+// Only the columns [nonzero_begin, nonzero_end) of x's rows may hold anything but zeros (a
+// padded input's interior): a tile skips the taps that read none of them. Near the ends of
+// short sequences that is a good part of the work (T = 4 with 5 taps: a fifth).
 template <class T>
 void correlate_taps(const T* x, int64_t x_row, int64_t channels, int64_t taps, int64_t tap_stride,
                     const TapWeights<T>& w, int64_t rows, const T* bias, const ColumnRuns& columns,
-                    T* y, int64_t y_row) {
+                    T* y, int64_t y_row, int64_t nonzero_begin = 0,
+                    int64_t nonzero_end = std::numeric_limits<int64_t>::max()) {
   const int64_t tile = kTileVectors * Simd<T>::kLanes;
   const int64_t tiles_per_run = (columns.run + tile - 1) / tile;
   const int64_t tiles = columns.runs * tiles_per_run;
@@ -119,13 +126,19 @@ void correlate_taps(const T* x, int64_t x_row, int64_t channels, int64_t taps, i
         for (int64_t t = t0; t < t1; ++t) {
           const int64_t run = t / tiles_per_run, j = t % tiles_per_run * tile;
           const int64_t live = std::min(tile, columns.run - j);
-          const T* xt = x + run * columns.input_step + j;
+          const int64_t first = run * columns.input_step + j;  // the tile reads [first, + tile)
+          const T* xt = x + first;
           T* yt = y + run * columns.output_step + j;
+          // Taps whose window [first + k tap_stride, + tile) meets the nonzero columns.
+          int64_t k0 = 0, k1 = taps;
+          while (k0 < k1 && first + k0 * tap_stride + tile <= nonzero_begin) ++k0;
+          while (k1 > k0 && first + (k1 - 1) * tap_stride >= nonzero_end) --k1;
           for (int64_t m = 0; m < rows; m += kTileRows) {
             TapWeights<T> wm = w;
             wm.at += m * w.row;
-            correlate_tile<T, kTileRows>(xt, x_row, channels, taps, tap_stride, wm, live, rows - m,
-                                         bias ? bias + m : nullptr, yt + m * y_row, y_row);
+            correlate_tile<T, kTileRows>(xt, x_row, channels, k0, k1, tap_stride, wm, live,
+                                         rows - m, bias ? bias + m : nullptr, yt + m * y_row,
+                                         y_row);
           }
         }
       });

@@ -472,10 +472,12 @@ detail::TapWeights<T> direct_weights(const ConvGeometry& g, const T* w, bool adj
 // correlate_taps over the taps of g's kernel into `out`, bias added. Batch innermost ([rows,
 // width, B]) or for one sample (whose TB layout is already the samples') it writes `out` in
 // place; samples [B, rows, width] go through a TB buffer and a transpose.
+// x's rows hold zeros outside [nonzero_begin, nonzero_end) (the padding).
 template <class T>
 void correlate_into_output(const ConvGeometry& g, const T* x, int64_t x_row, int64_t channels,
                            const detail::TapWeights<T>& w, int64_t rows, const T* bias,
-                           const detail::ColumnRuns& columns, int64_t width, T* out) {
+                           const detail::ColumnRuns& columns, int64_t width, int64_t nonzero_begin,
+                           int64_t nonzero_end, T* out) {
   const int64_t nb = g.batch, count = width * nb;
   const bool in_place = g.batch_innermost || nb == 1;
   Tensor buffer;
@@ -485,24 +487,28 @@ void correlate_into_output(const ConvGeometry& g, const T* x, int64_t x_row, int
     y = buffer.data<T>();
   }
   detail::correlate_taps<T>(x, x_row, channels, g.kernel_w, g.dil_w * nb, w, rows,
-                            in_place ? bias : nullptr, columns, y, count);
+                            in_place ? bias : nullptr, columns, y, count, nonzero_begin,
+                            nonzero_end);
   if (!in_place) from_tb<T>(y, 0, nb, rows, width, bias, out);
 }
 
 // out = conv(x) + bias from the padded input xp (direct_padded_input).
 template <class T>
 void direct_forward(const ConvGeometry& g, const T* xp, const T* w, const T* bias, T* out) {
-  correlate_into_output(g, xp, (g.in_w + 2 * g.pad_w) * g.batch, g.in_channels,
+  const int64_t nb = g.batch;
+  correlate_into_output(g, xp, (g.in_w + 2 * g.pad_w) * nb, g.in_channels,
                         direct_weights(g, w, false), g.out_channels, bias, direct_columns(g),
-                        g.out_w, out);
+                        g.out_w, g.pad_w * nb, (g.pad_w + g.in_w) * nb, out);
 }
 
 // dx from the padded output gradient gp (direct_padded_output_grad).
 template <class T>
 void direct_data_grad(const ConvGeometry& g, const T* gp, const T* w, T* dx) {
-  correlate_into_output(g, gp, direct_grad_positions(g) * g.batch, g.out_channels,
+  const int64_t nb = g.batch, left = direct_grad_left(g);
+  correlate_into_output(g, gp, direct_grad_positions(g) * nb, g.out_channels,
                         direct_weights(g, w, true), g.in_channels, static_cast<const T*>(nullptr),
-                        detail::ColumnRuns::single(g.in_w * g.batch), g.in_w, dx);
+                        detail::ColumnRuns::single(g.in_w * nb), g.in_w, left * nb,
+                        (left + g.stride_w * (g.out_w - 1) + 1) * nb, dx);
 }
 
 // dw = G xp^T per tap, G the output gradient in TB layout with rows `g_row` apart and output
