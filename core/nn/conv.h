@@ -1,5 +1,5 @@
 // Convolution layers (1-D, transposed 1-D, 2-D) with PyTorch's parameter layout and names.
-// Each forward is one call of the engine's convolution (im2col + one GEMM).
+// Each forward is one call of the engine's convolution (core/tensor/ops_conv.cc).
 #pragma once
 
 #include "efflow/nn/module.h"
@@ -7,7 +7,8 @@
 
 namespace efflow::nn {
 
-// x [B, Cin, T] -> [B, Cout, T']; weight [Cout, Cin/groups, K], bias [Cout].
+// x [B, Cin, T] -> [B, Cout, T'] (options.layout kBatchInnermost: [Cin, T, B] -> [Cout, T', B]);
+// weight [Cout, Cin/groups, K], bias [Cout].
 class EFFLOW_EXPORT Conv1d : public UnaryModule {
  public:
   Conv1d(int64_t in_channels, int64_t out_channels, int64_t kernel_size, Rng& rng,

@@ -1,14 +1,17 @@
-// Convolutions: conv1d, conv2d and conv_transpose1d on im2col + Eigen GEMM.
+// Convolutions: conv1d, conv2d and conv_transpose1d.
 //
-// Every convolution here is a 2-D convolution (conv1d has height 1 and a 1-row kernel). A
-// chunk of the batch is unfolded into col [Cin*KH*KW, Ho*Wo*nb] with the batch innermost, so
-// each group costs ONE GEMM over the whole chunk: the UNet's sequences are short (T = 4..16)
-// and a GEMM per sample would be mostly packing overhead. The result [Cout, Ho*Wo*nb] is
-// transposed back to [nb, Cout, Ho, Wo] (a copy that is small next to the GEMM).
+// Two paths share the geometry below:
+// - The direct path (1-D, one group, padding within the kernel's reach: every convolution of the
+//   UNet) runs the register-blocked kernels of direct_conv.h on the batch-innermost ("TB")
+//   layout, where a kernel tap reads one contiguous run of T * B values. Inputs given as
+//   [B, C, T] are transposed into it and the results back; inputs already batch innermost
+//   (SequenceLayout::kBatchInnermost, the UNet's activations) are only padded.
+// - Everything else (2-D, grouped) unfolds a chunk of the batch into col [Cin*KH*KW, Ho*Wo*nb]
+//   with the batch innermost, so each group costs ONE Eigen GEMM over the whole chunk, and
+//   transposes the result back to [nb, Cout, Ho, Wo].
 //
 // conv_transpose1d is the adjoint of conv1d with the same weight: its forward is conv1d's input
-// gradient (GEMM + col2im), its input gradient is conv1d's forward, and both share the weight
-// gradient kernel. Backward passes are GEMMs too; no per-element closures.
+// gradient, its input gradient is conv1d's forward, and both share the weight gradient kernel.
 #include <malloc.h>
 
 #include <Eigen/Core>
