@@ -49,6 +49,22 @@ int64_t segments_grain(int64_t segment_size) {
   return std::max<int64_t>(1, kNormGrain / std::max<int64_t>(1, segment_size));
 }
 
+// group_norm's checks shared by both layouts: the groups divide the channels, and the affine
+// parameters are [C] of x's dtype.
+void check_groups_and_affine(const Tensor& x, int64_t channels, int64_t groups,
+                             const Tensor& weight, const Tensor& bias) {
+  const char* op = "group_norm";
+  EFFLOW_CHECK(groups >= 1 && channels % groups == 0)
+      << op << ": " << channels << " channels do not split into " << groups << " groups";
+  for (const Tensor* p : {&weight, &bias}) {
+    if (!p->defined()) continue;
+    check_same_dtype(x, *p, op);
+    EFFLOW_CHECK(p->dim() == 1 && p->size(0) == channels)
+        << op << ": affine parameter " << shape_string(p->shape()) << ", expected [" << channels
+        << "]";
+  }
+}
+
 // The forward of one group of group_norm_batch_innermost on the columns b0 .. b0 + lanes of V (a
 // vector of Simd<T>, or T itself for one column): x and y are the group's [per_group * T, B]
 // rows. Column sums give the mean and then the squared deviations (two passes, for accuracy in
@@ -108,15 +124,7 @@ Tensor group_norm_batch_innermost(const Tensor& x, int64_t groups, const Tensor&
   EFFLOW_CHECK(x.dim() == 3) << op << ": the batch-innermost layout expects [C, T, B], got "
                              << shape_string(x.shape());
   const int64_t channels = x.size(0), spatial = x.size(1), batch = x.size(2);
-  EFFLOW_CHECK(groups >= 1 && channels % groups == 0)
-      << op << ": " << channels << " channels do not split into " << groups << " groups";
-  for (const Tensor* p : {&weight, &bias}) {
-    if (!p->defined()) continue;
-    check_same_dtype(x, *p, op);
-    EFFLOW_CHECK(p->dim() == 1 && p->size(0) == channels)
-        << op << ": affine parameter " << shape_string(p->shape()) << ", expected [" << channels
-        << "]";
-  }
+  check_groups_and_affine(x, channels, groups, weight, bias);
   const int64_t per_group = channels / groups, rows = per_group * spatial;
   const int64_t grain = segments_grain(rows * batch);
   Tensor out = Tensor::empty(x.shape(), x.dtype());
@@ -231,15 +239,7 @@ Tensor group_norm(const Tensor& x, int64_t groups, const Tensor& weight, const T
   const char* op = "group_norm";
   EFFLOW_CHECK(x.dim() >= 2) << op << ": expects [B, C, ...], got " << shape_string(x.shape());
   const int64_t batch = x.size(0), channels = x.size(1);
-  EFFLOW_CHECK(groups >= 1 && channels % groups == 0)
-      << op << ": " << channels << " channels do not split into " << groups << " groups";
-  for (const Tensor* p : {&weight, &bias}) {
-    if (!p->defined()) continue;
-    check_same_dtype(x, *p, op);
-    EFFLOW_CHECK(p->dim() == 1 && p->size(0) == channels)
-        << op << ": affine parameter " << shape_string(p->shape()) << ", expected [" << channels
-        << "]";
-  }
+  check_groups_and_affine(x, channels, groups, weight, bias);
   const int64_t spatial = channels == 0 || batch == 0 ? 0 : x.numel() / (batch * channels);
   const int64_t per_group = channels / groups;
   const int64_t segment = per_group * spatial;
