@@ -92,6 +92,48 @@ TEST(SinusoidalPosEmb, MatchesDiffusionPolicyFormula) {
   EXPECT_THROW(SinusoidalPosEmb(5), UserError);
 }
 
+// The residual block takes batch-innermost activations ([C, T, B]); it equals Diffusion
+// Policy's block written with the batch-first ops, in both FiLM modes (scale and bias, or bias
+// only), values and input gradient.
+TEST(ConditionalResidualBlock1D, BatchInnermostEqualsTheBatchFirstDefinition) {
+  for (const bool predict_scale : {true, false}) {
+    SCOPED_TRACE(predict_scale ? "scale and bias" : "bias only");
+    Rng rng(9);
+    const int64_t batch = 3, cin = 4, cout = 8, length = 6, cond_dim = 5;
+    ConditionalResidualBlock1D block(cin, cout, cond_dim, 3, 2, predict_scale, rng);
+    const Tensor x = Tensor::randn({batch, cin, length}, rng, DType::kFloat64);
+    const Tensor cond = Tensor::randn({batch, cond_dim}, rng, DType::kFloat64);
+    block.to(DType::kFloat64);
+    auto p = [&](const std::string& name) { return block.find_tensor(name); };
+    auto conv_block = [&](const Tensor& h, const std::string& at) {
+      const Tensor c =
+          conv1d(h, p(at + ".block.0.weight"), p(at + ".block.0.bias"), {.padding = 1});
+      return mish(group_norm(c, 2, p(at + ".block.1.weight"), p(at + ".block.1.bias")));
+    };
+    Tensor xf = x.detach().clone().set_requires_grad();
+    Tensor h = conv_block(xf, "blocks.0");
+    const Tensor embed = linear(mish(cond), p("cond_encoder.1.weight"), p("cond_encoder.1.bias"));
+    if (predict_scale) {
+      h = h * reshape(slice(embed, 1, 0, cout), {batch, cout, 1}) +
+          reshape(slice(embed, 1, cout, 2 * cout), {batch, cout, 1});
+    } else {
+      h = h + reshape(embed, {batch, cout, 1});
+    }
+    const Tensor want =
+        conv_block(h, "blocks.1") + conv1d(xf, p("residual_conv.weight"), p("residual_conv.bias"));
+    Tensor xi = x.detach().clone().set_requires_grad();
+    const Tensor got = permute(block.forward(permute(xi, {1, 2, 0}), mish(cond)), {2, 0, 1});
+    const Tensor r = Tensor::randn(want.shape(), rng, DType::kFloat64);
+    sum(want * r).backward();
+    sum(got * r).backward();
+    const std::vector<double> a = got.detach().to_vector(), b = want.detach().to_vector();
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-12) << i;
+    const std::vector<double> ga = xi.grad().to_vector(), gb = xf.grad().to_vector();
+    for (size_t i = 0; i < ga.size(); ++i) EXPECT_NEAR(ga[i], gb[i], 1e-12) << i;
+  }
+}
+
 TEST(ConditionalUnet1D, BiasOnlyFilmAndNoGlobalConditionRun) {
   Rng rng(5);
   ConditionalUnet1DOptions o;
