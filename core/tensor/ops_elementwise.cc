@@ -2,9 +2,11 @@
 // (or output), so a backward costs one loop, not a chain of small ops.
 #include <Eigen/Core>
 #include <cmath>
+#include <optional>
 
 #include "efflow/tensor/elementwise.h"
 #include "efflow/tensor/ops.h"
+#include "efflow/tensor/transpose_tiles.h"
 
 namespace efflow {
 
@@ -104,11 +106,8 @@ Tensor film_batch_innermost(const Tensor& x, const Tensor& embed) {
   dispatch_dtype(x.dtype(), [&]<class T>() {
     using Map = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
     using MutableMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
-    const T* e = embed.data<T>();
     T* etp = et.data<T>();
-    for (int64_t b = 0; b < batch; ++b) {
-      for (int64_t j = 0; j < 2 * channels; ++j) etp[j * batch + b] = e[b * 2 * channels + j];
-    }
+    detail::transpose_add(embed.data<T>(), 2 * channels, batch, 2 * channels, T(0), etp, batch);
     const T* xp = x.data<T>();
     T* y = out.data<T>();
     parallel_for(channels, grain, [&](int64_t c0, int64_t c1) {
@@ -125,9 +124,12 @@ Tensor film_batch_innermost(const Tensor& x, const Tensor& embed) {
     record(
         out, {x, embed},
         [x, embed, et, channels, spatial, batch, grain](const Tensor& g) -> Grads {
-          Tensor gx, ge;
+          Tensor gx, ge, get;  // get: the embedding's gradient as [2C, B], transposed at the end
           if (x.requires_grad()) gx = Tensor::empty(x.shape(), x.dtype());
-          if (embed.requires_grad()) ge = Tensor::empty(embed.shape(), embed.dtype());
+          if (embed.requires_grad()) {
+            ge = Tensor::empty(embed.shape(), embed.dtype());
+            get = Tensor::empty({2 * channels, batch}, embed.dtype());
+          }
           dispatch_dtype(g.dtype(), [&]<class T>() {
             using Map = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>;
             using MutableMap = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
@@ -135,29 +137,32 @@ Tensor film_batch_innermost(const Tensor& x, const Tensor& embed) {
             const T* xp = x.data<T>();
             const T* etp = et.data<T>();
             T* gxp = gx.defined() ? gx.data<T>() : nullptr;
-            T* gep = ge.defined() ? ge.data<T>() : nullptr;
+            T* getp = get.defined() ? get.data<T>() : nullptr;
             parallel_for(channels, grain, [&](int64_t c0, int64_t c1) {
-              Eigen::Array<T, Eigen::Dynamic, 1> scale_grad(batch), shift_grad(batch);
               for (int64_t c = c0; c < c1; ++c) {
                 const Map scale(etp + c * batch, batch);
-                scale_grad.setZero();
-                shift_grad.setZero();
+                std::optional<MutableMap> scale_grad, shift_grad;
+                if (getp) {
+                  scale_grad.emplace(getp + c * batch, batch);
+                  shift_grad.emplace(getp + (channels + c) * batch, batch);
+                  scale_grad->setZero();
+                  shift_grad->setZero();
+                }
                 for (int64_t t = 0; t < spatial; ++t) {
                   const int64_t at = (c * spatial + t) * batch;
                   const Map gr(gp + at, batch);
                   if (gxp) MutableMap(gxp + at, batch) = gr * scale;
-                  if (gep) {
-                    scale_grad += gr * Map(xp + at, batch);
-                    shift_grad += gr;
+                  if (getp) {
+                    *scale_grad += gr * Map(xp + at, batch);
+                    *shift_grad += gr;
                   }
-                }
-                if (!gep) continue;
-                for (int64_t b = 0; b < batch; ++b) {
-                  gep[b * 2 * channels + c] = scale_grad[b];
-                  gep[b * 2 * channels + channels + c] = shift_grad[b];
                 }
               }
             });
+            if (getp) {
+              detail::transpose_add(getp, batch, 2 * channels, batch, T(0), ge.data<T>(),
+                                    2 * channels);
+            }
           });
           return {gx, ge};
         },
