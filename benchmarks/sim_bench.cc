@@ -6,9 +6,16 @@
 //                                     variant (episode seeds as `efflow collect --seed 0`),
 //                                     printed as a markdown table with the reset seeds of
 //                                     failed episodes (replay one with record_expert_episode)
+//   sim_bench --symmetry-replay 50 [--tasks push_t,stack] [--workers 2]
+//                                     do the dynamics turn with the scene? Each D1 expert
+//                                     episode is replayed open loop in its own scene and in the
+//                                     scene turned about the world's vertical axis (pi/2 and 1.1
+//                                     rad) with its actions turned the same way; a symmetric task
+//                                     succeeds as often turned as not
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -131,19 +138,115 @@ int expert_rates(int episodes, const std::vector<std::string>& tasks, int worker
   return 0;
 }
 
+// The action [x, y, z, axis-angle, gripper] turned by `angle` about the world's vertical axis:
+// the tool position rotated, the tool orientation pre-multiplied, the gripper kept.
+std::vector<double> turned_action(const std::vector<double>& a, double angle) {
+  const Eigen::Matrix3d turn =
+      Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d p = turn * Eigen::Vector3d(a[0], a[1], a[2]);
+  const Eigen::Vector3d axis_angle(a[3], a[4], a[5]);
+  const double theta = axis_angle.norm();
+  const Eigen::Matrix3d r = theta > 0
+                                ? Eigen::AngleAxisd(theta, axis_angle / theta).toRotationMatrix()
+                                : Eigen::Matrix3d::Identity();
+  const Eigen::AngleAxisd out(turn * r);
+  const Eigen::Vector3d v = out.axis() * out.angle();
+  return {p[0], p[1], p[2], v[0], v[1], v[2], a[6]};
+}
+
+int symmetry_replay(int episodes, const std::vector<std::string>& tasks, int workers) {
+  for (const std::string& name : tasks) make_task(name);
+  const std::vector<double> angles = {0.0, M_PI / 2, 1.1};
+  std::printf(
+      "| task | scene turned by (rad) | expert episodes | turned start out of reach | "
+      "replay succeeds (of those in reach) | goal errors at the end (median) |\n");
+  std::printf("|---|---|---|---|---|---|\n");
+  for (const std::string& name : tasks) {
+    struct Outcome {
+      bool recorded = false;
+      // Per angle: the turned start was within the arm's reach, the replay succeeded (at any
+      // step), the goal errors at its end.
+      std::vector<bool> reached, success;
+      std::vector<std::vector<std::pair<std::string, double>>> errors;
+    };
+    std::vector<Outcome> outcomes(episodes);
+    parallel_episodes(
+        episodes, workers, [&] { return make_task(name); },
+        [&](Task& task, int64_t k) {
+          bool ok = false;
+          const data::Demo demo =
+              record_expert_episode(task, "D1", static_cast<uint64_t>(k), false, &ok);
+          Outcome& o = outcomes[k];
+          if (!ok) return;
+          o.recorded = true;
+          for (const double angle : angles) {
+            // The robot is not turned with the scene, so a turned start can lie outside its
+            // reach; the reset then finds no IK solution and throws.
+            try {
+              task.reset(static_cast<uint64_t>(k), "D1", angle);
+            } catch (const std::exception&) {
+              o.reached.push_back(false);
+              o.success.push_back(false);
+              o.errors.emplace_back();
+              continue;
+            }
+            o.reached.push_back(true);
+            bool succeeded = false;
+            for (const std::vector<double>& a : demo.actions) {
+              task.step(turned_action(a, angle));
+              succeeded = succeeded || task.success();
+            }
+            o.success.push_back(succeeded);
+            o.errors.push_back(task.goal_errors());
+          }
+        });
+    for (size_t i = 0; i < angles.size(); ++i) {
+      int recorded = 0, unreachable = 0, ok = 0;
+      std::map<std::string, std::vector<double>> errors;
+      for (const Outcome& o : outcomes) {
+        if (!o.recorded) continue;
+        ++recorded;
+        if (!o.reached[i]) {
+          ++unreachable;
+          continue;
+        }
+        ok += o.success[i];
+        for (const auto& [measure, value] : o.errors[i]) errors[measure].push_back(value);
+      }
+      std::string medians;
+      for (auto& [measure, values] : errors) {
+        std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+        char median[64];
+        std::snprintf(median, sizeof(median), "%s %.1f", measure.c_str(),
+                      values[values.size() / 2]);
+        medians += (medians.empty() ? "" : ", ") + std::string(median);
+      }
+      const int reached = recorded - unreachable;
+      std::printf("| %s | %.4f | %d | %d | %.1f%% (%d/%d) | %s |\n", name.c_str(), angles[i],
+                  recorded, unreachable, reached ? 100.0 * ok / reached : 0.0, ok, reached,
+                  medians.empty() ? "-" : medians.c_str());
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Speed of the Bullet task suite (Google Benchmark), or its experts' success rates"};
-  int rates = 0, workers = 1;
+  int rates = 0, replays = 0, workers = 1;
   std::vector<std::string> tasks = kTasks;
   app.add_option("--expert-rates", rates,
                  "Episodes per task and variant: print expert success instead of timing")
       ->check(CLI::Range(1, 1000000));
-  app.add_option("--tasks", tasks, "Comma-separated tasks for --expert-rates")
+  app.add_option("--symmetry-replay", replays,
+                 "D1 expert episodes per task to replay in turned scenes with turned actions")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--tasks", tasks, "Comma-separated tasks for --expert-rates or --symmetry-replay")
       ->delimiter(',')
       ->default_str("all");
-  app.add_option("--workers", workers, "Parallel episodes for --expert-rates")
+  app.add_option("--workers", workers, "Parallel episodes for --expert-rates or --symmetry-replay")
       ->check(CLI::Range(1, 1024));
   // Google Benchmark's own --benchmark_* flags go through to it; anything else is an error.
   app.allow_extras();
@@ -164,6 +267,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (rates > 0) return expert_rates(rates, tasks, workers);
+    if (replays > 0) return symmetry_replay(replays, tasks, workers);
   } catch (const UserError& e) {
     std::fprintf(stderr, "sim_bench: error: %s\n", e.what());
     return 2;
