@@ -1,8 +1,8 @@
 // Elementwise ops. Unary ops compute their derivative in one fused pass from the saved input
 // (or output), so a backward costs one loop, not a chain of small ops.
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
-#include <optional>
 
 #include "efflow/tensor/elementwise.h"
 #include "efflow/tensor/ops.h"
@@ -141,20 +141,20 @@ Tensor film_batch_innermost(const Tensor& x, const Tensor& embed) {
             parallel_for(channels, grain, [&](int64_t c0, int64_t c1) {
               for (int64_t c = c0; c < c1; ++c) {
                 const Map scale(etp + c * batch, batch);
-                std::optional<MutableMap> scale_grad, shift_grad;
+                // This channel's rows of the [2C, B] embedding gradient.
+                T* scale_grad = getp ? getp + c * batch : nullptr;
+                T* shift_grad = getp ? getp + (channels + c) * batch : nullptr;
                 if (getp) {
-                  scale_grad.emplace(getp + c * batch, batch);
-                  shift_grad.emplace(getp + (channels + c) * batch, batch);
-                  scale_grad->setZero();
-                  shift_grad->setZero();
+                  std::fill(scale_grad, scale_grad + batch, T(0));
+                  std::fill(shift_grad, shift_grad + batch, T(0));
                 }
                 for (int64_t t = 0; t < spatial; ++t) {
                   const int64_t at = (c * spatial + t) * batch;
                   const Map gr(gp + at, batch);
                   if (gxp) MutableMap(gxp + at, batch) = gr * scale;
                   if (getp) {
-                    *scale_grad += gr * Map(xp + at, batch);
-                    *shift_grad += gr;
+                    MutableMap(scale_grad, batch) += gr * Map(xp + at, batch);
+                    MutableMap(shift_grad, batch) += gr;
                   }
                 }
               }
