@@ -5,4 +5,6 @@
 task: {type: push_t, variant: D0}
 data:
   path: data/push_t_d0.hdf5
-  obs_keys: [robot0_pusher_pos, tblock_keypoints, goal_pos, goal_quat]
+  # robot0_eef_quat: the TCP never turns in the demonstrations; an equivariant policy needs its
+  # orientation observed to keep it so (core/train/symmetry_check.h, benchmarks/results/push_t.md)
+  obs_keys: [robot0_pusher_pos, tblock_keypoints, goal_pos, goal_quat, robot0_eef_quat]

@@ -7,6 +7,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
 
@@ -26,6 +27,7 @@
 #include "efflow/train/evaluate.h"
 #include "efflow/train/experiment.h"
 #include "efflow/train/progress.h"
+#include "efflow/train/symmetry_check.h"
 
 namespace efflow {
 namespace {
@@ -261,7 +263,8 @@ void truncate_metrics(const fs::path& file, int64_t step) {
 // and the library, version and path of every plugin the config names. A resume appends the
 // same facts under "resumes", so a run trained over several sessions says so.
 void write_run_record(const std::string& run_dir, const Config& config, const Registry& registry,
-                      int64_t data_parallel, bool resumed, int64_t from_step) {
+                      int64_t data_parallel, bool resumed, int64_t from_step,
+                      const std::vector<std::string>& warnings) {
   char host[256] = "unknown";
   ::gethostname(host, sizeof host - 1);
   const std::time_t now = std::time(nullptr);
@@ -273,6 +276,7 @@ void write_run_record(const std::string& run_dir, const Config& config, const Re
                             {"started", when},
                             {"threads", num_threads()},
                             {"data_parallel", data_parallel}};
+  if (!warnings.empty()) session["warnings"] = warnings;
   const fs::path path = fs::path(run_dir) / "run.json";
   nlohmann::json record;
   if (resumed) {
@@ -409,6 +413,8 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   Rng rng(seed + 1);
   rng.fork();  // the toy data source drew its training set from this fork
   fit_normalizers(experiment);
+  const std::vector<std::string> warnings = symmetry_warnings(experiment);
+  for (const std::string& w : warnings) std::cerr << "efflow train: warning: " << w << "\n";
 
   std::unique_ptr<Policy> ema_policy;
   std::unique_ptr<nn::EmaModel> ema;
@@ -506,7 +512,7 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
                                              "`efflow train` this file to repeat it"});
   }
   if (!options.resume) write_file_atomically(metrics_path.string(), "");
-  write_run_record(run_dir, config, registry, data_parallel, options.resume, state.step);
+  write_run_record(run_dir, config, registry, data_parallel, options.resume, state.step, warnings);
   CheckedAppendFile metrics(metrics_path.string());
 
   const int64_t rows = data.size();

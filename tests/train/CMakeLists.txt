@@ -1,4 +1,5 @@
 efflow_add_test(train_test train_test.cc)
+efflow_add_test(train_symmetry_check_test symmetry_check_test.cc)
 target_link_libraries(train_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_test objective_cfm objective_fabo sampler_euler task_toy_mixture
                  task_toy_rotated_mixture field_mlp field_unet1d encoder_state_mlp)
@@ -12,7 +13,7 @@ efflow_add_test(train_cli_test train_cli_test.cc LABELS process)
 target_include_directories(train_cli_test PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(train_cli_test PRIVATE ${OpenCV_LIBS})
 add_dependencies(train_cli_test efflow objective_fabo sampler_euler task_toy_mixture field_mlp
-                 encoder_state_mlp lift push_t field_unet1d)
+                 encoder_state_mlp lift push_t field_unet1d encoder_state_equi field_equi_unet1d)
 target_link_libraries(train_data_source_test PRIVATE nlohmann_json::nlohmann_json)
 add_dependencies(train_data_source_test lift field_unet1d encoder_state_mlp encoder_image_cnn
                  encoder_image_equi encoder_state_equi field_equi_unet1d objective_fabo

@@ -217,6 +217,53 @@ TEST(RunRecord, VersionAndRunJsonSayWhatMadeTheRun) {
   fs::remove_all(run);
 }
 
+// An equivariant policy on push_t without the TCP's orientation observed: the demonstrations'
+// rotation rows point one way and no observation does, so train says so (on stderr and in
+// run.json) and trains anyway; with the shipped keys (robot0_eef_quat among them) it is silent.
+TEST(RunRecord, AnActionDirectionNoObservationKeepsIsAWarning) {
+  const fs::path data = scratch("push_t.hdf5");
+  // 12 demos (11 in mask/train): goals and blocks at many headings, as a real dataset has
+  // them; in a single demo the goal itself would point one fixed way.
+  ASSERT_EQ(wait_for(spawn({"collect", "--task", "push_t", "--variant", "D1", "--episodes", "12",
+                            "--out", data.string()},
+                           scratch("push_t_collect.log"))),
+            0)
+      << slurp(scratch("push_t_collect.log"));
+  auto train = [&](const std::string& name, std::vector<std::string> overrides) {
+    const fs::path run = scratch(name), log = scratch(name + ".log");
+    std::vector<std::string> args = {
+        "train",
+        std::string(EFFLOW_SOURCE_DIR) + "/configs/experiments/bullet_state.yaml",
+        "task=push_t_d1",
+        "policy=efficientflow_cpu",
+        "data.path=" + data.string(),
+        "policy.velocity_field.down_dims=[8,16]",
+        "train.steps=1",
+        "eval.episodes=1",
+        "eval.max_steps=4",
+        "eval.nfe=[1]"};
+    args.insert(args.end(), overrides.begin(), overrides.end());
+    args.insert(args.end(), {"--out", run.string()});
+    EXPECT_EQ(wait_for(spawn(args, log)), 0) << slurp(log);
+    const nlohmann::json record = nlohmann::json::parse(slurp(run / "run.json"));
+    fs::remove_all(run);
+    return std::make_pair(slurp(log), record);
+  };
+  const auto [warned, warned_record] =
+      train("no_tcp_orientation",
+            {"data.obs_keys=[robot0_pusher_pos,tblock_keypoints,goal_pos,goal_quat]"});
+  EXPECT_NE(warned.find("efflow train: warning: action dims (3, 6), (4, 7) point one way in every "
+                        "demonstration"),
+            std::string::npos)
+      << warned;
+  EXPECT_NE(warned.find("robot0_eef_quat"), std::string::npos) << warned;
+  ASSERT_EQ(warned_record["warnings"].size(), 1u) << warned_record.dump();
+  const auto [quiet, quiet_record] = train("shipped_keys", {});
+  EXPECT_EQ(quiet.find("warning"), std::string::npos) << quiet;
+  EXPECT_FALSE(quiet_record.contains("warnings")) << quiet_record.dump();
+  fs::remove(data);
+}
+
 // The log of a refused command: exactly one line, "efflow: error: ..." containing each of
 // `names`.
 void expect_one_line_error(const fs::path& log, const std::vector<std::string>& names) {
