@@ -15,10 +15,19 @@
 //     --peak adds the SGEMM peak on 1 and 2 threads, the roofline's ceiling;
 //   --conditioning: how much the field uses the observation: the objective's terms on training
 //     windows with their own observations, and with the observations of other windows (same
-//     actions, noise and times); equal data terms mean a field that ignores the observation.
+//     actions, noise and times); equal data terms mean a field that ignores the observation;
+//   --turn-in-place KEY: how much the policy reads an object's heading. KEY is a planar-points
+//     observation (an object's keypoints); on training windows its points are turned about
+//     their centroid by each of --angles (the object turns where it stands), and, for scale,
+//     shifted by the same root-mean-square displacement instead (the object moves without
+//     turning). Reported: the encoder's condition change and the sampled action chunk's change
+//     (same prior noise) under each, and their ratio turn / shift. A policy that ignores the
+//     heading has a ratio near 0 where one that reads it does not.
 // Usage: build/benchmarks/policy_bench RUN_DIR [--checkpoint final] [--seeds 10]
 //        [--angles 1.5707963,1.1] [--cost] [--compare KEY=VALUE ...] [--conditioning]
+//        [--turn-in-place tblock_keypoints --angles 0.5,1.5707963]
 #include <CLI/CLI.hpp>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -87,6 +96,30 @@ double norm(const Tensor& x) {
 
 using bench::median;
 
+// The points of `x` [B, To, N, 2] moved as one rigid object at every step: turned by `angle`
+// about their centroid, then shifted by `shift`. Returns the moved points and, through
+// `rms_displacement`, how far a point moved on average (root mean square).
+Tensor move_points(const Tensor& x, double angle, const Eigen::Vector2d& shift,
+                   double* rms_displacement) {
+  EFFLOW_CHECK(x.dim() == 4 && x.size(3) == 2) << "move_points: expected [B, To, N, 2]";
+  std::vector<double> v = x.to_vector();
+  const int64_t n = x.size(2), steps = x.size(0) * x.size(1);
+  const Eigen::Rotation2Dd turn(angle);
+  double squared = 0;
+  for (int64_t s = 0; s < steps; ++s) {
+    Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> points(v.data() + s * n * 2, 2, n);
+    const Eigen::Vector2d centroid = points.rowwise().mean();
+    for (int64_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d moved = centroid + turn * (points.col(i) - centroid) + shift;
+      squared += (moved - points.col(i)).squaredNorm();
+      points.col(i) = moved;
+    }
+  }
+  *rms_displacement = std::sqrt(squared / (steps * n));
+  const std::vector<float> moved(v.begin(), v.end());
+  return Tensor::from_vector(x.shape(), std::span<const float>(moved));
+}
+
 struct Cost {
   double train_ms = 0, decision_ms = 0;
   int64_t parameters = 0;
@@ -142,7 +175,7 @@ Cost measure_cost(const Config& config, int64_t batch, int repeats, int nfe, int
 
 int run(int argc, char** argv) {
   CLI::App app("Equivariance and cost of a trained simulated-task policy");
-  std::string run_dir, checkpoint = "final";
+  std::string run_dir, checkpoint = "final", turn_key;
   int seeds = 10, repeats = 10, nfe = 1, threads = 0;
   int64_t batch = 64, candidates = 5;
   std::vector<double> angles = {M_PI / 2, 1.1};
@@ -161,6 +194,8 @@ int run(int argc, char** argv) {
   app.add_flag("--cost", cost, "Measure train step and decision time");
   app.add_flag("--conditioning", conditioning,
                "Loss terms with the windows' own observations and with other windows'");
+  app.add_option("--turn-in-place", turn_key,
+                 "Planar-points observation to turn about its centroid (--angles)");
   app.add_flag("--fit", fit, "Error of the predicted actions on training windows (raw units)");
   app.add_option("--compare", compare, "Overrides of a second config for --cost");
   app.add_option("--batch", batch, "Train-step batch for --cost");
@@ -286,6 +321,70 @@ int run(int argc, char** argv) {
       for (const auto& [name, term] : b.terms) other[name] += term.item() / kBatches;
     }
     out["conditioning"] = {{"own_observations", own}, {"other_observations", other}};
+  }
+  if (!turn_key.empty()) {
+    Experiment e = trained_experiment();
+    const Policy& policy = *e.policy;
+    const std::vector<ObservationFeature> features = e.data->observation_features();
+    const auto feature =
+        std::find_if(features.begin(), features.end(),
+                     [&](const ObservationFeature& f) { return f.key == turn_key; });
+    if (feature == features.end() || feature->symmetry != ObservationSymmetry::kPlanarPoints) {
+      throw UserError("--turn-in-place: '" + turn_key +
+                      "' is not a planar-points observation of this policy");
+    }
+    NoGradGuard no_grad;
+    Rng pick(11);
+    std::vector<int64_t> index(64);
+    for (int64_t& i : index) i = pick.uniform_int(0, e.data->size());
+    const TrainingRows rows = e.data->rows(index);
+    const PolicyShapes& shapes = policy.shapes();
+    Rng noise_rng(13);
+    const Tensor x0 = Tensor::randn({64, shapes.horizon, shapes.action_dim}, noise_rng);
+    // Per window: the change of the condition and of the action chunk, against the unmoved one.
+    auto changes = [&](const TensorDict& observations) {
+      Rng rng(7);
+      return std::make_pair(policy.condition(observations),
+                            policy.sample_from_noise(observations, x0, nfe, rng));
+    };
+    const auto [c, a] = changes(rows.observations);
+    auto mean_row_distance = [](const Tensor& p, const Tensor& q) {
+      const std::vector<double> u = p.to_vector(), w = q.to_vector();
+      const int64_t b = p.size(0), per = static_cast<int64_t>(u.size()) / b;
+      double sum = 0;
+      for (int64_t r = 0; r < b; ++r) {
+        double s = 0;
+        for (int64_t k = r * per; k < (r + 1) * per; ++k) s += (u[k] - w[k]) * (u[k] - w[k]);
+        sum += std::sqrt(s) / b;
+      }
+      return sum;
+    };
+    const double c_scale = mean_row_distance(c, Tensor::zeros(c.shape()));
+    const double a_scale = mean_row_distance(a, Tensor::zeros(a.shape()));
+    for (double angle : angles) {
+      double displacement = 0, unused = 0;
+      TensorDict turned = rows.observations, shifted = rows.observations;
+      turned[turn_key] = move_points(rows.observations.at(turn_key), angle, {0, 0}, &displacement);
+      // The same displacement as a shift, in a direction fixed per angle.
+      const Eigen::Vector2d shift =
+          displacement * Eigen::Vector2d(std::cos(3 * angle), std::sin(3 * angle));
+      shifted[turn_key] = move_points(rows.observations.at(turn_key), 0, shift, &unused);
+      const auto [ct, at] = changes(turned);
+      const auto [cs, as] = changes(shifted);
+      const double dct = mean_row_distance(ct, c), dcs = mean_row_distance(cs, c);
+      const double dat = mean_row_distance(at, a), das = mean_row_distance(as, a);
+      out["turn_in_place"].push_back({{"key", turn_key},
+                                      {"angle_rad", angle},
+                                      {"rms_displacement", displacement},
+                                      {"condition_change_turn", dct / c_scale},
+                                      {"condition_change_shift", dcs / c_scale},
+                                      {"condition_turn_over_shift", dct / dcs},
+                                      {"action_change_turn_raw", dat},
+                                      {"action_change_shift_raw", das},
+                                      {"action_turn_over_shift", dat / das}});
+    }
+    out["turn_in_place_scale"] = {
+        {"windows", 64}, {"nfe", nfe}, {"condition_norm", c_scale}, {"action_norm_raw", a_scale}};
   }
   if (cost) {
     const Cost own = measure_cost(config, batch, repeats, nfe, candidates);
