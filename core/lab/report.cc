@@ -17,11 +17,9 @@
 #include "efflow/base/atomic_file.h"
 #include "efflow/base/error.h"
 #include "efflow/config/config.h"
-#include "efflow/base/atomic_file.h"
-#include "efflow/base/error.h"
-#include "efflow/train/experiment.h"
 #include "efflow/lab/plot.h"
 #include "efflow/lab/sweep.h"
+#include "efflow/train/experiment.h"
 
 namespace efflow {
 namespace {
@@ -57,6 +55,8 @@ struct RunData {
   std::map<std::string, std::vector<EvalPoint>> evals;
   std::vector<std::string> labels;  // the policy's own sampler first, each by NFE
   double train_s = 0, eval_s = 0;
+  // Threads of its training processes, the most any session used (run.json; 0: no record).
+  int threads = 0;
   int64_t steps = 0;
   // Loss lines: each logged term ("loss", "data", ...) as (step, value), in step order.
   std::map<std::string, std::vector<std::pair<int64_t, double>>> terms;
@@ -163,6 +163,31 @@ bool is_loss_term(const std::string& key) {
     if (key == other) return false;
   }
   return true;
+}
+
+// The most threads any session of a run trained with, from its run.json (the first session and
+// each resume); 0 when there is no readable record (runs from before run.json, copied runs).
+int recorded_threads(const fs::path& run_json) {
+  std::ifstream in(run_json);
+  if (!in) return 0;
+  const nlohmann::json record = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!record.is_object()) return 0;
+  int threads = 0;
+  auto take = [&](const nlohmann::json& session) {
+    const auto it = session.find("threads");
+    if (it != session.end() && it->is_number_integer() && it->get<int64_t>() > 0 &&
+        it->get<int64_t>() < 100000) {
+      threads = std::max(threads, static_cast<int>(it->get<int64_t>()));
+    }
+  };
+  take(record);
+  const auto resumes = record.find("resumes");
+  if (resumes != record.end() && resumes->is_array()) {
+    for (const nlohmann::json& session : *resumes) {
+      if (session.is_object()) take(session);
+    }
+  }
+  return threads;
 }
 
 RunData read_run(const std::string& run_dir) {
@@ -288,6 +313,7 @@ RunData read_run(const std::string& run_dir) {
     }
   }
   r.train_s += previous - included;
+  r.threads = recorded_threads(fs::path(run_dir) / "run.json");
   for (const auto& [label, points] : r.evals) r.labels.push_back(label);
   std::sort(r.labels.begin(), r.labels.end(), [](const std::string& a, const std::string& b) {
     return std::make_pair(!label_sampler(a).empty(), label_nfe(a)) <
@@ -554,6 +580,31 @@ void write_header(ReportWriter& w, const SweepSpec& spec, const std::vector<Cell
   }
 }
 
+// The cost of the whole sweep: the finished runs' process clocks added up, and in CPU-hours at
+// the threads each run recorded.
+void write_total_time(ReportWriter& w, const std::vector<Cell>& cells) {
+  double train_s = 0, eval_s = 0, cpu_s = 0;
+  int runs = 0, unrecorded = 0;
+  for (const Cell& c : cells) {
+    for (const RunData& r : c.runs) {
+      if (r.toy) continue;
+      ++runs;
+      train_s += r.train_s;
+      eval_s += r.eval_s;
+      if (r.threads == 0) ++unrecorded;
+      cpu_s += (r.train_s + r.eval_s) * std::max(r.threads, 1);
+    }
+  }
+  if (runs == 0) return;
+  w.md << "\nTotal over the " << runs
+       << " finished runs: " << fmt((train_s + eval_s) / 3600, "%.2f")
+       << " h of process wall time (training " << fmt(train_s / 3600, "%.2f") << " h, evaluation "
+       << fmt(eval_s / 3600, "%.2f") << " h); " << fmt(cpu_s / 3600, "%.2f")
+       << " CPU-hours at the threads each run recorded in its run.json";
+  if (unrecorded > 0) w.md << " (" << unrecorded << " without one counted at 1 thread)";
+  w.md << ". A killed segment's time past its last checkpoint is not counted.\n";
+}
+
 void write_sim_tables(ReportWriter& w, const std::vector<Cell>& cells) {
   w.md << "\n## Success in simulation\n\n"
        << "max = the paper's number (best in-training evaluation); last 3 = mean of the last "
@@ -583,6 +634,7 @@ void write_sim_tables(ReportWriter& w, const std::vector<Cell>& cells) {
          << fmt(stat_of(rate), "%.2f") << " | " << fmt(stat_of(evals), "%.0f") << " | "
          << seeds_text(c) << " |\n";
   }
+  write_total_time(w, cells);
 }
 
 // The paper's table: method x task at each method's first NFE (its own sampler), as max over

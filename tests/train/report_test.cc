@@ -104,6 +104,8 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
       << R"({"velocity_change": 9.0})";
   std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[2])) / "eval.json")
       << R"({"velocity_change": 0.5})";
+  std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[0])) / "run.json")
+      << R"({"threads": 1, "resumes": [{"threads": 2, "from_step": 300}]})";
 
   const ReportSummary s = write_sweep_report(sweep, (dir_ / "report").string());
   EXPECT_EQ(s.cells, 2);
@@ -121,6 +123,14 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
             std::string::npos)
       << md;
   EXPECT_NE(md.find("- policy=b, task=x: 1/2 (incomplete)"), std::string::npos) << md;
+  // The sweep's cost: a's runs 46 s of training + 5 s of evaluation each, b's 28 + 3: 133 s.
+  // a's seed 0 recorded 2 threads (1, then 2 on a resume), the others nothing (counted at 1):
+  // 51 * 2 + 51 + 31 = 184 CPU-seconds.
+  EXPECT_NE(md.find("Total over the 3 finished runs: 0.04 h of process wall time (training 0.03 "
+                    "h, evaluation 0.00 h); 0.05 CPU-hours at the threads each run recorded in "
+                    "its run.json (2 without one counted at 1 thread)."),
+            std::string::npos)
+      << md;
   // The method x task table, max over evaluations, with the incomplete cell starred.
   EXPECT_NE(md.find("| a | 0.70 ± 0.14 | 0.70 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| b | 0.00 * | 0.00 |"), std::string::npos) << md;
