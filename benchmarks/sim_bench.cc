@@ -12,6 +12,17 @@
 //                                     scene turned about the world's vertical axis (pi/2 and 1.1
 //                                     rad) with its actions turned the same way; a symmetric task
 //                                     succeeds as often turned as not
+//   sim_bench --expert-symmetry 30 [--tasks push_t] [--workers 2]
+//                                     does the expert act the same turned? Each D1 episode's
+//                                     expert runs closed loop in its own scene and in the scene
+//                                     turned (pi/2, 1.1 rad), with the same seed; its first
+//                                     actions in the turned scene are compared with the turned
+//                                     actions of the unturned one (tool position, mm). An
+//                                     expert that plans in the scene's frame gives the same
+//                                     pushes turned; one that depends on the world's frame (the
+//                                     arm's reach, a world-aligned choice) does not. Meaningful
+//                                     where the tool's start turns with the scene (push_t); lift
+//                                     and stack start from the arm's home pose, which does not
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
@@ -231,11 +242,97 @@ int symmetry_replay(int episodes, const std::vector<std::string>& tasks, int wor
   return 0;
 }
 
+// Median of `v` (copied), NaN when empty.
+double median_of(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int workers) {
+  for (const std::string& name : tasks) make_task(name);
+  const std::vector<double> angles = {M_PI / 2, 1.1};
+  // The first decisions: 40 control steps (2 s at 20 Hz), before the two episodes can drift
+  // apart by the dynamics' own asymmetry (a few mm over a whole episode, symmetry replay).
+  const size_t kSteps = 40;
+  std::printf(
+      "| task | scene turned by (rad) | episode pairs | tool position apart over the first %zu "
+      "steps, median of episode medians (mm) | at step 10 (median, mm) | pairs within 5 mm at "
+      "step 10 | first step more than 5 mm apart (median) | episode length, unturned / turned "
+      "(median) |\n",
+      kSteps);
+  std::printf("|---|---|---|---|---|---|---|---|\n");
+  for (const std::string& name : tasks) {
+    struct Pair {
+      bool recorded = false;
+      double apart_mm = 0, apart_at_10_mm = 0, length = 0, turned_length = 0;
+      double first_apart_step = 0;  // the first step more than 5 mm apart (or the shorter length)
+    };
+    for (const double angle : angles) {
+      std::vector<Pair> pairs(episodes);
+      parallel_episodes(
+          episodes, workers, [&] { return make_task(name); },
+          [&](Task& task, int64_t k) {
+            bool ok = false, turned_ok = false;
+            const data::Demo demo =
+                record_expert_episode(task, "D1", static_cast<uint64_t>(k), false, &ok);
+            data::Demo turned;
+            try {  // a turned start can lie outside the arm's reach (symmetry replay)
+              turned = record_expert_episode(task, "D1", static_cast<uint64_t>(k), false,
+                                             &turned_ok, angle);
+            } catch (const std::exception&) {
+              return;
+            }
+            if (!ok || !turned_ok) return;
+            const size_t common = std::min(demo.actions.size(), turned.actions.size());
+            const size_t n = std::min(kSteps, common);
+            if (n <= 10) return;
+            std::vector<double> apart;
+            Pair& p = pairs[k];
+            p.first_apart_step = static_cast<double>(common);
+            for (size_t j = 0; j < common; ++j) {
+              const std::vector<double> expected = turned_action(demo.actions[j], angle);
+              const std::vector<double>& got = turned.actions[j];
+              const double mm = 1000.0 * std::sqrt(std::pow(got[0] - expected[0], 2) +
+                                                   std::pow(got[1] - expected[1], 2) +
+                                                   std::pow(got[2] - expected[2], 2));
+              if (j < n) apart.push_back(mm);
+              if (mm > 5.0 && p.first_apart_step == static_cast<double>(common)) {
+                p.first_apart_step = static_cast<double>(j);
+              }
+            }
+            p.recorded = true;
+            p.apart_mm = median_of(apart);
+            p.apart_at_10_mm = apart[10];
+            p.length = static_cast<double>(demo.actions.size());
+            p.turned_length = static_cast<double>(turned.actions.size());
+          });
+      std::vector<double> apart, at_10, first_apart, lengths, turned_lengths;
+      int within = 0;
+      for (const Pair& p : pairs) {
+        if (!p.recorded) continue;
+        apart.push_back(p.apart_mm);
+        at_10.push_back(p.apart_at_10_mm);
+        first_apart.push_back(p.first_apart_step);
+        within += p.apart_at_10_mm <= 5.0;
+        lengths.push_back(p.length);
+        turned_lengths.push_back(p.turned_length);
+      }
+      std::printf("| %s | %.4f | %zu | %.1f | %.1f | %d of %zu | %.0f | %.0f / %.0f |\n",
+                  name.c_str(), angle, apart.size(), median_of(apart), median_of(at_10), within,
+                  apart.size(), median_of(first_apart), median_of(lengths),
+                  median_of(turned_lengths));
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Speed of the Bullet task suite (Google Benchmark), or its experts' success rates"};
-  int rates = 0, replays = 0, workers = 1;
+  int rates = 0, replays = 0, symmetry = 0, workers = 1;
   std::vector<std::string> tasks = kTasks;
   app.add_option("--expert-rates", rates,
                  "Episodes per task and variant: print expert success instead of timing")
@@ -243,10 +340,14 @@ int main(int argc, char** argv) {
   app.add_option("--symmetry-replay", replays,
                  "D1 expert episodes per task to replay in turned scenes with turned actions")
       ->check(CLI::Range(1, 100000));
-  app.add_option("--tasks", tasks, "Comma-separated tasks for --expert-rates or --symmetry-replay")
+  app.add_option("--expert-symmetry", symmetry,
+                 "D1 episodes per task whose expert runs in its scene and in the turned scene")
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--tasks", tasks,
+                 "Comma-separated tasks for --expert-rates, --symmetry-replay or --expert-symmetry")
       ->delimiter(',')
       ->default_str("all");
-  app.add_option("--workers", workers, "Parallel episodes for --expert-rates or --symmetry-replay")
+  app.add_option("--workers", workers, "Parallel episodes for the modes above")
       ->check(CLI::Range(1, 1024));
   // Google Benchmark's own --benchmark_* flags go through to it; anything else is an error.
   app.allow_extras();
@@ -268,6 +369,7 @@ int main(int argc, char** argv) {
   try {
     if (rates > 0) return expert_rates(rates, tasks, workers);
     if (replays > 0) return symmetry_replay(replays, tasks, workers);
+    if (symmetry > 0) return expert_symmetry(symmetry, tasks, workers);
   } catch (const UserError& e) {
     std::fprintf(stderr, "sim_bench: error: %s\n", e.what());
     return 2;
