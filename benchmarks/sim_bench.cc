@@ -22,7 +22,7 @@
 //                                     pushes turned; one that depends on the world's frame (the
 //                                     arm's reach, a world-aligned choice) does not. Meaningful
 //                                     where the tool's start turns with the scene (push_t); lift
-//                                     and stack start from the arm's home pose, which does not
+//                                     and stack start from the arm's home pose, which stays
 #include <benchmark/benchmark.h>
 
 #include <CLI/CLI.hpp>
@@ -266,7 +266,7 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
     struct Pair {
       bool recorded = false;
       double apart_mm = 0, apart_at_10_mm = 0, length = 0, turned_length = 0;
-      double first_apart_step = 0;  // the first step more than 5 mm apart (or the shorter length)
+      size_t first_apart_step = 0;  // the first step more than 5 mm apart (or the shorter length)
     };
     for (const double angle : angles) {
       std::vector<Pair> pairs(episodes);
@@ -289,7 +289,7 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
             if (n <= 10) return;
             std::vector<double> apart;
             Pair& p = pairs[k];
-            p.first_apart_step = static_cast<double>(common);
+            p.first_apart_step = common;
             for (size_t j = 0; j < common; ++j) {
               const std::vector<double> expected = turned_action(demo.actions[j], angle);
               const std::vector<double>& got = turned.actions[j];
@@ -297,9 +297,7 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
                                                    std::pow(got[1] - expected[1], 2) +
                                                    std::pow(got[2] - expected[2], 2));
               if (j < n) apart.push_back(mm);
-              if (mm > 5.0 && p.first_apart_step == static_cast<double>(common)) {
-                p.first_apart_step = static_cast<double>(j);
-              }
+              if (mm > 5.0 && p.first_apart_step == common) p.first_apart_step = j;
             }
             p.recorded = true;
             p.apart_mm = median_of(apart);
@@ -313,7 +311,7 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
         if (!p.recorded) continue;
         apart.push_back(p.apart_mm);
         at_10.push_back(p.apart_at_10_mm);
-        first_apart.push_back(p.first_apart_step);
+        first_apart.push_back(static_cast<double>(p.first_apart_step));
         within += p.apart_at_10_mm <= 5.0;
         lengths.push_back(p.length);
         turned_lengths.push_back(p.turned_length);
