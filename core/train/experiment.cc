@@ -374,9 +374,10 @@ std::unique_ptr<Policy> build_policy(const Config& config, const Registry& regis
   });
 }
 
-void fit_normalizers(Experiment& e) {
-  const TrainingRows all = e.data->normalizer_rows();
-  e.policy->fit_normalizers(all.observations, all.actions, e.data->action_plan(),
+void fit_normalizers(Experiment& e) { fit_normalizers(e, e.data->normalizer_rows()); }
+
+void fit_normalizers(Experiment& e, const TrainingRows& rows) {
+  e.policy->fit_normalizers(rows.observations, rows.actions, e.data->action_plan(),
                             e.data->observation_plans());
 }
 

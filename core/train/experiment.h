@@ -82,6 +82,9 @@ EFFLOW_EXPORT std::unique_ptr<DataSource> build_held_out_data(const Config& conf
 // Fits the policy's normalisers on the data's training split (actions and low-dim
 // observations), as training does before its first step.
 EFFLOW_EXPORT void fit_normalizers(Experiment& experiment);
+// The same on rows already gathered by experiment.data->normalizer_rows() (the trainer reads
+// them once for this and for symmetry_warnings()).
+EFFLOW_EXPORT void fit_normalizers(Experiment& experiment, const TrainingRows& rows);
 // Another policy of the same structure for `shapes` (e.g. the EMA copy): no data is read.
 EFFLOW_EXPORT std::unique_ptr<Policy> build_policy(const Config& config, const Registry& registry,
                                                    const PolicyShapes& shapes, uint64_t seed);

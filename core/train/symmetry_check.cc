@@ -49,16 +49,16 @@ std::string two_digits(double x) {
 
 }  // namespace
 
-std::vector<std::string> symmetry_warnings(const Experiment& e) {
+std::vector<std::string> symmetry_warnings(const Experiment& e, const TrainingRows& demonstrated) {
   if (e.policy->network().encoder().condition_spec().group_order <= 1) return {};
-  const TrainingRows all = e.data->normalizer_rows();  // unturned, as demonstrated
-  if (all.actions.numel() == 0) return {};
+  if (demonstrated.actions.numel() == 0) return {};
   const std::vector<FixedDirection> actions =
-      fixed_directions(step_rows(all.actions), e.policy->shapes().action_layout);
+      fixed_directions(step_rows(demonstrated.actions), e.policy->shapes().action_layout);
   if (actions.empty()) return {};
   for (const ObservationFeature& f : e.data->observation_features()) {
     if (f.image || f.layout.vectors.empty()) continue;
-    if (!fixed_directions(step_rows(all.observations.at(f.key)), f.layout).empty()) return {};
+    if (!fixed_directions(step_rows(demonstrated.observations.at(f.key)), f.layout).empty())
+      return {};
   }
   std::string pairs, resultants;
   for (const FixedDirection& a : actions) {

@@ -20,6 +20,7 @@
 namespace efflow {
 
 struct Experiment;
+struct TrainingRows;
 
 // A planar vector that points the same way in the data.
 struct FixedDirection {
@@ -37,8 +38,9 @@ EFFLOW_EXPORT std::vector<FixedDirection> fixed_directions(const Tensor& rows,
                                                            double min_length = 1e-3);
 
 // One line per planar action vector with a fixed direction when no observation has one, for an
-// equivariant policy (its encoder's group order > 1) on its unturned training rows; empty for a
-// plain policy or data that fit.
-EFFLOW_EXPORT std::vector<std::string> symmetry_warnings(const Experiment& experiment);
+// equivariant policy (its encoder's group order > 1), on its unturned training rows
+// (experiment.data->normalizer_rows()); empty for a plain policy or data that fit.
+EFFLOW_EXPORT std::vector<std::string> symmetry_warnings(const Experiment& experiment,
+                                                         const TrainingRows& demonstrated);
 
 }  // namespace efflow

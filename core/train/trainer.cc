@@ -412,8 +412,12 @@ TrainOutcome train_experiment(const Config& config, const Registry& registry,
   const DataSource& data = *experiment.data;
   Rng rng(seed + 1);
   rng.fork();  // the toy data source drew its training set from this fork
-  fit_normalizers(experiment);
-  const std::vector<std::string> warnings = symmetry_warnings(experiment);
+  std::vector<std::string> warnings;
+  {  // every training row, unturned: read once, released before training
+    const TrainingRows demonstrated = data.normalizer_rows();
+    fit_normalizers(experiment, demonstrated);
+    warnings = symmetry_warnings(experiment, demonstrated);
+  }
   for (const std::string& w : warnings) std::cerr << "efflow train: warning: " << w << "\n";
 
   std::unique_ptr<Policy> ema_policy;
