@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <vector>
 
 #include "efflow/tensor/ops.h"
@@ -12,7 +13,9 @@
 
 namespace efflow::bench {
 
+// The median of `v` (the mean of the middle two for an even count); NaN when `v` is empty.
 inline double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
   const size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);

@@ -34,6 +34,7 @@
 #include <mutex>
 #include <numeric>
 
+#include "bench_timing.h"
 #include "efflow/registry/registry.h"
 #include "efflow/sim/ik.h"
 #include "efflow/sim/staged_expert.h"
@@ -242,13 +243,6 @@ int symmetry_replay(int episodes, const std::vector<std::string>& tasks, int wor
   return 0;
 }
 
-// Median of `v` (copied), NaN when empty.
-double median_of(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int workers) {
   for (const std::string& name : tasks) make_task(name);
   const std::vector<double> angles = {M_PI / 2, 1.1};
@@ -300,7 +294,7 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
               if (mm > 5.0 && p.first_apart_step == common) p.first_apart_step = j;
             }
             p.recorded = true;
-            p.apart_mm = median_of(apart);
+            p.apart_mm = bench::median(apart);
             p.apart_at_10_mm = apart[10];
             p.length = static_cast<double>(demo.actions.size());
             p.turned_length = static_cast<double>(turned.actions.size());
@@ -317,9 +311,9 @@ int expert_symmetry(int episodes, const std::vector<std::string>& tasks, int wor
         turned_lengths.push_back(p.turned_length);
       }
       std::printf("| %s | %.4f | %zu | %.1f | %.1f | %d of %zu | %.0f | %.0f / %.0f |\n",
-                  name.c_str(), angle, apart.size(), median_of(apart), median_of(at_10), within,
-                  apart.size(), median_of(first_apart), median_of(lengths),
-                  median_of(turned_lengths));
+                  name.c_str(), angle, apart.size(), bench::median(apart), bench::median(at_10),
+                  within, apart.size(), bench::median(first_apart), bench::median(lengths),
+                  bench::median(turned_lengths));
       std::fflush(stdout);
     }
   }
