@@ -57,6 +57,8 @@ struct RunData {
   double train_s = 0, eval_s = 0;
   // Threads of its training processes, the most any session used (run.json; 0: no record).
   int threads = 0;
+  // The builds (run.json's git_commit) of its training sessions; empty without a record.
+  std::set<std::string> builds;
   int64_t steps = 0;
   // Loss lines: each logged term ("loss", "data", ...) as (step, value), in step order.
   std::map<std::string, std::vector<std::pair<int64_t, double>>> terms;
@@ -165,20 +167,29 @@ bool is_loss_term(const std::string& key) {
   return true;
 }
 
-// The most threads any session of a run trained with, from its run.json (the first session and
-// each resume); 0 when there is no readable record (runs from before run.json, copied runs).
-int recorded_threads(const fs::path& run_json) {
-  std::ifstream in(run_json);
-  if (!in) return 0;
-  const nlohmann::json record = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-  if (!record.is_object()) return 0;
+// What a run's run.json says of the processes that trained it (the first session and each
+// resume): the most threads any of them used, and their builds (git_commit). Nothing when there
+// is no readable record (runs from before run.json, copied runs).
+struct SessionRecord {
   int threads = 0;
+  std::set<std::string> builds;
+};
+
+SessionRecord read_session_record(const fs::path& run_json) {
+  SessionRecord out;
+  std::ifstream in(run_json);
+  if (!in) return out;
+  const nlohmann::json record = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+  if (!record.is_object()) return out;
   auto take = [&](const nlohmann::json& session) {
     const auto it = session.find("threads");
     if (it != session.end() && it->is_number_integer() && it->get<int64_t>() > 0 &&
         it->get<int64_t>() < 100000) {
-      threads = std::max(threads, static_cast<int>(it->get<int64_t>()));
+      out.threads = std::max(out.threads, static_cast<int>(it->get<int64_t>()));
     }
+    const auto commit = session.find("git_commit");
+    if (commit != session.end() && commit->is_string() && !commit->get<std::string>().empty())
+      out.builds.insert(commit->get<std::string>());
   };
   take(record);
   const auto resumes = record.find("resumes");
@@ -187,7 +198,7 @@ int recorded_threads(const fs::path& run_json) {
       if (session.is_object()) take(session);
     }
   }
-  return threads;
+  return out;
 }
 
 RunData read_run(const std::string& run_dir) {
@@ -313,7 +324,9 @@ RunData read_run(const std::string& run_dir) {
     }
   }
   r.train_s += previous - included;
-  r.threads = recorded_threads(fs::path(run_dir) / "run.json");
+  SessionRecord sessions = read_session_record(fs::path(run_dir) / "run.json");
+  r.threads = sessions.threads;
+  r.builds = std::move(sessions.builds);
   for (const auto& [label, points] : r.evals) r.labels.push_back(label);
   std::sort(r.labels.begin(), r.labels.end(), [](const std::string& a, const std::string& b) {
     return std::make_pair(!label_sampler(a).empty(), label_nfe(a)) <
@@ -494,6 +507,26 @@ struct CellLabelStats {
   Stat max, last3, ms, epochs;
 };
 
+// The builds that trained the runs of `cells` (run.json's git_commit). In-training timings
+// are comparable only within one build: a faster engine moves every ms it measures.
+std::set<std::string> builds_of(std::initializer_list<const Cell*> cells) {
+  std::set<std::string> out;
+  for (const Cell* c : cells) {
+    for (const RunData& r : c->runs) out.insert(r.builds.begin(), r.builds.end());
+  }
+  return out;
+}
+
+// The mark of ms figures that mix builds, and the note that explains it under a table.
+constexpr const char* kMixedBuildsMark = " †";
+void write_mixed_builds_note(std::ostream& md, const std::set<std::string>& builds) {
+  md << "\n† from runs of more than one build (run.json's git_commit; here ";
+  for (auto it = builds.begin(); it != builds.end(); ++it)
+    md << (it == builds.begin() ? "" : ", ") << *it;
+  md << "): in-training timings of different builds do not compare. Time the policies side by "
+        "side on one build (`policy_bench RUN --cost --nfe N`).\n";
+}
+
 CellLabelStats cell_stats(const Cell& c, const std::string& label) {
   std::vector<double> max, last3, ms, epochs;
   for (const RunData& r : c.runs) {
@@ -613,14 +646,19 @@ void write_sim_tables(ReportWriter& w, const std::vector<Cell>& cells) {
           "maximum.\n\n"
        << "| cell | sampler, NFE | success (max) | success (last 3) | ms per decision | epochs "
           "to 50% of max | seeds |\n|---|---|---|---|---|---|---|\n";
+  std::set<std::string> mixed;  // the builds of cells whose runs mix them
   for (const Cell& c : cells) {
+    const std::set<std::string> builds = builds_of({&c});
+    if (builds.size() > 1) mixed.insert(builds.begin(), builds.end());
     for (const std::string& label : cell_labels(c)) {
       const CellLabelStats s = cell_stats(c, label);
       w.md << "| " << c.name << " | " << label_text(label) << " | " << fmt(s.max) << " | "
-           << fmt(s.last3) << " | " << fmt(s.ms, "%.1f") << " | " << fmt(s.epochs, "%.1f") << " | "
+           << fmt(s.last3) << " | " << fmt(s.ms, "%.1f")
+           << (builds.size() > 1 ? kMixedBuildsMark : "") << " | " << fmt(s.epochs, "%.1f") << " | "
            << seeds_text(c) << " |\n";
     }
   }
+  if (!mixed.empty()) write_mixed_builds_note(w.md, mixed);
   w.md << "\n| cell | training s | steps/s | evaluation s | seeds |\n|---|---|---|---|---|\n";
   for (const Cell& c : cells) {
     if (c.runs.empty() || c.runs.front().toy) continue;
@@ -707,6 +745,7 @@ void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
     return out;
   };
   std::ostringstream rows;
+  std::set<std::string> mixed;  // the builds of compared pairs that mix them
   for (const std::string& task : tasks) {
     for (const Cell* fast : with_label(task, one)) {
       const CellLabelStats f = cell_stats(*fast, one);
@@ -717,10 +756,13 @@ void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
                               : f.max.mean >= d.max.mean - kMatchedMargin ? "yes"
                                                                           : "no";
         const bool incomplete = !fast->complete() || !slow->complete();
+        const std::set<std::string> builds = builds_of({fast, slow});
+        if (builds.size() > 1) mixed.insert(builds.begin(), builds.end());
         rows << "| " << task << " | " << cell_value(*fast, "policy") << " | " << fmt(f.max) << " | "
              << fmt(f.ms, "%.1f") << " | " << cell_value(*slow, "policy") << " | " << fmt(d.max)
-             << " | " << fmt(d.ms, "%.1f") << " | " << fmt(d.ms.mean / f.ms.mean, "%.1f") << "x | "
-             << matched << (incomplete ? " *" : "") << " |\n";
+             << " | " << fmt(d.ms, "%.1f") << " | " << fmt(d.ms.mean / f.ms.mean, "%.1f") << "x"
+             << (builds.size() > 1 ? kMixedBuildsMark : "") << " | " << matched
+             << (incomplete ? " *" : "") << " |\n";
       }
     }
   }
@@ -733,6 +775,7 @@ void write_speedup_section(ReportWriter& w, const std::vector<Cell>& cells,
        << "| task | NFE 1 method | success (max) | ms | DDPM 100 method | success (max) | ms | "
           "speed-up | matched |\n|---|---|---|---|---|---|---|---|---|\n"
        << rows.str();
+  if (!mixed.empty()) write_mixed_builds_note(w.md, mixed);
 }
 
 // Success vs NFE, learning curves (mean ± std over seeds at each evaluation of the first NFE)

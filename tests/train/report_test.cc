@@ -105,17 +105,22 @@ TEST_F(ReportTest, TablesAndFiguresFollowFromTheMetrics) {
   std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[2])) / "eval.json")
       << R"({"velocity_change": 0.5})";
   std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[0])) / "run.json")
-      << R"({"threads": 1, "resumes": [{"threads": 2, "from_step": 300}]})";
+      << R"({"threads": 1, "git_commit": "aaa", "resumes": [{"threads": 2, "from_step": 300,
+             "git_commit": "bbb"}]})";
 
   const ReportSummary s = write_sweep_report(sweep, (dir_ / "report").string());
   EXPECT_EQ(s.cells, 2);
   EXPECT_EQ(s.incomplete_cells, 1);
   const std::string md = slurp(s.markdown);
-  // a: max 0.7 +- 0.141, last 3 0.55 +- 0.071, epochs to half 25 +- 7.07; DDIM halves it.
+  // a: max 0.7 +- 0.141, last 3 0.55 +- 0.071, epochs to half 25 +- 7.07; DDIM halves it. Its
+  // seed 0 was resumed on another build, so its ms are marked as mixing builds.
   EXPECT_NE(
-      md.find("| policy=a, task=x | NFE 1 | 0.70 ± 0.14 | 0.55 ± 0.07 | 2.0 ± 0.0 | 25.0 ± 7.1 "
+      md.find("| policy=a, task=x | NFE 1 | 0.70 ± 0.14 | 0.55 ± 0.07 | 2.0 ± 0.0 † | 25.0 ± 7.1 "
               "| 2/2 |"),
       std::string::npos)
+      << md;
+  EXPECT_NE(md.find("† from runs of more than one build (run.json's git_commit; here aaa, bbb)"),
+            std::string::npos)
       << md;
   EXPECT_NE(md.find("| policy=a, task=x | ddim NFE 10 | 0.35 ± 0.07 | "), std::string::npos) << md;
   // b: one seed of two, all zero: no epochs to half, marked incomplete.
@@ -174,14 +179,22 @@ TEST_F(ReportTest, OneNfeSpeedUpAgainstTheDdpmChain) {
   finish_at(sweep, spec.jobs[1], "nfe1", 4.0, {0.1, 0.4});
   finish_at(sweep, spec.jobs[2], "nfe100", 100.0, {0.5, 0.65});
   finish_at(sweep, spec.jobs[3], "nfe100", 80.0, {0.0, 0.0});
+  // flow and failed_diffusion ran on one build, diffusion on another; slowflow has no record.
+  for (const auto& [job, build] : {std::pair{0, "aaa"}, {2, "bbb"}, {3, "aaa"}}) {
+    std::ofstream(fs::path(job_run_dir(sweep, spec.jobs[job])) / "run.json")
+        << R"({"threads": 1, "git_commit": ")" << build << R"("})";
+  }
   const std::string md = slurp(write_sweep_report(sweep, (dir_ / "report").string()).markdown);
-  EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | diffusion | 0.65 | 100.0 | 50.0x | yes |"),
+  EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | diffusion | 0.65 | 100.0 | 50.0x † | yes |"),
             std::string::npos)
       << md;
   EXPECT_NE(md.find("| x | slowflow | 0.40 | 4.0 | diffusion | 0.65 | 100.0 | 25.0x | no |"),
             std::string::npos)
       << md;
   EXPECT_NE(md.find("| x | flow | 0.60 | 2.0 | failed_diffusion | 0.00 | 80.0 | 40.0x | n/a |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("† from runs of more than one build (run.json's git_commit; here aaa, bbb)"),
             std::string::npos)
       << md;
 }
